@@ -1,0 +1,116 @@
+//! Configuration of the stack: gains and rates from the `[controller]` table of a vehicle file,
+//! and the nominal airframe model the stack believes in.
+
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+use crate::pid::PidGains;
+
+/// The nominal airframe the stack is designed for. It may differ from the simulated one (for
+/// example under Monte Carlo mass variations): the stack never sees the true parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AirframeModel {
+    /// Mass (kg).
+    pub mass: f64,
+    /// Principal moments of inertia about body x, y, z (kg m²).
+    pub inertia_diag: Vector3<f64>,
+    /// Rotor hub positions in the body frame (m).
+    pub rotor_pos_body: [Vector3<f64>; 4],
+    /// Spin direction of each rotor seen from above: +1 counter-clockwise, -1 clockwise.
+    pub rotor_spin: [f64; 4],
+    /// Yaw reaction torque per unit thrust (m).
+    pub yaw_moment_per_thrust: f64,
+    /// Minimum and maximum thrust per rotor (N).
+    pub thrust_min: f64,
+    /// Maximum thrust per rotor (N).
+    pub thrust_max: f64,
+}
+
+/// Rates of the stack's loops (Hz). Each must divide the physics rate.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rates {
+    /// Off-board loop: mission and position controller, and the radio link (Hz).
+    pub offboard_hz: f64,
+    /// On-board attitude loop (Hz).
+    pub attitude_hz: f64,
+    /// On-board body-rate loop and mixer (Hz).
+    pub rate_hz: f64,
+}
+
+/// Position controller gains. Outputs are accelerations (m/s²).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PositionGains {
+    /// Horizontal axes: acceleration per metre of error (kp), per metre-second (ki), per m/s (kd).
+    pub xy: PidGains,
+    /// Vertical axis, same units.
+    pub z: PidGains,
+    /// Largest tilt the controller asks for (degrees).
+    pub max_tilt_deg: f64,
+    /// Position error is clamped to this length before the PID (m).
+    pub max_error_m: f64,
+}
+
+/// Attitude loop: proportional on the attitude error, output a body-rate target (rad/s).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttitudeGains {
+    /// Roll and pitch: rate target per radian of error (1/s).
+    pub kp_rp: f64,
+    /// Yaw: rate target per radian of error (1/s).
+    pub kp_yaw: f64,
+    /// Largest roll/pitch rate target (rad/s).
+    pub max_rate_rp: f64,
+    /// Largest yaw rate target (rad/s).
+    pub max_rate_yaw: f64,
+}
+
+/// Body-rate loop: angular acceleration per rad/s of rate error (1/s); the torque is the nominal
+/// inertia times this acceleration plus the gyroscopic term.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateGains {
+    /// Roll rate PID.
+    pub roll: PidGains,
+    /// Pitch rate PID.
+    pub pitch: PidGains,
+    /// Yaw rate PID.
+    pub yaw: PidGains,
+}
+
+/// On-board attitude estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimatorGains {
+    /// Fraction of the attitude error to a mocap sample corrected at each sample (0..1).
+    pub mocap_attitude_gain: f64,
+}
+
+/// Off-board velocity commands for a vehicle with a closed internal controller (Tello).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VelocityCommandGains {
+    /// Velocity per metre of position error to the reference point (1/s).
+    pub kp: f64,
+    /// Yaw rate per radian of yaw error (1/s).
+    pub kp_yaw: f64,
+}
+
+/// Everything the `[controller]` table of a vehicle file holds.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StackConfig {
+    /// Loop rates.
+    pub rates: Rates,
+    /// Position controller (low-level vehicles).
+    pub position: Option<PositionGains>,
+    /// Attitude controller (low-level vehicles).
+    pub attitude: Option<AttitudeGains>,
+    /// Body-rate controller (low-level vehicles).
+    pub body_rate: Option<RateGains>,
+    /// On-board estimator (low-level vehicles).
+    pub estimator: Option<EstimatorGains>,
+    /// Velocity commands (velocity-command vehicles).
+    pub velocity: Option<VelocityCommandGains>,
+}

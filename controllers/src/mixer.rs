@@ -1,0 +1,136 @@
+//! Mixer: collective thrust and body torques -> four rotor thrusts, with saturation handling.
+
+use nalgebra::{Matrix4, Vector3, Vector4};
+
+use crate::config::AirframeModel;
+use crate::messages::RotorCommand;
+
+/// Thrust allocation for a quadrotor.
+///
+/// The allocation matrix maps rotor thrusts `T` to `[F, tau_x, tau_y, tau_z]`:
+/// `F = sum T_i`, `tau = sum r_i x (0, 0, T_i) - spin_i * k_m * T_i * z`. When the unconstrained
+/// solution leaves `[thrust_min, thrust_max]`, roll and pitch come first, then collective thrust,
+/// then yaw: roll/pitch are scaled only if their spread alone exceeds the thrust range, the
+/// collective is shifted to fit them, and yaw gets what room remains.
+#[derive(Debug, Clone)]
+pub struct Mixer {
+    inv: Matrix4<f64>,
+    t_min: f64,
+    t_max: f64,
+}
+
+impl Mixer {
+    /// The mixer of a nominal airframe. Panics if the rotor layout cannot produce every wrench
+    /// (collinear rotors), which validation of the vehicle file rules out.
+    pub fn new(a: &AirframeModel) -> Self {
+        let m = allocation_matrix(a);
+        let inv = m
+            .try_inverse()
+            .expect("rotor layout must span thrust, roll, pitch, yaw");
+        Self {
+            inv,
+            t_min: a.thrust_min,
+            t_max: a.thrust_max,
+        }
+    }
+
+    /// Rotor thrusts (N) for a collective thrust (N) and body torque (N m).
+    pub fn mix(&self, thrust: f64, torque: &Vector3<f64>) -> RotorCommand {
+        let part = |w: Vector4<f64>| self.inv * w;
+        let t_rp = part(Vector4::new(0.0, torque.x, torque.y, 0.0));
+        let t_yaw = part(Vector4::new(0.0, 0.0, 0.0, torque.z));
+        let t_col = part(Vector4::new(thrust, 0.0, 0.0, 0.0));
+        let range = self.t_max - self.t_min;
+        // 1. Roll and pitch, scaled down only if their spread cannot fit at all.
+        let spread = t_rp.max() - t_rp.min();
+        let t_rp = if spread > range {
+            t_rp * (range / spread)
+        } else {
+            t_rp
+        };
+        // 2. Collective, shifted so roll and pitch fit.
+        let base = t_col.mean();
+        let lo = self.t_min - t_rp.min();
+        let hi = self.t_max - t_rp.max();
+        let c = base.clamp(lo, hi.max(lo));
+        let t = t_rp.add_scalar(c);
+        // 3. Yaw, scaled into the room that is left.
+        let mut k: f64 = 1.0;
+        for i in 0..4 {
+            let y = t_yaw[i];
+            if y > 0.0 {
+                k = k.min(((self.t_max - t[i]) / y).max(0.0));
+            } else if y < 0.0 {
+                k = k.min(((self.t_min - t[i]) / y).max(0.0));
+            }
+        }
+        let t = t + t_yaw * k;
+        let mut out = [0.0; 4];
+        for i in 0..4 {
+            out[i] = t[i].clamp(self.t_min, self.t_max);
+        }
+        RotorCommand(out)
+    }
+}
+
+/// The allocation matrix `[F, tau_x, tau_y, tau_z] = M * T` of an airframe.
+pub fn allocation_matrix(a: &AirframeModel) -> Matrix4<f64> {
+    let mut m = Matrix4::zeros();
+    for i in 0..4 {
+        let r = a.rotor_pos_body[i];
+        m[(0, i)] = 1.0;
+        m[(1, i)] = r.y;
+        m[(2, i)] = -r.x;
+        m[(3, i)] = -a.rotor_spin[i] * a.yaw_moment_per_thrust;
+    }
+    m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn airframe() -> AirframeModel {
+        let d = 0.046 / 2f64.sqrt();
+        AirframeModel {
+            mass: 0.027,
+            inertia_diag: Vector3::new(1.66e-5, 1.66e-5, 2.93e-5),
+            rotor_pos_body: [
+                Vector3::new(d, -d, 0.0),
+                Vector3::new(-d, -d, 0.0),
+                Vector3::new(-d, d, 0.0),
+                Vector3::new(d, d, 0.0),
+            ],
+            rotor_spin: [-1.0, 1.0, -1.0, 1.0],
+            yaw_moment_per_thrust: 0.006,
+            thrust_min: 0.0,
+            thrust_max: 0.15,
+        }
+    }
+
+    #[test]
+    fn unsaturated_mix_reproduces_the_wrench() {
+        let a = airframe();
+        let mixer = Mixer::new(&a);
+        let tau = Vector3::new(1e-4, -2e-4, 3e-5);
+        let t = mixer.mix(0.3, &tau);
+        let w = allocation_matrix(&a) * Vector4::from(t.0);
+        assert!((w[0] - 0.3).abs() < 1e-12);
+        assert!((w[1] - tau.x).abs() < 1e-12 && (w[2] - tau.y).abs() < 1e-12);
+        assert!((w[3] - tau.z).abs() < 1e-12);
+    }
+
+    #[test]
+    fn saturation_keeps_roll_pitch_and_sacrifices_yaw() {
+        let a = airframe();
+        let mixer = Mixer::new(&a);
+        // Near full thrust with a roll torque and a large yaw torque.
+        let tau = Vector3::new(1e-3, 0.0, 5e-4);
+        let t = mixer.mix(0.58, &tau);
+        assert!(t.0.iter().all(|&x| (0.0..=0.15).contains(&x)));
+        let w = allocation_matrix(&a) * Vector4::from(t.0);
+        assert!((w[1] - tau.x).abs() < 1e-9, "roll torque kept: {}", w[1]);
+        assert!(w[3].abs() < tau.z, "yaw reduced");
+        assert!(w[0] < 0.58, "collective reduced to make room");
+    }
+}

@@ -1,0 +1,251 @@
+//! The stacks: off board (mission and position control, at the radio rate) and on board
+//! (attitude estimate, attitude and rate loops, mixer). The closed loop moves their messages
+//! through the simulated radio link.
+
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::attitude::{AttitudeController, RateController};
+use crate::config::{AirframeModel, StackConfig, VelocityCommandGains};
+use crate::estimator::AttitudeEstimator;
+use crate::messages::{
+    AttitudeTarget, ImuSample, LinkCommand, MocapSample, RotorCommand, Setpoint, VelocityTarget,
+};
+use crate::mission::{Mission, MissionSpec};
+use crate::mixer::Mixer;
+use crate::position::PositionController;
+
+/// How the off-board stack talks to the vehicle.
+#[derive(Debug, Clone)]
+enum OffboardMode {
+    Attitude(PositionController),
+    Velocity(VelocityCommandGains),
+}
+
+/// Error in the stack's configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissingSection(pub &'static str);
+
+impl std::fmt::Display for MissingSection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "the [controller.{}] table is required for this vehicle interface",
+            self.0
+        )
+    }
+}
+
+impl std::error::Error for MissingSection {}
+
+/// The ground computer: mission, then position control (low-level vehicles) or velocity
+/// commands (velocity-command vehicles), at the off-board rate, on the latest mocap sample.
+#[derive(Debug, Clone)]
+pub struct OffboardStack {
+    mission: Mission,
+    mode: OffboardMode,
+    dt: f64,
+    mocap: Option<MocapSample>,
+    setpoint: Option<Setpoint>,
+}
+
+impl OffboardStack {
+    /// Off-board stack for a low-level vehicle (attitude and thrust commands).
+    pub fn attitude(cfg: &StackConfig, mission: MissionSpec) -> Result<Self, MissingSection> {
+        let gains = cfg.position.ok_or(MissingSection("position"))?;
+        Ok(Self::with_mode(
+            cfg,
+            mission,
+            OffboardMode::Attitude(PositionController::new(gains)),
+        ))
+    }
+
+    /// Off-board stack for a velocity-command vehicle.
+    pub fn velocity(cfg: &StackConfig, mission: MissionSpec) -> Result<Self, MissingSection> {
+        let gains = cfg.velocity.ok_or(MissingSection("velocity"))?;
+        Ok(Self::with_mode(cfg, mission, OffboardMode::Velocity(gains)))
+    }
+
+    fn with_mode(cfg: &StackConfig, mission: MissionSpec, mode: OffboardMode) -> Self {
+        Self {
+            mission: Mission::new(mission),
+            mode,
+            dt: 1.0 / cfg.rates.offboard_hz,
+            mocap: None,
+            setpoint: None,
+        }
+    }
+
+    /// A mocap sample arrives.
+    pub fn on_mocap(&mut self, m: &MocapSample) {
+        self.mocap = Some(*m);
+    }
+
+    /// One off-board step: the command to send, or `None` before the first mocap sample.
+    pub fn step(&mut self) -> Option<LinkCommand> {
+        let m = self.mocap?;
+        let sp = self.mission.update(&m.pos_world, self.dt);
+        self.setpoint = Some(sp);
+        Some(match &mut self.mode {
+            OffboardMode::Attitude(pc) => LinkCommand::Attitude(pc.update(
+                &sp,
+                &m.pos_world,
+                &m.vel_world,
+                &m.q_world_body,
+                self.dt,
+            )),
+            OffboardMode::Velocity(g) => {
+                let speed_limit = self.mission.spec().cruise_speed;
+                let mut v = sp.vel_world + g.kp * (sp.pos_world - m.pos_world);
+                if v.norm() > speed_limit {
+                    v *= speed_limit / v.norm();
+                }
+                let (_, _, yaw) = m.q_world_body.euler_angles();
+                let yaw_err = wrap_pi(sp.yaw - yaw);
+                LinkCommand::Velocity(VelocityTarget {
+                    vel_world: v,
+                    yaw_rate: g.kp_yaw * yaw_err,
+                })
+            }
+        })
+    }
+
+    /// The latest setpoint of the mission.
+    pub fn setpoint(&self) -> Option<&Setpoint> {
+        self.setpoint.as_ref()
+    }
+
+    /// The mission.
+    pub fn mission(&self) -> &Mission {
+        &self.mission
+    }
+}
+
+/// Wrap an angle to (-pi, pi].
+pub fn wrap_pi(a: f64) -> f64 {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut x = a % two_pi;
+    if x > std::f64::consts::PI {
+        x -= two_pi;
+    } else if x <= -std::f64::consts::PI {
+        x += two_pi;
+    }
+    x
+}
+
+/// What the on-board stack computed last, for logging.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OnboardTelemetry {
+    /// Body-rate target (rad/s).
+    pub rate_target: Vector3<f64>,
+    /// Body torque demanded (N m).
+    pub torque: Vector3<f64>,
+    /// Collective thrust demanded (N).
+    pub thrust: f64,
+    /// Rotor thrust commands (N).
+    pub rotors: RotorCommand,
+}
+
+/// The flight computer of a low-level vehicle: attitude estimate, attitude loop, rate loop,
+/// mixer. Without a command yet it keeps the motors at their minimum.
+#[derive(Debug, Clone)]
+pub struct OnboardStack {
+    airframe: AirframeModel,
+    estimator: AttitudeEstimator,
+    attitude: AttitudeController,
+    rate: RateController,
+    mixer: Mixer,
+    target: Option<AttitudeTarget>,
+    rate_target: Vector3<f64>,
+    last_rate_t: Option<f64>,
+    telemetry: OnboardTelemetry,
+}
+
+impl OnboardStack {
+    /// The on-board stack of a low-level vehicle.
+    pub fn new(cfg: &StackConfig, airframe: AirframeModel) -> Result<Self, MissingSection> {
+        let att = cfg.attitude.ok_or(MissingSection("attitude"))?;
+        let rates = cfg.body_rate.ok_or(MissingSection("body_rate"))?;
+        let est = cfg.estimator.ok_or(MissingSection("estimator"))?;
+        Ok(Self {
+            estimator: AttitudeEstimator::new(est.mocap_attitude_gain),
+            attitude: AttitudeController { gains: att },
+            rate: RateController::new(rates, airframe.inertia_diag),
+            mixer: Mixer::new(&airframe),
+            airframe,
+            target: None,
+            rate_target: Vector3::zeros(),
+            last_rate_t: None,
+            telemetry: OnboardTelemetry::default(),
+        })
+    }
+
+    /// An IMU sample arrives (at the IMU rate).
+    pub fn on_imu(&mut self, s: &ImuSample) {
+        self.estimator.on_imu(s);
+    }
+
+    /// A mocap pose arrives over the link (external pose for the estimator).
+    pub fn on_mocap(&mut self, m: &MocapSample) {
+        self.estimator.on_mocap(m);
+    }
+
+    /// A command arrives over the link.
+    pub fn on_command(&mut self, c: &AttitudeTarget) {
+        self.target = Some(*c);
+    }
+
+    /// Attitude loop step.
+    pub fn attitude_step(&mut self) {
+        if let (Some(t), Some(q)) = (self.target, self.estimator.attitude()) {
+            self.rate_target = self.attitude.update(&t.q_world_body, &q);
+        }
+    }
+
+    /// Rate loop and mixer step at time `t`; returns the rotor commands.
+    pub fn rate_step(&mut self, t: f64) -> RotorCommand {
+        let dt = self.last_rate_t.map_or(0.0, |t0| t - t0);
+        self.last_rate_t = Some(t);
+        let Some(target) = self.target.filter(|_| self.estimator.attitude().is_some()) else {
+            self.telemetry.rotors = RotorCommand([self.airframe.thrust_min; 4]);
+            return self.telemetry.rotors;
+        };
+        let omega = self.estimator.body_rate();
+        let torque = self.rate.update(&self.rate_target, &omega, dt);
+        let thrust = target.thrust_acc * self.airframe.mass;
+        let rotors = self.mixer.mix(thrust, &torque);
+        self.telemetry = OnboardTelemetry {
+            rate_target: self.rate_target,
+            torque,
+            thrust,
+            rotors,
+        };
+        rotors
+    }
+
+    /// The attitude the flight computer believes.
+    pub fn attitude_estimate(&self) -> Option<UnitQuaternion<f64>> {
+        self.estimator.attitude()
+    }
+
+    /// What the last steps computed.
+    pub fn telemetry(&self) -> &OnboardTelemetry {
+        &self.telemetry
+    }
+
+    /// Replace the attitude gains (gain scheduling).
+    pub fn attitude_controller_mut(&mut self) -> &mut AttitudeController {
+        &mut self.attitude
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wraps_angles() {
+        assert!((wrap_pi(3.5) - (3.5 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+        assert!((wrap_pi(-3.5) + (3.5 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+        assert_eq!(wrap_pi(0.5), 0.5);
+    }
+}

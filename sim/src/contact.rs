@@ -1,0 +1,324 @@
+//! Compliant contact between the vehicle and the world, and the ground-truth contact record.
+//!
+//! A rigid contact stops a 27 g quadrotor in one 1 ms step: its IMU would read over 1000 m/s²,
+//! far above the 20-70 m/s² real Crazyflies report for 1-1.4 m/s pole impacts. Real airframes
+//! give: propellers bend, arms flex, guards deform. So the vehicle's parts carry a compliant
+//! layer with a Hunt-Crossley normal force
+//!
+//! `F_n = k δ^n (1 + α δ̇)`, `α = 8 (1 - e) / (5 e v_in)` (Flores et al. 2011),
+//!
+//! where δ is the penetration of the true part geometry into the obstacle, δ̇ its rate, `v_in`
+//! the normal approach speed at first touch and `e` the restitution of the pair. Friction is
+//! regularized Coulomb, `|F_t| <= μ F_n`, bounded so that it never reverses the sliding velocity
+//! within a step. When δ exceeds `max_compression_m` the layer has bottomed out and a rigid stop
+//! removes the normal approach velocity (with restitution) in one step, so a fast vehicle cannot
+//! tunnel through a thin obstacle.
+//!
+//! Geometry comes from parry's contact manifolds (the geometry library under rapier), computed
+//! at the current poses each step, part primitive against obstacle. The pair's restitution is
+//! `e_part * e_obstacle` (a rigid steel pole is 1); its friction `sqrt(μ_part μ_obstacle)`.
+//!
+//! Ground truth: a contact starts at the first step where the true geometry touches (δ >= 0,
+//! not a predictive contact) and ends once the pair has been apart for [`END_HOLD_S`].
+
+use nalgebra::{Matrix3, Vector3};
+use parry3d::query::{
+    ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher, PersistentQueryDispatcher,
+};
+use rapier3d::prelude::Pose;
+use serde::Serialize;
+
+use crate::params::{ContactParams, Material};
+use crate::vehicle::{Part, PartKind, from_vec3};
+
+/// Contacts apart for less than this are one contact (s).
+pub const END_HOLD_S: f64 = 0.005;
+/// Smallest approach speed used in the damping coefficient (m/s).
+const MIN_APPROACH_SPEED: f64 = 0.05;
+/// Sliding speed below which friction is regularized (m/s).
+const FRICTION_V_EPS: f64 = 1e-3;
+
+/// One ground-truth contact of a vehicle part with an obstacle.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ContactRecord {
+    /// Index of the obstacle in the world (0 is the ground).
+    pub obstacle: usize,
+    /// The part that touched.
+    #[serde(skip)]
+    pub part: PartKind,
+    /// Time of the first real touch (s).
+    pub t_start: f64,
+    /// Time the contact ended (s), `None` while it lasts.
+    pub t_end: Option<f64>,
+    /// Contact point at first touch, world frame (m).
+    pub point: [f64; 3],
+    /// Obstacle surface normal at first touch, pointing at the vehicle, world frame.
+    pub normal: [f64; 3],
+    /// Speed of the vehicle's center of mass at first touch (m/s).
+    pub speed: f64,
+    /// Approach speed of the touching point along the normal at first touch (m/s).
+    pub normal_speed: f64,
+    /// Peak total normal force of the pair (N).
+    pub peak_force: f64,
+    /// Normal impulse of the pair over the contact (N s).
+    pub impulse: f64,
+    /// Deepest penetration (m).
+    pub max_penetration: f64,
+}
+
+/// An obstacle as the contact model sees it.
+pub struct ContactObstacle<'a> {
+    /// Shape.
+    pub shape: &'a dyn parry3d::shape::Shape,
+    /// Pose in the world.
+    pub pose: &'a Pose,
+    /// Material.
+    pub material: Material,
+    /// Whether a vehicle at `com` could touch it (coarse test).
+    pub near: bool,
+}
+
+/// The kinematic state of the vehicle body that the contact forces depend on.
+pub struct BodyState {
+    /// Pose of the body frame (origin at the center of mass).
+    pub pose: Pose,
+    /// Center of mass, world (m).
+    pub com: Vector3<f64>,
+    /// Linear velocity, world (m/s).
+    pub vel: Vector3<f64>,
+    /// Angular velocity, world (rad/s).
+    pub omega: Vector3<f64>,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Inverse inertia tensor in the world frame.
+    pub inv_inertia_world: Matrix3<f64>,
+}
+
+#[derive(Default)]
+struct PrimPair {
+    manifolds: Vec<ContactManifold<(), ()>>,
+    workspace: Option<ContactManifoldsWorkspace>,
+}
+
+/// Live state of one (part, obstacle) pair.
+#[derive(Clone, Copy)]
+struct Active {
+    record: usize,
+    v_in: f64,
+    last_touch: f64,
+}
+
+/// Total wrench from the contacts of one step, and the pairs touching in it.
+#[derive(Debug, Clone, Default)]
+pub struct ContactWrench {
+    /// Force on the body, world frame (N).
+    pub force: Vector3<f64>,
+    /// Torque about the center of mass, world frame (N m).
+    pub torque: Vector3<f64>,
+    /// (part, obstacle) pairs that touch in this step.
+    pub touching: Vec<(PartKind, usize)>,
+}
+
+/// The contact model: per-pair geometry caches, live contacts and the record.
+pub struct ContactModel {
+    params: ContactParams,
+    prediction: f32,
+    /// `pairs[part][primitive][obstacle]`
+    pairs: Vec<Vec<Vec<PrimPair>>>,
+    active: Vec<Vec<Option<Active>>>,
+    records: Vec<ContactRecord>,
+}
+
+impl ContactModel {
+    /// A contact model for `parts` against `n_obstacles` obstacles.
+    pub fn new(params: ContactParams, parts: &[Part], n_obstacles: usize, prediction: f64) -> Self {
+        let pairs = parts
+            .iter()
+            .map(|p| {
+                p.primitives
+                    .iter()
+                    .map(|_| (0..n_obstacles).map(|_| PrimPair::default()).collect())
+                    .collect()
+            })
+            .collect();
+        Self {
+            params,
+            prediction: prediction as f32,
+            pairs,
+            active: vec![vec![None; n_obstacles]; parts.len()],
+            records: Vec::new(),
+        }
+    }
+
+    /// Every contact so far, in order of first touch.
+    pub fn records(&self) -> &[ContactRecord] {
+        &self.records
+    }
+
+    /// Compute the contact wrench at time `t` for the body state, and update the record.
+    pub fn compute(
+        &mut self,
+        t: f64,
+        dt: f64,
+        body: &BodyState,
+        parts: &[Part],
+        obstacles: &[ContactObstacle<'_>],
+    ) -> ContactWrench {
+        let dispatcher = DefaultQueryDispatcher;
+        let mut out = ContactWrench::default();
+        for (ip, part) in parts.iter().enumerate() {
+            for (io, obs) in obstacles.iter().enumerate() {
+                let mut pair_force = 0.0;
+                let mut touching = false;
+                let mut first_touch: Option<(Vector3<f64>, Vector3<f64>, f64)> = None;
+                let mut deepest = 0.0f64;
+                if obs.near {
+                    let e = part.material.restitution * obs.material.restitution;
+                    let mu = (part.material.friction * obs.material.friction).sqrt();
+                    let v_in = self.active[ip][io].map(|a| a.v_in);
+                    for (ik, prim) in part.primitives.iter().enumerate() {
+                        let pose1 = body.pose * prim.pose_body;
+                        let pos12 = pose1.inverse() * *obs.pose;
+                        let pp = &mut self.pairs[ip][ik][io];
+                        if dispatcher
+                            .contact_manifolds(
+                                &pos12,
+                                &*prim.shape.0,
+                                obs.shape,
+                                self.prediction,
+                                &mut pp.manifolds,
+                                &mut pp.workspace,
+                            )
+                            .is_err()
+                        {
+                            continue;
+                        }
+                        for m in &pp.manifolds {
+                            let n = from_vec3(pose1.rotation * m.local_n1).normalize();
+                            for c in &m.points {
+                                if c.dist > 0.0 {
+                                    continue;
+                                }
+                                touching = true;
+                                let delta = -(c.dist as f64);
+                                deepest = deepest.max(delta);
+                                let p1 = from_vec3(pose1 * c.local_p1);
+                                let p2 = from_vec3(*obs.pose * c.local_p2);
+                                let point = 0.5 * (p1 + p2);
+                                let r = point - body.com;
+                                let v_point = body.vel + body.omega.cross(&r);
+                                let v_n = v_point.dot(&n); // > 0: approaching
+                                if first_touch.is_none() {
+                                    first_touch = Some((point, -n, v_n));
+                                }
+                                let v_in = v_in.unwrap_or(v_n).max(MIN_APPROACH_SPEED);
+                                let alpha = 8.0 * (1.0 - e) / (5.0 * e * v_in);
+                                let k = self.params.stiffness;
+                                let mut f_n =
+                                    (k * delta.powf(self.params.exponent) * (1.0 + alpha * v_n))
+                                        .max(0.0);
+                                // Rigid stop once the compliant layer is used up.
+                                if delta > self.params.max_compression_m && v_n > 0.0 {
+                                    let rn = r.cross(&n);
+                                    let m_eff = 1.0
+                                        / (1.0 / body.mass
+                                            + rn.dot(&(body.inv_inertia_world * rn)));
+                                    f_n += m_eff * (1.0 + e) * v_n / dt;
+                                }
+                                // Regularized Coulomb friction, bounded to not reverse sliding.
+                                let v_t = v_point - v_n * n;
+                                let s = v_t.norm();
+                                let mut f_t = Vector3::zeros();
+                                if s > 0.0 && mu > 0.0 {
+                                    let dir = v_t / s;
+                                    let rt = r.cross(&dir);
+                                    let m_eff_t = 1.0
+                                        / (1.0 / body.mass
+                                            + rt.dot(&(body.inv_inertia_world * rt)));
+                                    let mag = (mu * f_n * s
+                                        / (s * s + FRICTION_V_EPS * FRICTION_V_EPS).sqrt())
+                                    .min(m_eff_t * s / dt);
+                                    f_t = -mag * dir;
+                                }
+                                let f = -f_n * n + f_t;
+                                out.force += f;
+                                out.torque += r.cross(&f);
+                                pair_force += f_n;
+                            }
+                        }
+                    }
+                }
+                self.update_record(
+                    t,
+                    dt,
+                    ip,
+                    io,
+                    part.kind,
+                    body,
+                    touching,
+                    first_touch,
+                    pair_force,
+                    deepest,
+                );
+                if touching {
+                    out.touching.push((part.kind, io));
+                }
+            }
+        }
+        out
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn update_record(
+        &mut self,
+        t: f64,
+        dt: f64,
+        ip: usize,
+        io: usize,
+        kind: PartKind,
+        body: &BodyState,
+        touching: bool,
+        first_touch: Option<(Vector3<f64>, Vector3<f64>, f64)>,
+        force: f64,
+        depth: f64,
+    ) {
+        let slot = &mut self.active[ip][io];
+        match (slot.as_mut(), touching) {
+            (Some(a), true) => {
+                a.last_touch = t;
+                let r = &mut self.records[a.record];
+                r.peak_force = r.peak_force.max(force);
+                r.impulse += force * dt;
+                r.max_penetration = r.max_penetration.max(depth);
+            }
+            (Some(a), false) => {
+                if t - a.last_touch >= END_HOLD_S {
+                    self.records[a.record].t_end = Some(a.last_touch);
+                    *slot = None;
+                }
+            }
+            (None, true) => {
+                let (point, normal, v_n) = first_touch.expect("touching implies a contact point");
+                self.records.push(ContactRecord {
+                    obstacle: io,
+                    part: kind,
+                    t_start: t,
+                    t_end: None,
+                    point: point.into(),
+                    normal: normal.into(),
+                    speed: body.vel.norm(),
+                    normal_speed: v_n,
+                    peak_force: force,
+                    impulse: force * dt,
+                    max_penetration: depth,
+                });
+                *slot = Some(Active {
+                    record: self.records.len() - 1,
+                    v_in: v_n.max(MIN_APPROACH_SPEED),
+                    last_touch: t,
+                });
+            }
+            (None, false) => {}
+        }
+    }
+}

@@ -1,0 +1,511 @@
+//! Vehicle parameters, one TOML file per vehicle (see `vehicles/`). Every field carries its unit
+//! in its name or doc; the vehicle files cite a source for every number.
+
+use serde::Deserialize;
+
+/// A parameter outside its valid range: the dotted field path and what was expected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    /// Dotted path of the field, e.g. `body.mass_kg`.
+    pub field: String,
+    /// What was expected.
+    pub message: String,
+}
+
+impl ParamError {
+    fn new(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Self {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+}
+
+/// Rigid-body properties.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodyParams {
+    /// Mass (kg).
+    pub mass_kg: f64,
+    /// Moments of inertia about the body x, y, z axes through the center of mass (kg m²).
+    pub inertia_kgm2: [f64; 3],
+    /// Products of inertia Ixy, Ixz, Iyz (kg m²); zero for a symmetric airframe.
+    #[serde(default)]
+    pub inertia_products_kgm2: [f64; 3],
+    /// Half extents of the central body box, body frame (m).
+    pub half_extents_m: [f64; 3],
+}
+
+/// How the rotors are protected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Protection {
+    /// Bare propellers: each rotor is a thin disk that can strike obstacles.
+    Exposed,
+    /// A ring guard around each propeller.
+    Guard,
+}
+
+/// Spin direction of a rotor seen from above.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Spin {
+    /// Counter-clockwise: the reaction torque on the body is clockwise (negative z).
+    Ccw,
+    /// Clockwise: the reaction torque on the body is counter-clockwise (positive z).
+    Cw,
+}
+
+impl Spin {
+    /// +1 for counter-clockwise, -1 for clockwise.
+    pub fn sign(self) -> f64 {
+        match self {
+            Spin::Ccw => 1.0,
+            Spin::Cw => -1.0,
+        }
+    }
+}
+
+/// Rotor layout and protection.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RotorParams {
+    /// Hub positions in the body frame (m), four rotors.
+    pub positions_m: [[f64; 3]; 4],
+    /// Spin direction of each rotor.
+    pub spin: [Spin; 4],
+    /// Propeller radius (m).
+    pub radius_m: f64,
+    /// Exposed propellers or ring guards.
+    pub protection: Protection,
+    /// Thickness of the propeller disk collider (m), exposed rotors.
+    #[serde(default = "default_disk_thickness")]
+    pub disk_thickness_m: f64,
+    /// Radius of the guard ring's center line (m), guarded rotors.
+    #[serde(default)]
+    pub guard_radius_m: f64,
+    /// Radius of the guard ring's tube (m), guarded rotors.
+    #[serde(default)]
+    pub guard_tube_radius_m: f64,
+    /// Height of the guard ring above the hub plane (m).
+    #[serde(default)]
+    pub guard_height_m: f64,
+}
+
+fn default_disk_thickness() -> f64 {
+    0.004
+}
+
+/// Motor and propeller.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MotorParams {
+    /// Minimum thrust per rotor (N).
+    pub thrust_min_n: f64,
+    /// Maximum thrust per rotor (N).
+    pub thrust_max_n: f64,
+    /// First-order time constant from commanded to delivered thrust (s).
+    pub tau_s: f64,
+    /// Yaw reaction torque per newton of thrust (N m / N = m).
+    pub yaw_moment_per_thrust_m: f64,
+}
+
+/// The radio link between the ground computer and the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkParams {
+    /// Transport delay of commands, ground to vehicle (s).
+    pub command_delay_s: f64,
+}
+
+/// Aerodynamic drag on the body, in the body frame: `F = -(c1 * v + c2 * |v| * v)` per axis.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DragParams {
+    /// Linear coefficients per body axis (N per m/s).
+    pub linear_n_per_mps: [f64; 3],
+    /// Quadratic coefficients per body axis (N per (m/s)²).
+    #[serde(default)]
+    pub quadratic_n_per_mps2: [f64; 3],
+}
+
+/// Surface properties of one vehicle part.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Material {
+    /// Coefficient of restitution (0..1].
+    pub restitution: f64,
+    /// Coulomb friction coefficient.
+    pub friction: f64,
+}
+
+/// Compliant contact model of the vehicle's parts (see [`crate::contact`]).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactParams {
+    /// Hunt-Crossley stiffness `k` in `F = k δ^n (1 + α δ̇)` (N/m^n).
+    pub stiffness: f64,
+    /// Hunt-Crossley exponent `n` (1 for a linear spring, 1.5 for Hertz).
+    pub exponent: f64,
+    /// Penetration at which the compliant layer bottoms out and a rigid stop acts (m).
+    pub max_compression_m: f64,
+    /// Central body.
+    pub body: Material,
+    /// Rotor disks or guards.
+    pub rotor: Material,
+}
+
+/// What happens to an exposed rotor that touches something.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PropStrikeParams {
+    /// Fraction of thrust a struck rotor still delivers (0..1).
+    pub thrust_fraction: f64,
+    /// How long the loss lasts after the last touch (s).
+    pub duration_s: f64,
+}
+
+/// Inertial measurement unit.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImuParams {
+    /// Output rate of the on-board IMU data (Hz).
+    pub rate_hz: f64,
+    /// Latency from measurement to delivery to the flight computer (s).
+    #[serde(default)]
+    pub latency_s: f64,
+    /// Position of the IMU in the body frame (m).
+    #[serde(default)]
+    pub position_m: [f64; 3],
+    /// Accelerometer white-noise density (m/s²/√Hz).
+    pub accel_noise_density: f64,
+    /// Gyro white-noise density (rad/s/√Hz).
+    pub gyro_noise_density: f64,
+    /// Accelerometer range (m/s²), symmetric.
+    pub accel_range_mps2: f64,
+    /// Gyro range (rad/s), symmetric.
+    pub gyro_range_radps: f64,
+    /// Cut-off of the on-board accelerometer low-pass filter (Hz); 0 disables it.
+    #[serde(default)]
+    pub accel_lpf_hz: f64,
+    /// Cut-off of the on-board gyro low-pass filter (Hz); 0 disables it.
+    #[serde(default)]
+    pub gyro_lpf_hz: f64,
+}
+
+/// Motion capture (or any external pose source).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MocapParams {
+    /// Sample rate (Hz).
+    pub rate_hz: f64,
+    /// Latency from measurement to delivery (s).
+    pub latency_s: f64,
+    /// Position noise, standard deviation per axis (m).
+    pub position_noise_m: f64,
+    /// Velocity noise, standard deviation per axis (m/s).
+    pub velocity_noise_mps: f64,
+    /// Attitude noise, standard deviation of each rotation-vector component (rad).
+    pub attitude_noise_rad: f64,
+    /// Probability that a sample is lost (0..1).
+    #[serde(default)]
+    pub dropout_probability: f64,
+}
+
+/// Gains of the closed internal controller of a velocity-command vehicle.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InternalControllerParams {
+    /// Acceleration per m/s of velocity error, horizontal (1/s).
+    pub vel_kp_xy: f64,
+    /// Acceleration per m of integrated velocity error, horizontal (1/s²).
+    #[serde(default)]
+    pub vel_ki_xy: f64,
+    /// Acceleration per m/s of velocity error, vertical (1/s).
+    pub vel_kp_z: f64,
+    /// Largest tilt (degrees).
+    pub max_tilt_deg: f64,
+    /// Attitude stiffness: angular acceleration per radian (1/s²).
+    pub att_kp: f64,
+    /// Attitude damping: angular acceleration per rad/s (1/s).
+    pub att_kd: f64,
+    /// Yaw-rate tracking: angular acceleration per rad/s of yaw-rate error (1/s).
+    pub yaw_rate_kp: f64,
+    /// Rate at which the internal controller runs (Hz).
+    pub rate_hz: f64,
+}
+
+/// The command interface the vehicle offers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Interface {
+    /// Collective thrust and attitude targets to an on-board stack (Crazyflie).
+    LowLevel,
+    /// Velocity commands to a closed internal controller (Tello).
+    Velocity,
+}
+
+/// When a flight counts as crashed.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrashParams {
+    /// Hitting the ground faster than this is a crash (m/s).
+    pub ground_speed_mps: f64,
+    /// Lying on the ground tilted more than this is a crash (degrees).
+    pub ground_tilt_deg: f64,
+    /// Tilt past 90 degrees held this long is a crash (s).
+    pub inverted_hold_s: f64,
+}
+
+/// All physical parameters of a vehicle.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VehicleParams {
+    /// Vehicle name.
+    pub name: String,
+    /// Rigid body.
+    pub body: BodyParams,
+    /// Rotor layout.
+    pub rotors: RotorParams,
+    /// Motors.
+    pub motor: MotorParams,
+    /// Radio link.
+    pub link: LinkParams,
+    /// Drag.
+    pub drag: DragParams,
+    /// Contact model and materials.
+    pub contact: ContactParams,
+    /// Prop strike (exposed rotors).
+    pub prop_strike: PropStrikeParams,
+    /// IMU.
+    pub imu: ImuParams,
+    /// Motion capture.
+    pub mocap: MocapParams,
+    /// Command interface.
+    pub interface: Interface,
+    /// Internal controller, velocity-command vehicles only.
+    pub internal_controller: Option<InternalControllerParams>,
+    /// Crash criteria.
+    pub crash: CrashParams,
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            field,
+            format!("expected a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            field,
+            format!("expected a finite number >= 0, got {v}"),
+        ))
+    }
+}
+
+fn unit_interval(field: &str, v: f64, include_zero: bool) -> Result<(), ParamError> {
+    let ok = v.is_finite() && v <= 1.0 && if include_zero { v >= 0.0 } else { v > 0.0 };
+    if ok {
+        Ok(())
+    } else {
+        let lo = if include_zero { "[0" } else { "(0" };
+        Err(ParamError::new(
+            field,
+            format!("expected a number in {lo}, 1], got {v}"),
+        ))
+    }
+}
+
+impl VehicleParams {
+    /// Check every value against its valid range; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let b = &self.body;
+        positive("body.mass_kg", b.mass_kg)?;
+        for (i, &v) in b.inertia_kgm2.iter().enumerate() {
+            positive(&format!("body.inertia_kgm2[{i}]"), v)?;
+        }
+        for (i, &v) in b.half_extents_m.iter().enumerate() {
+            positive(&format!("body.half_extents_m[{i}]"), v)?;
+        }
+        let [ixx, iyy, izz] = b.inertia_kgm2;
+        if ixx + iyy < izz || ixx + izz < iyy || iyy + izz < ixx {
+            return Err(ParamError::new(
+                "body.inertia_kgm2",
+                "the moments must satisfy the triangle inequality (Ixx + Iyy >= Izz, ...)",
+            ));
+        }
+        let inertia = nalgebra::Matrix3::new(
+            ixx,
+            -b.inertia_products_kgm2[0],
+            -b.inertia_products_kgm2[1],
+            -b.inertia_products_kgm2[0],
+            iyy,
+            -b.inertia_products_kgm2[2],
+            -b.inertia_products_kgm2[1],
+            -b.inertia_products_kgm2[2],
+            izz,
+        );
+        if inertia.symmetric_eigenvalues().min() <= 0.0 {
+            return Err(ParamError::new(
+                "body.inertia_products_kgm2",
+                "the inertia tensor must be positive definite",
+            ));
+        }
+        let r = &self.rotors;
+        positive("rotors.radius_m", r.radius_m)?;
+        positive("rotors.disk_thickness_m", r.disk_thickness_m)?;
+        for (i, p) in r.positions_m.iter().enumerate() {
+            if p.iter().any(|x| !x.is_finite()) || (p[0] * p[0] + p[1] * p[1]).sqrt() < 1e-3 {
+                return Err(ParamError::new(
+                    format!("rotors.positions_m[{i}]"),
+                    "expected a finite position at least 1 mm from the z axis",
+                ));
+            }
+        }
+        if r.protection == Protection::Guard {
+            positive("rotors.guard_radius_m", r.guard_radius_m)?;
+            positive("rotors.guard_tube_radius_m", r.guard_tube_radius_m)?;
+            if r.guard_radius_m < r.radius_m {
+                return Err(ParamError::new(
+                    "rotors.guard_radius_m",
+                    format!(
+                        "the guard ({} m) must enclose the propeller ({} m)",
+                        r.guard_radius_m, r.radius_m
+                    ),
+                ));
+            }
+        }
+        let m = &self.motor;
+        non_negative("motor.thrust_min_n", m.thrust_min_n)?;
+        positive("motor.thrust_max_n", m.thrust_max_n)?;
+        if m.thrust_max_n <= m.thrust_min_n {
+            return Err(ParamError::new(
+                "motor.thrust_max_n",
+                "expected more than motor.thrust_min_n",
+            ));
+        }
+        if 4.0 * m.thrust_max_n <= b.mass_kg * crate::GRAVITY {
+            return Err(ParamError::new(
+                "motor.thrust_max_n",
+                format!(
+                    "four rotors at {} N cannot lift {} kg (need > {:.4} N each)",
+                    m.thrust_max_n,
+                    b.mass_kg,
+                    b.mass_kg * crate::GRAVITY / 4.0
+                ),
+            ));
+        }
+        non_negative("motor.tau_s", m.tau_s)?;
+        non_negative("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+        non_negative("link.command_delay_s", self.link.command_delay_s)?;
+        for i in 0..3 {
+            non_negative(
+                &format!("drag.linear_n_per_mps[{i}]"),
+                self.drag.linear_n_per_mps[i],
+            )?;
+            non_negative(
+                &format!("drag.quadratic_n_per_mps2[{i}]"),
+                self.drag.quadratic_n_per_mps2[i],
+            )?;
+        }
+        let c = &self.contact;
+        positive("contact.stiffness", c.stiffness)?;
+        if !(c.exponent.is_finite() && (1.0..=2.0).contains(&c.exponent)) {
+            return Err(ParamError::new(
+                "contact.exponent",
+                format!("expected 1 <= n <= 2, got {}", c.exponent),
+            ));
+        }
+        positive("contact.max_compression_m", c.max_compression_m)?;
+        for (name, mat) in [("body", c.body), ("rotor", c.rotor)] {
+            unit_interval(
+                &format!("contact.{name}.restitution"),
+                mat.restitution,
+                false,
+            )?;
+            non_negative(&format!("contact.{name}.friction"), mat.friction)?;
+        }
+        unit_interval(
+            "prop_strike.thrust_fraction",
+            self.prop_strike.thrust_fraction,
+            true,
+        )?;
+        non_negative("prop_strike.duration_s", self.prop_strike.duration_s)?;
+        let imu = &self.imu;
+        positive("imu.rate_hz", imu.rate_hz)?;
+        non_negative("imu.latency_s", imu.latency_s)?;
+        non_negative("imu.accel_noise_density", imu.accel_noise_density)?;
+        non_negative("imu.gyro_noise_density", imu.gyro_noise_density)?;
+        positive("imu.accel_range_mps2", imu.accel_range_mps2)?;
+        positive("imu.gyro_range_radps", imu.gyro_range_radps)?;
+        non_negative("imu.accel_lpf_hz", imu.accel_lpf_hz)?;
+        non_negative("imu.gyro_lpf_hz", imu.gyro_lpf_hz)?;
+        let mc = &self.mocap;
+        positive("mocap.rate_hz", mc.rate_hz)?;
+        non_negative("mocap.latency_s", mc.latency_s)?;
+        non_negative("mocap.position_noise_m", mc.position_noise_m)?;
+        non_negative("mocap.velocity_noise_mps", mc.velocity_noise_mps)?;
+        non_negative("mocap.attitude_noise_rad", mc.attitude_noise_rad)?;
+        unit_interval("mocap.dropout_probability", mc.dropout_probability, true)?;
+        if mc.dropout_probability >= 1.0 {
+            return Err(ParamError::new(
+                "mocap.dropout_probability",
+                "expected a number in [0, 1)",
+            ));
+        }
+        match (self.interface, &self.internal_controller) {
+            (Interface::Velocity, None) => {
+                return Err(ParamError::new(
+                    "internal_controller",
+                    "a velocity-command vehicle needs an [internal_controller] table",
+                ));
+            }
+            (Interface::Velocity, Some(ic)) => {
+                positive("internal_controller.vel_kp_xy", ic.vel_kp_xy)?;
+                non_negative("internal_controller.vel_ki_xy", ic.vel_ki_xy)?;
+                positive("internal_controller.vel_kp_z", ic.vel_kp_z)?;
+                positive("internal_controller.att_kp", ic.att_kp)?;
+                non_negative("internal_controller.att_kd", ic.att_kd)?;
+                positive("internal_controller.yaw_rate_kp", ic.yaw_rate_kp)?;
+                positive("internal_controller.rate_hz", ic.rate_hz)?;
+                if !(ic.max_tilt_deg > 0.0 && ic.max_tilt_deg < 90.0) {
+                    return Err(ParamError::new(
+                        "internal_controller.max_tilt_deg",
+                        "expected 0 < tilt < 90",
+                    ));
+                }
+            }
+            _ => {}
+        }
+        positive("crash.ground_speed_mps", self.crash.ground_speed_mps)?;
+        positive("crash.ground_tilt_deg", self.crash.ground_tilt_deg)?;
+        positive("crash.inverted_hold_s", self.crash.inverted_hold_s)?;
+        Ok(())
+    }
+
+    /// Hover thrust per rotor (N).
+    pub fn hover_thrust_per_rotor(&self) -> f64 {
+        self.body.mass_kg * crate::GRAVITY / 4.0
+    }
+
+    /// Distance from the center of mass to the farthest propeller tip or guard edge (m): the ε of
+    /// the paper's eq. (5).
+    pub fn epsilon(&self) -> f64 {
+        let outer = match self.rotors.protection {
+            Protection::Exposed => self.rotors.radius_m,
+            Protection::Guard => self.rotors.guard_radius_m + self.rotors.guard_tube_radius_m,
+        };
+        self.rotors
+            .positions_m
+            .iter()
+            .map(|p| (p[0] * p[0] + p[1] * p[1]).sqrt() + outer)
+            .fold(0.0, f64::max)
+    }
+}

@@ -1,0 +1,391 @@
+//! The rapier world: ground, obstacles and one vehicle, stepped at a fixed dt.
+//!
+//! rapier integrates the vehicle's rigid body (mass, full inertia, gyroscopic terms); the
+//! vehicle's colliders sit in the rapier world for queries but are excluded from rapier's own
+//! contact solver, because contact forces come from the compliant model of [`crate::contact`].
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rapier3d::glamx::{Mat3, Quat, Vec3};
+use rapier3d::prelude::*;
+
+use crate::contact::{ContactModel, ContactObstacle, ContactRecord, ContactWrench};
+use crate::params::{Material, VehicleParams};
+use crate::vehicle::{self, Part, PartKind, from_vec3, to_vec3};
+
+/// Shape and placement of an obstacle.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ObstacleKind {
+    /// The ground plane z = 0.
+    Ground,
+    /// A vertical cylinder standing on the ground.
+    Pole {
+        /// Base center x, y (m).
+        base: [f64; 2],
+        /// Radius (m).
+        radius: f64,
+        /// Height (m).
+        height: f64,
+    },
+    /// A box, yawed about the vertical axis.
+    Wall {
+        /// Center (m).
+        center: [f64; 3],
+        /// Full size along its own x, y, z (m).
+        size: [f64; 3],
+        /// Yaw about z (rad).
+        yaw: f64,
+    },
+}
+
+/// An obstacle: name, shape, material.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObstacleSpec {
+    /// Name used in outputs.
+    pub name: String,
+    /// Shape and placement.
+    pub kind: ObstacleKind,
+    /// Surface properties.
+    pub material: Material,
+}
+
+impl ObstacleSpec {
+    /// The collider shape and its pose in the world.
+    pub fn shape_and_pose(&self) -> (SharedShape, Pose) {
+        match &self.kind {
+            ObstacleKind::Ground => (SharedShape::halfspace(Vec3::Z), Pose::IDENTITY),
+            ObstacleKind::Pole {
+                base,
+                radius,
+                height,
+            } => (
+                SharedShape::cylinder((*height / 2.0) as f32, *radius as f32),
+                Pose::from_parts(
+                    Vec3::new(base[0] as f32, base[1] as f32, (*height / 2.0) as f32),
+                    Quat::from_rotation_x(std::f32::consts::FRAC_PI_2),
+                ),
+            ),
+            ObstacleKind::Wall { center, size, yaw } => (
+                SharedShape::cuboid(
+                    (size[0] / 2.0) as f32,
+                    (size[1] / 2.0) as f32,
+                    (size[2] / 2.0) as f32,
+                ),
+                Pose::from_parts(
+                    Vec3::new(center[0] as f32, center[1] as f32, center[2] as f32),
+                    Quat::from_rotation_z(*yaw as f32),
+                ),
+            ),
+        }
+    }
+
+    /// Signed distance from a point to the obstacle's surface (m), negative inside.
+    pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
+        let (shape, pose) = self.shape_and_pose();
+        let proj = shape.project_point(&pose, to_vec3(p), false);
+        let d = (from_vec3(proj.point) - p).norm();
+        if proj.is_inside { -d } else { d }
+    }
+}
+
+/// The true state of the vehicle at the end of a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrueState {
+    /// Time (s).
+    pub t: f64,
+    /// Center of mass, world (m).
+    pub pos_world: Vector3<f64>,
+    /// Velocity, world (m/s).
+    pub vel_world: Vector3<f64>,
+    /// Attitude, body to world.
+    pub q_world_body: UnitQuaternion<f64>,
+    /// Angular velocity, body frame (rad/s).
+    pub omega_body: Vector3<f64>,
+    /// Acceleration of the center of mass over the last step, world (m/s²).
+    pub accel_world: Vector3<f64>,
+    /// Angular acceleration over the last step, body frame (rad/s²).
+    pub alpha_body: Vector3<f64>,
+}
+
+/// What one step produced besides the new state.
+#[derive(Debug, Clone, Default)]
+pub struct StepOutput {
+    /// The contact wrench applied in this step.
+    pub contact: ContactWrench,
+}
+
+struct Obstacle {
+    spec: ObstacleSpec,
+    shape: SharedShape,
+    pose: Pose,
+    /// Coarse test region: the obstacle's AABB grown by the vehicle's bounding radius.
+    reach: Option<parry3d::bounding_volume::Aabb>,
+}
+
+/// The simulated world.
+pub struct World {
+    phys: PhysicsWorld,
+    body: RigidBodyHandle,
+    params: VehicleParams,
+    parts: Vec<Part>,
+    inertia_body: Matrix3<f64>,
+    inv_inertia_body: Matrix3<f64>,
+    obstacles: Vec<Obstacle>,
+    contacts: ContactModel,
+    bounding_radius: f64,
+    dt: f64,
+    tick: u64,
+    state: TrueState,
+}
+
+/// How far ahead of a touch the contact geometry is computed (m).
+const PREDICTION_M: f64 = 0.02;
+
+impl World {
+    /// A world with the ground, `obstacles`, and the vehicle at `pos` with attitude `q` and
+    /// velocity `vel`, stepped at `dt`. The ground's material is `ground`.
+    pub fn new(
+        params: &VehicleParams,
+        ground: Material,
+        obstacles: &[ObstacleSpec],
+        pos: Vector3<f64>,
+        q: UnitQuaternion<f64>,
+        vel: Vector3<f64>,
+        dt: f64,
+    ) -> Self {
+        let mut phys = PhysicsWorld::new();
+        phys.gravity = Vector::new(0.0, 0.0, -crate::GRAVITY as f32);
+        phys.integration_parameters.dt = dt as f32;
+        phys.integration_parameters.contact_recycling = false;
+
+        let inertia_body = vehicle::inertia_matrix(params);
+        let m = inertia_body.cast::<f32>();
+        let mat = Mat3::from_cols(
+            Vec3::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
+            Vec3::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]),
+            Vec3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]),
+        );
+        let mprops =
+            MassProperties::with_inertia_matrix(Vec3::ZERO, params.body.mass_kg as f32, mat);
+        let qf: Quat = q.cast::<f32>().into();
+        let body = phys.bodies.insert(
+            RigidBodyBuilder::dynamic()
+                .pose(Pose::from_parts(to_vec3(&pos), qf))
+                .linvel(to_vec3(&vel))
+                .additional_mass_properties(mprops)
+                .can_sleep(false),
+        );
+        let parts = vehicle::build_parts(params);
+        let no_contacts =
+            InteractionGroups::new(Group::GROUP_1, Group::NONE, InteractionTestMode::And);
+        for part in &parts {
+            let prims: Vec<(Pose, SharedShape)> = part
+                .primitives
+                .iter()
+                .map(|p| (p.pose_body, p.shape.clone()))
+                .collect();
+            phys.colliders.insert_with_parent(
+                ColliderBuilder::new(SharedShape::compound(prims))
+                    .density(0.0)
+                    .collision_groups(no_contacts),
+                body,
+                &mut phys.bodies,
+            );
+        }
+
+        let bounding_radius = vehicle::bounding_radius(params);
+        let mut all = vec![ObstacleSpec {
+            name: "ground".into(),
+            kind: ObstacleKind::Ground,
+            material: ground,
+        }];
+        all.extend(obstacles.iter().cloned());
+        let obstacles: Vec<Obstacle> = all
+            .into_iter()
+            .map(|spec| {
+                let (shape, pose) = spec.shape_and_pose();
+                phys.colliders
+                    .insert(ColliderBuilder::new(shape.clone()).position(pose));
+                let reach = match spec.kind {
+                    ObstacleKind::Ground => None,
+                    _ => {
+                        use parry3d::bounding_volume::BoundingVolume;
+                        Some(
+                            shape
+                                .compute_aabb(&pose)
+                                .loosened((bounding_radius + 2.0 * PREDICTION_M) as f32),
+                        )
+                    }
+                };
+                Obstacle {
+                    spec,
+                    shape,
+                    pose,
+                    reach,
+                }
+            })
+            .collect();
+        let contacts = ContactModel::new(params.contact, &parts, obstacles.len(), PREDICTION_M);
+        let inv_inertia_body = inertia_body
+            .try_inverse()
+            .expect("validated inertia is invertible");
+        let mut w = Self {
+            phys,
+            body,
+            params: params.clone(),
+            parts,
+            inertia_body,
+            inv_inertia_body,
+            obstacles,
+            contacts,
+            bounding_radius,
+            dt,
+            tick: 0,
+            state: TrueState {
+                t: 0.0,
+                pos_world: pos,
+                vel_world: vel,
+                q_world_body: q,
+                omega_body: Vector3::zeros(),
+                accel_world: Vector3::zeros(),
+                alpha_body: Vector3::zeros(),
+            },
+        };
+        w.state = w.read_state(Vector3::zeros(), Vector3::zeros());
+        w
+    }
+
+    fn read_state(&self, accel_world: Vector3<f64>, alpha_body: Vector3<f64>) -> TrueState {
+        let rb = &self.phys.bodies[self.body];
+        let q: UnitQuaternion<f32> = (*rb.rotation()).into();
+        let q = q.cast::<f64>();
+        let omega_world = from_vec3(rb.angvel());
+        TrueState {
+            t: self.tick as f64 * self.dt,
+            pos_world: from_vec3(rb.translation()),
+            vel_world: from_vec3(rb.linvel()),
+            q_world_body: q,
+            omega_body: q.inverse() * omega_world,
+            accel_world,
+            alpha_body,
+        }
+    }
+
+    /// Advance one step with the delivered rotor thrusts (N) in a wind of `wind_world` (m/s).
+    pub fn step(&mut self, thrusts: &[f64; 4], wind_world: &Vector3<f64>) -> StepOutput {
+        let s = self.state;
+        let r = s.q_world_body.to_rotation_matrix();
+        let inv_inertia_world = r.matrix() * self.inv_inertia_body * r.matrix().transpose();
+        let pose = *self.phys.bodies[self.body].position();
+        let body_state = crate::contact::BodyState {
+            pose,
+            com: s.pos_world,
+            vel: s.vel_world,
+            omega: s.q_world_body * s.omega_body,
+            mass: self.params.body.mass_kg,
+            inv_inertia_world,
+        };
+        let reach = self.bounding_radius + PREDICTION_M;
+        let obstacles: Vec<ContactObstacle<'_>> = self
+            .obstacles
+            .iter()
+            .map(|o| ContactObstacle {
+                shape: &*o.shape.0,
+                pose: &o.pose,
+                material: o.spec.material,
+                near: match &o.reach {
+                    None => s.pos_world.z < reach,
+                    Some(aabb) => aabb.contains_local_point(to_vec3(&s.pos_world)),
+                },
+            })
+            .collect();
+        let contact = self
+            .contacts
+            .compute(s.t, self.dt, &body_state, &self.parts, &obstacles);
+
+        let (f_rotor, tau_rotor) = vehicle::rotor_wrench(&self.params, thrusts);
+        let v_air_body = s.q_world_body.inverse() * (s.vel_world - wind_world);
+        let f_drag = vehicle::drag_body(&self.params, &v_air_body);
+        let force = s.q_world_body * (f_rotor + f_drag) + contact.force;
+        let torque = s.q_world_body * tau_rotor + contact.torque;
+
+        let rb = &mut self.phys.bodies[self.body];
+        rb.reset_forces(false);
+        rb.reset_torques(false);
+        rb.add_force(to_vec3(&force), true);
+        rb.add_torque(to_vec3(&torque), true);
+        self.phys.step();
+        self.tick += 1;
+
+        let v_new = from_vec3(self.phys.bodies[self.body].linvel());
+        let w_new = from_vec3(self.phys.bodies[self.body].angvel());
+        let accel = (v_new - s.vel_world) / self.dt;
+        let q_new = {
+            let q: UnitQuaternion<f32> = (*self.phys.bodies[self.body].rotation()).into();
+            q.cast::<f64>()
+        };
+        let alpha_body = q_new.inverse() * ((w_new - s.q_world_body * s.omega_body) / self.dt);
+        self.state = self.read_state(accel, alpha_body);
+        StepOutput { contact }
+    }
+
+    /// The true state after the last step.
+    pub fn state(&self) -> &TrueState {
+        &self.state
+    }
+
+    /// Steps taken so far.
+    pub fn tick(&self) -> u64 {
+        self.tick
+    }
+
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Every contact so far.
+    pub fn contacts(&self) -> &[ContactRecord] {
+        self.contacts.records()
+    }
+
+    /// Obstacle `i` (0 is the ground).
+    pub fn obstacle(&self, i: usize) -> &ObstacleSpec {
+        &self.obstacles[i].spec
+    }
+
+    /// Number of obstacles including the ground.
+    pub fn obstacle_count(&self) -> usize {
+        self.obstacles.len()
+    }
+
+    /// The vehicle's parts.
+    pub fn parts(&self) -> &[Part] {
+        &self.parts
+    }
+
+    /// The vehicle's parameters.
+    pub fn params(&self) -> &VehicleParams {
+        &self.params
+    }
+
+    /// The inertia tensor in the body frame.
+    pub fn inertia_body(&self) -> &Matrix3<f64> {
+        &self.inertia_body
+    }
+
+    /// Whether part `kind` touches anything in the last step's contact wrench.
+    pub fn touching(out: &StepOutput, kind: PartKind) -> bool {
+        out.contact.touching.iter().any(|(k, _)| *k == kind)
+    }
+
+    /// The bare rapier world, for benchmarking: step it with a constant body-frame wrench.
+    pub fn bare_step(&mut self, force_body: &Vector3<f64>, torque_body: &Vector3<f64>) {
+        let rb = &mut self.phys.bodies[self.body];
+        let q = *rb.rotation();
+        rb.reset_forces(false);
+        rb.reset_torques(false);
+        rb.add_force(q * to_vec3(force_body), true);
+        rb.add_torque(q * to_vec3(torque_body), true);
+        self.phys.step();
+    }
+}

@@ -1,0 +1,84 @@
+//! `fcr bench`: the cost of the full closed-loop step against the bare rapier step of the same
+//! world, measured in one process.
+
+use std::time::Instant;
+
+use fcr_sim::World;
+use nalgebra::{UnitQuaternion, Vector3};
+use serde::Serialize;
+
+use crate::closed_loop::{NoObserver, run};
+use crate::config::Scenario;
+
+/// Benchmark results.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    /// Scenario name.
+    pub scenario: String,
+    /// Physics rate (Hz).
+    pub physics_hz: f64,
+    /// Steps timed for each measurement.
+    pub steps: u64,
+    /// Bare rapier step of the scenario's world, body pushed by a constant wrench (µs).
+    pub rapier_step_us: f64,
+    /// Full closed-loop step: sensors, stack, link, motors, contact model, rapier, monitor (µs).
+    pub full_step_us: f64,
+    /// `full_step_us / rapier_step_us`.
+    pub ratio: f64,
+    /// Full closed-loop steps per second of wall time.
+    pub steps_per_second: f64,
+    /// Simulated seconds per wall-clock second.
+    pub real_time_factor: f64,
+}
+
+/// Time `min_steps` or more steps of each kind, repeating whole runs for the full loop.
+pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
+    let p = &sc.vehicle.params;
+    let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
+    // Warm-up and timing of the bare world: rapier with the same colliders, hover wrench.
+    let hover = Vector3::new(0.0, 0.0, p.body.mass_kg * fcr_sim::GRAVITY);
+    let bare = |n: u64| {
+        let mut w = World::new(
+            p,
+            sc.ground,
+            &sc.obstacles,
+            sc.start.position,
+            q0,
+            sc.start.velocity,
+            sc.dt(),
+        );
+        let t0 = Instant::now();
+        for _ in 0..n {
+            w.bare_step(&hover, &Vector3::zeros());
+        }
+        t0.elapsed().as_secs_f64()
+    };
+    bare(min_steps / 10 + 1);
+    let bare_s = bare(min_steps);
+
+    let full = |n: u64| {
+        let t0 = Instant::now();
+        let mut done = 0;
+        let mut seed = sc.seed;
+        while done < n {
+            done += run(sc, seed, &mut NoObserver).steps.max(1);
+            seed += 1;
+        }
+        (t0.elapsed().as_secs_f64(), done)
+    };
+    full(1);
+    let (full_s, full_steps) = full(min_steps);
+    let rapier_step_us = bare_s / min_steps as f64 * 1e6;
+    let full_step_us = full_s / full_steps as f64 * 1e6;
+    let steps_per_second = 1e6 / full_step_us;
+    BenchReport {
+        scenario: sc.name.clone(),
+        physics_hz: sc.physics_hz,
+        steps: min_steps,
+        rapier_step_us,
+        full_step_us,
+        ratio: full_step_us / rapier_step_us,
+        steps_per_second,
+        real_time_factor: steps_per_second / sc.physics_hz,
+    }
+}

@@ -1,0 +1,295 @@
+//! The closed loop, one physics step per tick, in the order of the Crazyflie stabilizer loop:
+//! sensors due -> off-board stack at its rate -> radio link -> on-board stack at its rates ->
+//! motors -> physics -> ground truth.
+
+use fcr_controllers::messages::{
+    AttitudeTarget, ImuSample, LinkCommand, MocapSample, Setpoint, VelocityTarget,
+};
+use fcr_controllers::rate::due;
+use fcr_controllers::stack::{OffboardStack, OnboardStack, OnboardTelemetry};
+use fcr_sim::World;
+use fcr_sim::contact::ContactRecord;
+use fcr_sim::delay::{DelayLine, ticks};
+use fcr_sim::internal::InternalController;
+use fcr_sim::motor::Motors;
+use fcr_sim::params::Interface;
+use fcr_sim::rng::{Stream, stream};
+use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
+use fcr_sim::vehicle::PartKind;
+use fcr_sim::world::{StepOutput, TrueState};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::config::Scenario;
+use crate::outcome::{Monitor, Outcome, collision, r6};
+
+/// A message on the radio link from the ground computer to the vehicle.
+#[derive(Debug, Clone, Copy)]
+enum Uplink {
+    Command(LinkCommand),
+    Pose(MocapSample),
+}
+
+/// Everything an observer may look at after one tick.
+pub struct TickView<'a> {
+    /// Tick index (the step that just ended is `tick`; its end time is `state.t`).
+    pub tick: u64,
+    /// True state at the end of the step.
+    pub state: &'a TrueState,
+    /// The mission's current setpoint.
+    pub setpoint: Option<&'a Setpoint>,
+    /// The last attitude target the vehicle received (low-level vehicles).
+    pub attitude_target: Option<&'a AttitudeTarget>,
+    /// The last velocity target the vehicle received (velocity-command vehicles).
+    pub velocity_target: Option<&'a VelocityTarget>,
+    /// On-board stack telemetry (low-level vehicles).
+    pub onboard: Option<&'a OnboardTelemetry>,
+    /// Rotor thrust commands after clamping (N).
+    pub rotor_commands: [f64; 4],
+    /// Delivered rotor thrusts in this step (N).
+    pub rotor_thrusts: [f64; 4],
+    /// Contact wrench of this step.
+    pub step: &'a StepOutput,
+    /// Every contact record so far.
+    pub contacts: &'a [ContactRecord],
+    /// IMU samples delivered to the flight computer in this tick.
+    pub imu: &'a [ImuReading],
+}
+
+/// Receives every tick of a run (Rerun, flight logs, tests).
+pub trait Observer {
+    /// Called once before the first tick.
+    fn on_start(&mut self, _scenario: &Scenario, _world: &World, _seed: u64) {}
+    /// Called after every tick.
+    fn on_tick(&mut self, _view: &TickView<'_>) {}
+    /// Called once at the end.
+    fn on_end(&mut self, _outcome: &Outcome) {}
+}
+
+/// An observer that does nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+fn imu_msg(r: &ImuReading) -> ImuSample {
+    ImuSample {
+        t: r.t,
+        accel_body: r.accel_body,
+        gyro_body: r.gyro_body,
+    }
+}
+
+fn mocap_msg(r: &MocapReading) -> MocapSample {
+    MocapSample {
+        t: r.t,
+        pos_world: r.pos_world,
+        vel_world: r.vel_world,
+        q_world_body: r.q_world_body,
+    }
+}
+
+/// The vehicle side of the link.
+enum OnVehicle {
+    LowLevel(Box<OnboardStack>),
+    Velocity {
+        internal: InternalController,
+        target: VelocityTarget,
+    },
+}
+
+/// Fly the scenario once with `seed`, reporting every tick to `observer`.
+pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
+    let dt = sc.dt();
+    let hz = sc.physics_hz;
+    let v = &sc.vehicle;
+    let p = &v.params;
+    let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
+    let mut world = World::new(
+        p,
+        sc.ground,
+        &sc.obstacles,
+        sc.start.position,
+        q0,
+        sc.start.velocity,
+        dt,
+    );
+    let mut motors = Motors::new(
+        p.motor,
+        p.prop_strike.thrust_fraction,
+        p.prop_strike.duration_s,
+        dt,
+        p.hover_thrust_per_rotor(),
+    );
+    let mut imu = Imu::new(p.imu, dt, stream(seed, Stream::Imu));
+    let mut mocap = Mocap::new(p.mocap, dt, stream(seed, Stream::Mocap));
+    let mut uplink: DelayLine<Uplink> = DelayLine::new(ticks(p.link.command_delay_s, dt));
+    let rates = v.stack.rates;
+
+    // The vehicle was flying before the run starts: the on-board side holds a level hover.
+    let (mut offboard, mut on_vehicle) = match p.interface {
+        Interface::LowLevel => {
+            let mut onboard = OnboardStack::new(&v.stack, v.airframe()).expect("validated stack");
+            onboard.on_command(&AttitudeTarget {
+                thrust_acc: fcr_controllers::GRAVITY,
+                q_world_body: q0,
+            });
+            (
+                OffboardStack::attitude(&v.stack, sc.mission.clone()).expect("validated stack"),
+                OnVehicle::LowLevel(Box::new(onboard)),
+            )
+        }
+        Interface::Velocity => (
+            OffboardStack::velocity(&v.stack, sc.mission.clone()).expect("validated stack"),
+            OnVehicle::Velocity {
+                internal: InternalController::new(p).expect("validated internal controller"),
+                target: VelocityTarget {
+                    vel_world: Vector3::zeros(),
+                    yaw_rate: 0.0,
+                },
+            },
+        ),
+    };
+    let mut last_attitude_target: Option<AttitudeTarget> = None;
+    let mut monitor = Monitor::new(
+        p.crash,
+        sc.mission.goal,
+        sc.mission.goal_tolerance,
+        sc.goal_hold_s,
+    );
+    observer.on_start(sc, &world, seed);
+    imu.sense(0, world.state());
+    mocap.sense(0, world.state());
+
+    let mut imu_batch: Vec<ImuReading> = Vec::with_capacity(4);
+    let steps = sc.steps();
+    let mut k = 0;
+    while k < steps {
+        let t = k as f64 * dt;
+        // 1. Sensor samples that are due.
+        imu_batch.clear();
+        while let Some(r) = imu.deliver(k) {
+            if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
+                onboard.on_imu(&imu_msg(&r));
+            }
+            imu_batch.push(r);
+        }
+        while let Some(r) = mocap.deliver(k) {
+            let m = mocap_msg(&r);
+            offboard.on_mocap(&m);
+            if matches!(on_vehicle, OnVehicle::LowLevel(_)) {
+                uplink.push(k, Uplink::Pose(m));
+            }
+        }
+        // 2. The ground computer at its rate.
+        if due(k, hz, rates.offboard_hz) {
+            if let Some(cmd) = offboard.step() {
+                uplink.push(k, Uplink::Command(cmd));
+            }
+        }
+        // 3. The radio link delivers what is due.
+        while let Some(msg) = uplink.pop_due(k) {
+            match (&mut on_vehicle, msg) {
+                (OnVehicle::LowLevel(onboard), Uplink::Pose(m)) => onboard.on_mocap(&m),
+                (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Attitude(a))) => {
+                    onboard.on_command(&a);
+                    last_attitude_target = Some(a);
+                }
+                (
+                    OnVehicle::Velocity { target, .. },
+                    Uplink::Command(LinkCommand::Velocity(vt)),
+                ) => *target = vt,
+                _ => {}
+            }
+        }
+        // 4. The vehicle's own loops.
+        match &mut on_vehicle {
+            OnVehicle::LowLevel(onboard) => {
+                if due(k, hz, rates.attitude_hz) {
+                    onboard.attitude_step();
+                }
+                if due(k, hz, rates.rate_hz) {
+                    motors.command(&onboard.rate_step(t).0);
+                }
+            }
+            OnVehicle::Velocity { internal, target } => {
+                let rate = internal.rate_hz();
+                if due(k, hz, rate) {
+                    let cmd = internal.update(
+                        &target.vel_world,
+                        target.yaw_rate,
+                        world.state(),
+                        1.0 / rate,
+                    );
+                    motors.command(&cmd);
+                }
+            }
+        }
+        // 5. Motors and physics.
+        let thrusts = motors.step(t + dt);
+        let out = world.step(&thrusts, &sc.wind);
+        k += 1;
+        // 6. Prop strikes.
+        let mut on_ground = false;
+        for (part, obstacle) in &out.contact.touching {
+            if let PartKind::Rotor(i) = part {
+                motors.strike(*i, t);
+            }
+            on_ground |= *obstacle == 0;
+        }
+        // 7. Sensors sense the new state.
+        let state = *world.state();
+        imu.sense(k, &state);
+        mocap.sense(k, &state);
+        // 8. Ground truth and observers.
+        monitor.update(&state, world.contacts(), on_ground);
+        let (onboard_tel, vel_target) = match &on_vehicle {
+            OnVehicle::LowLevel(o) => (Some(o.telemetry()), None),
+            OnVehicle::Velocity { target, .. } => (None, Some(target)),
+        };
+        observer.on_tick(&TickView {
+            tick: k,
+            state: &state,
+            setpoint: offboard.setpoint(),
+            attitude_target: last_attitude_target.as_ref(),
+            velocity_target: vel_target,
+            onboard: onboard_tel,
+            rotor_commands: motors.commands(),
+            rotor_thrusts: thrusts,
+            step: &out,
+            contacts: world.contacts(),
+            imu: &imu_batch,
+        });
+        if monitor.crash.is_some() || (sc.stop_at_goal && monitor.reached_at.is_some()) {
+            break;
+        }
+    }
+
+    let state = *world.state();
+    let collisions = world
+        .contacts()
+        .iter()
+        .filter(|c| c.obstacle != 0)
+        .map(|c| collision(c, &world.obstacle(c.obstacle).name))
+        .collect();
+    let ground_contacts = world.contacts().iter().filter(|c| c.obstacle == 0).count();
+    let outcome = Outcome {
+        scenario: sc.name.clone(),
+        vehicle: p.name.clone(),
+        seed,
+        survived: monitor.crash.is_none(),
+        reached_goal: monitor.reached_at.is_some(),
+        time_to_goal_s: monitor.reached_at.map(r6),
+        flight_time_s: r6(state.t),
+        crash_reason: monitor.crash.as_ref().map(|c| c.0.clone()),
+        crash_time_s: monitor.crash.as_ref().map(|c| r6(c.1)),
+        collisions,
+        ground_contacts,
+        final_position_m: [
+            r6(state.pos_world.x),
+            r6(state.pos_world.y),
+            r6(state.pos_world.z),
+        ],
+        max_tilt_deg: r6(monitor.max_tilt.to_degrees()),
+        steps: k,
+    };
+    observer.on_end(&outcome);
+    outcome
+}

@@ -1,0 +1,498 @@
+//! Scenario files (`scenarios/*.toml`): vehicle, start, mission, obstacles, duration, physics
+//! rate, seed.
+
+use std::path::{Path, PathBuf};
+
+use fcr_controllers::mission::MissionSpec;
+use fcr_sim::params::Material;
+use fcr_sim::{ObstacleKind, ObstacleSpec};
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+use super::vehicle_file::{Vehicle, load_vehicle};
+use crate::error::InputError;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ScenarioToml {
+    name: Option<String>,
+    #[serde(default)]
+    description: String,
+    vehicle: String,
+    #[serde(default)]
+    seed: u64,
+    duration_s: f64,
+    #[serde(default = "default_physics_hz")]
+    physics_hz: f64,
+    start: StartToml,
+    mission: MissionToml,
+    ground: Option<MaterialToml>,
+    #[serde(default)]
+    obstacles: Vec<ObstacleToml>,
+    wind: Option<WindToml>,
+}
+
+fn default_physics_hz() -> f64 {
+    1000.0
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StartToml {
+    position_m: [f64; 3],
+    #[serde(default)]
+    yaw_deg: f64,
+    #[serde(default)]
+    velocity_mps: [f64; 3],
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MissionToml {
+    goal_m: [f64; 3],
+    #[serde(default)]
+    waypoints_m: Vec<[f64; 3]>,
+    cruise_speed_mps: f64,
+    #[serde(default = "default_accel")]
+    max_accel_mps2: f64,
+    #[serde(default = "default_lead")]
+    max_lead_m: f64,
+    #[serde(default = "default_tolerance")]
+    goal_tolerance_m: f64,
+    #[serde(default = "default_hold")]
+    goal_hold_s: f64,
+    #[serde(default = "default_true")]
+    stop_at_goal: bool,
+    yaw_deg: Option<f64>,
+}
+
+fn default_accel() -> f64 {
+    1.0
+}
+fn default_lead() -> f64 {
+    0.5
+}
+fn default_tolerance() -> f64 {
+    0.1
+}
+fn default_hold() -> f64 {
+    1.0
+}
+fn default_true() -> bool {
+    true
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MaterialToml {
+    restitution: f64,
+    friction: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WindToml {
+    velocity_mps: [f64; 3],
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+enum ObstacleType {
+    Pole,
+    Wall,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ObstacleToml {
+    #[serde(rename = "type")]
+    kind: ObstacleType,
+    name: Option<String>,
+    base_m: Option<[f64; 2]>,
+    radius_m: Option<f64>,
+    height_m: Option<f64>,
+    center_m: Option<[f64; 3]>,
+    size_m: Option<[f64; 3]>,
+    yaw_deg: Option<f64>,
+    #[serde(default = "default_obstacle_restitution")]
+    restitution: f64,
+    #[serde(default = "default_obstacle_friction")]
+    friction: f64,
+}
+
+fn default_obstacle_restitution() -> f64 {
+    1.0
+}
+fn default_obstacle_friction() -> f64 {
+    0.5
+}
+
+/// Where and how the vehicle starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// Position of the center of mass (m, world).
+    pub position: Vector3<f64>,
+    /// Heading (rad).
+    pub yaw: f64,
+    /// Initial velocity (m/s, world).
+    pub velocity: Vector3<f64>,
+}
+
+/// A loaded and validated scenario.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// Name used in outputs (the `name` field, or the file stem).
+    pub name: String,
+    /// One line about the scenario.
+    pub description: String,
+    /// The vehicle.
+    pub vehicle: Vehicle,
+    /// Default seed.
+    pub seed: u64,
+    /// Longest flight (s).
+    pub duration_s: f64,
+    /// Physics rate (Hz).
+    pub physics_hz: f64,
+    /// Start.
+    pub start: Start,
+    /// Mission.
+    pub mission: MissionSpec,
+    /// Hold the goal this long to count it reached (s).
+    pub goal_hold_s: f64,
+    /// End the run once the goal is reached and held.
+    pub stop_at_goal: bool,
+    /// Obstacles (without the ground).
+    pub obstacles: Vec<ObstacleSpec>,
+    /// The ground's material.
+    pub ground: Material,
+    /// Constant wind (m/s, world).
+    pub wind: Vector3<f64>,
+}
+
+impl Scenario {
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        1.0 / self.physics_hz
+    }
+
+    /// Number of physics steps in the longest flight.
+    pub fn steps(&self) -> u64 {
+        (self.duration_s * self.physics_hz).round() as u64
+    }
+}
+
+/// Load and validate a scenario file and its vehicle.
+pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
+    let text = super::read(path, "scenario")?;
+    parse_scenario(path, &text)
+}
+
+/// Parse and validate scenario TOML `text` that came from `path`.
+pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
+    let t: ScenarioToml = super::from_toml(path, text)?;
+    let err = |field: &str, msg: String| InputError::field(path, text, field, msg);
+    let finite_pos = |field: &str, v: f64| -> Result<(), InputError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(err(field, format!("expected a finite number > 0, got {v}")))
+        }
+    };
+    let finite3 = |field: &str, v: &[f64]| -> Result<(), InputError> {
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(i) => Err(err(
+                &format!("{field}[{i}]"),
+                "expected a finite number".into(),
+            )),
+            None => Ok(()),
+        }
+    };
+
+    let vehicle_path = path.parent().unwrap_or(Path::new(".")).join(&t.vehicle);
+    if !vehicle_path.is_file() {
+        return Err(err(
+            "vehicle",
+            format!(
+                "vehicle file `{}` not found (the path is relative to the scenario file)",
+                vehicle_path.display()
+            ),
+        ));
+    }
+    let vehicle = load_vehicle(&vehicle_path)?;
+
+    finite_pos("duration_s", t.duration_s)?;
+    if t.duration_s > 86_400.0 {
+        return Err(err(
+            "duration_s",
+            format!("expected at most 86400 s, got {}", t.duration_s),
+        ));
+    }
+    if !(t.physics_hz.is_finite() && (50.0..=100_000.0).contains(&t.physics_hz)) {
+        return Err(err(
+            "physics_hz",
+            format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
+        ));
+    }
+    for (field, rate) in vehicle.rates() {
+        let ratio = t.physics_hz / rate;
+        if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
+            return Err(vehicle.error(
+                field,
+                format!(
+                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}",
+                    t.physics_hz,
+                    path.display()
+                ),
+            ));
+        }
+    }
+
+    finite3("start.position_m", &t.start.position_m)?;
+    finite3("start.velocity_mps", &t.start.velocity_mps)?;
+    if !t.start.yaw_deg.is_finite() {
+        return Err(err("start.yaw_deg", "expected a finite number".into()));
+    }
+    let m = &t.mission;
+    finite3("mission.goal_m", &m.goal_m)?;
+    for (i, w) in m.waypoints_m.iter().enumerate() {
+        finite3(&format!("mission.waypoints_m[{i}]"), w)?;
+    }
+    finite_pos("mission.cruise_speed_mps", m.cruise_speed_mps)?;
+    finite_pos("mission.max_accel_mps2", m.max_accel_mps2)?;
+    finite_pos("mission.max_lead_m", m.max_lead_m)?;
+    finite_pos("mission.goal_tolerance_m", m.goal_tolerance_m)?;
+    if !(m.goal_hold_s.is_finite() && m.goal_hold_s >= 0.0) {
+        return Err(err(
+            "mission.goal_hold_s",
+            format!("expected a finite number >= 0, got {}", m.goal_hold_s),
+        ));
+    }
+
+    let ground = match &t.ground {
+        Some(g) => material(&err, "ground", g.restitution, g.friction)?,
+        None => Material {
+            restitution: 0.5,
+            friction: 0.8,
+        },
+    };
+
+    let mut obstacles = Vec::with_capacity(t.obstacles.len());
+    for (i, o) in t.obstacles.iter().enumerate() {
+        obstacles.push(obstacle(&err, i, o)?);
+    }
+    for (i, a) in obstacles.iter().enumerate() {
+        if obstacles[..i].iter().any(|b| b.name == a.name) {
+            return Err(err(
+                &format!("obstacles[{i}].name"),
+                format!("the name `{}` is used twice", a.name),
+            ));
+        }
+    }
+
+    // Start, waypoints and goal must leave room for the vehicle.
+    let clearance = fcr_sim::vehicle::bounding_radius(&vehicle.params);
+    let mut points = vec![("start.position_m".to_string(), t.start.position_m)];
+    points.extend(
+        m.waypoints_m
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (format!("mission.waypoints_m[{i}]"), *w)),
+    );
+    points.push(("mission.goal_m".to_string(), m.goal_m));
+    for (field, p) in &points {
+        let p = Vector3::from(*p);
+        if p.z < 0.0 {
+            return Err(err(field, format!("z = {} m is below the ground", p.z)));
+        }
+        for o in &obstacles {
+            let d = o.signed_distance(&p);
+            if d < clearance {
+                let where_ = if d < 0.0 {
+                    "inside".to_string()
+                } else {
+                    format!("{d:.3} m from")
+                };
+                return Err(err(
+                    field,
+                    format!(
+                        "the point lies {where_} obstacle `{}`; the vehicle needs {clearance:.3} m of clearance",
+                        o.name
+                    ),
+                ));
+            }
+        }
+    }
+
+    let yaw = t.start.yaw_deg.to_radians();
+    let mission = MissionSpec {
+        start: Vector3::from(t.start.position_m),
+        waypoints: m.waypoints_m.iter().map(|w| Vector3::from(*w)).collect(),
+        goal: Vector3::from(m.goal_m),
+        cruise_speed: m.cruise_speed_mps,
+        max_accel: m.max_accel_mps2,
+        max_lead: m.max_lead_m,
+        goal_tolerance: m.goal_tolerance_m,
+        yaw: m.yaw_deg.map_or(yaw, f64::to_radians),
+    };
+    let name = t.name.clone().unwrap_or_else(|| {
+        path.file_stem()
+            .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
+    });
+    let wind = t
+        .wind
+        .as_ref()
+        .map_or(Vector3::zeros(), |w| Vector3::from(w.velocity_mps));
+    finite3("wind.velocity_mps", wind.as_slice())?;
+    Ok(Scenario {
+        path: path.to_path_buf(),
+        name,
+        description: t.description,
+        vehicle,
+        seed: t.seed,
+        duration_s: t.duration_s,
+        physics_hz: t.physics_hz,
+        start: Start {
+            position: Vector3::from(t.start.position_m),
+            yaw,
+            velocity: Vector3::from(t.start.velocity_mps),
+        },
+        mission,
+        goal_hold_s: m.goal_hold_s,
+        stop_at_goal: m.stop_at_goal,
+        obstacles,
+        ground,
+        wind,
+    })
+}
+
+fn material(
+    err: &impl Fn(&str, String) -> InputError,
+    prefix: &str,
+    restitution: f64,
+    friction: f64,
+) -> Result<Material, InputError> {
+    if !(restitution.is_finite() && restitution > 0.0 && restitution <= 1.0) {
+        return Err(err(
+            &format!("{prefix}.restitution"),
+            format!("expected 0 < e <= 1, got {restitution}"),
+        ));
+    }
+    if !(friction.is_finite() && friction >= 0.0) {
+        return Err(err(
+            &format!("{prefix}.friction"),
+            format!("expected a finite number >= 0, got {friction}"),
+        ));
+    }
+    Ok(Material {
+        restitution,
+        friction,
+    })
+}
+
+fn obstacle(
+    err: &impl Fn(&str, String) -> InputError,
+    i: usize,
+    o: &ObstacleToml,
+) -> Result<ObstacleSpec, InputError> {
+    let f = |name: &str| format!("obstacles[{i}].{name}");
+    let (kind_name, required, forbidden): (&str, &[(&str, bool)], &[(&str, bool)]) = match o.kind {
+        ObstacleType::Pole => (
+            "pole",
+            &[
+                ("base_m", o.base_m.is_some()),
+                ("radius_m", o.radius_m.is_some()),
+                ("height_m", o.height_m.is_some()),
+            ],
+            &[
+                ("center_m", o.center_m.is_some()),
+                ("size_m", o.size_m.is_some()),
+                ("yaw_deg", o.yaw_deg.is_some()),
+            ],
+        ),
+        ObstacleType::Wall => (
+            "wall",
+            &[
+                ("center_m", o.center_m.is_some()),
+                ("size_m", o.size_m.is_some()),
+            ],
+            &[
+                ("base_m", o.base_m.is_some()),
+                ("radius_m", o.radius_m.is_some()),
+                ("height_m", o.height_m.is_some()),
+            ],
+        ),
+    };
+    for (name, present) in required {
+        if !present {
+            return Err(err(
+                &format!("obstacles[{i}]"),
+                format!("a {kind_name} needs the field `{name}`"),
+            ));
+        }
+    }
+    for (name, present) in forbidden {
+        if *present {
+            return Err(err(
+                &f(name),
+                format!("`{name}` is not a field of a {kind_name}"),
+            ));
+        }
+    }
+    let positive = |name: &str, v: f64| -> Result<(), InputError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(err(
+                &f(name),
+                format!("expected a finite number > 0, got {v}"),
+            ))
+        }
+    };
+    let finite = |name: &str, v: &[f64]| -> Result<(), InputError> {
+        match v.iter().position(|x| !x.is_finite()) {
+            Some(k) => Err(err(
+                &format!("{}[{k}]", f(name)),
+                "expected a finite number".into(),
+            )),
+            None => Ok(()),
+        }
+    };
+    let kind = match o.kind {
+        ObstacleType::Pole => {
+            let (base, radius, height) =
+                (o.base_m.unwrap(), o.radius_m.unwrap(), o.height_m.unwrap());
+            finite("base_m", &base)?;
+            positive("radius_m", radius)?;
+            positive("height_m", height)?;
+            ObstacleKind::Pole {
+                base,
+                radius,
+                height,
+            }
+        }
+        ObstacleType::Wall => {
+            let (center, size) = (o.center_m.unwrap(), o.size_m.unwrap());
+            finite("center_m", &center)?;
+            for (k, s) in size.iter().enumerate() {
+                positive(&format!("size_m[{k}]"), *s)?;
+            }
+            let yaw = o.yaw_deg.unwrap_or(0.0);
+            if !yaw.is_finite() {
+                return Err(err(&f("yaw_deg"), "expected a finite number".into()));
+            }
+            ObstacleKind::Wall {
+                center,
+                size,
+                yaw: yaw.to_radians(),
+            }
+        }
+    };
+    let material = material(err, &format!("obstacles[{i}]"), o.restitution, o.friction)?;
+    Ok(ObstacleSpec {
+        name: o.name.clone().unwrap_or_else(|| format!("{kind_name}{i}")),
+        kind,
+        material,
+    })
+}

@@ -1,0 +1,177 @@
+//! Vehicle files (`vehicles/*.toml`): physical parameters for `fcr-sim` and the flight stack's
+//! gains for `fcr-controllers`.
+
+use std::path::{Path, PathBuf};
+
+use fcr_controllers::StackConfig;
+use fcr_controllers::config::AirframeModel;
+use fcr_sim::params::*;
+use nalgebra::Vector3;
+use serde::Deserialize;
+
+use crate::error::InputError;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VehicleToml {
+    name: String,
+    #[serde(default)]
+    description: String,
+    interface: Interface,
+    body: BodyParams,
+    rotors: RotorParams,
+    motor: MotorParams,
+    link: LinkParams,
+    drag: DragParams,
+    contact: ContactParams,
+    prop_strike: PropStrikeParams,
+    imu: ImuParams,
+    mocap: MocapParams,
+    internal_controller: Option<InternalControllerParams>,
+    crash: CrashParams,
+    controller: StackConfig,
+}
+
+/// A loaded and validated vehicle file.
+#[derive(Debug, Clone)]
+pub struct Vehicle {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// Its text (for locating fields in later errors).
+    pub text: String,
+    /// One line about the vehicle.
+    pub description: String,
+    /// Physical parameters.
+    pub params: VehicleParams,
+    /// Flight stack configuration.
+    pub stack: StackConfig,
+}
+
+/// Load and validate a vehicle file.
+pub fn load_vehicle(path: &Path) -> Result<Vehicle, InputError> {
+    let text = super::read(path, "vehicle")?;
+    parse_vehicle(path, text)
+}
+
+/// Parse and validate vehicle TOML `text` that came from `path`.
+pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
+    let t: VehicleToml = super::from_toml(path, &text)?;
+    let params = VehicleParams {
+        name: t.name,
+        body: t.body,
+        rotors: t.rotors,
+        motor: t.motor,
+        link: t.link,
+        drag: t.drag,
+        contact: t.contact,
+        prop_strike: t.prop_strike,
+        imu: t.imu,
+        mocap: t.mocap,
+        interface: t.interface,
+        internal_controller: t.internal_controller,
+        crash: t.crash,
+    };
+    params
+        .validate()
+        .map_err(|e| InputError::field(path, &text, &e.field, e.message))?;
+    let v = Vehicle {
+        path: path.to_path_buf(),
+        description: t.description,
+        params,
+        stack: t.controller,
+        text,
+    };
+    v.validate_stack()?;
+    Ok(v)
+}
+
+impl Vehicle {
+    /// An error about one of this file's fields.
+    pub fn error(&self, field: &str, message: impl Into<String>) -> InputError {
+        InputError::field(&self.path, &self.text, field, message)
+    }
+
+    fn validate_stack(&self) -> Result<(), InputError> {
+        let s = &self.stack;
+        let pos = |field: &str, v: f64| -> Result<(), InputError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(self.error(field, format!("expected a finite number > 0, got {v}")))
+            }
+        };
+        pos("controller.rates.offboard_hz", s.rates.offboard_hz)?;
+        pos("controller.rates.attitude_hz", s.rates.attitude_hz)?;
+        pos("controller.rates.rate_hz", s.rates.rate_hz)?;
+        match self.params.interface {
+            Interface::LowLevel => {
+                for (name, present) in [
+                    ("position", s.position.is_some()),
+                    ("attitude", s.attitude.is_some()),
+                    ("body_rate", s.body_rate.is_some()),
+                    ("estimator", s.estimator.is_some()),
+                ] {
+                    if !present {
+                        return Err(self.error(
+                            "controller",
+                            format!("a low-level vehicle needs a [controller.{name}] table"),
+                        ));
+                    }
+                }
+                let p = s.position.unwrap();
+                pos("controller.position.max_error_m", p.max_error_m)?;
+                if !(p.max_tilt_deg > 0.0 && p.max_tilt_deg < 90.0) {
+                    return Err(self.error(
+                        "controller.position.max_tilt_deg",
+                        "expected 0 < tilt < 90 degrees",
+                    ));
+                }
+                let e = s.estimator.unwrap();
+                if !(0.0..=1.0).contains(&e.mocap_attitude_gain) {
+                    return Err(self.error(
+                        "controller.estimator.mocap_attitude_gain",
+                        "expected a number in [0, 1]",
+                    ));
+                }
+            }
+            Interface::Velocity => {
+                if s.velocity.is_none() {
+                    return Err(self.error(
+                        "controller",
+                        "a velocity-command vehicle needs a [controller.velocity] table",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Rates (with their field paths) that must divide the physics rate.
+    pub fn rates(&self) -> Vec<(&'static str, f64)> {
+        let mut r = vec![
+            ("controller.rates.offboard_hz", self.stack.rates.offboard_hz),
+            ("controller.rates.attitude_hz", self.stack.rates.attitude_hz),
+            ("controller.rates.rate_hz", self.stack.rates.rate_hz),
+            ("imu.rate_hz", self.params.imu.rate_hz),
+            ("mocap.rate_hz", self.params.mocap.rate_hz),
+        ];
+        if let Some(ic) = &self.params.internal_controller {
+            r.push(("internal_controller.rate_hz", ic.rate_hz));
+        }
+        r
+    }
+
+    /// The nominal airframe the stack is designed for.
+    pub fn airframe(&self) -> AirframeModel {
+        let p = &self.params;
+        AirframeModel {
+            mass: p.body.mass_kg,
+            inertia_diag: Vector3::from(p.body.inertia_kgm2),
+            rotor_pos_body: p.rotors.positions_m.map(Vector3::from),
+            rotor_spin: p.rotors.spin.map(Spin::sign),
+            yaw_moment_per_thrust: p.motor.yaw_moment_per_thrust_m,
+            thrust_min: p.motor.thrust_min_n,
+            thrust_max: p.motor.thrust_max_n,
+        }
+    }
+}

@@ -1,0 +1,219 @@
+//! Errors about user input: every one names the file, the line and column, the field, and what
+//! was expected.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use toml::Spanned;
+use toml::de::{DeTable, DeValue};
+
+/// A bad input file or value.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputError {
+    /// The file at fault.
+    pub file: PathBuf,
+    /// 1-based line and column of the offending text, when known.
+    pub location: Option<(usize, usize)>,
+    /// Dotted path of the field, e.g. `obstacles[1].radius_m`, when known.
+    pub field: Option<String>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl fmt::Display for InputError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some((line, col)) = self.location {
+            write!(f, ":{line}:{col}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(field) = &self.field {
+            write!(f, "field `{field}`: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+impl std::error::Error for InputError {}
+
+impl InputError {
+    /// An error about a whole file (cannot be read, ...).
+    pub fn file(file: &Path, message: impl Into<String>) -> Self {
+        Self {
+            file: file.to_path_buf(),
+            location: None,
+            field: None,
+            message: message.into(),
+        }
+    }
+
+    /// An error about `field` of a TOML file whose text is `text`; the location is looked up.
+    pub fn field(file: &Path, text: &str, field: &str, message: impl Into<String>) -> Self {
+        let span = locate(text, field);
+        Self {
+            file: file.to_path_buf(),
+            location: span.map(|s| line_col(text, s.start)),
+            field: Some(field.to_string()),
+            message: message.into(),
+        }
+    }
+
+    /// An error from the TOML parser or deserializer.
+    pub fn from_toml(file: &Path, text: &str, e: &toml::de::Error) -> Self {
+        let span = e.span();
+        let field = span.as_ref().and_then(|s| path_at(text, s.start));
+        let message = e.message().trim().to_string();
+        Self {
+            file: file.to_path_buf(),
+            location: span.map(|s| line_col(text, s.start)),
+            field,
+            message,
+        }
+    }
+}
+
+/// 1-based line and column (in characters) of byte `offset` in `text`.
+pub fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let offset = offset.min(text.len());
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let col = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, col)
+}
+
+enum Seg<'a> {
+    Key(&'a str),
+    Index(usize),
+}
+
+fn segments(path: &str) -> Vec<Seg<'_>> {
+    let mut out = Vec::new();
+    for part in path.split('.') {
+        let (key, mut rest) = match part.find('[') {
+            Some(i) => (&part[..i], &part[i..]),
+            None => (part, ""),
+        };
+        if !key.is_empty() {
+            out.push(Seg::Key(key));
+        }
+        while let Some(end) = rest.find(']') {
+            if let Ok(i) = rest[1..end].parse() {
+                out.push(Seg::Index(i));
+            }
+            rest = &rest[end + 1..];
+        }
+    }
+    out
+}
+
+/// Byte span of the value at dotted `path` (e.g. `obstacles[1].radius_m`) in a TOML text. When
+/// the full path is absent, the span of its longest present prefix.
+pub fn locate(text: &str, path: &str) -> Option<Range<usize>> {
+    let root = DeTable::parse(text).ok()?;
+    let mut best = None;
+    let mut table: Option<&DeTable<'_>> = Some(root.get_ref());
+    let mut array: Option<&[Spanned<DeValue<'_>>]> = None;
+    for seg in segments(path) {
+        let value: &Spanned<DeValue<'_>> = match seg {
+            Seg::Key(k) => {
+                let t = table?;
+                let (_, v) = t.iter().find(|(key, _)| key.get_ref().as_ref() == k)?;
+                v
+            }
+            Seg::Index(i) => array?.get(i)?,
+        };
+        best = Some(value.span());
+        table = None;
+        array = None;
+        match value.get_ref() {
+            DeValue::Table(t) => table = Some(t),
+            DeValue::Array(a) => array = Some(&a[..]),
+            _ => {}
+        }
+    }
+    best
+}
+
+/// Dotted path of the innermost key or value whose span contains byte `offset`.
+pub fn path_at(text: &str, offset: usize) -> Option<String> {
+    let root = DeTable::parse(text).ok()?;
+    let mut path = String::new();
+    walk_table(root.get_ref(), offset, &mut path).then_some(path)
+}
+
+fn walk_table(t: &DeTable<'_>, offset: usize, path: &mut String) -> bool {
+    for (key, value) in t.iter() {
+        let in_key = key.span().contains(&offset);
+        let in_value = value.span().contains(&offset) || value_contains(value.get_ref(), offset);
+        if in_key || in_value {
+            if !path.is_empty() {
+                path.push('.');
+            }
+            path.push_str(key.get_ref());
+            if in_value {
+                walk_value(value.get_ref(), offset, path);
+            }
+            return true;
+        }
+    }
+    false
+}
+
+fn value_contains(v: &DeValue<'_>, offset: usize) -> bool {
+    match v {
+        DeValue::Table(t) => t.iter().any(|(k, v)| {
+            k.span().contains(&offset)
+                || v.span().contains(&offset)
+                || value_contains(v.get_ref(), offset)
+        }),
+        DeValue::Array(a) => a
+            .iter()
+            .any(|v| v.span().contains(&offset) || value_contains(v.get_ref(), offset)),
+        _ => false,
+    }
+}
+
+fn walk_value(v: &DeValue<'_>, offset: usize, path: &mut String) {
+    match v {
+        DeValue::Table(t) => {
+            walk_table(t, offset, path);
+        }
+        DeValue::Array(a) => {
+            for (i, item) in a.iter().enumerate() {
+                if item.span().contains(&offset) || value_contains(item.get_ref(), offset) {
+                    path.push_str(&format!("[{i}]"));
+                    walk_value(item.get_ref(), offset, path);
+                    return;
+                }
+            }
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TEXT: &str = "name = \"x\"\n[body]\nmass_kg = -1.0\ninertia = [1, 2, 3]\n\n[[obstacles]]\nradius_m = 0.1\n\n[[obstacles]]\nradius_m = 0.0\n";
+
+    #[test]
+    fn locates_dotted_paths() {
+        let s = locate(TEXT, "body.mass_kg").unwrap();
+        assert_eq!(&TEXT[s.clone()], "-1.0");
+        assert_eq!(line_col(TEXT, s.start), (3, 11));
+        let s = locate(TEXT, "obstacles[1].radius_m").unwrap();
+        assert_eq!(line_col(TEXT, s.start), (10, 12));
+        let s = locate(TEXT, "body.inertia[2]").unwrap();
+        assert_eq!(&TEXT[s], "3");
+    }
+
+    #[test]
+    fn finds_the_path_at_an_offset() {
+        let off = TEXT.find("0.0").unwrap();
+        assert_eq!(path_at(TEXT, off).as_deref(), Some("obstacles[1].radius_m"));
+        let off = TEXT.find("mass_kg").unwrap();
+        assert_eq!(path_at(TEXT, off).as_deref(), Some("body.mass_kg"));
+    }
+}

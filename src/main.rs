@@ -1,0 +1,158 @@
+//! `fcr`: the command line of fly-crash-recover.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+use fcr::outcome::Outcome;
+use fcr::{NoObserver, load_scenario, run};
+
+/// Quadrotor collision and recovery testbed.
+#[derive(Parser)]
+#[command(name = "fcr", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly a scenario headless and report the outcome.
+    Run {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+        /// Seed of the run (default: the scenario's `seed`).
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Print exactly one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate a scenario and its vehicle without flying.
+    Check {
+        /// Scenario file (TOML).
+        scenario: PathBuf,
+    },
+    /// Time the full closed-loop step against the bare rapier step of the same world.
+    Bench {
+        /// Scenario file (default: scenarios/cf_pole_headon.toml).
+        scenario: Option<PathBuf>,
+        /// Steps to time for each measurement.
+        #[arg(long, default_value_t = 200_000)]
+        steps: u64,
+        /// Print one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// Exit code for bad input.
+const EXIT_INPUT: u8 = 2;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Run {
+            scenario,
+            seed,
+            json,
+        } => {
+            let sc = match load_scenario(&scenario) {
+                Ok(s) => s,
+                Err(e) => return input_error(e),
+            };
+            let seed = seed.unwrap_or(sc.seed);
+            let outcome = run(&sc, seed, &mut NoObserver);
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&outcome).expect("outcome serializes")
+                );
+            } else {
+                print_summary(&outcome);
+            }
+            ExitCode::SUCCESS
+        }
+        Command::Check { scenario } => match load_scenario(&scenario) {
+            Ok(sc) => {
+                println!(
+                    "{}: ok ({} with {} obstacle(s), {} s at {} Hz)",
+                    scenario.display(),
+                    sc.vehicle.params.name,
+                    sc.obstacles.len(),
+                    sc.duration_s,
+                    sc.physics_hz
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => input_error(e),
+        },
+        Command::Bench {
+            scenario,
+            steps,
+            json,
+        } => {
+            let path = scenario.unwrap_or_else(|| PathBuf::from("scenarios/cf_pole_headon.toml"));
+            let sc = match load_scenario(&path) {
+                Ok(s) => s,
+                Err(e) => return input_error(e),
+            };
+            let r = fcr::bench::bench(&sc, steps.max(1000));
+            if json {
+                println!("{}", serde_json::to_string(&r).expect("report serializes"));
+            } else {
+                println!(
+                    "scenario          {} at {} Hz, {} steps per measurement",
+                    r.scenario, r.physics_hz, r.steps
+                );
+                println!("bare rapier step  {:8.3} µs", r.rapier_step_us);
+                println!("full closed loop  {:8.3} µs", r.full_step_us);
+                println!("ratio full/bare   {:8.3}", r.ratio);
+                println!("steps per second  {:8.0}", r.steps_per_second);
+                println!("real-time factor  {:8.1}x", r.real_time_factor);
+            }
+            ExitCode::SUCCESS
+        }
+    }
+}
+
+fn input_error(e: fcr::InputError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(EXIT_INPUT)
+}
+
+fn print_summary(o: &Outcome) {
+    println!("scenario   {} ({}), seed {}", o.scenario, o.vehicle, o.seed);
+    let status = match &o.crash_reason {
+        None => "survived".to_string(),
+        Some(r) => format!(
+            "CRASHED at {:.3} s: {r}",
+            o.crash_time_s.unwrap_or(o.flight_time_s)
+        ),
+    };
+    println!("flight     {:.3} s simulated, {status}", o.flight_time_s);
+    match o.time_to_goal_s {
+        Some(t) => println!("goal       reached at {t:.3} s"),
+        None => println!("goal       not reached"),
+    }
+    let p = o.final_position_m;
+    println!(
+        "final      ({:.3}, {:.3}, {:.3}) m, max tilt {:.1} deg",
+        p[0], p[1], p[2], o.max_tilt_deg
+    );
+    if o.collisions.is_empty() {
+        println!("collisions none");
+    }
+    for c in &o.collisions {
+        let dur = c
+            .duration_s
+            .map_or("ongoing".to_string(), |d| format!("{:.0} ms", d * 1e3));
+        println!(
+            "collision  t={:.3} s with {} by {} at {:.3} m/s (normal {:.3} m/s), peak {:.2} N, {dur}",
+            c.t, c.obstacle, c.part, c.speed, c.normal_speed, c.peak_force_n
+        );
+    }
+    if o.ground_contacts > 0 {
+        println!("ground     {} contact(s)", o.ground_contacts);
+    }
+}

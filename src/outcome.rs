@@ -1,0 +1,221 @@
+//! What a run produced (`fcr run --json`), and the monitor that decides crashes and goal
+//! arrival from the true state.
+
+use fcr_sim::contact::ContactRecord;
+use fcr_sim::params::CrashParams;
+use fcr_sim::world::TrueState;
+use nalgebra::Vector3;
+use serde::Serialize;
+
+/// One collision of the vehicle with an obstacle (the ground is not an obstacle here).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Collision {
+    /// Time of the first real touch (s).
+    pub t: f64,
+    /// Obstacle name.
+    pub obstacle: String,
+    /// Vehicle part that touched (`body`, `rotorN`, `guardN`).
+    pub part: String,
+    /// Speed of the center of mass at the touch (m/s).
+    pub speed: f64,
+    /// Approach speed of the touching point along the contact normal (m/s).
+    pub normal_speed: f64,
+    /// Contact point at first touch (m, world).
+    pub point: [f64; 3],
+    /// Obstacle surface normal at the touch, pointing at the vehicle (world).
+    pub normal: [f64; 3],
+    /// Peak normal force (N).
+    pub peak_force_n: f64,
+    /// Normal impulse (N s).
+    pub impulse_ns: f64,
+    /// Contact duration (s); null if the run ended during the contact.
+    pub duration_s: Option<f64>,
+    /// Deepest penetration into the compliant layer (m).
+    pub max_penetration_m: f64,
+}
+
+/// The result of one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Outcome {
+    /// Scenario name.
+    pub scenario: String,
+    /// Vehicle name.
+    pub vehicle: String,
+    /// Seed of the run.
+    pub seed: u64,
+    /// No crash.
+    pub survived: bool,
+    /// The goal was reached and held.
+    pub reached_goal: bool,
+    /// First arrival within the goal tolerance of the hold that counted (s).
+    pub time_to_goal_s: Option<f64>,
+    /// Simulated time of the run (s).
+    pub flight_time_s: f64,
+    /// Why the flight counts as a crash, or null.
+    pub crash_reason: Option<String>,
+    /// When it crashed (s), or null.
+    pub crash_time_s: Option<f64>,
+    /// Collisions with obstacles, in order.
+    pub collisions: Vec<Collision>,
+    /// Number of distinct ground contacts.
+    pub ground_contacts: usize,
+    /// Final position (m, world).
+    pub final_position_m: [f64; 3],
+    /// Largest tilt from level during the run (degrees).
+    pub max_tilt_deg: f64,
+    /// Physics steps simulated.
+    pub steps: u64,
+}
+
+/// Round to 6 decimals: outputs stay readable, and are still bit-identical for a given seed.
+pub fn r6(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
+fn r6v(v: [f64; 3]) -> [f64; 3] {
+    v.map(r6)
+}
+
+/// Turn a ground-truth contact record into a collision entry.
+pub fn collision(rec: &ContactRecord, obstacle: &str) -> Collision {
+    Collision {
+        t: r6(rec.t_start),
+        obstacle: obstacle.to_string(),
+        part: rec.part.name(),
+        speed: r6(rec.speed),
+        normal_speed: r6(rec.normal_speed),
+        point: r6v(rec.point),
+        normal: r6v(rec.normal),
+        peak_force_n: r6(rec.peak_force),
+        impulse_ns: r6(rec.impulse),
+        duration_s: rec.t_end.map(|e| r6(e - rec.t_start)),
+        max_penetration_m: r6(rec.max_penetration),
+    }
+}
+
+/// Speed, angular rate or position beyond which a run is declared diverged.
+const DIVERGED_SPEED: f64 = 100.0;
+const DIVERGED_RATE: f64 = 500.0;
+const DIVERGED_POSITION: f64 = 1e4;
+/// How long a vehicle may lie tilted on the ground before it counts as tipped over (s).
+const TIPPED_HOLD_S: f64 = 0.2;
+
+/// Watches the true state for crashes and goal arrival.
+#[derive(Debug, Clone)]
+pub struct Monitor {
+    crash_params: CrashParams,
+    goal: Vector3<f64>,
+    tolerance: f64,
+    hold: f64,
+    in_goal_since: Option<f64>,
+    /// Time the goal was reached (start of the successful hold).
+    pub reached_at: Option<f64>,
+    inverted_since: Option<f64>,
+    tipped_since: Option<f64>,
+    /// Crash reason and time.
+    pub crash: Option<(String, f64)>,
+    contacts_seen: usize,
+    /// Largest tilt seen (rad).
+    pub max_tilt: f64,
+}
+
+impl Monitor {
+    /// A monitor for the goal, its tolerance and hold time.
+    pub fn new(crash_params: CrashParams, goal: Vector3<f64>, tolerance: f64, hold: f64) -> Self {
+        Self {
+            crash_params,
+            goal,
+            tolerance,
+            hold,
+            in_goal_since: None,
+            reached_at: None,
+            inverted_since: None,
+            tipped_since: None,
+            crash: None,
+            contacts_seen: 0,
+            max_tilt: 0.0,
+        }
+    }
+
+    /// Update after a step ending at `s.t`; `on_ground` says whether a part touches the ground.
+    pub fn update(&mut self, s: &TrueState, contacts: &[ContactRecord], on_ground: bool) {
+        if self.crash.is_some() {
+            return;
+        }
+        let t = s.t;
+        let finite = s
+            .pos_world
+            .iter()
+            .chain(s.vel_world.iter())
+            .chain(s.omega_body.iter())
+            .all(|x| x.is_finite());
+        if !finite {
+            self.crash = Some(("diverged: non-finite state".into(), t));
+            return;
+        }
+        if s.vel_world.norm() > DIVERGED_SPEED
+            || s.omega_body.norm() > DIVERGED_RATE
+            || s.pos_world.norm() > DIVERGED_POSITION
+        {
+            self.crash = Some((
+                format!(
+                    "diverged: speed {:.1} m/s, rate {:.1} rad/s at ({:.2}, {:.2}, {:.2}) m",
+                    s.vel_world.norm(),
+                    s.omega_body.norm(),
+                    s.pos_world.x,
+                    s.pos_world.y,
+                    s.pos_world.z
+                ),
+                t,
+            ));
+            return;
+        }
+        for rec in &contacts[self.contacts_seen..] {
+            if rec.obstacle == 0 && rec.normal_speed > self.crash_params.ground_speed_mps {
+                self.crash = Some((
+                    format!(
+                        "ground impact at {:.2} m/s (limit {:.2} m/s)",
+                        rec.normal_speed, self.crash_params.ground_speed_mps
+                    ),
+                    rec.t_start,
+                ));
+                return;
+            }
+        }
+        self.contacts_seen = contacts.len();
+        let z_body = s.q_world_body * Vector3::z();
+        let tilt = z_body.z.clamp(-1.0, 1.0).acos();
+        self.max_tilt = self.max_tilt.max(tilt);
+        if tilt > std::f64::consts::FRAC_PI_2 {
+            let since = *self.inverted_since.get_or_insert(t);
+            if t - since >= self.crash_params.inverted_hold_s {
+                self.crash = Some((format!("inverted for {:.2} s", t - since), t));
+                return;
+            }
+        } else {
+            self.inverted_since = None;
+        }
+        if on_ground && tilt > self.crash_params.ground_tilt_deg.to_radians() {
+            let since = *self.tipped_since.get_or_insert(t);
+            if t - since >= TIPPED_HOLD_S {
+                self.crash = Some((
+                    format!("tipped over on the ground ({:.0} deg)", tilt.to_degrees()),
+                    t,
+                ));
+                return;
+            }
+        } else {
+            self.tipped_since = None;
+        }
+        if self.reached_at.is_none() {
+            if (s.pos_world - self.goal).norm() <= self.tolerance {
+                let since = *self.in_goal_since.get_or_insert(t);
+                if t - since >= self.hold {
+                    self.reached_at = Some(since);
+                }
+            } else {
+                self.in_goal_since = None;
+            }
+        }
+    }
+}
