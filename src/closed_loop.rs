@@ -155,6 +155,14 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         sc.goal_hold_s,
     );
     observer.on_start(sc, &world, seed);
+    // The vehicle was flying before the run: the stacks start from a pose it held then.
+    if let Some(r) = std::iter::repeat_with(|| mocap.measure(world.state())).take(100).flatten().next() {
+        let m = mocap_msg(&r);
+        offboard.on_mocap(&m);
+        if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
+            onboard.on_mocap(&m);
+        }
+    }
     imu.sense(0, world.state());
     mocap.sense(0, world.state());
 

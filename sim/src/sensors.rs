@@ -171,6 +171,14 @@ impl Mocap {
         if tick % div != 0 {
             return;
         }
+        if let Some(r) = self.measure(s) {
+            self.line.push(tick, r);
+        }
+    }
+
+    /// One noisy sample of the state, or `None` for a dropout, outside the delivery schedule
+    /// (used to warm-start the stack with the pose the vehicle held before the run).
+    pub fn measure(&mut self, s: &TrueState) -> Option<MocapReading> {
         let p = self.params;
         // Draw every random number of the sample before deciding on a dropout, so that the noise
         // stream does not depend on the dropout probability.
@@ -179,17 +187,14 @@ impl Mocap {
         let dq = gaussian3(&mut self.rng, p.attitude_noise_rad);
         let u: f64 = rand::RngExt::random(&mut self.rng);
         if u < p.dropout_probability {
-            return;
+            return None;
         }
-        self.line.push(
-            tick,
-            MocapReading {
-                t: s.t,
-                pos_world: s.pos_world + dp,
-                vel_world: s.vel_world + dv,
-                q_world_body: s.q_world_body * UnitQuaternion::from_scaled_axis(dq),
-            },
-        );
+        Some(MocapReading {
+            t: s.t,
+            pos_world: s.pos_world + dp,
+            vel_world: s.vel_world + dv,
+            q_world_body: s.q_world_body * UnitQuaternion::from_scaled_axis(dq),
+        })
     }
 
     /// The next sample due for delivery at `tick`.
