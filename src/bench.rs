@@ -35,21 +35,38 @@ pub struct BenchReport {
 pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
     let p = &sc.vehicle.params;
     let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
-    // Warm-up and timing of the bare world: rapier with the same colliders, hover wrench.
+    // The bare world: rapier with the same colliders, the body pushed by a constant hover
+    // wrench and moving at the cruise speed towards the first mission point, so the broad phase
+    // has the same work as in flight. Worlds are rebuilt at the scenario's duration, as runs are.
     let hover = Vector3::new(0.0, 0.0, p.body.mass_kg * fcr_sim::GRAVITY);
+    let first = sc
+        .mission
+        .waypoints
+        .first()
+        .copied()
+        .unwrap_or(sc.mission.goal);
+    let dir = (first - sc.start.position)
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::zeros);
+    let vel = sc.start.velocity + dir * sc.mission.cruise_speed;
+    let per_world = sc.steps().max(1);
     let bare = |n: u64| {
-        let mut w = World::new(
-            p,
-            sc.ground,
-            &sc.obstacles,
-            sc.start.position,
-            q0,
-            sc.start.velocity,
-            sc.dt(),
-        );
         let t0 = Instant::now();
-        for _ in 0..n {
-            w.bare_step(&hover, &Vector3::zeros());
+        let mut done = 0;
+        while done < n {
+            let mut w = World::new(
+                p,
+                sc.ground,
+                &sc.obstacles,
+                sc.start.position,
+                q0,
+                vel,
+                sc.dt(),
+            );
+            for _ in 0..per_world.min(n - done) {
+                w.bare_step(&hover, &Vector3::zeros());
+            }
+            done += per_world.min(n - done);
         }
         t0.elapsed().as_secs_f64()
     };

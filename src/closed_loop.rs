@@ -8,7 +8,7 @@ use fcr_controllers::messages::{
 use fcr_controllers::rate::due;
 use fcr_controllers::stack::{OffboardStack, OnboardStack, OnboardTelemetry};
 use fcr_sim::World;
-use fcr_sim::contact::ContactRecord;
+use fcr_sim::contact::{ContactRecord, ContactWrench};
 use fcr_sim::delay::{DelayLine, ticks};
 use fcr_sim::internal::InternalController;
 use fcr_sim::motor::Motors;
@@ -16,7 +16,7 @@ use fcr_sim::params::Interface;
 use fcr_sim::rng::{Stream, stream};
 use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
 use fcr_sim::vehicle::PartKind;
-use fcr_sim::world::{StepOutput, TrueState};
+use fcr_sim::world::TrueState;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::config::Scenario;
@@ -48,7 +48,7 @@ pub struct TickView<'a> {
     /// Delivered rotor thrusts in this step (N).
     pub rotor_thrusts: [f64; 4],
     /// Contact wrench of this step.
-    pub step: &'a StepOutput,
+    pub contact: &'a ContactWrench,
     /// Every contact record so far.
     pub contacts: &'a [ContactRecord],
     /// IMU samples delivered to the flight computer in this tick.
@@ -156,7 +156,11 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     );
     observer.on_start(sc, &world, seed);
     // The vehicle was flying before the run: the stacks start from a pose it held then.
-    if let Some(r) = std::iter::repeat_with(|| mocap.measure(world.state())).take(100).flatten().next() {
+    if let Some(r) = std::iter::repeat_with(|| mocap.measure(world.state()))
+        .take(100)
+        .flatten()
+        .next()
+    {
         let m = mocap_msg(&r);
         offboard.on_mocap(&m);
         if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
@@ -232,11 +236,11 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         }
         // 5. Motors and physics.
         let thrusts = motors.step(t + dt);
-        let out = world.step(&thrusts, &sc.wind);
+        world.step(&thrusts, &sc.wind);
         k += 1;
         // 6. Prop strikes.
         let mut on_ground = false;
-        for (part, obstacle) in &out.contact.touching {
+        for (part, obstacle) in &world.contact_wrench().touching {
             if let PartKind::Rotor(i) = part {
                 motors.strike(*i, t);
             }
@@ -261,7 +265,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             onboard: onboard_tel,
             rotor_commands: motors.commands(),
             rotor_thrusts: thrusts,
-            step: &out,
+            contact: world.contact_wrench(),
             contacts: world.contacts(),
             imu: &imu_batch,
         });

@@ -4,7 +4,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn fcr(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fcr")).args(args).output().expect("fcr runs")
+    Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(args)
+        .output()
+        .expect("fcr runs")
 }
 
 fn stdout(o: &Output) -> String {
@@ -20,11 +23,22 @@ fn json_has_the_contract_fields_and_is_byte_identical_for_a_seed() {
     let a = fcr(&["run", "scenarios/cf_pole_headon.toml", "--json"]);
     assert!(a.status.success(), "{}", stderr(&a));
     let b = fcr(&["run", "scenarios/cf_pole_headon.toml", "--json"]);
-    assert_eq!(a.stdout, b.stdout, "same scenario and seed must give identical JSON");
+    assert_eq!(
+        a.stdout, b.stdout,
+        "same scenario and seed must give identical JSON"
+    );
     let text = stdout(&a);
     assert_eq!(text.trim().lines().count(), 1, "exactly one JSON object");
     let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    for key in ["scenario", "seed", "survived", "reached_goal", "flight_time_s", "crash_reason", "collisions"] {
+    for key in [
+        "scenario",
+        "seed",
+        "survived",
+        "reached_goal",
+        "flight_time_s",
+        "crash_reason",
+        "collisions",
+    ] {
         assert!(v.get(key).is_some(), "missing `{key}`");
     }
     assert_eq!(v["scenario"], "cf_pole_headon");
@@ -34,7 +48,13 @@ fn json_has_the_contract_fields_and_is_byte_identical_for_a_seed() {
         assert!(c.get(key).is_some(), "collision missing `{key}`");
     }
     // Another seed gives another run.
-    let c = fcr(&["run", "scenarios/cf_pole_headon.toml", "--json", "--seed", "7"]);
+    let c = fcr(&[
+        "run",
+        "scenarios/cf_pole_headon.toml",
+        "--json",
+        "--seed",
+        "7",
+    ]);
     assert!(c.status.success());
     let v7: serde_json::Value = serde_json::from_str(&stdout(&c)).unwrap();
     assert_eq!(v7["seed"], 7);
@@ -57,7 +77,10 @@ fn readable_summary_by_default() {
     let o = fcr(&["run", "scenarios/cf_hover.toml"]);
     assert!(o.status.success());
     let text = stdout(&o);
-    assert!(text.contains("cf_hover") && text.contains("survived"), "{text}");
+    assert!(
+        text.contains("cf_hover") && text.contains("survived"),
+        "{text}"
+    );
 }
 
 /// A scratch directory with a copy of a vehicle file and a scenario that uses it.
@@ -69,7 +92,11 @@ impl Scratch {
     fn new() -> Self {
         let dir = tempfile::tempdir().unwrap();
         std::fs::create_dir(dir.path().join("vehicles")).unwrap();
-        std::fs::copy("vehicles/crazyflie2.toml", dir.path().join("vehicles/cf.toml")).unwrap();
+        std::fs::copy(
+            "vehicles/crazyflie2.toml",
+            dir.path().join("vehicles/cf.toml"),
+        )
+        .unwrap();
         Self { dir }
     }
 
@@ -113,8 +140,16 @@ fn assert_input_error(path: &Path, needles: &[&str]) {
     for cmd in ["check", "run"] {
         let o = fcr(&[cmd, path.to_str().unwrap()]);
         let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(2), "{cmd}: expected exit 2, got {:?}: {err}", o.status);
-        assert!(o.stdout.is_empty(), "{cmd}: nothing on stdout for bad input");
+        assert_eq!(
+            o.status.code(),
+            Some(2),
+            "{cmd}: expected exit 2, got {:?}: {err}",
+            o.status
+        );
+        assert!(
+            o.stdout.is_empty(),
+            "{cmd}: nothing on stdout for bad input"
+        );
         for n in needles {
             assert!(err.contains(n), "{cmd}: message lacks `{n}`:\n{err}");
         }
@@ -133,15 +168,34 @@ fn the_scratch_scenario_is_valid() {
 #[test]
 fn missing_vehicle_file() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("vehicles/cf.toml", "vehicles/nope.toml"));
-    assert_input_error(&p, &["bad.toml:1:11", "field `vehicle`", "nope.toml", "not found"]);
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace("vehicles/cf.toml", "vehicles/nope.toml"),
+    );
+    assert_input_error(
+        &p,
+        &["bad.toml:1:11", "field `vehicle`", "nope.toml", "not found"],
+    );
 }
 
 #[test]
 fn unknown_field() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("cruise_speed_mps = 1.0", "cruise_speed_mps = 1.0\ncruise_sped = 2.0"));
-    assert_input_error(&p, &["bad.toml:10:1", "field `mission.cruise_sped`", "unknown field"]);
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace(
+            "cruise_speed_mps = 1.0",
+            "cruise_speed_mps = 1.0\ncruise_sped = 2.0",
+        ),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "bad.toml:10:1",
+            "field `mission.cruise_sped`",
+            "unknown field",
+        ],
+    );
 }
 
 #[test]
@@ -149,37 +203,68 @@ fn negative_mass() {
     let s = Scratch::new();
     s.edit_vehicle("mass_kg = 0.027", "mass_kg = -0.027");
     let p = s.write("bad.toml", SCENARIO);
-    assert_input_error(&p, &["cf.toml:11:11", "field `body.mass_kg`", "> 0", "-0.027"]);
+    assert_input_error(
+        &p,
+        &["cf.toml:11:11", "field `body.mass_kg`", "> 0", "-0.027"],
+    );
 }
 
 #[test]
 fn pole_of_zero_radius() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("radius_m = 0.03", "radius_m = 0.0"));
-    assert_input_error(&p, &["bad.toml:14:12", "field `obstacles[0].radius_m`", "> 0"]);
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace("radius_m = 0.03", "radius_m = 0.0"),
+    );
+    assert_input_error(
+        &p,
+        &["bad.toml:14:12", "field `obstacles[0].radius_m`", "> 0"],
+    );
 }
 
 #[test]
 fn goal_inside_an_obstacle() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("goal_m = [2.0, 0.0, 1.0]", "goal_m = [1.0, 0.01, 1.0]"));
-    assert_input_error(&p, &["bad.toml:8:10", "field `mission.goal_m`", "inside obstacle `pole0`"]);
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace("goal_m = [2.0, 0.0, 1.0]", "goal_m = [1.0, 0.01, 1.0]"),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "bad.toml:8:10",
+            "field `mission.goal_m`",
+            "inside obstacle `pole0`",
+        ],
+    );
 }
 
 #[test]
 fn malformed_toml() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("duration_s = 2.0", "duration_s = = 2.0"));
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace("duration_s = 2.0", "duration_s = = 2.0"),
+    );
     assert_input_error(&p, &["bad.toml:2:"]);
 }
 
 #[test]
 fn wrong_type_and_rate_that_does_not_divide() {
     let s = Scratch::new();
-    let p = s.write("bad.toml", &SCENARIO.replace("duration_s = 2.0", "duration_s = \"long\""));
+    let p = s.write(
+        "bad.toml",
+        &SCENARIO.replace("duration_s = 2.0", "duration_s = \"long\""),
+    );
     assert_input_error(&p, &["bad.toml:2:14", "field `duration_s`"]);
-    let p = s.write("bad2.toml", &SCENARIO.replace("duration_s = 2.0", "duration_s = 2.0\nphysics_hz = 1500.0"));
-    assert_input_error(&p, &["cf.toml:", "field `imu.rate_hz`", "does not divide", "1500"]);
+    let p = s.write(
+        "bad2.toml",
+        &SCENARIO.replace("duration_s = 2.0", "duration_s = 2.0\nphysics_hz = 1500.0"),
+    );
+    assert_input_error(
+        &p,
+        &["cf.toml:", "field `imu.rate_hz`", "does not divide", "1500"],
+    );
 }
 
 #[test]
@@ -193,13 +278,24 @@ fn missing_scenario_file() {
 fn controllers_crate_has_no_physics_dependency() {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = Command::new(cargo)
-        .args(["tree", "-p", "fcr-controllers", "--edges", "normal,build,dev", "--prefix", "none"])
+        .args([
+            "tree",
+            "-p",
+            "fcr-controllers",
+            "--edges",
+            "normal,build,dev",
+            "--prefix",
+            "none",
+        ])
         .output()
         .expect("cargo tree runs");
     assert!(o.status.success(), "{}", stderr(&o));
     let tree = stdout(&o);
     assert!(tree.contains("nalgebra"), "unexpected tree:\n{tree}");
     for banned in ["rapier", "parry"] {
-        assert!(!tree.contains(banned), "fcr-controllers depends on {banned}:\n{tree}");
+        assert!(
+            !tree.contains(banned),
+            "fcr-controllers depends on {banned}:\n{tree}"
+        );
     }
 }

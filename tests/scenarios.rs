@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fcr::{load_scenario, run, NoObserver, Outcome};
+use fcr::{NoObserver, Outcome, load_scenario, run};
 
 fn fly(name: &str) -> (fcr::Scenario, Outcome) {
     let sc = load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap();
@@ -15,12 +15,19 @@ fn obstacle_free_missions_reach_their_goal_with_both_vehicles() {
     for name in ["cf_waypoints", "tello_waypoints"] {
         let (sc, out) = fly(name);
         assert!(out.survived, "{name}: {:?}", out.crash_reason);
-        assert!(out.reached_goal, "{name}: goal not reached, ended at {:?}", out.final_position_m);
+        assert!(
+            out.reached_goal,
+            "{name}: goal not reached, ended at {:?}",
+            out.final_position_m
+        );
         assert!(out.collisions.is_empty(), "{name}: {:?}", out.collisions);
         // Through both waypoints at cruise speed: the path is 4.6 m long.
         let t = out.time_to_goal_s.unwrap();
         let min_time = 4.6 / sc.mission.cruise_speed;
-        assert!(t > min_time && t < 2.0 * min_time, "{name}: goal after {t} s");
+        assert!(
+            t > min_time && t < 2.0 * min_time,
+            "{name}: goal after {t} s"
+        );
     }
 }
 
@@ -34,11 +41,18 @@ fn pole_and_wall_scenarios_record_the_collision_at_the_approach_speed() {
         ("tello_wall_m30", "wall"),
     ] {
         let (sc, out) = fly(name);
-        let c = out.collisions.first().unwrap_or_else(|| panic!("{name}: no collision recorded"));
+        let c = out
+            .collisions
+            .first()
+            .unwrap_or_else(|| panic!("{name}: no collision recorded"));
         assert_eq!(c.obstacle, obstacle, "{name}");
         let approach = sc.mission.cruise_speed;
         let rel = (c.speed - approach).abs() / approach;
-        assert!(rel < 0.10, "{name}: impact at {} m/s, approach {approach} m/s", c.speed);
+        assert!(
+            rel < 0.10,
+            "{name}: impact at {} m/s, approach {approach} m/s",
+            c.speed
+        );
         // The first touch is a real one: the normal points from the obstacle at the vehicle.
         let n = nalgebra::Vector3::from(c.normal);
         assert!((n.norm() - 1.0).abs() < 1e-3, "{name}: normal {n:?}");
@@ -51,8 +65,22 @@ fn grazing_clips_one_side_and_head_on_hits_the_front() {
     let first = &graze.collisions[0];
     // The pole is at +y: the front-left rotor (rotor3) clips it.
     assert_eq!(first.part, "rotor3");
-    assert!(graze.collisions.iter().take_while(|c| c.t < first.t + 0.01).all(|c| c.part != "rotor0"));
+    assert!(
+        graze
+            .collisions
+            .iter()
+            .take_while(|c| c.t < first.t + 0.01)
+            .all(|c| c.part != "rotor0")
+    );
     let (_, head_on) = fly("cf_pole_headon");
-    let parts: Vec<&str> = head_on.collisions.iter().take(2).map(|c| c.part.as_str()).collect();
-    assert!(parts.contains(&"rotor0") && parts.contains(&"rotor3"), "{parts:?}");
+    let parts: Vec<&str> = head_on
+        .collisions
+        .iter()
+        .take(2)
+        .map(|c| c.part.as_str())
+        .collect();
+    assert!(
+        parts.contains(&"rotor0") && parts.contains(&"rotor3"),
+        "{parts:?}"
+    );
 }

@@ -22,10 +22,11 @@
 //! not a predictive contact) and ends once the pair has been apart for [`END_HOLD_S`].
 
 use nalgebra::{Matrix3, Vector3};
+use parry3d::bounding_volume::Aabb;
 use parry3d::query::{
     ContactManifold, ContactManifoldsWorkspace, DefaultQueryDispatcher, PersistentQueryDispatcher,
 };
-use rapier3d::prelude::Pose;
+use rapier3d::prelude::{Pose, SharedShape};
 use serde::Serialize;
 
 use crate::params::{ContactParams, Material};
@@ -67,15 +68,34 @@ pub struct ContactRecord {
 }
 
 /// An obstacle as the contact model sees it.
-pub struct ContactObstacle<'a> {
+pub struct ContactObstacle {
     /// Shape.
-    pub shape: &'a dyn parry3d::shape::Shape,
+    pub shape: SharedShape,
     /// Pose in the world.
-    pub pose: &'a Pose,
+    pub pose: Pose,
     /// Material.
     pub material: Material,
-    /// Whether a vehicle at `com` could touch it (coarse test).
-    pub near: bool,
+    /// Bounding box in the world; `None` for the ground half-space z <= 0.
+    pub aabb: Option<Aabb>,
+}
+
+impl ContactObstacle {
+    /// Whether a sphere at `c` of radius `r` is within `margin` of the obstacle's bounding box.
+    fn may_touch(&self, c: &Vector3<f64>, r: f64, margin: f64) -> bool {
+        match &self.aabb {
+            None => c.z - r < margin,
+            Some(b) => {
+                let d2: f64 = (0..3)
+                    .map(|i| {
+                        let (lo, hi) = (b.mins[i] as f64, b.maxs[i] as f64);
+                        let d = (lo - c[i]).max(c[i] - hi).max(0.0);
+                        d * d
+                    })
+                    .sum();
+                d2.sqrt() < r + margin
+            }
+        }
+    }
 }
 
 /// The kinematic state of the vehicle body that the contact forces depend on.
@@ -88,6 +108,8 @@ pub struct BodyState {
     pub vel: Vector3<f64>,
     /// Angular velocity, world (rad/s).
     pub omega: Vector3<f64>,
+    /// Attitude, body to world.
+    pub rotation: nalgebra::UnitQuaternion<f64>,
     /// Mass (kg).
     pub mass: f64,
     /// Inverse inertia tensor in the world frame.
@@ -119,9 +141,21 @@ pub struct ContactWrench {
     pub touching: Vec<(PartKind, usize)>,
 }
 
+impl ContactWrench {
+    fn clear(&mut self) {
+        self.force = Vector3::zeros();
+        self.torque = Vector3::zeros();
+        self.touching.clear();
+    }
+}
+
 /// The contact model: per-pair geometry caches, live contacts and the record.
 pub struct ContactModel {
     params: ContactParams,
+    obstacles: Vec<ContactObstacle>,
+    /// Bounding sphere of each primitive: center in the body frame and radius.
+    spheres: Vec<Vec<(Vector3<f64>, f64)>>,
+    wrench: ContactWrench,
     prediction: f32,
     /// `pairs[part][primitive][obstacle]`
     pairs: Vec<Vec<Vec<PrimPair>>>,
@@ -130,8 +164,26 @@ pub struct ContactModel {
 }
 
 impl ContactModel {
-    /// A contact model for `parts` against `n_obstacles` obstacles.
-    pub fn new(params: ContactParams, parts: &[Part], n_obstacles: usize, prediction: f64) -> Self {
+    /// A contact model for `parts` against `obstacles`.
+    pub fn new(
+        params: ContactParams,
+        parts: &[Part],
+        obstacles: Vec<ContactObstacle>,
+        prediction: f64,
+    ) -> Self {
+        let n_obstacles = obstacles.len();
+        let spheres = parts
+            .iter()
+            .map(|p| {
+                p.primitives
+                    .iter()
+                    .map(|prim| {
+                        let bs = prim.shape.compute_bounding_sphere(&prim.pose_body);
+                        (from_vec3(bs.center), bs.radius as f64)
+                    })
+                    .collect()
+            })
+            .collect();
         let pairs = parts
             .iter()
             .map(|p| {
@@ -143,6 +195,9 @@ impl ContactModel {
             .collect();
         Self {
             params,
+            obstacles,
+            spheres,
+            wrench: ContactWrench::default(),
             prediction: prediction as f32,
             pairs,
             active: vec![vec![None; n_obstacles]; parts.len()],
@@ -155,36 +210,44 @@ impl ContactModel {
         &self.records
     }
 
+    /// The wrench of the last [`ContactModel::compute`].
+    pub fn wrench(&self) -> &ContactWrench {
+        &self.wrench
+    }
+
     /// Compute the contact wrench at time `t` for the body state, and update the record.
-    pub fn compute(
-        &mut self,
-        t: f64,
-        dt: f64,
-        body: &BodyState,
-        parts: &[Part],
-        obstacles: &[ContactObstacle<'_>],
-    ) -> ContactWrench {
+    /// `reach` is the radius of a sphere about the center of mass that holds every part.
+    pub fn compute(&mut self, t: f64, dt: f64, body: &BodyState, parts: &[Part], reach: f64) {
         let dispatcher = DefaultQueryDispatcher;
-        let mut out = ContactWrench::default();
+        let mut out = std::mem::take(&mut self.wrench);
+        out.clear();
+        let margin = self.prediction as f64;
         for (ip, part) in parts.iter().enumerate() {
-            for (io, obs) in obstacles.iter().enumerate() {
+            for io in 0..self.obstacles.len() {
+                let obs = &self.obstacles[io];
                 let mut pair_force = 0.0;
                 let mut touching = false;
                 let mut first_touch: Option<(Vector3<f64>, Vector3<f64>, f64)> = None;
                 let mut deepest = 0.0f64;
-                if obs.near {
+                if self.active[ip][io].is_some() || obs.may_touch(&body.com, reach, margin) {
                     let e = part.material.restitution * obs.material.restitution;
                     let mu = (part.material.friction * obs.material.friction).sqrt();
                     let v_in = self.active[ip][io].map(|a| a.v_in);
                     for (ik, prim) in part.primitives.iter().enumerate() {
-                        let pose1 = body.pose * prim.pose_body;
-                        let pos12 = pose1.inverse() * *obs.pose;
+                        let (c_body, r) = self.spheres[ip][ik];
+                        let c_world = body.com + body.rotation * c_body;
                         let pp = &mut self.pairs[ip][ik][io];
+                        if !obs.may_touch(&c_world, r, margin) {
+                            pp.manifolds.clear();
+                            continue;
+                        }
+                        let pose1 = body.pose * prim.pose_body;
+                        let pos12 = pose1.inverse() * obs.pose;
                         if dispatcher
                             .contact_manifolds(
                                 &pos12,
                                 &*prim.shape.0,
-                                obs.shape,
+                                &*obs.shape.0,
                                 self.prediction,
                                 &mut pp.manifolds,
                                 &mut pp.workspace,
@@ -203,7 +266,7 @@ impl ContactModel {
                                 let delta = -(c.dist as f64);
                                 deepest = deepest.max(delta);
                                 let p1 = from_vec3(pose1 * c.local_p1);
-                                let p2 = from_vec3(*obs.pose * c.local_p2);
+                                let p2 = from_vec3(obs.pose * c.local_p2);
                                 let point = 0.5 * (p1 + p2);
                                 let r = point - body.com;
                                 let v_point = body.vel + body.omega.cross(&r);
@@ -265,7 +328,7 @@ impl ContactModel {
                 }
             }
         }
-        out
+        self.wrench = out;
     }
 
     #[allow(clippy::too_many_arguments)]

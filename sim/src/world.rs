@@ -10,7 +10,7 @@ use rapier3d::prelude::*;
 
 use crate::contact::{ContactModel, ContactObstacle, ContactRecord, ContactWrench};
 use crate::params::{Material, VehicleParams};
-use crate::vehicle::{self, Part, PartKind, from_vec3, to_vec3};
+use crate::vehicle::{self, Part, from_vec3, to_vec3};
 
 /// Shape and placement of an obstacle.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,21 +106,6 @@ pub struct TrueState {
     pub alpha_body: Vector3<f64>,
 }
 
-/// What one step produced besides the new state.
-#[derive(Debug, Clone, Default)]
-pub struct StepOutput {
-    /// The contact wrench applied in this step.
-    pub contact: ContactWrench,
-}
-
-struct Obstacle {
-    spec: ObstacleSpec,
-    shape: SharedShape,
-    pose: Pose,
-    /// Coarse test region: the obstacle's AABB grown by the vehicle's bounding radius.
-    reach: Option<parry3d::bounding_volume::Aabb>,
-}
-
 /// The simulated world.
 pub struct World {
     phys: PhysicsWorld,
@@ -129,7 +114,7 @@ pub struct World {
     parts: Vec<Part>,
     inertia_body: Matrix3<f64>,
     inv_inertia_body: Matrix3<f64>,
-    obstacles: Vec<Obstacle>,
+    obstacles: Vec<ObstacleSpec>,
     contacts: ContactModel,
     bounding_radius: f64,
     dt: f64,
@@ -199,32 +184,26 @@ impl World {
             material: ground,
         }];
         all.extend(obstacles.iter().cloned());
-        let obstacles: Vec<Obstacle> = all
-            .into_iter()
+        let contact_obstacles = all
+            .iter()
             .map(|spec| {
                 let (shape, pose) = spec.shape_and_pose();
                 phys.colliders
                     .insert(ColliderBuilder::new(shape.clone()).position(pose));
-                let reach = match spec.kind {
+                let aabb = match spec.kind {
                     ObstacleKind::Ground => None,
-                    _ => {
-                        use parry3d::bounding_volume::BoundingVolume;
-                        Some(
-                            shape
-                                .compute_aabb(&pose)
-                                .loosened((bounding_radius + 2.0 * PREDICTION_M) as f32),
-                        )
-                    }
+                    _ => Some(shape.compute_aabb(&pose)),
                 };
-                Obstacle {
-                    spec,
+                ContactObstacle {
                     shape,
                     pose,
-                    reach,
+                    material: spec.material,
+                    aabb,
                 }
             })
             .collect();
-        let contacts = ContactModel::new(params.contact, &parts, obstacles.len(), PREDICTION_M);
+        let obstacles = all;
+        let contacts = ContactModel::new(params.contact, &parts, contact_obstacles, PREDICTION_M);
         let inv_inertia_body = inertia_body
             .try_inverse()
             .expect("validated inertia is invertible");
@@ -271,7 +250,8 @@ impl World {
     }
 
     /// Advance one step with the delivered rotor thrusts (N) in a wind of `wind_world` (m/s).
-    pub fn step(&mut self, thrusts: &[f64; 4], wind_world: &Vector3<f64>) -> StepOutput {
+    /// The contact wrench applied in the step is [`World::contact_wrench`] afterwards.
+    pub fn step(&mut self, thrusts: &[f64; 4], wind_world: &Vector3<f64>) {
         let s = self.state;
         let r = s.q_world_body.to_rotation_matrix();
         let inv_inertia_world = r.matrix() * self.inv_inertia_body * r.matrix().transpose();
@@ -281,26 +261,13 @@ impl World {
             com: s.pos_world,
             vel: s.vel_world,
             omega: s.q_world_body * s.omega_body,
+            rotation: s.q_world_body,
             mass: self.params.body.mass_kg,
             inv_inertia_world,
         };
-        let reach = self.bounding_radius + PREDICTION_M;
-        let obstacles: Vec<ContactObstacle<'_>> = self
-            .obstacles
-            .iter()
-            .map(|o| ContactObstacle {
-                shape: &*o.shape.0,
-                pose: &o.pose,
-                material: o.spec.material,
-                near: match &o.reach {
-                    None => s.pos_world.z < reach,
-                    Some(aabb) => aabb.contains_local_point(to_vec3(&s.pos_world)),
-                },
-            })
-            .collect();
-        let contact = self
-            .contacts
-            .compute(s.t, self.dt, &body_state, &self.parts, &obstacles);
+        self.contacts
+            .compute(s.t, self.dt, &body_state, &self.parts, self.bounding_radius);
+        let contact = self.contacts.wrench();
 
         let (f_rotor, tau_rotor) = vehicle::rotor_wrench(&self.params, thrusts);
         let v_air_body = s.q_world_body.inverse() * (s.vel_world - wind_world);
@@ -325,7 +292,11 @@ impl World {
         };
         let alpha_body = q_new.inverse() * ((w_new - s.q_world_body * s.omega_body) / self.dt);
         self.state = self.read_state(accel, alpha_body);
-        StepOutput { contact }
+    }
+
+    /// The contact wrench of the last step and the pairs that touched in it.
+    pub fn contact_wrench(&self) -> &ContactWrench {
+        self.contacts.wrench()
     }
 
     /// The true state after the last step.
@@ -350,7 +321,7 @@ impl World {
 
     /// Obstacle `i` (0 is the ground).
     pub fn obstacle(&self, i: usize) -> &ObstacleSpec {
-        &self.obstacles[i].spec
+        &self.obstacles[i]
     }
 
     /// Number of obstacles including the ground.
@@ -371,11 +342,6 @@ impl World {
     /// The inertia tensor in the body frame.
     pub fn inertia_body(&self) -> &Matrix3<f64> {
         &self.inertia_body
-    }
-
-    /// Whether part `kind` touches anything in the last step's contact wrench.
-    pub fn touching(out: &StepOutput, kind: PartKind) -> bool {
-        out.contact.touching.iter().any(|(k, _)| *k == kind)
     }
 
     /// The bare rapier world, for benchmarking: step it with a constant body-frame wrench.
