@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use crate::closed_loop::{NoObserver, run};
 use crate::config::Scenario;
+use crate::viz::{RerunRecorder, RerunSink, VizOptions};
 
 /// Benchmark results.
 #[derive(Debug, Clone, Serialize)]
@@ -29,6 +30,23 @@ pub struct BenchReport {
     pub steps_per_second: f64,
     /// Simulated seconds per wall-clock second.
     pub real_time_factor: f64,
+    /// One whole headless run of the scenario (ms, best of several).
+    pub headless_run_ms: f64,
+    /// The same run saved to an `.rrd` file, including the final write (ms, best of several).
+    pub rrd_run_ms: f64,
+    /// `rrd_run_ms / headless_run_ms`.
+    pub rrd_ratio: f64,
+}
+
+/// Best wall time of `n` calls of `f` (s).
+fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
+    (0..n)
+        .map(|_| {
+            let t0 = Instant::now();
+            f();
+            t0.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Time `min_steps` or more steps of each kind, repeating whole runs for the full loop.
@@ -85,6 +103,19 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
     };
     full(1);
     let (full_s, full_steps) = full(min_steps);
+    let headless = best_of(5, || {
+        run(sc, sc.seed, &mut NoObserver);
+    });
+    let dir = std::env::temp_dir().join(format!("fcr-bench-{}", std::process::id()));
+    let rrd = dir.with_extension("rrd");
+    let sink = RerunSink::File(rrd.clone());
+    let saved = best_of(5, || {
+        if let Ok(mut rec) = RerunRecorder::open(&sink, sc, sc.seed, VizOptions::default()) {
+            run(sc, sc.seed, &mut rec);
+            let _ = rec.finish();
+        }
+    });
+    let _ = std::fs::remove_file(&rrd);
     let rapier_step_us = bare_s / min_steps as f64 * 1e6;
     let full_step_us = full_s / full_steps as f64 * 1e6;
     let steps_per_second = 1e6 / full_step_us;
@@ -97,5 +128,8 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         ratio: full_step_us / rapier_step_us,
         steps_per_second,
         real_time_factor: steps_per_second / sc.physics_hz,
+        headless_run_ms: headless * 1e3,
+        rrd_run_ms: saved * 1e3,
+        rrd_ratio: saved / headless,
     }
 }

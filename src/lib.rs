@@ -10,6 +10,7 @@ pub mod closed_loop;
 pub mod config;
 pub mod error;
 pub mod outcome;
+pub mod viz;
 
 pub use closed_loop::{NoObserver, Observer, TickView, run};
 pub use config::{Scenario, load_scenario};

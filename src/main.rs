@@ -5,6 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use fcr::outcome::Outcome;
+use fcr::viz::{RerunRecorder, RerunSink, VizOptions};
 use fcr::{NoObserver, load_scenario, run};
 
 /// Quadrotor collision and recovery testbed.
@@ -27,6 +28,13 @@ enum Command {
         /// Print exactly one JSON object on stdout.
         #[arg(long)]
         json: bool,
+        /// Send the run to Rerun: a path ending in .rrd, a rerun+http://HOST:PORT/proxy URL, or
+        /// `spawn` to start the viewer.
+        #[arg(long, value_name = "SINK")]
+        rerun: Option<RerunSink>,
+        /// Rate of the 3D visuals in Rerun (Hz); time series are always at the physics rate.
+        #[arg(long, value_name = "HZ", default_value_t = 100.0)]
+        rerun_rate: f64,
     },
     /// Validate a scenario and its vehicle without flying.
     Check {
@@ -48,6 +56,8 @@ enum Command {
 
 /// Exit code for bad input.
 const EXIT_INPUT: u8 = 2;
+/// Exit code when a run cannot be carried out (an output cannot be opened).
+const EXIT_RUN: u8 = 1;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
@@ -56,13 +66,39 @@ fn main() -> ExitCode {
             scenario,
             seed,
             json,
+            rerun,
+            rerun_rate,
         } => {
             let sc = match load_scenario(&scenario) {
                 Ok(s) => s,
                 Err(e) => return input_error(e),
             };
+            if !(rerun_rate.is_finite() && rerun_rate > 0.0) {
+                eprintln!("error: --rerun-rate: expected a rate > 0 Hz, got {rerun_rate}");
+                return ExitCode::from(EXIT_INPUT);
+            }
             let seed = seed.unwrap_or(sc.seed);
-            let outcome = run(&sc, seed, &mut NoObserver);
+            let outcome = match &rerun {
+                None => run(&sc, seed, &mut NoObserver),
+                Some(sink) => {
+                    let opts = VizOptions {
+                        visual_hz: rerun_rate,
+                        run_index: 0,
+                    };
+                    let mut recorder = match RerunRecorder::open(sink, &sc, seed, opts) {
+                        Ok(r) => r,
+                        Err(e) => {
+                            eprintln!("error: --rerun: {e}");
+                            return ExitCode::from(EXIT_RUN);
+                        }
+                    };
+                    let outcome = run(&sc, seed, &mut recorder);
+                    if let Err(e) = recorder.finish() {
+                        eprintln!("warning: {e}");
+                    }
+                    outcome
+                }
+            };
             if json {
                 println!(
                     "{}",
@@ -110,6 +146,9 @@ fn main() -> ExitCode {
                 println!("ratio full/bare   {:8.3}", r.ratio);
                 println!("steps per second  {:8.0}", r.steps_per_second);
                 println!("real-time factor  {:8.1}x", r.real_time_factor);
+                println!("headless run      {:8.1} ms", r.headless_run_ms);
+                println!("run saved to .rrd {:8.1} ms", r.rrd_run_ms);
+                println!("ratio rrd/headless{:8.3}", r.rrd_ratio);
             }
             ExitCode::SUCCESS
         }

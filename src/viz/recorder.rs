@@ -1,0 +1,660 @@
+//! The observer that writes a run into a Rerun recording.
+
+use fcr_sim::vehicle::Geometry;
+use fcr_sim::{ObstacleKind, World};
+use nalgebra::{UnitQuaternion, Vector3};
+use rerun::blueprint::components::{PanelState, PlayState};
+use rerun::blueprint::{
+    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, TextLogView, TimePanel,
+    TimeSeriesView, Vertical,
+};
+use rerun::{RecordingStream, TimeColumn};
+
+use super::sink::{GRPC_FLUSH_TIMEOUT, RerunSink};
+use crate::closed_loop::{Observer, TickView};
+use crate::config::Scenario;
+use crate::outcome::Outcome;
+
+/// Options of the Rerun layer.
+#[derive(Debug, Clone, Copy)]
+pub struct VizOptions {
+    /// Rate of the 3D visuals (Hz); time series are always at the physics rate.
+    pub visual_hz: f64,
+    /// Index of the run (0 for a single run).
+    pub run_index: u64,
+}
+
+impl Default for VizOptions {
+    fn default() -> Self {
+        Self {
+            visual_hz: 100.0,
+            run_index: 0,
+        }
+    }
+}
+
+/// Time series buffered between `send_columns` calls.
+#[derive(Default)]
+struct Series {
+    t: Vec<f64>,
+    /// (entity, values per row, flat values)
+    columns: Vec<(&'static str, usize, Vec<f64>)>,
+}
+
+impl Series {
+    fn push(&mut self, i: usize, values: &[f64]) {
+        self.columns[i].2.extend_from_slice(values);
+    }
+}
+
+/// 3D visuals buffered between `send_columns` calls, one row per visual frame.
+#[derive(Default)]
+struct Visuals {
+    t: Vec<f64>,
+    translation: Vec<[f32; 3]>,
+    rotation: Vec<rerun::Quaternion>,
+    /// Four thrust vectors per row (body frame).
+    thrust: Vec<[f32; 3]>,
+    setpoint: Vec<[f32; 3]>,
+}
+
+/// Rows buffered before the time series are sent (10 s at 1 kHz).
+const FLUSH_ROWS: usize = 10_000;
+
+const ORANGE: [u8; 3] = [255, 140, 0];
+const STEEL: [u8; 3] = [120, 130, 150];
+const RED: [u8; 3] = [230, 40, 40];
+const XYZ: [[u8; 3]; 3] = [[230, 60, 60], [60, 180, 60], [60, 110, 230]];
+const XYZ_LIGHT: [[u8; 3]; 3] = [[245, 170, 170], [170, 225, 170], [170, 195, 245]];
+const ROTORS: [[u8; 3]; 4] = [[230, 60, 60], [60, 180, 60], [60, 110, 230], [200, 160, 40]];
+const ROTORS_LIGHT: [[u8; 3]; 4] = [
+    [245, 170, 170],
+    [170, 225, 170],
+    [170, 195, 245],
+    [235, 215, 150],
+];
+
+fn f3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
+    rerun::Quaternion::from_xyzw([q.i as f32, q.j as f32, q.k as f32, q.w as f32])
+}
+
+fn rpy_deg(q: &UnitQuaternion<f64>) -> [f64; 3] {
+    let (r, p, y) = q.euler_angles();
+    [r.to_degrees(), p.to_degrees(), y.to_degrees()]
+}
+
+/// Writes one run into a recording.
+pub struct RerunRecorder {
+    rec: RecordingStream,
+    sink: RerunSink,
+    opts: VizOptions,
+    visual_every: u64,
+    series: Series,
+    visuals: Visuals,
+    trajectory: Vec<[f32; 3]>,
+    contacts_logged: usize,
+    rotor_hubs: Vec<[f32; 3]>,
+    thrust_scale: f64,
+    velocity_vehicle: bool,
+    obstacle_names: Vec<String>,
+    error: Option<String>,
+}
+
+/// The default layout: the 3D scene large on the left, time series and events on the right.
+pub fn blueprint(velocity_vehicle: bool) -> Blueprint {
+    let middle = if velocity_vehicle {
+        TimeSeriesView::new("Velocity (m/s): actual vs command").with_origin("plots/velocity")
+    } else {
+        TimeSeriesView::new("Attitude (deg): actual vs target").with_origin("plots/attitude")
+    };
+    Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new("Scene").with_origin("world").into(),
+            Vertical::new([
+                TimeSeriesView::new("Position (m): actual vs setpoint")
+                    .with_origin("plots/position")
+                    .into(),
+                middle.into(),
+                TimeSeriesView::new("Rotor thrust (N): command vs delivered")
+                    .with_origin("plots/rotors")
+                    .into(),
+                TimeSeriesView::new("Contact force (N)")
+                    .with_origin("plots/contact")
+                    .into(),
+                TextLogView::new("Events").with_origin("events").into(),
+            ])
+            .into(),
+        ])
+        .with_column_shares([0.6, 0.4]),
+    )
+    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+    // Follow the latest data: a saved file opens at the end of the run, where a crash ends it.
+    .with_time_panel(
+        TimePanel::new()
+            .with_timeline("sim_time")
+            .with_state(PanelState::Collapsed)
+            .with_play_state(PlayState::Following),
+    )
+}
+
+impl RerunRecorder {
+    /// Open a recording for a run of `sc` with `seed` on `sink`.
+    pub fn open(
+        sink: &RerunSink,
+        sc: &Scenario,
+        seed: u64,
+        opts: VizOptions,
+    ) -> Result<Self, String> {
+        let velocity_vehicle = sc.vehicle.params.interface == fcr_sim::params::Interface::Velocity;
+        let id = format!("{}-run{}-seed{}", sc.name, opts.run_index, seed);
+        let name = format!("{} run {} seed {}", sc.name, opts.run_index, seed);
+        let rec = super::sink::open_stream(sink, &id, &name, blueprint(velocity_vehicle))?;
+        let visual_every = (sc.physics_hz / opts.visual_hz.clamp(1.0, sc.physics_hz))
+            .round()
+            .max(1.0) as u64;
+        let mut columns = vec![
+            ("plots/position/actual", 3, vec![]),
+            ("plots/position/setpoint", 3, vec![]),
+        ];
+        if velocity_vehicle {
+            columns.push(("plots/velocity/actual", 3, vec![]));
+            columns.push(("plots/velocity/command", 3, vec![]));
+        } else {
+            columns.push(("plots/attitude/actual", 3, vec![]));
+            columns.push(("plots/attitude/target", 3, vec![]));
+        }
+        columns.push(("plots/rotors/command", 4, vec![]));
+        columns.push(("plots/rotors/delivered", 4, vec![]));
+        columns.push(("plots/contact/force", 1, vec![]));
+        let rows = (sc.steps() as usize).min(FLUSH_ROWS);
+        for (_, width, values) in &mut columns {
+            values.reserve(rows * *width);
+        }
+        let p = &sc.vehicle.params;
+        Ok(Self {
+            rec,
+            sink: sink.clone(),
+            opts,
+            visual_every,
+            series: Series {
+                t: Vec::with_capacity(rows),
+                columns,
+            },
+            visuals: Visuals::default(),
+            trajectory: Vec::new(),
+            contacts_logged: 0,
+            rotor_hubs: p
+                .rotors
+                .positions_m
+                .iter()
+                .map(|h| h.map(|x| x as f32))
+                .collect(),
+            thrust_scale: 0.05 / p.hover_thrust_per_rotor(),
+            velocity_vehicle,
+            obstacle_names: Vec::new(),
+            error: None,
+        })
+    }
+
+    fn check<T, E: std::fmt::Display>(&mut self, r: Result<T, E>) {
+        if let Err(e) = r {
+            self.error.get_or_insert_with(|| e.to_string());
+        }
+    }
+
+    fn log_static_scene(
+        &mut self,
+        sc: &Scenario,
+        world: &World,
+    ) -> rerun::RecordingStreamResult<()> {
+        let rec = &self.rec;
+        rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP())?;
+        // Ground: a thin slab under the region the mission covers.
+        let mut lo = sc.start.position;
+        let mut hi = sc.start.position;
+        for p in sc.mission.waypoints.iter().chain([&sc.mission.goal]) {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        }
+        for o in &sc.obstacles {
+            let c = match &o.kind {
+                ObstacleKind::Pole { base, .. } => Vector3::new(base[0], base[1], 0.0),
+                ObstacleKind::Wall { center, .. } => Vector3::from(*center),
+                ObstacleKind::Ground => continue,
+            };
+            lo = lo.inf(&c);
+            hi = hi.sup(&c);
+        }
+        let center = (lo + hi) / 2.0;
+        let half = (hi - lo) / 2.0 + Vector3::new(0.5, 0.5, 0.0);
+        rec.log_static(
+            "world/ground",
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [(center.x as f32, center.y as f32, -0.005)],
+                [(half.x as f32, half.y as f32, 0.005)],
+            )
+            .with_colors([[70u8, 80, 70, 160]])
+            .with_fill_mode(rerun::FillMode::Solid),
+        )?;
+        for o in &sc.obstacles {
+            let path = format!("world/obstacles/{}", o.name);
+            match &o.kind {
+                ObstacleKind::Pole {
+                    base,
+                    radius,
+                    height,
+                } => rec.log_static(
+                    path,
+                    &rerun::Cylinders3D::from_lengths_and_radii([*height as f32], [*radius as f32])
+                        .with_centers([(base[0] as f32, base[1] as f32, (*height / 2.0) as f32)])
+                        .with_colors([STEEL])
+                        .with_fill_mode(rerun::FillMode::Solid)
+                        .with_labels([o.name.clone()]),
+                )?,
+                ObstacleKind::Wall { center, size, yaw } => rec.log_static(
+                    path,
+                    &rerun::Boxes3D::from_centers_and_half_sizes(
+                        [(center[0] as f32, center[1] as f32, center[2] as f32)],
+                        [(
+                            (size[0] / 2.0) as f32,
+                            (size[1] / 2.0) as f32,
+                            (size[2] / 2.0) as f32,
+                        )],
+                    )
+                    .with_quaternions([quat(&UnitQuaternion::from_euler_angles(0.0, 0.0, *yaw))])
+                    .with_colors([STEEL])
+                    .with_fill_mode(rerun::FillMode::Solid)
+                    .with_labels([o.name.clone()]),
+                )?,
+                ObstacleKind::Ground => {}
+            }
+        }
+        rec.log_static(
+            "world/mission/goal",
+            &rerun::Points3D::new([f3(&sc.mission.goal)])
+                .with_radii([0.03])
+                .with_colors([[40u8, 200, 40]])
+                .with_labels(["goal"]),
+        )?;
+        if !sc.mission.waypoints.is_empty() {
+            rec.log_static(
+                "world/mission/waypoints",
+                &rerun::Points3D::new(sc.mission.waypoints.iter().map(f3))
+                    .with_radii([0.02])
+                    .with_colors([[40u8, 160, 220]])
+                    .with_labels((1..=sc.mission.waypoints.len()).map(|i| format!("waypoint {i}"))),
+            )?;
+        }
+        // The vehicle's parts, as its colliders, in the body frame.
+        for part in world.parts() {
+            let path = format!("world/vehicle/{}", part.kind.name());
+            let color = if part.kind == fcr_sim::vehicle::PartKind::Body {
+                [40u8, 40, 40]
+            } else {
+                ORANGE
+            };
+            let mut boxes = (vec![], vec![]);
+            let mut disks = (vec![], vec![], vec![]);
+            let mut caps = (vec![], vec![], vec![]);
+            for prim in &part.primitives {
+                let t = prim.pose_body.translation;
+                match prim.geometry {
+                    Geometry::Cuboid { half_extents } => {
+                        boxes.0.push([t.x, t.y, t.z]);
+                        boxes.1.push(half_extents.map(|x| x as f32));
+                    }
+                    Geometry::Disk { radius, thickness } => {
+                        disks.0.push([t.x, t.y, t.z]);
+                        disks.1.push(thickness as f32);
+                        disks.2.push(radius as f32);
+                    }
+                    Geometry::Capsule { a, b, radius } => {
+                        caps.0.push(a.map(|x| x as f32));
+                        caps.1.push(b.map(|x| x as f32));
+                        caps.2.push(radius as f32);
+                    }
+                }
+            }
+            if !boxes.0.is_empty() {
+                let mut b = rerun::Boxes3D::from_centers_and_half_sizes(boxes.0, boxes.1)
+                    .with_colors([color])
+                    .with_fill_mode(rerun::FillMode::Solid);
+                if part.kind == fcr_sim::vehicle::PartKind::Body {
+                    b = b.with_labels([sc.vehicle.params.name.clone()]);
+                }
+                rec.log_static(path.as_str(), &b)?;
+            }
+            if !disks.0.is_empty() {
+                rec.log_static(
+                    path.as_str(),
+                    &rerun::Cylinders3D::from_lengths_and_radii(disks.1, disks.2)
+                        .with_centers(disks.0)
+                        .with_colors([color])
+                        .with_fill_mode(rerun::FillMode::Solid),
+                )?;
+            }
+            if !caps.0.is_empty() {
+                rec.log_static(
+                    path.as_str(),
+                    &rerun::Capsules3D::from_endpoints_and_radii(caps.0, caps.1, caps.2)
+                        .with_colors([color]),
+                )?;
+            }
+        }
+        rec.log_static(
+            "world/vehicle/thrust",
+            &rerun::Arrows3D::update_fields().with_colors(ROTORS),
+        )?;
+        rec.log_static(
+            "world/setpoint",
+            &rerun::Points3D::update_fields()
+                .with_radii([0.01])
+                .with_colors([[40u8, 160, 220]]),
+        )?;
+        // Series styles.
+        let xyz = ["x", "y", "z"];
+        rec.log_static(
+            "plots/position/actual",
+            &rerun::SeriesLines::new().with_names(xyz).with_colors(XYZ),
+        )?;
+        rec.log_static(
+            "plots/position/setpoint",
+            &rerun::SeriesLines::new()
+                .with_names(["x setpoint", "y setpoint", "z setpoint"])
+                .with_colors(XYZ_LIGHT),
+        )?;
+        if self.velocity_vehicle {
+            rec.log_static(
+                "plots/velocity/actual",
+                &rerun::SeriesLines::new()
+                    .with_names(["vx", "vy", "vz"])
+                    .with_colors(XYZ),
+            )?;
+            rec.log_static(
+                "plots/velocity/command",
+                &rerun::SeriesLines::new()
+                    .with_names(["vx command", "vy command", "vz command"])
+                    .with_colors(XYZ_LIGHT),
+            )?;
+        } else {
+            rec.log_static(
+                "plots/attitude/actual",
+                &rerun::SeriesLines::new()
+                    .with_names(["roll", "pitch", "yaw"])
+                    .with_colors(XYZ),
+            )?;
+            rec.log_static(
+                "plots/attitude/target",
+                &rerun::SeriesLines::new()
+                    .with_names(["roll target", "pitch target", "yaw target"])
+                    .with_colors(XYZ_LIGHT),
+            )?;
+        }
+        rec.log_static(
+            "plots/rotors/command",
+            &rerun::SeriesLines::new()
+                .with_names((0..4).map(|i| format!("rotor{i} command")))
+                .with_colors(ROTORS_LIGHT),
+        )?;
+        rec.log_static(
+            "plots/rotors/delivered",
+            &rerun::SeriesLines::new()
+                .with_names((0..4).map(|i| format!("rotor{i} delivered")))
+                .with_colors(ROTORS),
+        )?;
+        rec.log_static(
+            "plots/contact/force",
+            &rerun::SeriesLines::new()
+                .with_names(["|F| contact"])
+                .with_colors([RED]),
+        )?;
+        Ok(())
+    }
+
+    fn send_visuals(&mut self) -> rerun::RecordingStreamResult<()> {
+        let v = std::mem::take(&mut self.visuals);
+        if v.t.is_empty() {
+            return Ok(());
+        }
+        let rows = v.t.len();
+        let time = || {
+            [TimeColumn::new_duration_secs(
+                "sim_time",
+                v.t.iter().copied(),
+            )]
+        };
+        self.rec.send_columns(
+            "world/vehicle",
+            time(),
+            rerun::Transform3D::update_fields()
+                .with_many_translation(v.translation)
+                .with_many_quaternion(v.rotation)
+                .columns_of_unit_batches()?,
+        )?;
+        let origins: Vec<[f32; 3]> = (0..rows)
+            .flat_map(|_| self.rotor_hubs.iter().copied())
+            .collect();
+        self.rec.send_columns(
+            "world/vehicle/thrust",
+            time(),
+            rerun::Arrows3D::update_fields()
+                .with_vectors(v.thrust)
+                .with_origins(origins)
+                .columns(std::iter::repeat_n(4, rows))?,
+        )?;
+        self.rec.send_columns(
+            "world/setpoint",
+            time(),
+            rerun::Points3D::update_fields()
+                .with_positions(v.setpoint)
+                .columns_of_unit_batches()?,
+        )?;
+        Ok(())
+    }
+
+    fn send_series(&mut self) -> rerun::RecordingStreamResult<()> {
+        self.send_visuals()?;
+        if self.series.t.is_empty() {
+            return Ok(());
+        }
+        let times = std::mem::take(&mut self.series.t);
+        let rows = times.len();
+        for (entity, width, values) in &mut self.series.columns {
+            let flat = std::mem::take(values);
+            self.rec.send_columns(
+                *entity,
+                [TimeColumn::new_duration_secs(
+                    "sim_time",
+                    times.iter().copied(),
+                )],
+                rerun::Scalars::new(flat).columns(std::iter::repeat_n(*width, rows))?,
+            )?;
+        }
+        Ok(())
+    }
+
+    fn log_tick(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
+        let s = v.state;
+        // Full-rate time series.
+        self.series.t.push(s.t);
+        self.series.push(0, s.pos_world.as_slice());
+        let sp = v.setpoint.map_or(s.pos_world, |sp| sp.pos_world);
+        self.series.push(1, sp.as_slice());
+        if self.velocity_vehicle {
+            self.series.push(2, s.vel_world.as_slice());
+            let cmd = v.velocity_target.map_or(Vector3::zeros(), |t| t.vel_world);
+            self.series.push(3, cmd.as_slice());
+        } else {
+            self.series.push(2, &rpy_deg(&s.q_world_body));
+            let target = v.attitude_target.map_or(s.q_world_body, |a| a.q_world_body);
+            self.series.push(3, &rpy_deg(&target));
+        }
+        self.series.push(4, &v.rotor_commands);
+        self.series.push(5, &v.rotor_thrusts);
+        self.series.push(6, &[v.contact.force.norm()]);
+        if self.series.t.len() >= FLUSH_ROWS {
+            self.send_series()?;
+        }
+
+        // New contacts, at the time they started.
+        for (k, c) in v.contacts.iter().enumerate().skip(self.contacts_logged) {
+            self.rec.set_duration_secs("sim_time", c.t_start);
+            let obstacle = &self.obstacle_names[c.obstacle];
+            let label = format!("{} on {}: {:.2} m/s", c.part.name(), obstacle, c.speed);
+            if c.obstacle == 0 {
+                self.rec.log(
+                    "events",
+                    &rerun::TextLog::new(format!(
+                        "t={:.3} s touchdown: {label} (normal {:.2} m/s)",
+                        c.t_start, c.normal_speed
+                    ))
+                    .with_level(rerun::TextLogLevel::INFO),
+                )?;
+                continue;
+            }
+            let p = [c.point[0] as f32, c.point[1] as f32, c.point[2] as f32];
+            let n = [
+                c.normal[0] as f32 * 0.1,
+                c.normal[1] as f32 * 0.1,
+                c.normal[2] as f32 * 0.1,
+            ];
+            // Label the first touch of each obstacle; later touches are points and events only.
+            let mut points = rerun::Points3D::new([p])
+                .with_radii([0.006])
+                .with_colors([RED]);
+            if !v.contacts[..k].iter().any(|e| e.obstacle == c.obstacle) {
+                points = points.with_labels([format!("{} {:.2} m/s", c.part.name(), c.speed)]);
+            }
+            self.rec.log(format!("world/contacts/{k}"), &points)?;
+            self.rec.log(
+                format!("world/contacts/{k}/normal"),
+                &rerun::Arrows3D::from_vectors([n])
+                    .with_origins([p])
+                    .with_colors([RED]),
+            )?;
+            self.rec.log(
+                "events",
+                &rerun::TextLog::new(format!(
+                    "t={:.3} s collision: {label} (normal {:.2} m/s)",
+                    c.t_start, c.normal_speed
+                ))
+                .with_level(rerun::TextLogLevel::WARN),
+            )?;
+        }
+        self.contacts_logged = v.contacts.len();
+
+        // Visuals at the visual rate.
+        if v.tick % self.visual_every == 0 {
+            let vis = &mut self.visuals;
+            vis.t.push(s.t);
+            vis.translation.push(f3(&s.pos_world));
+            vis.rotation.push(quat(&s.q_world_body));
+            vis.thrust.extend(
+                v.rotor_thrusts
+                    .iter()
+                    .map(|t| [0.0, 0.0, (t * self.thrust_scale) as f32]),
+            );
+            vis.setpoint
+                .push(f3(&v.setpoint.map_or(s.pos_world, |sp| sp.pos_world)));
+            self.trajectory.push(f3(&s.pos_world));
+        }
+        Ok(())
+    }
+
+    fn log_end(&mut self, o: &Outcome) -> rerun::RecordingStreamResult<()> {
+        self.send_series()?;
+        let traj = std::mem::take(&mut self.trajectory);
+        self.rec.log_static(
+            "world/trajectory",
+            &rerun::LineStrips3D::new([traj])
+                .with_radii([0.003])
+                .with_colors([[40u8, 160, 220]]),
+        )?;
+        if let Some(t) = o.time_to_goal_s {
+            self.rec.set_duration_secs("sim_time", t);
+            self.rec.log(
+                "events",
+                &rerun::TextLog::new(format!("t={t:.3} s goal reached")),
+            )?;
+        }
+        self.rec
+            .set_duration_secs("sim_time", o.crash_time_s.unwrap_or(o.flight_time_s));
+        let text = match &o.crash_reason {
+            Some(r) => format!(
+                "t={:.3} s CRASH: {r}",
+                o.crash_time_s.unwrap_or(o.flight_time_s)
+            ),
+            None => format!(
+                "t={:.3} s end of run: survived, goal {}",
+                o.flight_time_s,
+                if o.reached_goal {
+                    "reached"
+                } else {
+                    "not reached"
+                }
+            ),
+        };
+        let level = if o.crash_reason.is_some() {
+            rerun::TextLogLevel::ERROR
+        } else {
+            rerun::TextLogLevel::INFO
+        };
+        self.rec
+            .log("events", &rerun::TextLog::new(text).with_level(level))?;
+        Ok(())
+    }
+
+    /// Deliver everything and close the recording (writes the file footer). A gRPC sink gets at
+    /// most a few seconds; an error here is a warning for the caller, the run stands.
+    pub fn finish(mut self) -> Result<(), String> {
+        let flush = match &self.sink {
+            RerunSink::File(_) => self.rec.flush_blocking().map_err(|e| e.to_string()),
+            RerunSink::Grpc(url) => self
+                .rec
+                .flush_with_timeout(GRPC_FLUSH_TIMEOUT)
+                .map_err(|e| format!("could not deliver the recording to {url} within {GRPC_FLUSH_TIMEOUT:?}: {e}")),
+            RerunSink::Spawn => self
+                .rec
+                .flush_with_timeout(GRPC_FLUSH_TIMEOUT)
+                .map_err(|e| format!("could not deliver the recording to the viewer: {e}")),
+        };
+        drop(self.rec);
+        match (self.error.take(), flush) {
+            (Some(e), _) => Err(format!("Rerun logging failed: {e}")),
+            (None, Err(e)) => Err(e),
+            (None, Ok(())) => Ok(()),
+        }
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> VizOptions {
+        self.opts
+    }
+}
+
+impl Observer for RerunRecorder {
+    fn on_start(&mut self, sc: &Scenario, world: &World, _seed: u64) {
+        self.obstacle_names = (0..world.obstacle_count())
+            .map(|i| world.obstacle(i).name.clone())
+            .collect();
+        let r = self.log_static_scene(sc, world);
+        self.check(r);
+    }
+
+    fn on_tick(&mut self, v: &TickView<'_>) {
+        if self.error.is_none() {
+            let r = self.log_tick(v);
+            self.check(r);
+        }
+    }
+
+    fn on_end(&mut self, o: &Outcome) {
+        let r = self.log_end(o);
+        self.check(r);
+    }
+}

@@ -1,0 +1,69 @@
+//! Where a recording goes: an `.rrd` file, a gRPC URL, or a spawned viewer.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use rerun::{RecordingStream, RecordingStreamBuilder};
+
+/// A Rerun destination, as given to `--rerun`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RerunSink {
+    /// Save to an `.rrd` file.
+    File(PathBuf),
+    /// Stream to a running viewer or server, e.g. `rerun+http://127.0.0.1:9876/proxy`.
+    Grpc(String),
+    /// Start the `rerun` viewer from PATH and stream to it.
+    Spawn,
+}
+
+impl std::str::FromStr for RerunSink {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "spawn" {
+            Ok(Self::Spawn)
+        } else if s.starts_with("rerun+http://") || s.starts_with("rerun+https://") {
+            Ok(Self::Grpc(s.to_string()))
+        } else if s.ends_with(".rrd") {
+            Ok(Self::File(PathBuf::from(s)))
+        } else {
+            Err(format!(
+                "expected a path ending in .rrd, a rerun+http://HOST:PORT/proxy URL, or `spawn`; got `{s}`"
+            ))
+        }
+    }
+}
+
+/// How long a gRPC sink may take to deliver the last data before the run gives up on it.
+pub const GRPC_FLUSH_TIMEOUT: Duration = Duration::from_secs(3);
+
+/// Open a recording stream for one run. `blueprint` becomes the recording's default layout.
+pub fn open_stream(
+    sink: &RerunSink,
+    recording_id: &str,
+    recording_name: &str,
+    blueprint: rerun::blueprint::Blueprint,
+) -> Result<RecordingStream, String> {
+    let builder = RecordingStreamBuilder::new("fcr")
+        .recording_id(recording_id)
+        .send_properties(true)
+        .recording_name(recording_name)
+        .with_blueprint(blueprint);
+    let rec = match sink {
+        RerunSink::File(path) => builder
+            .save(path)
+            .map_err(|e| format!("cannot write the Rerun file {}: {e}", path.display()))?,
+        RerunSink::Grpc(url) => builder
+            .connect_grpc_opts(url.clone())
+            .map_err(|e| format!("cannot stream to {url}: {e}"))?,
+        RerunSink::Spawn => builder.spawn().map_err(|e| {
+            format!(
+                "cannot start the Rerun viewer ({e}). Install it with `python3 -m pip install rerun-sdk==0.36.3` \
+                 (it puts `rerun` on PATH), or save to a file with `--rerun FILE.rrd`"
+            )
+        })?,
+    };
+    // Recordings are a function of the simulation only: no wall-clock timeline.
+    rec.set_log_time_enabled(false);
+    Ok(rec)
+}

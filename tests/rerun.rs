@@ -1,0 +1,280 @@
+//! Rerun output checked with the real `rerun` CLI (rerun-sdk 0.36.3 from PyPI): saved files
+//! verify and hold the expected entities; streaming to a real `rerun --serve-grpc` gives the
+//! same; a dead gRPC sink costs a warning, not the run.
+//!
+//! Without the CLI on PATH these tests say so and skip; under CI (`CI=true`) they fail instead.
+
+use std::collections::BTreeSet;
+use std::net::{TcpListener, TcpStream};
+use std::os::unix::process::CommandExt;
+use std::path::Path;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+fn fcr(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(args)
+        .output()
+        .expect("fcr runs")
+}
+
+fn rerun_cli() -> Option<String> {
+    let bin = std::env::var("RERUN_BIN").unwrap_or_else(|_| "rerun".into());
+    match Command::new(&bin).arg("--version").output() {
+        Ok(o) if o.status.success() => Some(bin),
+        _ => {
+            let msg = "the `rerun` CLI is not on PATH: install it with \
+                       `python3 -m pip install --no-deps rerun-sdk==0.36.3` (or set RERUN_BIN)";
+            if std::env::var("CI").is_ok_and(|v| v == "true") {
+                panic!("{msg}");
+            }
+            eprintln!("SKIPPED: {msg}");
+            None
+        }
+    }
+}
+
+fn verify(cli: &str, file: &Path, footers: bool) {
+    let mut cmd = Command::new(cli);
+    cmd.args(["rrd", "verify"]);
+    if !footers {
+        cmd.args(["--check-footers", "false"]);
+    }
+    let o = cmd.arg(file).output().unwrap();
+    assert!(
+        o.status.success(),
+        "rerun rrd verify {} failed:\n{}{}",
+        file.display(),
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+/// Entity paths of the recording (not the blueprint) in a file, from `rerun rrd stats`.
+fn entities(cli: &str, file: &Path) -> BTreeSet<String> {
+    let o = Command::new(cli)
+        .args(["rrd", "stats"])
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    let section = text
+        .split("Num chunks per entity")
+        .nth(1)
+        .expect("stats list entities");
+    section
+        .lines()
+        .skip(2)
+        .take_while(|l| !l.trim().is_empty())
+        .filter_map(|l| l.split(':').next())
+        .map(|p| p.trim().to_string())
+        .filter(|p| p.starts_with("/world") || p.starts_with("/plots") || p == "/events")
+        .collect()
+}
+
+const EXPECTED: &[&str] = &[
+    "/world",
+    "/world/ground",
+    "/world/obstacles/pole",
+    "/world/mission/goal",
+    "/world/vehicle",
+    "/world/vehicle/body",
+    "/world/vehicle/rotor0",
+    "/world/vehicle/rotor3",
+    "/world/vehicle/thrust",
+    "/world/trajectory",
+    "/world/setpoint",
+    "/world/contacts/0",
+    "/world/contacts/0/normal",
+    "/plots/position/actual",
+    "/plots/position/setpoint",
+    "/plots/attitude/actual",
+    "/plots/attitude/target",
+    "/plots/rotors/command",
+    "/plots/rotors/delivered",
+    "/plots/contact/force",
+    "/events",
+];
+
+#[test]
+fn saved_file_verifies_and_holds_the_scene() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("headon.rrd");
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_pole_headon.toml",
+        "--json",
+        "--rerun",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    verify(&cli, &file, true);
+    let got = entities(&cli, &file);
+    for e in EXPECTED {
+        assert!(got.contains(*e), "missing entity {e}; file has {got:?}");
+    }
+    // Logging never changes the outcome.
+    let plain = fcr(&["run", "scenarios/cf_pole_headon.toml", "--json"]);
+    assert_eq!(
+        o.stdout, plain.stdout,
+        "JSON with --rerun must equal the JSON without"
+    );
+}
+
+#[test]
+fn a_ten_second_run_stays_under_ten_megabytes() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("hover.rrd");
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_hover.toml",
+        "--rerun",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let size = std::fs::metadata(&file).unwrap().len();
+    assert!(size > 100_000, "suspiciously small recording: {size} bytes");
+    assert!(size < 10_000_000, "10 s recording is {size} bytes");
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+struct Server(Child);
+impl Drop for Server {
+    fn drop(&mut self) {
+        if self.0.try_wait().ok().flatten().is_none() {
+            let group = format!("-{}", self.0.id());
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &group])
+                .stderr(Stdio::null())
+                .status();
+        }
+        let _ = self.0.wait();
+    }
+}
+
+#[test]
+fn streaming_to_a_real_grpc_server_gives_the_same_entities() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let live = dir.path().join("live.rrd");
+    let port = free_port();
+    // In its own process group: `rerun` from pip is a wrapper around the real binary, and the
+    // interrupt must reach both.
+    let server = Command::new(&cli)
+        .args([
+            "--serve-grpc",
+            "--bind",
+            "127.0.0.1",
+            "--port",
+            &port.to_string(),
+            "--save",
+        ])
+        .arg(&live)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .process_group(0)
+        .spawn()
+        .expect("rerun --serve-grpc starts");
+    let mut server = Server(server);
+    let t0 = Instant::now();
+    while TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "rerun server did not listen on {port}"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let o = fcr(&["run", "scenarios/cf_pole_headon.toml", "--rerun", &url]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("warning"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // Stop the server politely so that it finishes the file.
+    let group = format!("-{}", server.0.id());
+    Command::new("kill")
+        .args(["-INT", "--", &group])
+        .status()
+        .unwrap();
+    let t0 = Instant::now();
+    while server.0.try_wait().unwrap().is_none() {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "rerun server did not stop"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    // The server writes what it receives as a stream and ends it without the footer (manifest)
+    // that a file sink writes, so the footer check does not apply; every chunk is verified.
+    verify(&cli, &live, false);
+    let saved = dir.path().join("saved.rrd");
+    assert!(
+        fcr(&[
+            "run",
+            "scenarios/cf_pole_headon.toml",
+            "--rerun",
+            saved.to_str().unwrap()
+        ])
+        .status
+        .success()
+    );
+    assert_eq!(entities(&cli, &live), entities(&cli, &saved));
+}
+
+#[test]
+fn a_dead_grpc_sink_warns_and_the_run_completes() {
+    let port = free_port();
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let t0 = Instant::now();
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_pole_headon.toml",
+        "--json",
+        "--rerun",
+        &url,
+    ]);
+    let took = t0.elapsed();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("warning") && err.contains(&url), "{err}");
+    assert!(took < Duration::from_secs(20), "took {took:?}");
+    let plain = fcr(&["run", "scenarios/cf_pole_headon.toml", "--json"]);
+    assert_eq!(o.stdout, plain.stdout);
+}
+
+#[test]
+fn bad_sinks_fail_cleanly() {
+    let o = fcr(&["run", "scenarios/cf_hover.toml", "--rerun", "out.txt"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains(".rrd"));
+    // `spawn` without a viewer on PATH says how to install one.
+    let o = Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(["run", "scenarios/cf_hover.toml", "--rerun", "spawn"])
+        .env("PATH", "/nonexistent")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("pip install rerun-sdk"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    // A file in a directory that does not exist.
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_hover.toml",
+        "--rerun",
+        "/nonexistent/dir/x.rrd",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.rrd"));
+}
