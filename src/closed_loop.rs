@@ -86,7 +86,8 @@ fn mocap_msg(r: &MocapReading) -> MocapSample {
     }
 }
 
-/// The vehicle side of the link.
+/// The vehicle side of the link (one per run, so the size difference does not matter).
+#[allow(clippy::large_enum_variant)]
 enum OnVehicle {
     LowLevel(Box<OnboardStack>),
     Velocity {
@@ -191,10 +192,10 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             }
         }
         // 2. The ground computer at its rate.
-        if due(k, hz, rates.offboard_hz) {
-            if let Some(cmd) = offboard.step() {
-                uplink.push(k, Uplink::Command(cmd));
-            }
+        if due(k, hz, rates.offboard_hz)
+            && let Some(cmd) = offboard.step()
+        {
+            uplink.push(k, Uplink::Command(cmd));
         }
         // 3. The radio link delivers what is due.
         while let Some(msg) = uplink.pop_due(k) {

@@ -5,7 +5,7 @@
 /// The divisor is rounded; configuration validation guarantees that rates divide the loop rate.
 pub fn due(tick: u64, loop_hz: f64, rate_hz: f64) -> bool {
     let div = (loop_hz / rate_hz).round().max(1.0) as u64;
-    tick % div == 0
+    tick.is_multiple_of(div)
 }
 
 #[cfg(test)]

@@ -16,6 +16,7 @@ use crate::position::PositionController;
 
 /// How the off-board stack talks to the vehicle.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one per stack
 enum OffboardMode {
     Attitude(PositionController),
     Velocity(VelocityCommandGains),

@@ -54,6 +54,7 @@ impl Motors {
     }
 
     /// Advance one physics step ending at time `t`; returns the delivered thrusts (N).
+    #[allow(clippy::needless_range_loop)] // four parallel arrays, one index
     pub fn step(&mut self, t: f64) -> [f64; 4] {
         let mut out = [0.0; 4];
         for i in 0..4 {

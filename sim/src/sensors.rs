@@ -127,7 +127,7 @@ impl Imu {
         let f = self.accel_lpf.apply(f);
         let w = self.gyro_lpf.apply(w);
         let div = (self.loop_hz / self.params.rate_hz).round().max(1.0) as u64;
-        if tick % div == 0 {
+        if tick.is_multiple_of(div) {
             self.line.push(
                 tick,
                 ImuReading {
@@ -168,7 +168,7 @@ impl Mocap {
     /// Sense the state at the end of physics step `tick`.
     pub fn sense(&mut self, tick: u64, s: &TrueState) {
         let div = (self.loop_hz / self.params.rate_hz).round().max(1.0) as u64;
-        if tick % div != 0 {
+        if !tick.is_multiple_of(div) {
             return;
         }
         if let Some(r) = self.measure(s) {

@@ -172,12 +172,15 @@ pub fn bounding_radius(p: &VehicleParams) -> f64 {
 pub fn rotor_wrench(p: &VehicleParams, thrusts: &[f64; 4]) -> (Vector3<f64>, Vector3<f64>) {
     let mut force = Vector3::zeros();
     let mut torque = Vector3::zeros();
-    for i in 0..4 {
-        let f = Vector3::new(0.0, 0.0, thrusts[i]);
-        let r = Vector3::from(p.rotors.positions_m[i]);
+    for ((&t, hub), spin) in thrusts
+        .iter()
+        .zip(&p.rotors.positions_m)
+        .zip(&p.rotors.spin)
+    {
+        let f = Vector3::new(0.0, 0.0, t);
         force += f;
-        torque += r.cross(&f);
-        torque.z -= p.rotors.spin[i].sign() * p.motor.yaw_moment_per_thrust_m * thrusts[i];
+        torque += Vector3::from(*hub).cross(&f);
+        torque.z -= spin.sign() * p.motor.yaw_moment_per_thrust_m * t;
     }
     (force, torque)
 }

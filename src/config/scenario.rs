@@ -397,7 +397,9 @@ fn obstacle(
     o: &ObstacleToml,
 ) -> Result<ObstacleSpec, InputError> {
     let f = |name: &str| format!("obstacles[{i}].{name}");
-    let (kind_name, required, forbidden): (&str, &[(&str, bool)], &[(&str, bool)]) = match o.kind {
+    // (field, present) pairs that a kind requires or forbids.
+    type Fields<'a> = &'a [(&'a str, bool)];
+    let (kind_name, required, forbidden): (&str, Fields<'_>, Fields<'_>) = match o.kind {
         ObstacleType::Pole => (
             "pole",
             &[

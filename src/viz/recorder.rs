@@ -549,7 +549,7 @@ impl RerunRecorder {
         self.contacts_logged = v.contacts.len();
 
         // Visuals at the visual rate.
-        if v.tick % self.visual_every == 0 {
+        if v.tick.is_multiple_of(self.visual_every) {
             let vis = &mut self.visuals;
             vis.t.push(s.t);
             vis.translation.push(f3(&s.pos_world));
