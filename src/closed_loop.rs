@@ -53,6 +53,13 @@ pub struct TickView<'a> {
     pub contacts: &'a [ContactRecord],
     /// IMU samples delivered to the flight computer in this tick.
     pub imu: &'a [ImuReading],
+    /// IMU telemetry samples the ground computer received in this tick.
+    pub telemetry: &'a [ImuReading],
+    /// Collective thrust per unit mass of the ground computer's latest command (m/s²), at
+    /// command time; `None` for velocity-command vehicles and before the first command.
+    pub thrust_acc_command: Option<f64>,
+    /// The latest mocap sample the ground computer received.
+    pub mocap: Option<&'a MocapSample>,
 }
 
 /// Receives every tick of a run (Rerun, flight logs, tests).
@@ -68,6 +75,23 @@ pub trait Observer {
 /// An observer that does nothing.
 pub struct NoObserver;
 impl Observer for NoObserver {}
+
+/// Several observers, called in order.
+pub struct Observers<'a>(pub Vec<&'a mut dyn Observer>);
+
+impl Observer for Observers<'_> {
+    fn on_start(&mut self, scenario: &Scenario, world: &World, seed: u64) {
+        self.0
+            .iter_mut()
+            .for_each(|o| o.on_start(scenario, world, seed));
+    }
+    fn on_tick(&mut self, view: &TickView<'_>) {
+        self.0.iter_mut().for_each(|o| o.on_tick(view));
+    }
+    fn on_end(&mut self, outcome: &Outcome) {
+        self.0.iter_mut().for_each(|o| o.on_end(outcome));
+    }
+}
 
 fn imu_msg(r: &ImuReading) -> ImuSample {
     ImuSample {
@@ -122,6 +146,11 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let mut imu = Imu::new(p.imu, dt, stream(seed, Stream::Imu));
     let mut mocap = Mocap::new(p.mocap, dt, stream(seed, Stream::Mocap));
     let mut uplink: DelayLine<Uplink> = DelayLine::new(ticks(p.link.command_delay_s, dt));
+    let mut downlink: DelayLine<ImuReading> = DelayLine::new(ticks(p.telemetry.latency_s, dt));
+    let telemetry_every = (p.imu.rate_hz / p.telemetry.rate_hz).round().max(1.0) as u64;
+    let mut imu_count: u64 = 0;
+    let mut ground_batch: Vec<ImuReading> = Vec::with_capacity(4);
+    let mut thrust_acc_command: Option<f64> = None;
     let rates = v.stack.rates;
 
     // The vehicle was flying before the run starts: the on-board side holds a level hover.
@@ -149,6 +178,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         ),
     };
     let mut last_attitude_target: Option<AttitudeTarget> = None;
+    let mut ground_mocap: Option<MocapSample> = None;
     let mut monitor = Monitor::new(
         p.crash,
         sc.mission.goal,
@@ -164,6 +194,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     {
         let m = mocap_msg(&r);
         offboard.on_mocap(&m);
+        ground_mocap = Some(m);
         if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
             onboard.on_mocap(&m);
         }
@@ -182,11 +213,20 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
                 onboard.on_imu(&imu_msg(&r));
             }
+            if imu_count.is_multiple_of(telemetry_every) {
+                downlink.push(k, r);
+            }
+            imu_count += 1;
             imu_batch.push(r);
+        }
+        ground_batch.clear();
+        while let Some(r) = downlink.pop_due(k) {
+            ground_batch.push(r);
         }
         while let Some(r) = mocap.deliver(k) {
             let m = mocap_msg(&r);
             offboard.on_mocap(&m);
+            ground_mocap = Some(m);
             if matches!(on_vehicle, OnVehicle::LowLevel(_)) {
                 uplink.push(k, Uplink::Pose(m));
             }
@@ -195,6 +235,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         if due(k, hz, rates.offboard_hz)
             && let Some(cmd) = offboard.step()
         {
+            if let LinkCommand::Attitude(a) = &cmd {
+                thrust_acc_command = Some(a.thrust_acc);
+            }
             uplink.push(k, Uplink::Command(cmd));
         }
         // 3. The radio link delivers what is due.
@@ -269,6 +312,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             contact: world.contact_wrench(),
             contacts: world.contacts(),
             imu: &imu_batch,
+            telemetry: &ground_batch,
+            thrust_acc_command,
+            mocap: ground_mocap.as_ref(),
         });
         if monitor.crash.is_some() || (sc.stop_at_goal && monitor.reached_at.is_some()) {
             break;

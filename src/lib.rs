@@ -9,6 +9,7 @@ pub mod bench;
 pub mod closed_loop;
 pub mod config;
 pub mod error;
+pub mod flight_log;
 pub mod outcome;
 pub mod viz;
 

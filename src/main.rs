@@ -4,9 +4,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use fcr::closed_loop::{Observer, Observers};
+use fcr::flight_log::FlightLogWriter;
 use fcr::outcome::Outcome;
 use fcr::viz::{RerunRecorder, RerunSink, VizOptions};
-use fcr::{NoObserver, load_scenario, run};
+use fcr::{load_scenario, run};
 
 /// Quadrotor collision and recovery testbed.
 #[derive(Parser)]
@@ -35,6 +37,9 @@ enum Command {
         /// Rate of the 3D visuals in Rerun (Hz); time series are always at the physics rate.
         #[arg(long, value_name = "HZ", default_value_t = 100.0)]
         rerun_rate: f64,
+        /// Write the ground computer's view of the run as a flight-log CSV.
+        #[arg(long, value_name = "OUT.csv")]
+        flight_log: Option<PathBuf>,
     },
     /// Validate a scenario and its vehicle without flying.
     Check {
@@ -68,6 +73,7 @@ fn main() -> ExitCode {
             json,
             rerun,
             rerun_rate,
+            flight_log,
         } => {
             let sc = match load_scenario(&scenario) {
                 Ok(s) => s,
@@ -78,27 +84,52 @@ fn main() -> ExitCode {
                 return ExitCode::from(EXIT_INPUT);
             }
             let seed = seed.unwrap_or(sc.seed);
-            let outcome = match &rerun {
-                None => run(&sc, seed, &mut NoObserver),
+            let mut recorder = match &rerun {
+                None => None,
                 Some(sink) => {
                     let opts = VizOptions {
                         visual_hz: rerun_rate,
                         run_index: 0,
                     };
-                    let mut recorder = match RerunRecorder::open(sink, &sc, seed, opts) {
-                        Ok(r) => r,
+                    match RerunRecorder::open(sink, &sc, seed, opts) {
+                        Ok(r) => Some(r),
                         Err(e) => {
                             eprintln!("error: --rerun: {e}");
                             return ExitCode::from(EXIT_RUN);
                         }
-                    };
-                    let outcome = run(&sc, seed, &mut recorder);
-                    if let Err(e) = recorder.finish() {
-                        eprintln!("warning: {e}");
                     }
-                    outcome
                 }
             };
+            let mut log = match &flight_log {
+                None => None,
+                Some(path) => match FlightLogWriter::create(path) {
+                    Ok(w) => Some(w),
+                    Err(e) => {
+                        eprintln!("error: --flight-log: cannot create {}: {e}", path.display());
+                        return ExitCode::from(EXIT_RUN);
+                    }
+                },
+            };
+            let mut observers: Vec<&mut dyn Observer> = Vec::new();
+            if let Some(r) = recorder.as_mut() {
+                observers.push(r);
+            }
+            if let Some(w) = log.as_mut() {
+                observers.push(w);
+            }
+            let outcome = run(&sc, seed, &mut Observers(observers));
+            if let Some(r) = recorder
+                && let Err(e) = r.finish()
+            {
+                eprintln!("warning: {e}");
+            }
+            let mut failed = false;
+            if let Some(w) = log
+                && let Err(e) = w.finish()
+            {
+                eprintln!("error: {e}");
+                failed = true;
+            }
             if json {
                 println!(
                     "{}",
@@ -107,7 +138,11 @@ fn main() -> ExitCode {
             } else {
                 print_summary(&outcome);
             }
-            ExitCode::SUCCESS
+            if failed {
+                ExitCode::from(EXIT_RUN)
+            } else {
+                ExitCode::SUCCESS
+            }
         }
         Command::Check { scenario } => match load_scenario(&scenario) {
             Ok(sc) => {

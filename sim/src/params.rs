@@ -245,6 +245,17 @@ pub enum Interface {
     Velocity,
 }
 
+/// The IMU data the vehicle sends to the ground computer over the radio (the paper's data path:
+/// the filtered 1 kHz IMU, decimated, with the link's latency).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TelemetryParams {
+    /// Rate of the IMU samples sent to the ground (Hz); must divide the IMU rate.
+    pub rate_hz: f64,
+    /// Latency from the vehicle to the ground computer (s).
+    pub latency_s: f64,
+}
+
 /// When a flight counts as crashed.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -286,6 +297,8 @@ pub struct VehicleParams {
     pub internal_controller: Option<InternalControllerParams>,
     /// Crash criteria.
     pub crash: CrashParams,
+    /// IMU telemetry to the ground computer.
+    pub telemetry: TelemetryParams,
 }
 
 fn positive(field: &str, v: f64) -> Result<(), ParamError> {
@@ -483,6 +496,18 @@ impl VehicleParams {
                 }
             }
             _ => {}
+        }
+        positive("telemetry.rate_hz", self.telemetry.rate_hz)?;
+        non_negative("telemetry.latency_s", self.telemetry.latency_s)?;
+        let ratio = self.imu.rate_hz / self.telemetry.rate_hz;
+        if self.telemetry.rate_hz > self.imu.rate_hz || (ratio - ratio.round()).abs() > 1e-9 {
+            return Err(ParamError::new(
+                "telemetry.rate_hz",
+                format!(
+                    "{} Hz must divide the IMU rate of {} Hz",
+                    self.telemetry.rate_hz, self.imu.rate_hz
+                ),
+            ));
         }
         positive("crash.ground_speed_mps", self.crash.ground_speed_mps)?;
         positive("crash.ground_tilt_deg", self.crash.ground_tilt_deg)?;

@@ -29,6 +29,7 @@ struct VehicleToml {
     mocap: MocapParams,
     internal_controller: Option<InternalControllerParams>,
     crash: CrashParams,
+    telemetry: TelemetryParams,
     controller: StackConfig,
 }
 
@@ -70,6 +71,7 @@ pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
         interface: t.interface,
         internal_controller: t.internal_controller,
         crash: t.crash,
+        telemetry: t.telemetry,
     };
     params
         .validate()

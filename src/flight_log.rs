@@ -1,0 +1,354 @@
+//! Flight-log CSV: the interchange format with real drones.
+//!
+//! Header row, columns by name, extra columns ignored:
+//! `t` (s), `ax ay az` (m/s², body specific force, +9.81 on z at rest), `gx gy gz` (rad/s),
+//! `thrust_acc` (commanded collective thrust per unit mass, m/s², at command time, not delayed;
+//! `nan` when the vehicle takes no thrust command), optional `x y z qw qx qy qz vx vy vz`
+//! (mocap pose and velocity, world frame; `nan` where no pose was available).
+//!
+//! A simulated log has one row per IMU telemetry sample as the ground computer receives it:
+//! `t` is the time of receipt, as in a log recorded on the ground.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::closed_loop::{Observer, TickView};
+use crate::error::InputError;
+
+/// Mocap pose and velocity of a row (world frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogPose {
+    /// Position (m).
+    pub pos: [f64; 3],
+    /// Attitude quaternion, body to world, as w, x, y, z.
+    pub q_wxyz: [f64; 4],
+    /// Velocity (m/s).
+    pub vel: [f64; 3],
+}
+
+/// One row of a flight log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LogRow {
+    /// Time (s).
+    pub t: f64,
+    /// Body specific force (m/s²).
+    pub accel: [f64; 3],
+    /// Body angular rate (rad/s).
+    pub gyro: [f64; 3],
+    /// Commanded collective thrust per unit mass at command time (m/s²); NaN if none.
+    pub thrust_acc: f64,
+    /// Mocap pose, if the row has one.
+    pub pose: Option<LogPose>,
+}
+
+const REQUIRED: [&str; 8] = ["t", "ax", "ay", "az", "gx", "gy", "gz", "thrust_acc"];
+const POSE: [&str; 10] = ["x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz"];
+
+/// The header of the logs this project writes.
+pub fn header() -> String {
+    REQUIRED
+        .iter()
+        .chain(POSE.iter())
+        .copied()
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+fn fmt_row(r: &LogRow) -> String {
+    let mut v: Vec<f64> = vec![r.t];
+    v.extend(r.accel);
+    v.extend(r.gyro);
+    v.push(r.thrust_acc);
+    match &r.pose {
+        Some(p) => {
+            v.extend(p.pos);
+            v.extend(p.q_wxyz);
+            v.extend(p.vel);
+        }
+        None => v.extend([f64::NAN; 10]),
+    }
+    // `{}` prints the shortest text that reads back to the same f64.
+    v.iter()
+        .map(|x| {
+            if x.is_nan() {
+                "nan".to_string()
+            } else {
+                format!("{x}")
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Write rows to a CSV file.
+pub fn write(path: &Path, rows: &[LogRow]) -> std::io::Result<()> {
+    let mut w = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(w, "{}", header())?;
+    for r in rows {
+        writeln!(w, "{}", fmt_row(r))?;
+    }
+    w.flush()
+}
+
+/// Read a flight log. Errors name the line, the column and what was expected.
+pub fn read(path: &Path) -> Result<Vec<LogRow>, InputError> {
+    let file = std::fs::File::open(path)
+        .map_err(|e| InputError::file(path, format!("cannot read the flight log: {e}")))?;
+    read_from(path, file)
+}
+
+/// Read a flight log from any reader; `path` names it in errors.
+pub fn read_from(path: &Path, input: impl std::io::Read) -> Result<Vec<LogRow>, InputError> {
+    let err = |line: u64, col: usize, field: &str, msg: String| InputError {
+        file: path.to_path_buf(),
+        location: Some((line as usize, col)),
+        field: Some(field.to_string()),
+        message: msg,
+    };
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .trim(csv::Trim::All)
+        .from_reader(input);
+    let headers = rdr
+        .headers()
+        .map_err(|e| InputError::file(path, format!("cannot read the header row: {e}")))?
+        .clone();
+    let find = |name: &str| headers.iter().position(|h| h == name);
+    let mut req = [0usize; 8];
+    for (i, name) in REQUIRED.iter().enumerate() {
+        req[i] = find(name).ok_or_else(|| {
+            err(
+                1,
+                1,
+                name,
+                format!(
+                    "the header has no `{name}` column (required: {})",
+                    REQUIRED.join(" ")
+                ),
+            )
+        })?;
+    }
+    let pose: Option<Vec<usize>> = POSE.iter().map(|n| find(n)).collect();
+    let mut rows = Vec::new();
+    let mut last_t = f64::NEG_INFINITY;
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| {
+            let line = e.position().map_or(0, |p| p.line());
+            err(line, 1, "row", format!("malformed CSV row: {e}"))
+        })?;
+        let line = rec.position().map_or(0, |p| p.line());
+        let value = |col: usize, name: &str, allow_nan: bool| -> Result<f64, InputError> {
+            let text = rec.get(col).ok_or_else(|| {
+                err(
+                    line,
+                    col + 1,
+                    name,
+                    "the row is shorter than the header".into(),
+                )
+            })?;
+            let v: f64 = if text.eq_ignore_ascii_case("nan") {
+                f64::NAN
+            } else {
+                text.parse().map_err(|_| {
+                    err(
+                        line,
+                        col + 1,
+                        name,
+                        format!("expected a number, got `{text}`"),
+                    )
+                })?
+            };
+            if v.is_nan() && !allow_nan {
+                return Err(err(
+                    line,
+                    col + 1,
+                    name,
+                    "expected a finite number, got NaN".into(),
+                ));
+            }
+            if v.is_infinite() {
+                return Err(err(
+                    line,
+                    col + 1,
+                    name,
+                    format!("expected a finite number, got {text}"),
+                ));
+            }
+            Ok(v)
+        };
+        let mut v = [0.0; 8];
+        for (i, name) in REQUIRED.iter().enumerate() {
+            v[i] = value(req[i], name, *name == "thrust_acc")?;
+        }
+        if v[0] <= last_t {
+            return Err(err(
+                line,
+                req[0] + 1,
+                "t",
+                format!("time must increase: {} after {last_t}", v[0]),
+            ));
+        }
+        last_t = v[0];
+        let pose = match &pose {
+            None => None,
+            Some(cols) => {
+                let mut p = [0.0; 10];
+                for (k, (&c, name)) in cols.iter().zip(POSE).enumerate() {
+                    p[k] = value(c, name, true)?;
+                }
+                if p.iter().any(|x| x.is_nan()) {
+                    None
+                } else {
+                    Some(LogPose {
+                        pos: [p[0], p[1], p[2]],
+                        q_wxyz: [p[3], p[4], p[5], p[6]],
+                        vel: [p[7], p[8], p[9]],
+                    })
+                }
+            }
+        };
+        rows.push(LogRow {
+            t: v[0],
+            accel: [v[1], v[2], v[3]],
+            gyro: [v[4], v[5], v[6]],
+            thrust_acc: v[7],
+            pose,
+        });
+    }
+    Ok(rows)
+}
+
+/// An observer that writes the ground computer's view of a run as a flight log.
+pub struct FlightLogWriter {
+    path: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    rows: usize,
+    error: Option<std::io::Error>,
+}
+
+impl FlightLogWriter {
+    /// Create the file and write the header.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+        writeln!(out, "{}", header())?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            out,
+            rows: 0,
+            error: None,
+        })
+    }
+
+    /// Flush and close; reports the first write error of the run.
+    pub fn finish(mut self) -> Result<usize, String> {
+        let flushed = self.out.flush();
+        match (self.error.take(), flushed) {
+            (Some(e), _) | (None, Err(e)) => Err(format!(
+                "writing the flight log {}: {e}",
+                self.path.display()
+            )),
+            (None, Ok(())) => Ok(self.rows),
+        }
+    }
+}
+
+impl Observer for FlightLogWriter {
+    fn on_tick(&mut self, v: &TickView<'_>) {
+        if self.error.is_some() {
+            return;
+        }
+        for s in v.telemetry {
+            let pose = v.mocap.map(|m| LogPose {
+                pos: m.pos_world.into(),
+                q_wxyz: [
+                    m.q_world_body.w,
+                    m.q_world_body.i,
+                    m.q_world_body.j,
+                    m.q_world_body.k,
+                ],
+                vel: m.vel_world.into(),
+            });
+            let row = LogRow {
+                t: v.state.t,
+                accel: s.accel_body.into(),
+                gyro: s.gyro_body.into(),
+                thrust_acc: v.thrust_acc_command.unwrap_or(f64::NAN),
+                pose,
+            };
+            if let Err(e) = writeln!(self.out, "{}", fmt_row(&row)) {
+                self.error = Some(e);
+                return;
+            }
+            self.rows += 1;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows() -> Vec<LogRow> {
+        (0..50)
+            .map(|i| LogRow {
+                t: 0.01 * i as f64 + 1e-7,
+                accel: [0.1 * i as f64, -1.0 / 3.0, 9.81 + 1e-12 * i as f64],
+                gyro: [1e-5, std::f64::consts::PI, -2.5],
+                thrust_acc: if i == 3 {
+                    f64::NAN
+                } else {
+                    9.7 + 0.001 * i as f64
+                },
+                pose: (i % 2 == 0).then_some(LogPose {
+                    pos: [1.0, 2.0, 0.1 * i as f64],
+                    q_wxyz: [0.5f64.sqrt(), 0.0, 0.0, 0.5f64.sqrt()],
+                    vel: [0.3, 0.0, -0.1],
+                }),
+            })
+            .collect()
+    }
+
+    fn same(a: &[LogRow], b: &[LogRow]) -> bool {
+        a.len() == b.len()
+            && a.iter().zip(b).all(|(x, y)| {
+                x.t == y.t
+                    && x.accel == y.accel
+                    && x.gyro == y.gyro
+                    && (x.thrust_acc == y.thrust_acc
+                        || (x.thrust_acc.is_nan() && y.thrust_acc.is_nan()))
+                    && x.pose == y.pose
+            })
+    }
+
+    #[test]
+    fn written_and_read_back_is_identical() {
+        let dir = std::env::temp_dir().join(format!("fcr-log-test-{}", std::process::id()));
+        let path = dir.with_extension("csv");
+        let r = rows();
+        write(&path, &r).unwrap();
+        let back = read(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        assert!(same(&r, &back));
+    }
+
+    #[test]
+    fn errors_name_line_column_and_field() {
+        let text = "t,ax,ay,az,gx,gy,gz,thrust_acc,extra\n0.0,0,0,9.8,0,0,0,9.8,x\n0.01,0,abc,9.8,0,0,0,9.8,y\n";
+        let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+        assert_eq!(e.location, Some((3, 3)));
+        assert_eq!(e.field.as_deref(), Some("ay"));
+        assert!(
+            e.to_string().contains("log.csv:3:3") && e.to_string().contains("abc"),
+            "{e}"
+        );
+        let text = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,nan,0,0,0,9.8\n";
+        let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+        assert_eq!((e.location, e.field.as_deref()), (Some((2, 4)), Some("az")));
+        let text = "t,ax,ay,az,gx,gy,gz\n0.0,0,0,9.8,0,0,0\n";
+        let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("thrust_acc"), "{e}");
+        let text = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.1,0,0,9.8,0,0,0,9.8\n0.1,0,0,9.8,0,0,0,9.8\n";
+        let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("time must increase"), "{e}");
+    }
+}
