@@ -143,7 +143,13 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         dt,
         p.hover_thrust_per_rotor(),
     );
-    let mut imu = Imu::new(p.imu, dt, stream(seed, Stream::Imu));
+    let mut imu = Imu::new(
+        p.imu,
+        dt,
+        stream(seed, Stream::Imu),
+        stream(seed, Stream::Vibration),
+    );
+    let hover_total = 4.0 * p.hover_thrust_per_rotor();
     let mut mocap = Mocap::new(p.mocap, dt, stream(seed, Stream::Mocap));
     let mut uplink: DelayLine<Uplink> = DelayLine::new(ticks(p.link.command_delay_s, dt));
     let mut downlink: DelayLine<ImuReading> = DelayLine::new(ticks(p.telemetry.latency_s, dt));
@@ -199,7 +205,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             onboard.on_mocap(&m);
         }
     }
-    imu.sense(0, world.state());
+    imu.sense(0, world.state(), 1.0);
     mocap.sense(0, world.state());
 
     let mut imu_batch: Vec<ImuReading> = Vec::with_capacity(4);
@@ -292,7 +298,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         }
         // 7. Sensors sense the new state.
         let state = *world.state();
-        imu.sense(k, &state);
+        imu.sense(k, &state, thrusts.iter().sum::<f64>() / hover_total);
         mocap.sense(k, &state);
         // 8. Ground truth and observers.
         monitor.update(&state, world.contacts(), on_ground);

@@ -201,7 +201,23 @@ fn streaming_to_a_real_grpc_server_gives_the_same_entities() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
-    // Stop the server politely so that it finishes the file.
+    // The server writes what it received on its own time: wait until the file stops growing,
+    // then stop the server politely so that it finishes the file.
+    let t0 = Instant::now();
+    let mut last = (0, Instant::now());
+    loop {
+        let size = std::fs::metadata(&live).map_or(0, |m| m.len());
+        if size != last.0 {
+            last = (size, Instant::now());
+        } else if size > 0 && last.1.elapsed() > Duration::from_millis(700) {
+            break;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the server wrote no file"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let group = format!("-{}", server.0.id());
     Command::new("kill")
         .args(["-INT", "--", &group])

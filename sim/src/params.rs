@@ -191,6 +191,28 @@ pub struct ImuParams {
     /// Cut-off of the on-board gyro low-pass filter (Hz); 0 disables it.
     #[serde(default)]
     pub gyro_lpf_hz: f64,
+    /// Accelerometer bias random walk (m/s² per √s, i.e. m/s³/√Hz).
+    #[serde(default)]
+    pub accel_bias_walk: f64,
+    /// Gyro bias random walk (rad/s per √s).
+    #[serde(default)]
+    pub gyro_bias_walk: f64,
+    /// Vibration on the filtered accelerometer, x and y: scale of a Student-t draw per output
+    /// sample at hover thrust (m/s²), growing in proportion to total thrust.
+    #[serde(default)]
+    pub vibration_xy_mps2: f64,
+    /// Vibration on z: standard deviation of a Gaussian draw per output sample at hover thrust
+    /// (m/s²), growing in proportion to total thrust.
+    #[serde(default)]
+    pub vibration_z_mps2: f64,
+    /// Degrees of freedom of the x/y vibration's Student-t distribution (heavier tails when
+    /// smaller; must exceed 2).
+    #[serde(default = "default_vibration_dof")]
+    pub vibration_dof: f64,
+}
+
+fn default_vibration_dof() -> f64 {
+    4.0
 }
 
 /// Motion capture (or any external pose source).
@@ -460,6 +482,16 @@ impl VehicleParams {
         positive("imu.gyro_range_radps", imu.gyro_range_radps)?;
         non_negative("imu.accel_lpf_hz", imu.accel_lpf_hz)?;
         non_negative("imu.gyro_lpf_hz", imu.gyro_lpf_hz)?;
+        non_negative("imu.accel_bias_walk", imu.accel_bias_walk)?;
+        non_negative("imu.gyro_bias_walk", imu.gyro_bias_walk)?;
+        non_negative("imu.vibration_xy_mps2", imu.vibration_xy_mps2)?;
+        non_negative("imu.vibration_z_mps2", imu.vibration_z_mps2)?;
+        if !(imu.vibration_dof.is_finite() && imu.vibration_dof > 2.0) {
+            return Err(ParamError::new(
+                "imu.vibration_dof",
+                format!("expected a number > 2, got {}", imu.vibration_dof),
+            ));
+        }
         let mc = &self.mocap;
         positive("mocap.rate_hz", mc.rate_hz)?;
         non_negative("mocap.latency_s", mc.latency_s)?;

@@ -15,6 +15,8 @@ pub enum Stream {
     Disturbance = 3,
     /// Monte Carlo parameter sampling.
     MonteCarlo = 4,
+    /// Airframe vibration seen by the IMU.
+    Vibration = 5,
 }
 
 /// The random generator of one consumer in a run with `seed`.

@@ -5,7 +5,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use rand_distr::{Distribution, StandardNormal, StudentT};
 
 use crate::GRAVITY;
 use crate::delay::{DelayLine, ticks};
@@ -89,6 +89,12 @@ pub fn specific_force_at(s: &TrueState, r_body: &Vector3<f64>) -> Vector3<f64> {
 pub struct Imu {
     params: ImuParams,
     rng: ChaCha8Rng,
+    vibration_rng: ChaCha8Rng,
+    vibration_t: StudentT<f64>,
+    accel_bias: Vector3<f64>,
+    gyro_bias: Vector3<f64>,
+    sigma_accel_walk: f64,
+    sigma_gyro_walk: f64,
     r_body: Vector3<f64>,
     accel_lpf: LowPass,
     gyro_lpf: LowPass,
@@ -99,12 +105,19 @@ pub struct Imu {
 }
 
 impl Imu {
-    /// An IMU for a physics step `dt`, drawing noise from `rng`.
-    pub fn new(params: ImuParams, dt: f64, rng: ChaCha8Rng) -> Self {
+    /// An IMU for a physics step `dt`, drawing sensor noise from `rng` and vibration from
+    /// `vibration_rng`.
+    pub fn new(params: ImuParams, dt: f64, rng: ChaCha8Rng, vibration_rng: ChaCha8Rng) -> Self {
         let fs = 1.0 / dt;
         Self {
             params,
             rng,
+            vibration_rng,
+            vibration_t: StudentT::new(params.vibration_dof).expect("validated degrees of freedom"),
+            accel_bias: Vector3::zeros(),
+            gyro_bias: Vector3::zeros(),
+            sigma_accel_walk: params.accel_bias_walk * dt.sqrt(),
+            sigma_gyro_walk: params.gyro_bias_walk * dt.sqrt(),
             r_body: Vector3::from(params.position_m),
             accel_lpf: LowPass::new(params.accel_lpf_hz, dt),
             gyro_lpf: LowPass::new(params.gyro_lpf_hz, dt),
@@ -116,23 +129,52 @@ impl Imu {
         }
     }
 
-    /// Sense the state at the end of physics step `tick`.
-    pub fn sense(&mut self, tick: u64, s: &TrueState) {
+    /// Sense the state at the end of physics step `tick`; `thrust_ratio` is the total rotor
+    /// thrust over the hover thrust (it scales the vibration).
+    ///
+    /// Chain: true specific force at the IMU (lever arm) and true rate, plus bias (random walk)
+    /// and white noise at the physics rate -> saturation at the range -> on-board low-pass ->
+    /// decimation to the output rate, where airframe vibration is added (heavy-tailed on x/y,
+    /// as on real Crazyflies) and the range applies again -> latency.
+    pub fn sense(&mut self, tick: u64, s: &TrueState, thrust_ratio: f64) {
         let a_range = self.params.accel_range_mps2;
         let g_range = self.params.gyro_range_radps;
-        let f = specific_force_at(s, &self.r_body) + gaussian3(&mut self.rng, self.sigma_accel);
-        let w = s.omega_body + gaussian3(&mut self.rng, self.sigma_gyro);
+        if self.sigma_accel_walk > 0.0 {
+            self.accel_bias += gaussian3(&mut self.rng, self.sigma_accel_walk);
+        }
+        if self.sigma_gyro_walk > 0.0 {
+            self.gyro_bias += gaussian3(&mut self.rng, self.sigma_gyro_walk);
+        }
+        let f = specific_force_at(s, &self.r_body)
+            + self.accel_bias
+            + gaussian3(&mut self.rng, self.sigma_accel);
+        let w = s.omega_body + self.gyro_bias + gaussian3(&mut self.rng, self.sigma_gyro);
         let f = f.map(|x| x.clamp(-a_range, a_range));
         let w = w.map(|x| x.clamp(-g_range, g_range));
         let f = self.accel_lpf.apply(f);
         let w = self.gyro_lpf.apply(w);
         let div = (self.loop_hz / self.params.rate_hz).round().max(1.0) as u64;
         if tick.is_multiple_of(div) {
+            let k = thrust_ratio.max(0.0);
+            let p = &self.params;
+            let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
+                let r = &mut self.vibration_rng;
+                let vx: f64 = self.vibration_t.sample(r);
+                let vy: f64 = self.vibration_t.sample(r);
+                let vz: f64 = StandardNormal.sample(r);
+                Vector3::new(
+                    p.vibration_xy_mps2 * vx,
+                    p.vibration_xy_mps2 * vy,
+                    p.vibration_z_mps2 * vz,
+                ) * k
+            } else {
+                Vector3::zeros()
+            };
             self.line.push(
                 tick,
                 ImuReading {
                     t: s.t,
-                    accel_body: f,
+                    accel_body: (f + vib).map(|x| x.clamp(-a_range, a_range)),
                     gyro_body: w,
                 },
             );
@@ -238,5 +280,178 @@ mod tests {
         let f = specific_force_at(&s, &r);
         // omega x (omega x r) = -omega² r
         assert!((f - Vector3::new(-100.0 * 0.02, 0.0, 0.0)).norm() < 1e-12);
+    }
+}
+
+#[cfg(test)]
+mod imu_tests {
+    use super::*;
+    use crate::rng::{Stream, stream};
+
+    fn quiet(rate_hz: f64) -> ImuParams {
+        ImuParams {
+            rate_hz,
+            latency_s: 0.0,
+            position_m: [0.0; 3],
+            accel_noise_density: 0.0,
+            gyro_noise_density: 0.0,
+            accel_range_mps2: 160.0,
+            gyro_range_radps: 35.0,
+            accel_lpf_hz: 0.0,
+            gyro_lpf_hz: 0.0,
+            accel_bias_walk: 0.0,
+            gyro_bias_walk: 0.0,
+            vibration_xy_mps2: 0.0,
+            vibration_z_mps2: 0.0,
+            vibration_dof: 4.0,
+        }
+    }
+
+    fn imu(p: ImuParams, seed: u64) -> Imu {
+        Imu::new(
+            p,
+            1e-3,
+            stream(seed, Stream::Imu),
+            stream(seed, Stream::Vibration),
+        )
+    }
+
+    fn state(t: f64) -> TrueState {
+        TrueState {
+            t,
+            pos_world: Vector3::zeros(),
+            vel_world: Vector3::zeros(),
+            q_world_body: UnitQuaternion::identity(),
+            omega_body: Vector3::zeros(),
+            accel_world: Vector3::zeros(),
+            alpha_body: Vector3::zeros(),
+        }
+    }
+
+    fn collect(imu: &mut Imu, n: u64, s: impl Fn(u64) -> TrueState) -> Vec<(u64, ImuReading)> {
+        let mut out = Vec::new();
+        for k in 0..n {
+            imu.sense(k, &s(k), 1.0);
+            while let Some(r) = imu.deliver(k) {
+                out.push((k, r));
+            }
+        }
+        out
+    }
+
+    fn std(x: &[f64]) -> f64 {
+        let m = x.iter().sum::<f64>() / x.len() as f64;
+        (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / x.len() as f64).sqrt()
+    }
+
+    #[test]
+    fn at_rest_it_reads_plus_g_within_noise() {
+        let mut p = quiet(1000.0);
+        p.accel_noise_density = 2.94e-3;
+        let mut m = imu(p, 1);
+        let out = collect(&mut m, 2000, |k| state(k as f64 * 1e-3));
+        let mean = out.iter().map(|(_, r)| r.accel_body).sum::<Vector3<f64>>() / out.len() as f64;
+        let sigma_mean = 2.94e-3 * 1000f64.sqrt() / (out.len() as f64).sqrt();
+        assert!(
+            (mean - Vector3::new(0.0, 0.0, GRAVITY)).norm() < 5.0 * sigma_mean,
+            "mean {mean:?}"
+        );
+    }
+
+    #[test]
+    fn white_noise_std_matches_density_and_bandwidth() {
+        let nd = 2.94e-3;
+        let mut p = quiet(1000.0);
+        p.accel_noise_density = nd;
+        let out = collect(&mut imu(p, 2), 100_000, |k| state(k as f64 * 1e-3));
+        let x: Vec<f64> = out.iter().map(|(_, r)| r.accel_body.x).collect();
+        let expected = nd * 1000f64.sqrt();
+        assert!(
+            (std(&x) / expected - 1.0).abs() < 0.02,
+            "std {} vs {expected}",
+            std(&x)
+        );
+        // Through the first-order low-pass the std shrinks to sigma * sqrt(a / (2 - a)),
+        // a = 1 - exp(-2 pi fc dt): about sqrt(pi fc / fs) for fc << fs.
+        p.accel_lpf_hz = 30.0;
+        let out = collect(&mut imu(p, 3), 100_000, |k| state(k as f64 * 1e-3));
+        let x: Vec<f64> = out.iter().map(|(_, r)| r.accel_body.x).collect();
+        let a = 1.0 - (-std::f64::consts::TAU * 30.0 * 1e-3).exp();
+        let filtered = expected * (a / (2.0 - a)).sqrt();
+        assert!(
+            (std(&x) / filtered - 1.0).abs() < 0.05,
+            "std {} vs {filtered}",
+            std(&x)
+        );
+    }
+
+    #[test]
+    fn saturation_clips_at_the_range() {
+        let p = quiet(1000.0);
+        let mut m = imu(p, 4);
+        let out = collect(&mut m, 10, |k| {
+            let mut s = state(k as f64 * 1e-3);
+            s.accel_world = Vector3::new(1000.0, -500.0, 0.0);
+            s.omega_body = Vector3::new(0.0, 50.0, -1.0);
+            s
+        });
+        let r = out.last().unwrap().1;
+        assert_eq!(r.accel_body.x, 160.0);
+        assert_eq!(r.accel_body.y, -160.0);
+        assert_eq!(r.gyro_body.y, 35.0);
+        assert_eq!(r.gyro_body.z, -1.0);
+    }
+
+    #[test]
+    fn latency_shifts_samples_by_exactly_the_delay() {
+        let mut p = quiet(500.0);
+        p.accel_noise_density = 1e-2;
+        let a = collect(&mut imu(p, 5), 1000, |k| state(k as f64 * 1e-3));
+        p.latency_s = 0.013;
+        let b = collect(&mut imu(p, 5), 1000, |k| state(k as f64 * 1e-3));
+        // Samples are taken every 2 ticks; the six taken in the last 13 ticks are still in flight.
+        assert_eq!(a.len() - b.len(), 6);
+        for ((ka, ra), (kb, rb)) in a.iter().zip(&b) {
+            assert_eq!(kb - ka, 13);
+            assert_eq!(ra, rb, "same samples, only later");
+        }
+    }
+
+    #[test]
+    fn vibration_is_heavier_on_xy_and_scales_with_thrust() {
+        let mut p = quiet(100.0);
+        p.vibration_xy_mps2 = 2.0;
+        p.vibration_z_mps2 = 0.4;
+        let run = |ratio: f64| {
+            let mut m = imu(p, 6);
+            let mut xs = Vec::new();
+            let mut zs = Vec::new();
+            for k in 0..200_000u64 {
+                m.sense(k, &state(k as f64 * 1e-3), ratio);
+                while let Some(r) = m.deliver(k) {
+                    xs.push(r.accel_body.x);
+                    zs.push(r.accel_body.z - GRAVITY);
+                }
+            }
+            (xs, zs)
+        };
+        let (x1, z1) = run(1.0);
+        let (x2, _) = run(2.0);
+        assert!(std(&x1) > 3.0 * std(&z1));
+        assert!((std(&x2) / std(&x1) - 2.0).abs() < 1e-9);
+        // Student-t with 4 degrees of freedom: std = scale * sqrt(2).
+        assert!(
+            (std(&x1) / (2.0 * 2f64.sqrt()) - 1.0).abs() < 0.1,
+            "std {}",
+            std(&x1)
+        );
+        let kurtosis = |v: &[f64]| {
+            let s = std(v);
+            v.iter().map(|x| (x / s).powi(4)).sum::<f64>() / v.len() as f64
+        };
+        assert!(
+            kurtosis(&x1) > 4.5 && kurtosis(&z1) < 3.3,
+            "x/y spiky, z Gaussian"
+        );
     }
 }
