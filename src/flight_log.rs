@@ -252,29 +252,47 @@ impl FlightLogWriter {
     }
 }
 
+/// The log rows of one tick: the telemetry samples the ground computer received, stamped with
+/// the time of receipt, the latest thrust command and the latest mocap pose.
+pub fn ground_rows<'a>(v: &'a TickView<'_>) -> impl Iterator<Item = LogRow> + 'a {
+    let pose = v.mocap.map(|m| LogPose {
+        pos: m.pos_world.into(),
+        q_wxyz: [
+            m.q_world_body.w,
+            m.q_world_body.i,
+            m.q_world_body.j,
+            m.q_world_body.k,
+        ],
+        vel: m.vel_world.into(),
+    });
+    v.telemetry.iter().map(move |s| LogRow {
+        t: v.state.t,
+        accel: s.accel_body.into(),
+        gyro: s.gyro_body.into(),
+        thrust_acc: v.thrust_acc_command.unwrap_or(f64::NAN),
+        pose,
+    })
+}
+
+/// An observer that keeps the ground computer's log rows in memory.
+#[derive(Default)]
+pub struct LogCollector {
+    /// The rows so far.
+    pub rows: Vec<LogRow>,
+}
+
+impl Observer for LogCollector {
+    fn on_tick(&mut self, v: &TickView<'_>) {
+        self.rows.extend(ground_rows(v));
+    }
+}
+
 impl Observer for FlightLogWriter {
     fn on_tick(&mut self, v: &TickView<'_>) {
         if self.error.is_some() {
             return;
         }
-        for s in v.telemetry {
-            let pose = v.mocap.map(|m| LogPose {
-                pos: m.pos_world.into(),
-                q_wxyz: [
-                    m.q_world_body.w,
-                    m.q_world_body.i,
-                    m.q_world_body.j,
-                    m.q_world_body.k,
-                ],
-                vel: m.vel_world.into(),
-            });
-            let row = LogRow {
-                t: v.state.t,
-                accel: s.accel_body.into(),
-                gyro: s.gyro_body.into(),
-                thrust_acc: v.thrust_acc_command.unwrap_or(f64::NAN),
-                pose,
-            };
+        for row in ground_rows(v) {
             if let Err(e) = writeln!(self.out, "{}", fmt_row(&row)) {
                 self.error = Some(e);
                 return;

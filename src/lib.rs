@@ -6,6 +6,8 @@
 //! ([`outcome`]) and benchmarks ([`bench`]). The `fcr` binary is its command line.
 
 pub mod bench;
+pub mod calibration;
+pub mod calibration_report;
 pub mod closed_loop;
 pub mod config;
 pub mod error;

@@ -46,6 +46,18 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// Compare the simulated IMU with real flight logs; writes a Markdown report.
+    Calibrate {
+        /// Directory of the real flight logs.
+        #[arg(long, default_value = "../shared/flight-logs")]
+        logs: PathBuf,
+        /// Directory of the bundled scenarios.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// Report file.
+        #[arg(long, default_value = "results/calibration.md")]
+        out: PathBuf,
+    },
     /// Time the full closed-loop step against the bare rapier step of the same world.
     Bench {
         /// Scenario file (default: scenarios/cf_pole_headon.toml).
@@ -158,6 +170,28 @@ fn main() -> ExitCode {
             }
             Err(e) => input_error(e),
         },
+        Command::Calibrate {
+            logs,
+            scenarios,
+            out,
+        } => {
+            let sim = match fcr::calibration_report::simulate(&scenarios) {
+                Ok(s) => s,
+                Err(e) => return input_error(e),
+            };
+            let real = match fcr::calibration_report::real(&logs) {
+                Ok(r) => r,
+                Err(e) => return input_error(e),
+            };
+            let text = fcr::calibration_report::markdown(&sim, &real, &logs);
+            print!("{text}");
+            if let Err(e) = std::fs::write(&out, &text) {
+                eprintln!("error: cannot write {}: {e}", out.display());
+                return ExitCode::from(EXIT_RUN);
+            }
+            eprintln!("wrote {}", out.display());
+            ExitCode::SUCCESS
+        }
         Command::Bench {
             scenario,
             steps,

@@ -258,6 +258,10 @@ impl ContactModel {
                         }
                         for m in &pp.manifolds {
                             let n = from_vec3(pose1.rotation * m.local_n1).normalize();
+                            // The layer's stiffness belongs to the primitive, not to each point
+                            // of its manifold: a face on a face shares it among its points.
+                            let touching_points = m.points.iter().filter(|c| c.dist <= 0.0).count();
+                            let w = 1.0 / touching_points.max(1) as f64;
                             for c in &m.points {
                                 if c.dist > 0.0 {
                                     continue;
@@ -277,8 +281,8 @@ impl ContactModel {
                                 let v_in = v_in.unwrap_or(v_n).max(MIN_APPROACH_SPEED);
                                 let alpha = 8.0 * (1.0 - e) / (5.0 * e * v_in);
                                 let k = self.params.stiffness;
-                                let mut f_n =
-                                    (k * delta.powf(self.params.exponent) * (1.0 + alpha * v_n))
+                                let mut f_n = w
+                                    * (k * delta.powf(self.params.exponent) * (1.0 + alpha * v_n))
                                         .max(0.0);
                                 // Rigid stop once the compliant layer is used up.
                                 if delta > self.params.max_compression_m && v_n > 0.0 {
@@ -286,7 +290,7 @@ impl ContactModel {
                                     let m_eff = 1.0
                                         / (1.0 / body.mass
                                             + rn.dot(&(body.inv_inertia_world * rn)));
-                                    f_n += m_eff * (1.0 + e) * v_n / dt;
+                                    f_n += w * m_eff * (1.0 + e) * v_n / dt;
                                 }
                                 // Regularized Coulomb friction, bounded to not reverse sliding.
                                 let v_t = v_point - v_n * n;
@@ -300,7 +304,7 @@ impl ContactModel {
                                             + rt.dot(&(body.inv_inertia_world * rt)));
                                     let mag = (mu * f_n * s
                                         / (s * s + FRICTION_V_EPS * FRICTION_V_EPS).sqrt())
-                                    .min(m_eff_t * s / dt);
+                                    .min(w * m_eff_t * s / dt);
                                     f_t = -mag * dir;
                                 }
                                 let f = -f_n * n + f_t;

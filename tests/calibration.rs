@@ -1,0 +1,106 @@
+//! The simulated IMU on the paper's data path against the real Crazyflie flights: the same code
+//! computes each fact from simulated and real logs. The real logs live beside the project in
+//! `../shared/flight-logs`; without them the comparisons with them are skipped (and said so),
+//! and the published ranges still apply.
+
+use std::path::Path;
+
+use fcr::calibration_report::{Facts, real, simulate};
+
+fn facts() -> (Facts, Vec<Facts>) {
+    let sim = simulate(Path::new("scenarios")).unwrap();
+    let logs = Path::new("../shared/flight-logs");
+    let real = if logs.is_dir() {
+        real(logs).unwrap()
+    } else {
+        eprintln!(
+            "SKIPPED comparison with real flights: {} is absent",
+            logs.display()
+        );
+        Vec::new()
+    };
+    (sim, real)
+}
+
+fn within_factor_2(sim: f64, real: f64) -> bool {
+    sim >= real / 2.0 && sim <= real * 2.0
+}
+
+#[test]
+fn steady_flight_vibration_matches_the_real_flights() {
+    let (sim, real) = facts();
+    let s = sim.steady.expect("steady flight in the simulated log");
+    assert!(s.n > 1000, "{s:?}");
+    // Published: spikes of 15-22 m/s² in normal flight.
+    assert!(
+        (7.5..=44.0).contains(&s.p999),
+        "p99.9 {} outside a factor 2 of 15-22",
+        s.p999
+    );
+    for r in &real {
+        let rs = r.steady.unwrap();
+        assert!(
+            within_factor_2(s.p999, rs.p999),
+            "{}: sim p99.9 {} vs real {}",
+            r.source,
+            s.p999,
+            rs.p999
+        );
+    }
+}
+
+#[test]
+fn z_residual_and_thrust_delay_match_the_real_flights() {
+    let (sim, real) = facts();
+    let z = sim.z.expect("z residual of the simulated flight");
+    assert!(
+        (0.07..=0.09 + 1e-9).contains(&z.delay_s),
+        "best delay {} s",
+        z.delay_s
+    );
+    assert!(
+        (0.25..=1.0).contains(&z.std),
+        "z residual std {} vs published ~0.5",
+        z.std
+    );
+    for r in &real {
+        let rz = r.z.unwrap();
+        assert!(
+            within_factor_2(z.std, rz.std),
+            "{}: sim std {} vs real {}",
+            r.source,
+            z.std,
+            rz.std
+        );
+        assert!(
+            (0.06..=0.1).contains(&rz.delay_s),
+            "{}: real best delay {}",
+            r.source,
+            rz.delay_s
+        );
+    }
+}
+
+#[test]
+fn pole_impacts_peak_like_real_impacts_at_100_hz() {
+    let (sim, _) = facts();
+    assert_eq!(
+        sim.impacts.len(),
+        9,
+        "every simulated approach must hit the pole"
+    );
+    for i in &sim.impacts {
+        assert!((0.9..=1.5).contains(&i.speed), "impact at {} m/s", i.speed);
+        assert!(
+            (20.0..=70.0).contains(&i.peak),
+            "peak |a_xy| {} m/s² at {} m/s",
+            i.peak,
+            i.speed
+        );
+        assert!(
+            (1..=4).contains(&i.samples),
+            "{} samples above half the peak",
+            i.samples
+        );
+    }
+}
