@@ -94,6 +94,9 @@ const EXPECTED: &[&str] = &[
     "/plots/rotors/command",
     "/plots/rotors/delivered",
     "/plots/contact/force",
+    "/plots/imu/accel",
+    "/plots/imu/gyro",
+    "/plots/imu/thrust_command",
     "/events",
 ];
 

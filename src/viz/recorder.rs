@@ -47,6 +47,27 @@ impl Series {
     }
 }
 
+/// Send buffered scalar columns and clear the buffer.
+fn send_scalars(rec: &RecordingStream, series: &mut Series) -> rerun::RecordingStreamResult<()> {
+    if series.t.is_empty() {
+        return Ok(());
+    }
+    let times = std::mem::take(&mut series.t);
+    let rows = times.len();
+    for (entity, width, values) in &mut series.columns {
+        let flat = std::mem::take(values);
+        rec.send_columns(
+            *entity,
+            [TimeColumn::new_duration_secs(
+                "sim_time",
+                times.iter().copied(),
+            )],
+            rerun::Scalars::new(flat).columns(std::iter::repeat_n(*width, rows))?,
+        )?;
+    }
+    Ok(())
+}
+
 /// 3D visuals buffered between `send_columns` calls, one row per visual frame.
 #[derive(Default)]
 struct Visuals {
@@ -94,6 +115,8 @@ pub struct RerunRecorder {
     opts: VizOptions,
     visual_every: u64,
     series: Series,
+    /// IMU telemetry as the ground computer receives it, with the thrust command.
+    telemetry: Series,
     visuals: Visuals,
     trajectory: Vec<[f32; 3]>,
     contacts_logged: usize,
@@ -124,6 +147,9 @@ pub fn blueprint(velocity_vehicle: bool) -> Blueprint {
                     .into(),
                 TimeSeriesView::new("Contact force (N)")
                     .with_origin("plots/contact")
+                    .into(),
+                TimeSeriesView::new("IMU at the ground computer (m/s², rad/s)")
+                    .with_origin("plots/imu")
                     .into(),
                 TextLogView::new("Events").with_origin("events").into(),
             ])
@@ -184,6 +210,14 @@ impl RerunRecorder {
             series: Series {
                 t: Vec::with_capacity(rows),
                 columns,
+            },
+            telemetry: Series {
+                t: Vec::new(),
+                columns: vec![
+                    ("plots/imu/accel", 3, vec![]),
+                    ("plots/imu/gyro", 3, vec![]),
+                    ("plots/imu/thrust_command", 1, vec![]),
+                ],
             },
             visuals: Visuals::default(),
             trajectory: Vec::new(),
@@ -408,6 +442,24 @@ impl RerunRecorder {
                 .with_colors(ROTORS),
         )?;
         rec.log_static(
+            "plots/imu/accel",
+            &rerun::SeriesLines::new()
+                .with_names(["ax", "ay", "az"])
+                .with_colors(XYZ),
+        )?;
+        rec.log_static(
+            "plots/imu/gyro",
+            &rerun::SeriesLines::new()
+                .with_names(["gx", "gy", "gz"])
+                .with_colors(XYZ),
+        )?;
+        rec.log_static(
+            "plots/imu/thrust_command",
+            &rerun::SeriesLines::new()
+                .with_names(["thrust command / mass"])
+                .with_colors([[200u8, 200, 200]]),
+        )?;
+        rec.log_static(
             "plots/contact/force",
             &rerun::SeriesLines::new()
                 .with_names(["|F| contact"])
@@ -459,23 +511,8 @@ impl RerunRecorder {
 
     fn send_series(&mut self) -> rerun::RecordingStreamResult<()> {
         self.send_visuals()?;
-        if self.series.t.is_empty() {
-            return Ok(());
-        }
-        let times = std::mem::take(&mut self.series.t);
-        let rows = times.len();
-        for (entity, width, values) in &mut self.series.columns {
-            let flat = std::mem::take(values);
-            self.rec.send_columns(
-                *entity,
-                [TimeColumn::new_duration_secs(
-                    "sim_time",
-                    times.iter().copied(),
-                )],
-                rerun::Scalars::new(flat).columns(std::iter::repeat_n(*width, rows))?,
-            )?;
-        }
-        Ok(())
+        send_scalars(&self.rec, &mut self.series)?;
+        send_scalars(&self.rec, &mut self.telemetry)
     }
 
     fn log_tick(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
@@ -497,6 +534,13 @@ impl RerunRecorder {
         self.series.push(4, &v.rotor_commands);
         self.series.push(5, &v.rotor_thrusts);
         self.series.push(6, &[v.contact.force.norm()]);
+        for r in v.telemetry {
+            self.telemetry.t.push(s.t);
+            self.telemetry.push(0, r.accel_body.as_slice());
+            self.telemetry.push(1, r.gyro_body.as_slice());
+            self.telemetry
+                .push(2, &[v.thrust_acc_command.unwrap_or(f64::NAN)]);
+        }
         if self.series.t.len() >= FLUSH_ROWS {
             self.send_series()?;
         }
