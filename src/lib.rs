@@ -13,6 +13,7 @@ pub mod config;
 pub mod error;
 pub mod flight_log;
 pub mod outcome;
+pub mod replay;
 pub mod viz;
 
 pub use closed_loop::{NoObserver, Observer, TickView, run};

@@ -46,6 +46,23 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// Replay a flight log through a collision detector and the point-of-collision estimator.
+    Detect {
+        /// Flight-log CSV.
+        log: PathBuf,
+        /// Vehicle file (detector parameters, ε for the point of collision).
+        #[arg(long)]
+        vehicle: PathBuf,
+        /// Detector: `paper` or `consistency` (default: the vehicle's).
+        #[arg(long)]
+        detector: Option<String>,
+        /// True collision times (s), comma-separated, for detection rate, latency and false positives.
+        #[arg(long, value_delimiter = ',')]
+        truth: Option<Vec<f64>>,
+        /// Print one JSON object on stdout.
+        #[arg(long)]
+        json: bool,
+    },
     /// Compare the simulated IMU with real flight logs; writes a Markdown report.
     Calibrate {
         /// Directory of the real flight logs.
@@ -170,6 +187,39 @@ fn main() -> ExitCode {
             }
             Err(e) => input_error(e),
         },
+        Command::Detect {
+            log,
+            vehicle,
+            detector,
+            truth,
+            json,
+        } => {
+            let v = match fcr::config::load_vehicle(&vehicle) {
+                Ok(v) => v,
+                Err(e) => return input_error(e),
+            };
+            let rows = match fcr::flight_log::read(&log) {
+                Ok(r) => r,
+                Err(e) => return input_error(e),
+            };
+            let name = detector.unwrap_or_else(|| v.detector.default.clone());
+            let Some(report) = fcr::replay::replay(&rows, &v, &name, truth.as_deref()) else {
+                eprintln!(
+                    "error: --detector: expected one of {}, got `{name}`",
+                    fcr_controllers::detector::DETECTOR_NAMES.join(", ")
+                );
+                return ExitCode::from(EXIT_INPUT);
+            };
+            if json {
+                println!(
+                    "{}",
+                    serde_json::to_string(&report).expect("report serializes")
+                );
+            } else {
+                print_replay(&log, &report);
+            }
+            ExitCode::SUCCESS
+        }
         Command::Calibrate {
             logs,
             scenarios,
@@ -262,5 +312,43 @@ fn print_summary(o: &Outcome) {
     }
     if o.ground_contacts > 0 {
         println!("ground     {} contact(s)", o.ground_contacts);
+    }
+}
+
+fn print_replay(log: &std::path::Path, report: &fcr::replay::ReplayReport) {
+    println!(
+        "{}: {} samples, {:.2} min armed, detector {}",
+        log.display(),
+        report.samples,
+        report.armed_minutes,
+        report.detector
+    );
+    for d in &report.detections {
+        let poc = d.poc.map_or("-".into(), |p| {
+            format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2])
+        });
+        println!(
+            "detection  t={:.3} s {:<12} {:6.2} > {:5.2}  POC {poc}{}",
+            d.t,
+            d.test,
+            d.residual,
+            d.threshold,
+            if d.armed { "" } else { "  (not armed)" }
+        );
+    }
+    if let Some(t) = &report.truth {
+        let lat: Vec<String> = t
+            .latencies_s
+            .iter()
+            .map(|l| l.map_or("missed".into(), |x| format!("{:.3} s", x)))
+            .collect();
+        println!(
+            "truth      {} collision(s), detection rate {:.0} %, latency {}, {} false positive(s) = {:.2}/min",
+            t.collisions.len(),
+            100.0 * t.detection_rate,
+            lat.join(", "),
+            t.false_positives,
+            t.false_positives_per_min
+        );
     }
 }

@@ -17,11 +17,13 @@
 
 pub mod attitude;
 pub mod config;
+pub mod detector;
 pub mod estimator;
 pub mod messages;
 pub mod mission;
 pub mod mixer;
 pub mod pid;
+pub mod poc;
 pub mod position;
 pub mod rate;
 pub mod stack;

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fcr_controllers::StackConfig;
 use fcr_controllers::config::AirframeModel;
+use fcr_controllers::detector::{DETECTOR_NAMES, DetectorConfig};
 use fcr_sim::params::*;
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -31,6 +32,7 @@ struct VehicleToml {
     crash: CrashParams,
     telemetry: TelemetryParams,
     controller: StackConfig,
+    detector: DetectorConfig,
 }
 
 /// A loaded and validated vehicle file.
@@ -46,6 +48,8 @@ pub struct Vehicle {
     pub params: VehicleParams,
     /// Flight stack configuration.
     pub stack: StackConfig,
+    /// Collision detectors.
+    pub detector: DetectorConfig,
 }
 
 /// Load and validate a vehicle file.
@@ -81,6 +85,7 @@ pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
         description: t.description,
         params,
         stack: t.controller,
+        detector: t.detector,
         text,
     };
     v.validate_stack()?;
@@ -102,6 +107,44 @@ impl Vehicle {
                 Err(self.error(field, format!("expected a finite number > 0, got {v}")))
             }
         };
+        let d = &self.detector;
+        if !DETECTOR_NAMES.contains(&d.default.as_str()) {
+            return Err(self.error(
+                "detector.default",
+                format!(
+                    "expected one of {}, got `{}`",
+                    DETECTOR_NAMES.join(", "),
+                    d.default
+                ),
+            ));
+        }
+        let nonneg = |field: &str, v: f64| -> Result<(), InputError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(self.error(field, format!("expected a finite number >= 0, got {v}")))
+            }
+        };
+        nonneg("detector.refractory_s", d.refractory_s)?;
+        pos("detector.paper.delta_xy_mps2", d.paper.delta_xy_mps2)?;
+        nonneg("detector.paper.delta_z_mps2", d.paper.delta_z_mps2)?;
+        nonneg("detector.paper.t_sigma_s", d.paper.t_sigma_s)?;
+        let c = &d.consistency;
+        nonneg("detector.consistency.t_sigma_s", c.t_sigma_s)?;
+        pos(
+            "detector.consistency.xy_with_rotation_mps2",
+            c.xy_with_rotation_mps2,
+        )?;
+        pos(
+            "detector.consistency.angular_accel_radps2",
+            c.angular_accel_radps2,
+        )?;
+        pos("detector.consistency.z_residual_mps2", c.z_residual_mps2)?;
+        pos("detector.consistency.xy_alone_mps2", c.xy_alone_mps2)?;
+        pos(
+            "detector.consistency.bias_time_constant_s",
+            c.bias_time_constant_s,
+        )?;
         pos("controller.rates.offboard_hz", s.rates.offboard_hz)?;
         pos("controller.rates.attitude_hz", s.rates.attitude_hz)?;
         pos("controller.rates.rate_hz", s.rates.rate_hz)?;

@@ -1,0 +1,142 @@
+//! `fcr detect`: replaying flight logs through the detectors, simulated and real.
+
+use std::path::Path;
+use std::process::Command;
+
+use fcr::config::load_vehicle;
+use fcr::flight_log::{LogCollector, read};
+use fcr::replay::replay;
+use fcr::{load_scenario, run};
+
+fn fcr(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(args)
+        .output()
+        .expect("fcr runs")
+}
+
+#[test]
+fn default_crazyflie_detector_finds_both_real_impacts_without_false_positives() {
+    let dir = Path::new("../shared/flight-logs");
+    if !dir.is_dir() {
+        eprintln!("SKIPPED: the real flight logs are not at {}", dir.display());
+        return;
+    }
+    let v = load_vehicle(Path::new("vehicles/crazyflie2.toml")).unwrap();
+    for (file, t_impact, _) in fcr::calibration_report::REAL_FLIGHTS {
+        let rows = read(&dir.join(file)).unwrap();
+        let r = replay(&rows, &v, &v.detector.default, Some(&[t_impact])).unwrap();
+        let t = r.truth.unwrap();
+        let latency = t.latencies_s[0]
+            .unwrap_or_else(|| panic!("{file}: impact at {t_impact} s missed: {:?}", r.detections));
+        assert!(latency <= 0.05, "{file}: latency {latency} s");
+        // No false positive in steady flight (2 s after take-off, until 50 ms before the impact).
+        let takeoff = rows
+            .iter()
+            .find(|r| r.pose.is_some_and(|p| p.pos[2] > 0.3))
+            .unwrap()
+            .t;
+        let steady_fp: Vec<_> = r
+            .detections
+            .iter()
+            .filter(|d| d.armed && d.t > takeoff + 2.0 && d.t < t_impact - 0.05)
+            .collect();
+        assert!(
+            steady_fp.is_empty(),
+            "{file}: false positives in steady flight {steady_fp:?}"
+        );
+    }
+}
+
+#[test]
+fn simulated_pole_impacts_are_detected_on_the_100_hz_path() {
+    let sc = load_scenario(Path::new("scenarios/cf_pole_headon.toml")).unwrap();
+    for seed in [1, 2, 3] {
+        let mut log = LogCollector::default();
+        let out = run(&sc, seed, &mut log);
+        let t_hit = out.collisions[0].t;
+        for name in ["paper", "consistency"] {
+            let r = replay(&log.rows, &sc.vehicle, name, Some(&[t_hit])).unwrap();
+            let latency = r.truth.unwrap().latencies_s[0]
+                .unwrap_or_else(|| panic!("seed {seed} {name}: missed"));
+            // 100 Hz sampling, 3 ms radio latency, the 30 Hz filter: well under the paper's 26 ms.
+            assert!(latency <= 0.03, "seed {seed} {name}: latency {latency}");
+            // The point of collision lies ahead of the vehicle, on the pole's side.
+            let d = r.detections.iter().find(|d| d.t >= t_hit).unwrap();
+            let poc = d.poc.unwrap();
+            let pole = [2.0, 0.0];
+            let dist = (poc[0] - pole[0]).hypot(poc[1] - pole[1]);
+            assert!(
+                dist < 0.15,
+                "seed {seed} {name}: POC {poc:?} is {dist} m from the pole axis"
+            );
+        }
+    }
+}
+
+#[test]
+fn steady_simulated_flight_gives_no_detection() {
+    let sc = load_scenario(Path::new("scenarios/cf_calibration_flight.toml")).unwrap();
+    let mut log = LogCollector::default();
+    run(&sc, sc.seed, &mut log);
+    let r = replay(&log.rows, &sc.vehicle, "consistency", Some(&[])).unwrap();
+    assert!(r.detections.iter().all(|d| !d.armed), "{:?}", r.detections);
+    assert!(r.armed_minutes > 0.4);
+}
+
+#[test]
+fn cli_replays_a_log_as_json_and_refuses_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("h.csv");
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_pole_headon.toml",
+        "--flight-log",
+        log.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = fcr(&[
+        "detect",
+        log.to_str().unwrap(),
+        "--vehicle",
+        "vehicles/crazyflie2.toml",
+        "--json",
+        "--truth",
+        "2.0",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let d = &v["detections"][0];
+    for key in ["t", "test", "residual", "poc"] {
+        assert!(d.get(key).is_some(), "detection lacks {key}: {v}");
+    }
+    assert!(v["truth"]["false_positives_per_min"].is_number());
+    // An unknown detector and a broken log are input errors.
+    let o = fcr(&[
+        "detect",
+        log.to_str().unwrap(),
+        "--vehicle",
+        "vehicles/crazyflie2.toml",
+        "--detector",
+        "magic",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(
+        &bad,
+        "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,9.8\n0.01,0,x,9.8,0,0,0,9.8\n",
+    )
+    .unwrap();
+    let o = fcr(&[
+        "detect",
+        bad.to_str().unwrap(),
+        "--vehicle",
+        "vehicles/crazyflie2.toml",
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.csv:3:3") && err.contains("field `ay`"),
+        "{err}"
+    );
+}
