@@ -58,6 +58,18 @@ pub struct Detection {
     pub accel_body: [f64; 3],
 }
 
+impl Detection {
+    fn of(s: &ImuSample, test: Test, residual: f64, threshold: f64) -> Self {
+        Self {
+            t: s.t,
+            test,
+            residual,
+            threshold,
+            accel_body: s.accel_body.into(),
+        }
+    }
+}
+
 /// The statistics of the last sample, for plots.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Residuals {
@@ -230,13 +242,7 @@ impl Detector for PaperDetector {
             z,
             angular_accel: 0.0,
         };
-        let d = |test, residual, threshold| Detection {
-            t: s.t,
-            test,
-            residual,
-            threshold,
-            accel_body: a.into(),
-        };
+        let d = |test, residual, threshold| Detection::of(s, test, residual, threshold);
         let fired = if xy > self.p.delta_xy_mps2 {
             Some(d(Test::Xy, xy, self.p.delta_xy_mps2))
         } else if self.p.delta_z_mps2 > 0.0 && z.abs() > self.p.delta_z_mps2 {
@@ -314,13 +320,7 @@ impl Detector for ConsistencyDetector {
             z,
             angular_accel,
         };
-        let d = |test, residual, threshold| Detection {
-            t: s.t,
-            test,
-            residual,
-            threshold,
-            accel_body: a.into(),
-        };
+        let d = |test, residual, threshold| Detection::of(s, test, residual, threshold);
         let fired = if xy > p.xy_alone_mps2 {
             Some(d(Test::XyHard, xy, p.xy_alone_mps2))
         } else if xy > p.xy_with_rotation_mps2 && angular_accel > p.angular_accel_radps2 {

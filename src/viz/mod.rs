@@ -12,6 +12,7 @@
 //! - `events`: collisions and mission events as text.
 
 mod recorder;
+mod scene;
 mod sink;
 
 pub use recorder::{RerunRecorder, VizOptions};
