@@ -2,9 +2,11 @@
 //! sensors due -> off-board stack at its rate -> radio link -> on-board stack at its rates ->
 //! motors -> physics -> ground truth.
 
+use fcr_controllers::detector::{Residuals, build as build_detector};
 use fcr_controllers::messages::{
     AttitudeTarget, ImuSample, LinkCommand, MocapSample, Setpoint, VelocityTarget,
 };
+use fcr_controllers::poc::estimate_poc;
 use fcr_controllers::rate::due;
 use fcr_controllers::stack::{OffboardStack, OnboardStack, OnboardTelemetry};
 use fcr_sim::World;
@@ -27,6 +29,21 @@ use crate::outcome::{Monitor, Outcome, collision, r6};
 enum Uplink {
     Command(LinkCommand),
     Pose(MocapSample),
+}
+
+/// A detection of the ground computer's collision detector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundDetection {
+    /// Time of the sample that fired (s), as received on the ground.
+    pub t: f64,
+    /// The test that fired.
+    pub test: &'static str,
+    /// Its statistic.
+    pub residual: f64,
+    /// Its threshold.
+    pub threshold: f64,
+    /// Estimated point of collision, eq. (4)-(6) (m, world).
+    pub poc: Option<Vector3<f64>>,
 }
 
 /// Everything an observer may look at after one tick.
@@ -60,6 +77,10 @@ pub struct TickView<'a> {
     pub thrust_acc_command: Option<f64>,
     /// The latest mocap sample the ground computer received.
     pub mocap: Option<&'a MocapSample>,
+    /// Detections of this tick.
+    pub detections: &'a [GroundDetection],
+    /// The detector's statistics and (xy, z) thresholds, when it saw a sample this tick.
+    pub detector: Option<(Residuals, (f64, f64))>,
 }
 
 /// Receives every tick of a run (Rerun, flight logs, tests).
@@ -185,6 +206,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     };
     let mut last_attitude_target: Option<AttitudeTarget> = None;
     let mut ground_mocap: Option<MocapSample> = None;
+    let mut detector = build_detector(&sc.detector, &v.detector);
+    let epsilon = p.epsilon();
+    let mut detections: Vec<GroundDetection> = Vec::new();
     let mut monitor = Monitor::new(
         p.crash,
         sc.mission.goal,
@@ -229,6 +253,41 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         while let Some(r) = downlink.pop_due(k) {
             ground_batch.push(r);
         }
+        // The collision detector on the ground computer, on the telemetry it receives.
+        let before = detections.len();
+        let mut detector_view = None;
+        if let Some(det) = detector.as_mut() {
+            for r in &ground_batch {
+                let s = ImuSample {
+                    t,
+                    accel_body: r.accel_body,
+                    gyro_body: r.gyro_body,
+                };
+                if let Some(d) = det.on_imu(&s) {
+                    let v_cmd = offboard
+                        .setpoint()
+                        .map_or(Vector3::zeros(), |sp| sp.vel_world);
+                    let poc = ground_mocap.as_ref().and_then(|m| {
+                        estimate_poc(
+                            &m.pos_world,
+                            &m.q_world_body,
+                            &v_cmd,
+                            &Vector3::from(d.accel_body),
+                            epsilon,
+                        )
+                    });
+                    detections.push(GroundDetection {
+                        t: d.t,
+                        test: d.test.name(),
+                        residual: d.residual,
+                        threshold: d.threshold,
+                        poc,
+                    });
+                }
+                detector_view = Some((det.residuals(), det.thresholds()));
+            }
+        }
+        let new_detections = detections.len() - before;
         while let Some(r) = mocap.deliver(k) {
             let m = mocap_msg(&r);
             offboard.on_mocap(&m);
@@ -243,6 +302,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         {
             if let LinkCommand::Attitude(a) = &cmd {
                 thrust_acc_command = Some(a.thrust_acc);
+                if let Some(det) = detector.as_mut() {
+                    det.on_thrust_command(t, a.thrust_acc);
+                }
             }
             uplink.push(k, Uplink::Command(cmd));
         }
@@ -321,6 +383,8 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             telemetry: &ground_batch,
             thrust_acc_command,
             mocap: ground_mocap.as_ref(),
+            detections: &detections[detections.len() - new_detections..],
+            detector: detector_view,
         });
         if monitor.crash.is_some() || (sc.stop_at_goal && monitor.reached_at.is_some()) {
             break;
@@ -335,6 +399,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         .map(|c| collision(c, &world.obstacle(c.obstacle).name))
         .collect();
     let ground_contacts = world.contacts().iter().filter(|c| c.obstacle == 0).count();
+    let scored = crate::outcome::score_detections(&detections, world.contacts(), state.t);
     let outcome = Outcome {
         scenario: sc.name.clone(),
         vehicle: p.name.clone(),
@@ -353,6 +418,11 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             r6(state.pos_world.z),
         ],
         max_tilt_deg: r6(monitor.max_tilt.to_degrees()),
+        detector: sc.detector.clone(),
+        detections: scored.detections,
+        false_positives: scored.false_positives,
+        false_positives_per_min: scored.false_positives_per_min,
+        poc_error_m: scored.poc_error_m,
         steps: k,
     };
     observer.on_end(&outcome);

@@ -40,6 +40,9 @@ enum Command {
         /// Write the ground computer's view of the run as a flight-log CSV.
         #[arg(long, value_name = "OUT.csv")]
         flight_log: Option<PathBuf>,
+        /// Collision detector: `paper`, `consistency` or `none` (default: the scenario's).
+        #[arg(long)]
+        detector: Option<String>,
     },
     /// Validate a scenario and its vehicle without flying.
     Check {
@@ -103,6 +106,7 @@ fn main() -> ExitCode {
             rerun,
             rerun_rate,
             flight_log,
+            detector,
         } => {
             let sc = match load_scenario(&scenario) {
                 Ok(s) => s,
@@ -111,6 +115,14 @@ fn main() -> ExitCode {
             if !(rerun_rate.is_finite() && rerun_rate > 0.0) {
                 eprintln!("error: --rerun-rate: expected a rate > 0 Hz, got {rerun_rate}");
                 return ExitCode::from(EXIT_INPUT);
+            }
+            let mut sc = sc;
+            if let Some(name) = detector {
+                if let Err(msg) = fcr::config::check_detector_name(&name) {
+                    eprintln!("error: --detector: {msg}");
+                    return ExitCode::from(EXIT_INPUT);
+                }
+                sc.detector = name;
             }
             let seed = seed.unwrap_or(sc.seed);
             let mut recorder = match &rerun {

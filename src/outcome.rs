@@ -65,6 +65,94 @@ pub struct Outcome {
     pub max_tilt_deg: f64,
     /// Physics steps simulated.
     pub steps: u64,
+    /// The ground computer's collision detector (`none` when off).
+    pub detector: String,
+    /// Its detections.
+    pub detections: Vec<DetectionOutcome>,
+    /// Detections with no obstacle collision in the 0.3 s before them.
+    pub false_positives: usize,
+    /// False positives per minute of flight.
+    pub false_positives_per_min: f64,
+    /// Distance between the estimated and the true point of the first detected collision (m).
+    pub poc_error_m: Option<f64>,
+}
+
+/// One detection, scored against ground truth.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DetectionOutcome {
+    /// Time (s).
+    pub t: f64,
+    /// The test that fired.
+    pub test: String,
+    /// Its statistic.
+    pub residual: f64,
+    /// Time since the first touch of the collision it detects (s), or null for a false positive.
+    pub latency_s: Option<f64>,
+    /// Estimated point of collision (m, world).
+    pub poc: Option<[f64; 3]>,
+    /// Distance to the true contact point of that collision (m).
+    pub poc_error_m: Option<f64>,
+}
+
+/// Detections scored against the ground-truth contacts.
+pub struct Scored {
+    /// Scored detections.
+    pub detections: Vec<DetectionOutcome>,
+    /// False positives.
+    pub false_positives: usize,
+    /// Per minute of flight.
+    pub false_positives_per_min: f64,
+    /// POC error of the first detected collision.
+    pub poc_error_m: Option<f64>,
+}
+
+/// A detection within this long after a collision's first touch detects it (s).
+pub const DETECTION_WINDOW_S: f64 = 0.3;
+
+/// Score detections against obstacle contacts (the ground does not count) over `flight_s`.
+pub fn score_detections(
+    dets: &[crate::closed_loop::GroundDetection],
+    contacts: &[ContactRecord],
+    flight_s: f64,
+) -> Scored {
+    let mut out = Vec::with_capacity(dets.len());
+    let mut false_positives = 0;
+    let mut poc_error = None;
+    for d in dets {
+        let hit = contacts
+            .iter()
+            .filter(|c| {
+                c.obstacle != 0 && c.t_start <= d.t + 1e-9 && d.t - c.t_start <= DETECTION_WINDOW_S
+            })
+            .min_by(|a, b| a.t_start.total_cmp(&b.t_start));
+        let err = match (hit, d.poc) {
+            (Some(c), Some(p)) => Some((p - Vector3::from(c.point)).norm()),
+            _ => None,
+        };
+        if hit.is_none() {
+            false_positives += 1;
+        } else if poc_error.is_none() {
+            poc_error = err.map(r6);
+        }
+        out.push(DetectionOutcome {
+            t: r6(d.t),
+            test: d.test.to_string(),
+            residual: r6(d.residual),
+            latency_s: hit.map(|c| r6(d.t - c.t_start)),
+            poc: d.poc.map(|p| [r6(p.x), r6(p.y), r6(p.z)]),
+            poc_error_m: err.map(r6),
+        });
+    }
+    Scored {
+        detections: out,
+        false_positives,
+        false_positives_per_min: if flight_s > 0.0 {
+            r6(false_positives as f64 / (flight_s / 60.0))
+        } else {
+            0.0
+        },
+        poc_error_m: poc_error,
+    }
 }
 
 /// Round to 6 decimals: outputs stay readable, and are still bit-identical for a given seed.

@@ -140,3 +140,31 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         "{err}"
     );
 }
+
+#[test]
+fn closed_loop_detection_is_scored_against_ground_truth() {
+    let mut sc = load_scenario(Path::new("scenarios/cf_pole_headon.toml")).unwrap();
+    let epsilon = sc.vehicle.params.epsilon();
+    for (name, max_latency) in [("paper", 0.04), ("consistency", 0.04)] {
+        sc.detector = name.into();
+        let out = run(&sc, sc.seed, &mut fcr::NoObserver);
+        let first = out
+            .detections
+            .first()
+            .unwrap_or_else(|| panic!("{name}: no detection"));
+        let latency = first
+            .latency_s
+            .unwrap_or_else(|| panic!("{name}: first detection is a false positive"));
+        assert!(latency <= max_latency, "{name}: latency {latency} s");
+        let err = out.poc_error_m.unwrap();
+        assert!(
+            err <= 2.0 * epsilon,
+            "{name}: POC error {err} m > 2 eps = {} m",
+            2.0 * epsilon
+        );
+        assert_eq!(out.false_positives, 0, "{name}: {:?}", out.detections);
+    }
+    sc.detector = "none".into();
+    let out = run(&sc, sc.seed, &mut fcr::NoObserver);
+    assert!(out.detections.is_empty() && out.poc_error_m.is_none());
+}

@@ -97,6 +97,9 @@ const EXPECTED: &[&str] = &[
     "/plots/imu/accel",
     "/plots/imu/gyro",
     "/plots/imu/thrust_command",
+    "/plots/detector/statistic",
+    "/plots/detector/threshold",
+    "/world/poc/0",
     "/events",
 ];
 

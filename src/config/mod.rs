@@ -4,7 +4,7 @@
 mod scenario;
 mod vehicle_file;
 
-pub use scenario::{Scenario, Start, load_scenario, parse_scenario};
+pub use scenario::{Scenario, Start, check_detector_name, load_scenario, parse_scenario};
 pub use vehicle_file::{Vehicle, load_vehicle, parse_vehicle};
 
 use std::path::Path;

@@ -30,6 +30,7 @@ struct ScenarioToml {
     #[serde(default)]
     obstacles: Vec<ObstacleToml>,
     wind: Option<WindToml>,
+    detector: Option<String>,
 }
 
 fn default_physics_hz() -> f64 {
@@ -169,6 +170,8 @@ pub struct Scenario {
     pub ground: Material,
     /// Constant wind (m/s, world).
     pub wind: Vector3<f64>,
+    /// Collision detector on the ground computer: `paper`, `consistency`, or `none`.
+    pub detector: String,
 }
 
 impl Scenario {
@@ -340,6 +343,13 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
         path.file_stem()
             .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
     });
+    let detector = t
+        .detector
+        .clone()
+        .unwrap_or_else(|| vehicle.detector.default.clone());
+    if let Err(msg) = check_detector_name(&detector) {
+        return Err(err("detector", msg));
+    }
     let wind = t
         .wind
         .as_ref()
@@ -364,6 +374,7 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
         obstacles,
         ground,
         wind,
+        detector,
     })
 }
 
@@ -497,4 +508,16 @@ fn obstacle(
         kind,
         material,
     })
+}
+
+/// Check a detector name: one of the detectors, or `none`.
+pub fn check_detector_name(name: &str) -> Result<(), String> {
+    if name == "none" || fcr_controllers::detector::DETECTOR_NAMES.contains(&name) {
+        Ok(())
+    } else {
+        Err(format!(
+            "expected one of {}, none; got `{name}`",
+            fcr_controllers::detector::DETECTOR_NAMES.join(", ")
+        ))
+    }
 }

@@ -4,8 +4,8 @@ use fcr_sim::World;
 use nalgebra::{UnitQuaternion, Vector3};
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, Tabs, TextLogView,
+    TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::{RecordingStream, TimeColumn};
 
@@ -117,9 +117,12 @@ pub struct RerunRecorder {
     series: Series,
     /// IMU telemetry as the ground computer receives it, with the thrust command.
     telemetry: Series,
+    /// The detector's statistics against its thresholds.
+    detector: Series,
     visuals: Visuals,
     trajectory: Vec<[f32; 3]>,
     contacts_logged: usize,
+    detections_logged: usize,
     rotor_hubs: Vec<[f32; 3]>,
     thrust_scale: f64,
     velocity_vehicle: bool,
@@ -148,9 +151,15 @@ pub fn blueprint(velocity_vehicle: bool) -> Blueprint {
                 TimeSeriesView::new("Contact force (N)")
                     .with_origin("plots/contact")
                     .into(),
-                TimeSeriesView::new("IMU at the ground computer (m/s², rad/s)")
-                    .with_origin("plots/imu")
-                    .into(),
+                Tabs::new([
+                    TimeSeriesView::new("Detector: statistic vs threshold (m/s²)")
+                        .with_origin("plots/detector")
+                        .into(),
+                    TimeSeriesView::new("IMU at the ground computer (m/s², rad/s)")
+                        .with_origin("plots/imu")
+                        .into(),
+                ])
+                .into(),
                 TextLogView::new("Events").with_origin("events").into(),
             ])
             .into(),
@@ -219,9 +228,17 @@ impl RerunRecorder {
                     ("plots/imu/thrust_command", 1, vec![]),
                 ],
             },
+            detector: Series {
+                t: Vec::new(),
+                columns: vec![
+                    ("plots/detector/statistic", 2, vec![]),
+                    ("plots/detector/threshold", 2, vec![]),
+                ],
+            },
             visuals: Visuals::default(),
             trajectory: Vec::new(),
             contacts_logged: 0,
+            detections_logged: 0,
             rotor_hubs: p
                 .rotors
                 .positions_m
@@ -285,7 +302,8 @@ impl RerunRecorder {
     fn send_series(&mut self) -> rerun::RecordingStreamResult<()> {
         self.send_visuals()?;
         send_scalars(&self.rec, &mut self.series)?;
-        send_scalars(&self.rec, &mut self.telemetry)
+        send_scalars(&self.rec, &mut self.telemetry)?;
+        send_scalars(&self.rec, &mut self.detector)
     }
 
     fn log_tick(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
@@ -316,6 +334,34 @@ impl RerunRecorder {
         }
         if self.series.t.len() >= FLUSH_ROWS {
             self.send_series()?;
+        }
+
+        if let Some((r, (th_xy, th_z))) = v.detector {
+            self.detector.t.push(s.t);
+            self.detector.push(0, &[r.xy, r.z.abs()]);
+            self.detector.push(1, &[th_xy, th_z]);
+        }
+        for d in v.detections {
+            self.rec.set_duration_secs("sim_time", d.t);
+            let k = self.detections_logged;
+            self.detections_logged += 1;
+            if let Some(p) = d.poc {
+                self.rec.log(
+                    format!("world/poc/{k}"),
+                    &rerun::Points3D::new([f3(&p)])
+                        .with_radii([0.008])
+                        .with_colors([[40u8, 120, 255]])
+                        .with_labels([format!("POC {k}")]),
+                )?;
+            }
+            self.rec.log(
+                "events",
+                &rerun::TextLog::new(format!(
+                    "t={:.3} s DETECTION ({}): {:.1} > {:.1}",
+                    d.t, d.test, d.residual, d.threshold
+                ))
+                .with_level(rerun::TextLogLevel::WARN),
+            )?;
         }
 
         // New contacts, at the time they started.

@@ -229,6 +229,18 @@ pub(super) fn log_static_scene(
             .with_colors([[200u8, 200, 200]]),
     )?;
     rec.log_static(
+        "plots/detector/statistic",
+        &rerun::SeriesLines::new()
+            .with_names(["|a_xy|", "|z residual|"])
+            .with_colors([XYZ[0], XYZ[2]]),
+    )?;
+    rec.log_static(
+        "plots/detector/threshold",
+        &rerun::SeriesLines::new()
+            .with_names(["xy threshold", "z threshold"])
+            .with_colors([XYZ_LIGHT[0], XYZ_LIGHT[2]]),
+    )?;
+    rec.log_static(
         "plots/contact/force",
         &rerun::SeriesLines::new()
             .with_names(["|F| contact"])
