@@ -208,6 +208,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let mut ground_mocap: Option<MocapSample> = None;
     let mut detector = build_detector(&sc.detector, &v.detector);
     let epsilon = p.epsilon();
+    if detector.is_some() {
+        offboard = offboard.with_recovery(v.recovery, epsilon);
+    }
     let mut detections: Vec<GroundDetection> = Vec::new();
     let mut monitor = Monitor::new(
         p.crash,
@@ -258,6 +261,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         let mut detector_view = None;
         if let Some(det) = detector.as_mut() {
             for r in &ground_batch {
+                offboard.on_telemetry(&imu_msg(r));
                 let s = ImuSample {
                     t,
                     accel_body: r.accel_body,
@@ -276,6 +280,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
                             epsilon,
                         )
                     });
+                    offboard.on_detection(poc);
                     detections.push(GroundDetection {
                         t: d.t,
                         test: d.test.name(),

@@ -84,3 +84,43 @@ fn grazing_clips_one_side_and_head_on_hits_the_front() {
         "{parts:?}"
     );
 }
+
+#[test]
+fn crazyflie_recovers_from_a_head_on_pole_hit_and_reaches_the_goal() {
+    let mut sc = load_scenario(Path::new("scenarios/cf_pole_headon.toml")).unwrap();
+    let out = run(&sc, sc.seed, &mut NoObserver);
+    assert!(out.survived, "{:?}", out.crash_reason);
+    assert!(out.reached_goal, "ended at {:?}", out.final_position_m);
+    let first = &out.collisions[0];
+    // Both front propellers touch at the first impact; nothing touches the pole again.
+    assert!(
+        out.collisions.iter().all(|c| c.t - first.t < 0.05),
+        "repeat collision: {:?}",
+        out.collisions
+    );
+    // Without recovery the same flight ends on the ground.
+    sc.detector = "none".into();
+    let none = run(&sc, sc.seed, &mut NoObserver);
+    assert!(!none.survived, "no recovery should crash: {none:?}");
+}
+
+#[test]
+fn tello_recovers_from_a_yawed_wall_and_reaches_the_goal() {
+    for name in ["tello_wall_30", "tello_wall_m30"] {
+        let (_, out) = fly(name);
+        assert!(out.survived, "{name}: {:?}", out.crash_reason);
+        assert!(
+            out.reached_goal,
+            "{name}: ended at {:?}",
+            out.final_position_m
+        );
+        assert!(
+            !out.detections.is_empty() && out.detections[0].latency_s.is_some(),
+            "{name}: {:?}",
+            out.detections
+        );
+    }
+    // Head-on into the flat wall the field finds no way round within the time: it lands safely.
+    let (_, out) = fly("tello_wall_0");
+    assert!(out.survived, "{:?}", out.crash_reason);
+}

@@ -26,6 +26,7 @@ pub mod pid;
 pub mod poc;
 pub mod position;
 pub mod rate;
+pub mod recovery;
 pub mod stack;
 
 pub use config::StackConfig;

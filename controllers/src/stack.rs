@@ -13,6 +13,7 @@ use crate::messages::{
 use crate::mission::{Mission, MissionSpec};
 use crate::mixer::Mixer;
 use crate::position::PositionController;
+use crate::recovery::{Observed, Phase, RecoveryConfig, Supervisor};
 
 /// How the off-board stack talks to the vehicle.
 #[derive(Debug, Clone)]
@@ -47,6 +48,8 @@ pub struct OffboardStack {
     dt: f64,
     mocap: Option<MocapSample>,
     setpoint: Option<Setpoint>,
+    supervisor: Option<Supervisor>,
+    gyro: Vector3<f64>,
 }
 
 impl OffboardStack {
@@ -73,7 +76,66 @@ impl OffboardStack {
             dt: 1.0 / cfg.rates.offboard_hz,
             mocap: None,
             setpoint: None,
+            supervisor: None,
+            gyro: Vector3::zeros(),
         }
+    }
+
+    /// Put the recovery supervisor over the mission's setpoint; `epsilon` is the vehicle's ε.
+    pub fn with_recovery(mut self, cfg: RecoveryConfig, epsilon: f64) -> Self {
+        let velocity = matches!(self.mode, OffboardMode::Velocity(_));
+        self.supervisor = Some(Supervisor::new(
+            cfg,
+            self.mission.spec().goal,
+            velocity,
+            epsilon,
+        ));
+        self
+    }
+
+    /// An IMU telemetry sample arrives (its rate tells the supervisor how still the vehicle is).
+    pub fn on_telemetry(&mut self, s: &ImuSample) {
+        self.gyro = s.gyro_body;
+    }
+
+    /// What the ground computer observes of the vehicle now.
+    fn observed(&self, m: &MocapSample) -> Observed {
+        let z = m.q_world_body * Vector3::z();
+        let (_, _, yaw) = m.q_world_body.euler_angles();
+        Observed {
+            t: m.t,
+            pos: m.pos_world,
+            vel: m.vel_world,
+            tilt: z.z.clamp(-1.0, 1.0).acos(),
+            rate: self.gyro.norm(),
+            yaw,
+        }
+    }
+
+    /// The detector fired; `poc` is the estimated point of collision.
+    pub fn on_detection(&mut self, poc: Option<Vector3<f64>>) {
+        if let Some(m) = self.mocap {
+            let o = self.observed(&m);
+            if let Some(sup) = self.supervisor.as_mut() {
+                sup.on_detection(&o, poc);
+                // The integrators learned the push against the obstacle: forget it.
+                if let OffboardMode::Attitude(pc) = &mut self.mode {
+                    pc.reset();
+                }
+            }
+        }
+    }
+
+    /// The recovery phase (Nominal without a supervisor).
+    pub fn phase(&self) -> Phase {
+        self.supervisor
+            .as_ref()
+            .map_or(Phase::Nominal, Supervisor::phase)
+    }
+
+    /// The supervisor, if recovery is on.
+    pub fn supervisor(&self) -> Option<&Supervisor> {
+        self.supervisor.as_ref()
     }
 
     /// A mocap sample arrives.
@@ -84,7 +146,36 @@ impl OffboardStack {
     /// One off-board step: the command to send, or `None` before the first mocap sample.
     pub fn step(&mut self) -> Option<LinkCommand> {
         let m = self.mocap?;
-        let sp = self.mission.update(&m.pos_world, self.dt);
+        let nominal = self.mission.update(&m.pos_world, self.dt);
+        let o = self.observed(&m);
+        let sp = match self.supervisor.as_mut() {
+            None => Some(nominal),
+            Some(sup) => {
+                let sp = sup.setpoint(&o, &nominal);
+                if sup.take_resumed() {
+                    // Back to the mission on a straight line from here, not the old path.
+                    let mut spec = self.mission.spec().clone();
+                    spec.start = m.pos_world;
+                    spec.waypoints.clear();
+                    self.mission = Mission::new(spec);
+                }
+                sp
+            }
+        };
+        let Some(sp) = sp else {
+            // Landed: motors off.
+            self.setpoint = None;
+            return Some(match self.mode {
+                OffboardMode::Attitude(_) => LinkCommand::Attitude(AttitudeTarget {
+                    thrust_acc: 0.0,
+                    q_world_body: m.q_world_body,
+                }),
+                OffboardMode::Velocity(_) => LinkCommand::Velocity(VelocityTarget {
+                    vel_world: Vector3::new(0.0, 0.0, -0.5),
+                    yaw_rate: 0.0,
+                }),
+            });
+        };
         self.setpoint = Some(sp);
         Some(match &mut self.mode {
             OffboardMode::Attitude(pc) => LinkCommand::Attitude(pc.update(

@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 use fcr_controllers::StackConfig;
 use fcr_controllers::config::AirframeModel;
 use fcr_controllers::detector::{DETECTOR_NAMES, DetectorConfig};
+use fcr_controllers::recovery::RecoveryConfig;
 use fcr_sim::params::*;
 use nalgebra::Vector3;
 use serde::Deserialize;
@@ -33,6 +34,7 @@ struct VehicleToml {
     telemetry: TelemetryParams,
     controller: StackConfig,
     detector: DetectorConfig,
+    recovery: RecoveryConfig,
 }
 
 /// A loaded and validated vehicle file.
@@ -50,6 +52,8 @@ pub struct Vehicle {
     pub stack: StackConfig,
     /// Collision detectors.
     pub detector: DetectorConfig,
+    /// Recovery supervisor.
+    pub recovery: RecoveryConfig,
 }
 
 /// Load and validate a vehicle file.
@@ -86,6 +90,7 @@ pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
         params,
         stack: t.controller,
         detector: t.detector,
+        recovery: t.recovery,
         text,
     };
     v.validate_stack()?;
@@ -145,6 +150,41 @@ impl Vehicle {
             "detector.consistency.bias_time_constant_s",
             c.bias_time_constant_s,
         )?;
+        let r = &self.recovery;
+        for (field, v) in [
+            ("recovery.stable_tilt_rad", r.stable_tilt_rad),
+            ("recovery.stable_rate_radps", r.stable_rate_radps),
+            ("recovery.stable_vz_mps", r.stable_vz_mps),
+            ("recovery.stabilize_timeout_s", r.stabilize_timeout_s),
+            ("recovery.retreat_speed_mps", r.retreat_speed_mps),
+            ("recovery.xi", r.xi),
+            ("recovery.eta", r.eta),
+            ("recovery.rho0_m", r.rho0_m),
+            ("recovery.max_speed_mps", r.max_speed_mps),
+            ("recovery.stuck_window_s", r.stuck_window_s),
+            ("recovery.replan_timeout_s", r.replan_timeout_s),
+            ("recovery.land_speed_mps", r.land_speed_mps),
+        ] {
+            pos(field, v)?;
+        }
+        for (field, v) in [
+            ("recovery.stable_hold_s", r.stable_hold_s),
+            ("recovery.backoff_m", r.backoff_m),
+            ("recovery.retreat_s", r.retreat_s),
+            ("recovery.tangential_gain", r.tangential_gain),
+            ("recovery.stuck_progress_m", r.stuck_progress_m),
+        ] {
+            nonneg(field, v)?;
+        }
+        if r.rho0_m <= self.params.epsilon() {
+            return Err(self.error(
+                "recovery.rho0_m",
+                format!(
+                    "ρ0 must exceed ε = {:.3} m (eq. 9-10)",
+                    self.params.epsilon()
+                ),
+            ));
+        }
         pos("controller.rates.offboard_hz", s.rates.offboard_hz)?;
         pos("controller.rates.attitude_hz", s.rates.attitude_hz)?;
         pos("controller.rates.rate_hz", s.rates.rate_hz)?;
