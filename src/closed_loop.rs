@@ -8,6 +8,7 @@ use fcr_controllers::messages::{
 };
 use fcr_controllers::poc::estimate_poc;
 use fcr_controllers::rate::due;
+use fcr_controllers::recovery::Phase;
 use fcr_controllers::stack::{OffboardStack, OnboardStack, OnboardTelemetry};
 use fcr_sim::World;
 use fcr_sim::contact::{ContactRecord, ContactWrench};
@@ -81,6 +82,8 @@ pub struct TickView<'a> {
     pub detections: &'a [GroundDetection],
     /// The detector's statistics and (xy, z) thresholds, when it saw a sample this tick.
     pub detector: Option<(Residuals, (f64, f64))>,
+    /// The recovery supervisor's phase.
+    pub phase: Phase,
 }
 
 /// Receives every tick of a run (Rerun, flight logs, tests).
@@ -390,6 +393,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             mocap: ground_mocap.as_ref(),
             detections: &detections[detections.len() - new_detections..],
             detector: detector_view,
+            phase: offboard.phase(),
         });
         if monitor.crash.is_some() || (sc.stop_at_goal && monitor.reached_at.is_some()) {
             break;

@@ -94,6 +94,7 @@ const EXPECTED: &[&str] = &[
     "/plots/rotors/command",
     "/plots/rotors/delivered",
     "/plots/contact/force",
+    "/plots/contact/recovery_phase",
     "/plots/imu/accel",
     "/plots/imu/gyro",
     "/plots/imu/thrust_command",

@@ -63,8 +63,9 @@ pub struct RecoveryConfig {
     pub max_detections: usize,
 }
 
-/// The supervisor's phase.
+/// The supervisor's phase (the discriminant is the value plotted in Rerun).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(u8)]
 pub enum Phase {
     /// Following the mission.
     Nominal,

@@ -123,6 +123,7 @@ pub struct RerunRecorder {
     trajectory: Vec<[f32; 3]>,
     contacts_logged: usize,
     detections_logged: usize,
+    phase: Option<fcr_controllers::recovery::Phase>,
     rotor_hubs: Vec<[f32; 3]>,
     thrust_scale: f64,
     velocity_vehicle: bool,
@@ -148,7 +149,7 @@ pub fn blueprint(velocity_vehicle: bool) -> Blueprint {
                 TimeSeriesView::new("Rotor thrust (N): command vs delivered")
                     .with_origin("plots/rotors")
                     .into(),
-                TimeSeriesView::new("Contact force (N)")
+                TimeSeriesView::new("Contact force (N) and recovery phase")
                     .with_origin("plots/contact")
                     .into(),
                 Tabs::new([
@@ -206,6 +207,7 @@ impl RerunRecorder {
         columns.push(("plots/rotors/command", 4, vec![]));
         columns.push(("plots/rotors/delivered", 4, vec![]));
         columns.push(("plots/contact/force", 1, vec![]));
+        columns.push(("plots/contact/recovery_phase", 1, vec![]));
         let rows = (sc.steps() as usize).min(FLUSH_ROWS);
         for (_, width, values) in &mut columns {
             values.reserve(rows * *width);
@@ -239,6 +241,7 @@ impl RerunRecorder {
             trajectory: Vec::new(),
             contacts_logged: 0,
             detections_logged: 0,
+            phase: None,
             rotor_hubs: p
                 .rotors
                 .positions_m
@@ -325,6 +328,22 @@ impl RerunRecorder {
         self.series.push(4, &v.rotor_commands);
         self.series.push(5, &v.rotor_thrusts);
         self.series.push(6, &[v.contact.force.norm()]);
+        self.series.push(7, &[v.phase as u8 as f64]);
+        if self.phase != Some(v.phase) {
+            if self.phase.is_some() {
+                self.rec.set_duration_secs("sim_time", s.t);
+                self.rec.log(
+                    "events",
+                    &rerun::TextLog::new(format!(
+                        "t={:.3} s recovery phase: {}",
+                        s.t,
+                        v.phase.name()
+                    ))
+                    .with_level(rerun::TextLogLevel::INFO),
+                )?;
+            }
+            self.phase = Some(v.phase);
+        }
         for r in v.telemetry {
             self.telemetry.t.push(s.t);
             self.telemetry.push(0, r.accel_body.as_slice());

@@ -241,6 +241,14 @@ pub(super) fn log_static_scene(
             .with_colors([XYZ_LIGHT[0], XYZ_LIGHT[2]]),
     )?;
     rec.log_static(
+        "plots/contact/recovery_phase",
+        &rerun::SeriesLines::new()
+            .with_names([
+                "recovery phase (0 nominal, 1 stabilize, 2 retreat, 3 replan, 4 land, 5 landed)",
+            ])
+            .with_colors([[40u8, 160, 220]]),
+    )?;
+    rec.log_static(
         "plots/contact/force",
         &rerun::SeriesLines::new()
             .with_names(["|F| contact"])
