@@ -113,4 +113,93 @@ pub struct StackConfig {
     pub estimator: Option<EstimatorGains>,
     /// Velocity commands (velocity-command vehicles).
     pub velocity: Option<VelocityCommandGains>,
+    /// Gain schedule of the attitude loop on tilt (low-level vehicles; none: fixed gains).
+    pub attitude_schedule: Option<AttitudeSchedule>,
+}
+
+/// Attitude gains scheduled on the current tilt: piecewise linear between breakpoints, held
+/// beyond the ends. Near level the nominal gains apply; at large tilt (after a collision) the
+/// loop is stiffer and allowed faster rates, for an aggressive return to level.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AttitudeSchedule {
+    /// Tilt breakpoints (degrees), increasing.
+    pub tilt_deg: Vec<f64>,
+    /// Roll/pitch gain at each breakpoint (1/s).
+    pub kp_rp: Vec<f64>,
+    /// Roll/pitch rate limit at each breakpoint (rad/s).
+    pub max_rate_rp: Vec<f64>,
+}
+
+impl AttitudeSchedule {
+    /// Check the breakpoints; the message names the field at fault.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        let n = self.tilt_deg.len();
+        if n == 0 || self.kp_rp.len() != n || self.max_rate_rp.len() != n {
+            return Err((
+                "tilt_deg",
+                format!("expected equally long, non-empty arrays (tilt_deg has {n})"),
+            ));
+        }
+        if self.tilt_deg.windows(2).any(|w| !(w[1] > w[0]))
+            || self.tilt_deg.iter().any(|t| !t.is_finite())
+        {
+            return Err((
+                "tilt_deg",
+                "expected finite, strictly increasing breakpoints".into(),
+            ));
+        }
+        if self
+            .kp_rp
+            .iter()
+            .chain(&self.max_rate_rp)
+            .any(|v| !(v.is_finite() && *v > 0.0))
+        {
+            return Err(("kp_rp", "expected finite gains and rate limits > 0".into()));
+        }
+        Ok(())
+    }
+
+    /// (kp_rp, max_rate_rp) at `tilt_rad`.
+    pub fn at(&self, tilt_rad: f64) -> (f64, f64) {
+        let t = tilt_rad.to_degrees();
+        let x = &self.tilt_deg;
+        let lerp = |v: &[f64]| -> f64 {
+            if t <= x[0] {
+                return v[0];
+            }
+            for i in 1..x.len() {
+                if t <= x[i] {
+                    let s = (t - x[i - 1]) / (x[i] - x[i - 1]);
+                    return v[i - 1] + s * (v[i] - v[i - 1]);
+                }
+            }
+            v[v.len() - 1]
+        };
+        (lerp(&self.kp_rp), lerp(&self.max_rate_rp))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedule_interpolates_and_holds_at_the_ends() {
+        let s = AttitudeSchedule {
+            tilt_deg: vec![10.0, 30.0, 60.0],
+            kp_rp: vec![3.5, 6.0, 8.0],
+            max_rate_rp: vec![8.0, 12.0, 16.0],
+        };
+        s.validate().unwrap();
+        assert_eq!(s.at(0.0), (3.5, 8.0));
+        let (k, r) = s.at(20f64.to_radians());
+        assert!((k - 4.75).abs() < 1e-9 && (r - 10.0).abs() < 1e-9);
+        assert_eq!(s.at(90f64.to_radians()), (8.0, 16.0));
+        let bad = AttitudeSchedule {
+            tilt_deg: vec![10.0, 5.0],
+            ..s.clone()
+        };
+        assert!(bad.validate().is_err());
+    }
 }

@@ -178,6 +178,7 @@ pub struct Supervisor {
     away: Vector2<f64>,
     stable_since: Option<f64>,
     progress: (f64, f64),
+    progress_pos: Vector3<f64>,
     detections: usize,
     yaw: f64,
     merge_m: f64,
@@ -203,6 +204,7 @@ impl Supervisor {
             away: Vector2::zeros(),
             stable_since: None,
             progress: (0.0, f64::INFINITY),
+            progress_pos: goal,
             detections: 0,
             yaw: 0.0,
             merge_m: epsilon,
@@ -273,6 +275,7 @@ impl Supervisor {
                     let s = *self.stable_since.get_or_insert(t);
                     if t - s >= c.stable_hold_s {
                         self.progress = (t, (o.pos - self.goal).norm());
+                        self.progress_pos = o.pos;
                         self.enter(Phase::Replan, t);
                     }
                 } else {
@@ -286,6 +289,7 @@ impl Supervisor {
             Phase::Retreat => {
                 if t - self.since >= c.retreat_s {
                     self.progress = (t, (o.pos - self.goal).norm());
+                    self.progress_pos = o.pos;
                     self.enter(Phase::Replan, t);
                 }
                 let v = Vector3::new(self.away.x, self.away.y, 0.0) * c.retreat_speed_mps;
@@ -333,12 +337,16 @@ impl Supervisor {
                 let vz = (self.goal.z - o.pos.z).clamp(-0.3, 0.3);
                 let vel = Vector3::new(v.x, v.y, vz);
                 // Stuck or out of time: land.
+                // Stuck: over a window, neither closer to the goal nor anywhere else (moving
+                // around an obstacle is progress; hovering or oscillating in place is not).
                 let dist = (o.pos - self.goal).norm();
                 if t - self.progress.0 >= c.stuck_window_s {
-                    if self.progress.1 - dist < c.stuck_progress_m {
+                    let moved = (o.pos - self.progress_pos).norm();
+                    if self.progress.1 - dist < c.stuck_progress_m && moved < c.stuck_progress_m {
                         self.enter(Phase::Land, t);
                     } else {
                         self.progress = (t, dist);
+                        self.progress_pos = o.pos;
                     }
                 }
                 if t - self.since > c.replan_timeout_s {

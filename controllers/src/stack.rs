@@ -5,7 +5,7 @@
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::attitude::{AttitudeController, RateController};
-use crate::config::{AirframeModel, StackConfig, VelocityCommandGains};
+use crate::config::{AirframeModel, AttitudeSchedule, StackConfig, VelocityCommandGains};
 use crate::estimator::AttitudeEstimator;
 use crate::messages::{
     AttitudeTarget, ImuSample, LinkCommand, MocapSample, RotorCommand, Setpoint, VelocityTarget,
@@ -244,6 +244,7 @@ pub struct OnboardStack {
     airframe: AirframeModel,
     estimator: AttitudeEstimator,
     attitude: AttitudeController,
+    schedule: Option<AttitudeSchedule>,
     rate: RateController,
     mixer: Mixer,
     target: Option<AttitudeTarget>,
@@ -261,6 +262,7 @@ impl OnboardStack {
         Ok(Self {
             estimator: AttitudeEstimator::new(est.mocap_attitude_gain),
             attitude: AttitudeController { gains: att },
+            schedule: cfg.attitude_schedule.clone(),
             rate: RateController::new(rates, airframe.inertia_diag),
             mixer: Mixer::new(&airframe),
             airframe,
@@ -289,6 +291,12 @@ impl OnboardStack {
     /// Attitude loop step.
     pub fn attitude_step(&mut self) {
         if let (Some(t), Some(q)) = (self.target, self.estimator.attitude()) {
+            if let Some(s) = &self.schedule {
+                let tilt = (q * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+                let (kp, max_rate) = s.at(tilt);
+                self.attitude.gains.kp_rp = kp;
+                self.attitude.gains.max_rate_rp = max_rate;
+            }
             self.rate_target = self.attitude.update(&t.q_world_body, &q);
         }
     }

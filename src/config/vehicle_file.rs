@@ -211,6 +211,11 @@ impl Vehicle {
                         "expected 0 < tilt < 90 degrees",
                     ));
                 }
+                if let Some(sched) = &s.attitude_schedule {
+                    sched.validate().map_err(|(field, msg)| {
+                        self.error(&format!("controller.attitude_schedule.{field}"), msg)
+                    })?;
+                }
                 let e = s.estimator.unwrap();
                 if !(0.0..=1.0).contains(&e.mocap_attitude_gain) {
                     return Err(self.error(
