@@ -23,7 +23,9 @@ use fcr_sim::world::TrueState;
 use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::config::Scenario;
-use crate::outcome::{Monitor, Outcome, collision, r6};
+use crate::outcome::{
+    Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, collision, r6, repeat_collisions,
+};
 
 /// A message on the radio link from the ground computer to the vehicle.
 #[derive(Debug, Clone, Copy)]
@@ -215,6 +217,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         offboard = offboard.with_recovery(v.recovery, epsilon);
     }
     let mut detections: Vec<GroundDetection> = Vec::new();
+    let mut recovery = RecoveryTracker::default();
     let mut monitor = Monitor::new(
         p.crash,
         sc.mission.goal,
@@ -372,6 +375,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         mocap.sense(k, &state);
         // 8. Ground truth and observers.
         monitor.update(&state, world.contacts(), on_ground);
+        recovery.update(&state, world.contacts());
         let (onboard_tel, vel_target) = match &on_vehicle {
             OnVehicle::LowLevel(o) => (Some(o.telemetry()), None),
             OnVehicle::Velocity { target, .. } => (None, Some(target)),
@@ -432,6 +436,15 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         false_positives: scored.false_positives,
         false_positives_per_min: scored.false_positives_per_min,
         poc_error_m: scored.poc_error_m,
+        recovered: recovery.collided().then(|| {
+            recovery
+                .time_to_stable
+                .is_some_and(|t| t <= RECOVERY_LIMIT_S)
+                && monitor.crash.is_none()
+        }),
+        time_to_stable_s: recovery.time_to_stable.map(r6),
+        altitude_lost_m: recovery.collided().then_some(r6(recovery.altitude_lost)),
+        repeat_collisions: repeat_collisions(world.contacts()),
         steps: k,
     };
     observer.on_end(&outcome);

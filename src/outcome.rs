@@ -75,6 +75,14 @@ pub struct Outcome {
     pub false_positives_per_min: f64,
     /// Distance between the estimated and the true point of the first detected collision (m).
     pub poc_error_m: Option<f64>,
+    /// After the first collision, stable within 3 s (null without a collision).
+    pub recovered: Option<bool>,
+    /// Time from the first touch to stable (s).
+    pub time_to_stable_s: Option<f64>,
+    /// Height lost between the first touch and stable (m).
+    pub altitude_lost_m: Option<f64>,
+    /// Collision events with the same obstacle after the first.
+    pub repeat_collisions: usize,
 }
 
 /// One detection, scored against ground truth.
@@ -306,4 +314,80 @@ impl Monitor {
             }
         }
     }
+}
+
+/// Stability gates after a collision (DESIGN: |roll|, |pitch| < 0.2 rad, |ω| < 1 rad/s,
+/// |v_z| < 0.3 m/s), held this long.
+const STABLE_HOLD_S: f64 = 0.2;
+/// A collision counts as recovered when stable within this time (s).
+pub const RECOVERY_LIMIT_S: f64 = 3.0;
+
+/// Recovery after the first obstacle collision, from the true state.
+#[derive(Debug, Clone, Default)]
+pub struct RecoveryTracker {
+    first: Option<(f64, f64)>,
+    min_z: f64,
+    stable_since: Option<f64>,
+    /// Time from the first touch to stable (s).
+    pub time_to_stable: Option<f64>,
+    /// Height lost between the first touch and stable (or the end) (m).
+    pub altitude_lost: f64,
+}
+
+impl RecoveryTracker {
+    /// Update after a step.
+    pub fn update(&mut self, s: &TrueState, contacts: &[ContactRecord]) {
+        if self.first.is_none() {
+            if let Some(c) = contacts.iter().find(|c| c.obstacle != 0) {
+                self.first = Some((c.t_start, s.pos_world.z));
+                self.min_z = s.pos_world.z;
+            } else {
+                return;
+            }
+        }
+        let (t0, z0) = self.first.unwrap();
+        if self.time_to_stable.is_some() {
+            return;
+        }
+        self.min_z = self.min_z.min(s.pos_world.z);
+        self.altitude_lost = (z0 - self.min_z).max(0.0);
+        let (roll, pitch, _) = s.q_world_body.euler_angles();
+        let stable = roll.abs() < 0.2
+            && pitch.abs() < 0.2
+            && s.omega_body.norm() < 1.0
+            && s.vel_world.z.abs() < 0.3;
+        if stable && s.t > t0 + 0.05 {
+            let since = *self.stable_since.get_or_insert(s.t);
+            if s.t - since >= STABLE_HOLD_S {
+                self.time_to_stable = Some(since - t0);
+            }
+        } else {
+            self.stable_since = None;
+        }
+    }
+
+    /// Whether there was a collision.
+    pub fn collided(&self) -> bool {
+        self.first.is_some()
+    }
+}
+
+/// Obstacle collision events after the first: records more than the detection window after
+/// the start of the previous event, with the same obstacle as the first.
+pub fn repeat_collisions(contacts: &[ContactRecord]) -> usize {
+    let mut obstacle_events = contacts.iter().filter(|c| c.obstacle != 0);
+    let Some(first) = obstacle_events.next() else {
+        return 0;
+    };
+    let mut last_event = first.t_start;
+    let mut n = 0;
+    for c in obstacle_events {
+        if c.t_start - last_event > DETECTION_WINDOW_S {
+            last_event = c.t_start;
+            if c.obstacle == first.obstacle {
+                n += 1;
+            }
+        }
+    }
+    n
 }

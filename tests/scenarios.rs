@@ -124,3 +124,23 @@ fn tello_recovers_from_a_yawed_wall_and_reaches_the_goal() {
     let (_, out) = fly("tello_wall_0");
     assert!(out.survived, "{:?}", out.crash_reason);
 }
+
+#[test]
+fn recovery_metrics_are_reported() {
+    let (_, out) = fly("cf_pole_headon");
+    assert_eq!(out.recovered, Some(true));
+    let t = out.time_to_stable_s.unwrap();
+    assert!(t > 0.0 && t < 3.0, "time to stable {t}");
+    let lost = out.altitude_lost_m.unwrap();
+    assert!((0.0..0.5).contains(&lost), "altitude lost {lost}");
+    assert_eq!(out.repeat_collisions, 0);
+    let (_, quiet) = fly("cf_waypoints");
+    assert_eq!(
+        (
+            quiet.recovered,
+            quiet.time_to_stable_s,
+            quiet.altitude_lost_m
+        ),
+        (None, None, None)
+    );
+}

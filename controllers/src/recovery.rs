@@ -268,6 +268,15 @@ impl Supervisor {
         match self.phase {
             Phase::Nominal => Some(*nominal),
             Phase::Stabilize => {
+                // Brake where the vehicle is rather than fly back past the obstacle: the hold
+                // point follows the vehicle (backed off from the point of collision) until it
+                // has slowed down.
+                if o.vel.xy().norm() > 0.3 {
+                    let away = self.map.points().last().map_or(self.away, |p| {
+                        (o.pos - p).xy().try_normalize(1e-9).unwrap_or(self.away)
+                    });
+                    self.hold = o.pos + Vector3::new(away.x, away.y, 0.0) * c.backoff_m;
+                }
                 let stable = o.tilt < c.stable_tilt_rad
                     && o.rate < c.stable_rate_radps
                     && o.vel.z.abs() < c.stable_vz_mps;
