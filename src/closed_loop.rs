@@ -2,7 +2,7 @@
 //! sensors due -> off-board stack at its rate -> radio link -> on-board stack at its rates ->
 //! motors -> physics -> ground truth.
 
-use fcr_controllers::detector::{Residuals, build as build_detector};
+use fcr_controllers::detector::{Detection, Residuals, build as build_detector};
 use fcr_controllers::messages::{
     AttitudeTarget, ImuSample, LinkCommand, MocapSample, Setpoint, VelocityTarget,
 };
@@ -217,6 +217,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         offboard = offboard.with_recovery(v.recovery, epsilon);
     }
     let mut detections: Vec<GroundDetection> = Vec::new();
+    let mut detection_downlink: DelayLine<Detection> =
+        DelayLine::new(ticks(p.telemetry.latency_s, dt));
+    let mut fired: Vec<Detection> = Vec::new();
     let mut recovery = RecoveryTracker::default();
     let mut monitor = Monitor::new(
         p.crash,
@@ -262,40 +265,56 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         while let Some(r) = downlink.pop_due(k) {
             ground_batch.push(r);
         }
-        // The collision detector on the ground computer, on the telemetry it receives.
+        // The collision detector: on the ground, on the telemetry it receives, or on board, on
+        // the IMU at its full rate, with its detections sent down the telemetry link.
         let before = detections.len();
         let mut detector_view = None;
         if let Some(det) = detector.as_mut() {
             for r in &ground_batch {
                 offboard.on_telemetry(&imu_msg(r));
-                let s = ImuSample {
-                    t,
-                    accel_body: r.accel_body,
-                    gyro_body: r.gyro_body,
-                };
-                if let Some(d) = det.on_imu(&s) {
-                    let v_cmd = offboard
-                        .setpoint()
-                        .map_or(Vector3::zeros(), |sp| sp.vel_world);
-                    let poc = ground_mocap.as_ref().and_then(|m| {
-                        estimate_poc(
-                            &m.pos_world,
-                            &m.q_world_body,
-                            &v_cmd,
-                            &Vector3::from(d.accel_body),
-                            epsilon,
-                        )
-                    });
-                    offboard.on_detection(poc);
-                    detections.push(GroundDetection {
-                        t: d.t,
-                        test: d.test.name(),
-                        residual: d.residual,
-                        threshold: d.threshold,
-                        poc,
-                    });
+            }
+            if sc.detector_onboard {
+                for r in &imu_batch {
+                    if let Some(d) = det.on_imu(&imu_msg(r)) {
+                        detection_downlink.push(k, d);
+                    }
+                    detector_view = Some((det.residuals(), det.thresholds()));
                 }
-                detector_view = Some((det.residuals(), det.thresholds()));
+                while let Some(d) = detection_downlink.pop_due(k) {
+                    fired.push(d);
+                }
+            } else {
+                for r in &ground_batch {
+                    let s = ImuSample {
+                        t,
+                        accel_body: r.accel_body,
+                        gyro_body: r.gyro_body,
+                    };
+                    fired.extend(det.on_imu(&s));
+                    detector_view = Some((det.residuals(), det.thresholds()));
+                }
+            }
+            for d in fired.drain(..) {
+                let v_cmd = offboard
+                    .setpoint()
+                    .map_or(Vector3::zeros(), |sp| sp.vel_world);
+                let poc = ground_mocap.as_ref().and_then(|m| {
+                    estimate_poc(
+                        &m.pos_world,
+                        &m.q_world_body,
+                        &v_cmd,
+                        &Vector3::from(d.accel_body),
+                        epsilon,
+                    )
+                });
+                offboard.on_detection(poc);
+                detections.push(GroundDetection {
+                    t: d.t,
+                    test: d.test.name(),
+                    residual: d.residual,
+                    threshold: d.threshold,
+                    poc,
+                });
             }
         }
         let new_detections = detections.len() - before;
@@ -313,7 +332,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         {
             if let LinkCommand::Attitude(a) = &cmd {
                 thrust_acc_command = Some(a.thrust_acc);
-                if let Some(det) = detector.as_mut() {
+                if let Some(det) = detector.as_mut().filter(|_| !sc.detector_onboard) {
                     det.on_thrust_command(t, a.thrust_acc);
                 }
             }
@@ -325,6 +344,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
                 (OnVehicle::LowLevel(onboard), Uplink::Pose(m)) => onboard.on_mocap(&m),
                 (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Attitude(a))) => {
                     onboard.on_command(&a);
+                    if let Some(det) = detector.as_mut().filter(|_| sc.detector_onboard) {
+                        det.on_thrust_command(t, a.thrust_acc);
+                    }
                     last_attitude_target = Some(a);
                 }
                 (

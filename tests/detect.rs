@@ -168,3 +168,20 @@ fn closed_loop_detection_is_scored_against_ground_truth() {
     let out = run(&sc, sc.seed, &mut fcr::NoObserver);
     assert!(out.detections.is_empty() && out.poc_error_m.is_none());
 }
+
+#[test]
+fn the_consistency_detector_on_the_1khz_imu_detects_within_10_ms() {
+    let sc = load_scenario(Path::new("scenarios/cf_pole_headon_1khz.toml")).unwrap();
+    assert!(sc.detector_onboard && sc.detector == "consistency");
+    for seed in [1, 2, 3] {
+        let out = run(&sc, seed, &mut fcr::NoObserver);
+        let latency = out.detections[0].latency_s.expect("detects the impact");
+        assert!(latency <= 0.010, "seed {seed}: latency {latency} s");
+        assert_eq!(out.false_positives, 0);
+        assert!(
+            out.survived && out.reached_goal,
+            "seed {seed}: {:?}",
+            out.final_position_m
+        );
+    }
+}

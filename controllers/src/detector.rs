@@ -137,6 +137,10 @@ pub struct ConsistencyParams {
     pub xy_alone_mps2: f64,
     /// Time constant of the z bias tracker (s).
     pub bias_time_constant_s: f64,
+    /// A test must hold on consecutive samples spanning this long (s): one sample at 100 Hz,
+    /// several at 1 kHz, where single vibration samples are 10 times as frequent.
+    #[serde(default)]
+    pub persistence_s: f64,
 }
 
 /// The `[detector]` table of a vehicle file.
@@ -269,6 +273,7 @@ pub struct ConsistencyDetector {
     thrust: ThrustHistory,
     refractory: Refractory,
     bias_z: f64,
+    streak: usize,
     last_gyro: Option<(f64, nalgebra::Vector3<f64>)>,
     last: Residuals,
 }
@@ -284,6 +289,7 @@ impl ConsistencyDetector {
                 last: None,
             },
             bias_z: 0.0,
+            streak: 0,
             last_gyro: None,
             last: Residuals::default(),
         }
@@ -330,7 +336,14 @@ impl Detector for ConsistencyDetector {
         } else {
             None
         };
-        self.refractory.admit(fired)
+        self.streak = if fired.is_some() { self.streak + 1 } else { 0 };
+        let needed = if dt > 0.0 {
+            ((p.persistence_s / dt) - 1e-9).ceil().max(1.0) as usize
+        } else {
+            1
+        };
+        self.refractory
+            .admit(fired.filter(|_| self.streak >= needed))
     }
 
     fn residuals(&self) -> Residuals {
@@ -367,6 +380,7 @@ mod tests {
                 z_residual_mps2: 5.0,
                 xy_alone_mps2: 45.0,
                 bias_time_constant_s: 1.0,
+                persistence_s: 0.003,
             },
             0.2,
         )

@@ -31,6 +31,8 @@ struct ScenarioToml {
     obstacles: Vec<ObstacleToml>,
     wind: Option<WindToml>,
     detector: Option<String>,
+    #[serde(default)]
+    detector_data: DetectorData,
 }
 
 fn default_physics_hz() -> f64 {
@@ -94,6 +96,17 @@ struct MaterialToml {
 #[serde(deny_unknown_fields)]
 struct WindToml {
     velocity_mps: [f64; 3],
+}
+
+/// Which IMU data the detector sees.
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+enum DetectorData {
+    /// The telemetry at the ground computer (the paper's 100 Hz data path).
+    #[default]
+    Telemetry,
+    /// The on-board IMU at its full rate; detections go down the telemetry link.
+    Onboard,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
@@ -170,8 +183,10 @@ pub struct Scenario {
     pub ground: Material,
     /// Constant wind (m/s, world).
     pub wind: Vector3<f64>,
-    /// Collision detector on the ground computer: `paper`, `consistency`, or `none`.
+    /// Collision detector: `paper`, `consistency`, or `none`.
     pub detector: String,
+    /// Whether the detector runs on board on the full-rate IMU (else on the ground telemetry).
+    pub detector_onboard: bool,
 }
 
 impl Scenario {
@@ -375,6 +390,7 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
         ground,
         wind,
         detector,
+        detector_onboard: t.detector_data == DetectorData::Onboard,
     })
 }
 
