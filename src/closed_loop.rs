@@ -221,6 +221,8 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         DelayLine::new(ticks(p.telemetry.latency_s, dt));
     let mut fired: Vec<Detection> = Vec::new();
     let mut recovery = RecoveryTracker::default();
+    let mut table_i = crate::outcome::TableITracker::default();
+    let mut telemetry_pairs: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
     let mut monitor = Monitor::new(
         p.crash,
         sc.mission.goal,
@@ -398,6 +400,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         // 8. Ground truth and observers.
         monitor.update(&state, world.contacts(), on_ground);
         recovery.update(&state, world.contacts());
+        telemetry_pairs.clear();
+        telemetry_pairs.extend(ground_batch.iter().map(|r| (r.accel_body, r.gyro_body)));
+        table_i.update(&state, world.contacts(), &telemetry_pairs);
         let (onboard_tel, vel_target) = match &on_vehicle {
             OnVehicle::LowLevel(o) => (Some(o.telemetry()), None),
             OnVehicle::Velocity { target, .. } => (None, Some(target)),
@@ -467,6 +472,8 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         time_to_stable_s: recovery.time_to_stable.map(r6),
         altitude_lost_m: recovery.collided().then_some(r6(recovery.altitude_lost)),
         repeat_collisions: repeat_collisions(world.contacts()),
+        final_phase: offboard.phase().name().to_string(),
+        table_i: table_i.factors(),
         steps: k,
     };
     observer.on_end(&outcome);

@@ -83,7 +83,109 @@ pub struct Outcome {
     pub altitude_lost_m: Option<f64>,
     /// Collision events with the same obstacle after the first.
     pub repeat_collisions: usize,
+    /// The recovery supervisor's phase at the end (`nominal`, ..., `landed`).
+    pub final_phase: String,
+    /// The flight factors of the paper's Table I for the first collision (null without one).
+    pub table_i: Option<TableI>,
 }
+
+/// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first
+/// touch) the peak |linear acceleration| and |angular rate| per body axis from the IMU
+/// telemetry, and the largest |angle| per axis (roll, pitch, yaw change since the touch); and
+/// the largest |angle| per axis during the response (the 3 s after the crash window).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct TableI {
+    /// Peak |a| per body axis during the crash (m/s²).
+    pub crash_linear_acc: [f64; 3],
+    /// Peak |ω| per body axis during the crash (rad/s).
+    pub crash_angular_rate: [f64; 3],
+    /// Largest |roll|, |pitch|, |yaw change| during the crash (rad).
+    pub crash_max_angle: [f64; 3],
+    /// Largest |roll|, |pitch|, |yaw change| during the response (rad).
+    pub response_max_angle: [f64; 3],
+}
+
+/// Length of the crash window after the first touch (s).
+pub const CRASH_WINDOW_S: f64 = 0.3;
+/// Length of the response window after the crash window (s).
+pub const RESPONSE_WINDOW_S: f64 = 3.0;
+
+/// Accumulates the Table I factors of the first obstacle collision.
+#[derive(Debug, Clone, Default)]
+pub struct TableITracker {
+    start: Option<(f64, f64)>,
+    f: TableI,
+}
+
+impl TableITracker {
+    /// Update with the true state and the telemetry samples received in this tick.
+    pub fn update(
+        &mut self,
+        s: &TrueState,
+        contacts: &[ContactRecord],
+        telemetry: &[(Vector3<f64>, Vector3<f64>)],
+    ) {
+        if self.start.is_none() {
+            let Some(c) = contacts.iter().find(|c| c.obstacle != 0) else {
+                return;
+            };
+            let (_, _, yaw) = s.q_world_body.euler_angles();
+            self.start = Some((c.t_start, yaw));
+        }
+        let (t0, yaw0) = self.start.unwrap();
+        let dt = s.t - t0;
+        if dt > CRASH_WINDOW_S + RESPONSE_WINDOW_S {
+            return;
+        }
+        let (roll, pitch, yaw) = s.q_world_body.euler_angles();
+        let dyaw = {
+            let d = (yaw - yaw0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            d.abs()
+        };
+        let angles = [roll.abs(), pitch.abs(), dyaw];
+        let max3 = |a: &mut [f64; 3], b: [f64; 3]| {
+            for i in 0..3 {
+                a[i] = a[i].max(b[i]);
+            }
+        };
+        if dt <= CRASH_WINDOW_S {
+            max3(&mut self.f.crash_max_angle, angles);
+            for (acc, gyro) in telemetry {
+                // Specific force minus the 1 g of level flight on z: the linear acceleration felt.
+                max3(
+                    &mut self.f.crash_linear_acc,
+                    [acc.x.abs(), acc.y.abs(), (acc.z - crate::outcome::G).abs()],
+                );
+                max3(
+                    &mut self.f.crash_angular_rate,
+                    [gyro.x.abs(), gyro.y.abs(), gyro.z.abs()],
+                );
+            }
+        } else {
+            max3(&mut self.f.response_max_angle, angles);
+        }
+    }
+
+    /// The factors, if there was a collision.
+    pub fn factors(&self) -> Option<TableI> {
+        self.start.map(|_| {
+            let mut f = self.f;
+            for v in [
+                &mut f.crash_linear_acc,
+                &mut f.crash_angular_rate,
+                &mut f.crash_max_angle,
+                &mut f.response_max_angle,
+            ] {
+                *v = v.map(r6);
+            }
+            f
+        })
+    }
+}
+
+/// Standard gravity (m/s²).
+pub const G: f64 = 9.81;
 
 /// One detection, scored against ground truth.
 #[derive(Debug, Clone, PartialEq, Serialize)]

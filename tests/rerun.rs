@@ -101,6 +101,7 @@ const EXPECTED: &[&str] = &[
     "/plots/detector/statistic",
     "/plots/detector/threshold",
     "/world/poc/0",
+    "/world/poc/0/repulsive_field",
     "/events",
 ];
 

@@ -144,3 +144,19 @@ fn recovery_metrics_are_reported() {
         (None, None, None)
     );
 }
+
+#[test]
+fn goal_behind_a_pole_is_reached_or_the_vehicle_lands_safely() {
+    let sc = load_scenario(Path::new("scenarios/cf_goal_behind_pole.toml")).unwrap();
+    for seed in 1..=6 {
+        let out = run(&sc, seed, &mut NoObserver);
+        assert!(out.survived, "seed {seed}: {:?}", out.crash_reason);
+        assert!(
+            out.reached_goal || out.final_phase == "landed",
+            "seed {seed}: neither at the goal nor landed but {} at {:?}",
+            out.final_phase,
+            out.final_position_m
+        );
+        assert_eq!(out.repeat_collisions, 0, "seed {seed}");
+    }
+}

@@ -124,6 +124,7 @@ pub struct RerunRecorder {
     contacts_logged: usize,
     detections_logged: usize,
     phase: Option<fcr_controllers::recovery::Phase>,
+    rho0: f64,
     rotor_hubs: Vec<[f32; 3]>,
     thrust_scale: f64,
     velocity_vehicle: bool,
@@ -242,6 +243,7 @@ impl RerunRecorder {
             contacts_logged: 0,
             detections_logged: 0,
             phase: None,
+            rho0: sc.vehicle.recovery.rho0_m,
             rotor_hubs: p
                 .rotors
                 .positions_m
@@ -371,6 +373,19 @@ impl RerunRecorder {
                         .with_radii([0.008])
                         .with_colors([[40u8, 120, 255]])
                         .with_labels([format!("POC {k}")]),
+                )?;
+                // The repulsive field of eq. (9)-(10) reaches rho0 around the point.
+                let ring: Vec<[f32; 3]> = (0..=48)
+                    .map(|i| {
+                        let a = std::f64::consts::TAU * i as f64 / 48.0;
+                        f3(&(p + Vector3::new(a.cos(), a.sin(), 0.0) * self.rho0))
+                    })
+                    .collect();
+                self.rec.log(
+                    format!("world/poc/{k}/repulsive_field"),
+                    &rerun::LineStrips3D::new([ring])
+                        .with_radii([0.002])
+                        .with_colors([[40u8, 120, 255]]),
                 )?;
             }
             self.rec.log(
