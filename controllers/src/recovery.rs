@@ -123,7 +123,12 @@ pub fn apf_velocity(
     eta: f64,
     rho0: f64,
 ) -> Vector2<f64> {
-    let mut f = -xi * (x - goal);
+    -xi * (x - goal) + apf_repulsion(x, pocs, eta, rho0)
+}
+
+/// Eq. (9)-(11): the sum of the repulsive terms of the points within ρ0 of `x`.
+pub fn apf_repulsion(x: &Vector2<f64>, pocs: &[Vector2<f64>], eta: f64, rho0: f64) -> Vector2<f64> {
+    let mut f = Vector2::zeros();
     for o in pocs {
         let d = x - o;
         let rho = d.norm();
@@ -325,8 +330,7 @@ impl Supervisor {
                 if att.norm() > c.max_speed_mps {
                     att *= c.max_speed_mps / att.norm();
                 }
-                let mut v =
-                    apf_velocity(&x, &g, &pocs, c.xi, c.eta, c.rho0_m) + c.xi * (x - g) + att;
+                let mut v = att + apf_repulsion(&x, &pocs, c.eta, c.rho0_m);
                 // The local minimum of a goal straight behind a point: turn around it.
                 for p in &pocs {
                     let d = x - p;
