@@ -141,7 +141,10 @@ impl AttitudeSchedule {
                 format!("expected equally long, non-empty arrays (tilt_deg has {n})"),
             ));
         }
-        if self.tilt_deg.windows(2).any(|w| !(w[1] > w[0]))
+        if self
+            .tilt_deg
+            .windows(2)
+            .any(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
             || self.tilt_deg.iter().any(|t| !t.is_finite())
         {
             return Err((

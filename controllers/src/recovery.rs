@@ -543,6 +543,34 @@ mod tests {
     }
 
     #[test]
+    fn replanning_too_long_lands() {
+        let goal = Vector3::new(3.0, 0.0, 1.0);
+        let mut s = Supervisor::new(cfg(), goal, false, 0.07);
+        s.on_detection(
+            &obs(1.0, [1.9, 0.0, 1.0], 0.0),
+            Some(Vector3::new(2.0, 0.0, 1.0)),
+        );
+        s.setpoint(&obs(1.1, [1.9, 0.0, 1.0], 0.0), &nominal());
+        s.setpoint(&obs(1.35, [1.9, 0.0, 1.0], 0.0), &nominal());
+        assert_eq!(s.phase(), Phase::Replan);
+        // Circling the pole (moving, so not stuck) without ever clearing the line to the goal.
+        let mut t = 1.4;
+        while t < 18.0 && s.phase() == Phase::Replan {
+            let a = t;
+            s.setpoint(
+                &obs(t, [2.0 - 0.3 * a.cos(), 0.3 * a.sin(), 1.0], 0.0),
+                &nominal(),
+            );
+            t += 0.1;
+        }
+        assert_eq!(s.phase(), Phase::Land);
+        assert!(
+            t > 1.35 + 15.0 - 0.2,
+            "landed at {t} s, before the replan timeout"
+        );
+    }
+
+    #[test]
     fn velocity_vehicles_retreat_then_replan_and_stuck_lands() {
         let goal = Vector3::new(0.0, 1.0, 1.0);
         let mut s = Supervisor::new(cfg(), goal, true, 0.08);
