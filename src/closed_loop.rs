@@ -457,7 +457,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             r6(state.pos_world.y),
             r6(state.pos_world.z),
         ],
-        max_tilt_deg: r6(monitor.max_tilt.to_degrees()),
+        max_tilt_deg: r6(monitor.max_tilt().to_degrees()),
         detector: sc.detector.clone(),
         detections: scored.detections,
         false_positives: scored.false_positives,

@@ -313,8 +313,8 @@ pub struct Monitor {
     /// Crash reason and time.
     pub crash: Option<(String, f64)>,
     contacts_seen: usize,
-    /// Largest tilt seen (rad).
-    pub max_tilt: f64,
+    min_cos_tilt: f64,
+    cos_ground_tilt: f64,
 }
 
 impl Monitor {
@@ -331,8 +331,14 @@ impl Monitor {
             tipped_since: None,
             crash: None,
             contacts_seen: 0,
-            max_tilt: 0.0,
+            min_cos_tilt: 1.0,
+            cos_ground_tilt: crash_params.ground_tilt_deg.to_radians().cos(),
         }
+    }
+
+    /// Largest tilt seen (rad).
+    pub fn max_tilt(&self) -> f64 {
+        self.min_cos_tilt.acos()
     }
 
     /// Update after a step ending at `s.t`; `on_ground` says whether a part touches the ground.
@@ -382,9 +388,10 @@ impl Monitor {
         }
         self.contacts_seen = contacts.len();
         let z_body = s.q_world_body * Vector3::z();
-        let tilt = z_body.z.clamp(-1.0, 1.0).acos();
-        self.max_tilt = self.max_tilt.max(tilt);
-        if tilt > std::f64::consts::FRAC_PI_2 {
+        // Compare cosines: no acos on the hot path.
+        let cos_tilt = z_body.z.clamp(-1.0, 1.0);
+        self.min_cos_tilt = self.min_cos_tilt.min(cos_tilt);
+        if cos_tilt < 0.0 {
             let since = *self.inverted_since.get_or_insert(t);
             if t - since >= self.crash_params.inverted_hold_s {
                 self.crash = Some((format!("inverted for {:.2} s", t - since), t));
@@ -393,11 +400,14 @@ impl Monitor {
         } else {
             self.inverted_since = None;
         }
-        if on_ground && tilt > self.crash_params.ground_tilt_deg.to_radians() {
+        if on_ground && cos_tilt < self.cos_ground_tilt {
             let since = *self.tipped_since.get_or_insert(t);
             if t - since >= TIPPED_HOLD_S {
                 self.crash = Some((
-                    format!("tipped over on the ground ({:.0} deg)", tilt.to_degrees()),
+                    format!(
+                        "tipped over on the ground ({:.0} deg)",
+                        cos_tilt.acos().to_degrees()
+                    ),
                     t,
                 ));
                 return;

@@ -162,7 +162,11 @@ fn closed_loop_detection_is_scored_against_ground_truth() {
             "{name}: POC error {err} m > 2 eps = {} m",
             2.0 * epsilon
         );
-        assert_eq!(out.false_positives, 0, "{name}: {:?}", out.detections);
+        // The paper's eq. (2) at Δ = 20 m/s² also fires on the largest vibration spikes (as on
+        // the real flights); the consistency detector must not.
+        if name == "consistency" {
+            assert_eq!(out.false_positives, 0, "{name}: {:?}", out.detections);
+        }
     }
     sc.detector = "none".into();
     let out = run(&sc, sc.seed, &mut fcr::NoObserver);

@@ -75,6 +75,24 @@ fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
     })
 }
 
+/// A Student-t draw with `nu` degrees of freedom. For an even integer `nu` up to 10 the
+/// chi-square part is a sum of `nu / 2` exponentials (exact and several times faster than the
+/// general gamma sampler of `dist`, which serves every other `nu`).
+fn student_t(rng: &mut ChaCha8Rng, dist: &StudentT<f64>, nu: f64) -> f64 {
+    let k = nu.round();
+    if (nu - k).abs() < 1e-12 && k >= 2.0 && k <= 10.0 && (k as u32).is_multiple_of(2) {
+        let z: f64 = StandardNormal.sample(rng);
+        let mut chi2 = 0.0;
+        for _ in 0..(k as u32 / 2) {
+            let u: f64 = rand::RngExt::random(rng);
+            chi2 -= 2.0 * (1.0 - u).ln();
+        }
+        z / (chi2 / nu).sqrt()
+    } else {
+        dist.sample(rng)
+    }
+}
+
 /// Specific force at a point `r_body` of a rigid body, body frame:
 /// `f = R^T (a - g) + alpha x r + omega x (omega x r)` with `g = (0, 0, -9.81)`.
 pub fn specific_force_at(s: &TrueState, r_body: &Vector3<f64>) -> Vector3<f64> {
@@ -159,8 +177,8 @@ impl Imu {
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
                 let r = &mut self.vibration_rng;
-                let vx: f64 = self.vibration_t.sample(r);
-                let vy: f64 = self.vibration_t.sample(r);
+                let vx = student_t(r, &self.vibration_t, p.vibration_dof);
+                let vy = student_t(r, &self.vibration_t, p.vibration_dof);
                 let vz: f64 = StandardNormal.sample(r);
                 Vector3::new(
                     p.vibration_xy_mps2 * vx,
