@@ -135,6 +135,49 @@ pub fn locate(text: &str, path: &str) -> Option<Range<usize>> {
     best
 }
 
+/// The value at dotted `path` in a parsed TOML table.
+pub fn value_at<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Value> {
+    let mut cur: Option<&toml::Value> = None;
+    for seg in segments(path) {
+        cur = match (seg, cur) {
+            (Seg::Key(k), None) => table.get(k),
+            (Seg::Key(k), Some(toml::Value::Table(t))) => t.get(k),
+            (Seg::Index(i), Some(toml::Value::Array(a))) => a.get(i),
+            _ => None,
+        };
+        cur?;
+    }
+    cur
+}
+
+/// Set the number at dotted `path` (which must exist) to `v`; an integer field gets `v` rounded.
+pub fn set_number(table: &mut toml::Table, path: &str, v: f64) -> bool {
+    let segs = segments(path);
+    let mut cur: Option<&mut toml::Value> = None;
+    for seg in segs {
+        cur = match (seg, cur) {
+            (Seg::Key(k), None) => table.get_mut(k),
+            (Seg::Key(k), Some(toml::Value::Table(t))) => t.get_mut(k),
+            (Seg::Index(i), Some(toml::Value::Array(a))) => a.get_mut(i),
+            _ => None,
+        };
+        if cur.is_none() {
+            return false;
+        }
+    }
+    match cur {
+        Some(x @ toml::Value::Float(_)) => {
+            *x = toml::Value::Float(v);
+            true
+        }
+        Some(x @ toml::Value::Integer(_)) => {
+            *x = toml::Value::Integer(v.round() as i64);
+            true
+        }
+        _ => false,
+    }
+}
+
 /// Dotted path of the innermost key or value whose span contains byte `offset`.
 pub fn path_at(text: &str, offset: usize) -> Option<String> {
     let root = DeTable::parse(text).ok()?;

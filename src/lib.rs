@@ -14,6 +14,7 @@ pub mod error;
 pub mod flight_log;
 pub mod outcome;
 pub mod replay;
+pub mod sweep;
 pub mod viz;
 
 pub use closed_loop::{NoObserver, Observer, TickView, run};

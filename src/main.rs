@@ -49,6 +49,34 @@ enum Command {
         /// Scenario file (TOML).
         scenario: PathBuf,
     },
+    /// Run a Monte Carlo sweep of a scenario's [monte_carlo] table.
+    Sweep {
+        /// Scenario file with a [monte_carlo] table.
+        scenario: PathBuf,
+        /// Number of runs (default: the table's `runs`).
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Worker threads (default: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// Output directory.
+        #[arg(long, default_value = "sweep")]
+        out: PathBuf,
+        /// Continue a stopped sweep in --out without repeating or losing runs.
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard K of N (1-based): runs with index % N == K - 1.
+        #[arg(long, value_name = "K/N", default_value = "1/1")]
+        shard: String,
+    },
+    /// Merge the runs.csv of sweep (shard) directories into one directory.
+    Merge {
+        /// Sweep directories.
+        dirs: Vec<PathBuf>,
+        /// Output directory.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Replay a flight log through a collision detector and the point-of-collision estimator.
     Detect {
         /// Flight-log CSV.
@@ -199,6 +227,68 @@ fn main() -> ExitCode {
             }
             Err(e) => input_error(e),
         },
+        Command::Sweep {
+            scenario,
+            runs,
+            jobs,
+            out,
+            resume,
+            shard,
+        } => {
+            let sc = match load_scenario(&scenario) {
+                Ok(s) => s,
+                Err(e) => return input_error(e),
+            };
+            let shard = match fcr::sweep::parse_shard(&shard) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("error: --shard: {e}");
+                    return ExitCode::from(EXIT_INPUT);
+                }
+            };
+            if sc.monte_carlo.is_none() {
+                eprintln!(
+                    "error: {}: the scenario has no [monte_carlo] table",
+                    scenario.display()
+                );
+                return ExitCode::from(EXIT_INPUT);
+            }
+            let opts = fcr::sweep::SweepOptions {
+                runs,
+                jobs,
+                out: out.clone(),
+                resume,
+                shard,
+            };
+            let t0 = std::time::Instant::now();
+            match fcr::sweep::sweep(&sc, &opts) {
+                Ok(n) => {
+                    let secs = t0.elapsed().as_secs_f64();
+                    eprintln!(
+                        "{n} runs in {secs:.1} s ({:.1} runs/s)",
+                        n as f64 / secs.max(1e-9)
+                    );
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(EXIT_RUN);
+                }
+            }
+            report_dir(&out)
+        }
+        Command::Merge { dirs, out } => {
+            let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
+            match fcr::sweep::merge(&refs, &out) {
+                Ok(s) => {
+                    print_summary_line(&s);
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_INPUT)
+                }
+            }
+        }
         Command::Detect {
             log,
             vehicle,
@@ -363,4 +453,41 @@ fn print_replay(log: &std::path::Path, report: &fcr::replay::ReplayReport) {
             t.false_positives_per_min
         );
     }
+}
+
+fn report_dir(out: &std::path::Path) -> ExitCode {
+    match fcr::sweep::finish_dir(out) {
+        Ok(s) => {
+            print_summary_line(&s);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_RUN)
+        }
+    }
+}
+
+fn print_summary_line(s: &fcr::sweep::Summary) {
+    let pct = |r: &fcr::sweep::stats_rate::Rate| {
+        format!(
+            "{:.1} % [{:.1}, {:.1}] of {}",
+            100.0 * r.rate,
+            100.0 * r.ci_low,
+            100.0 * r.ci_high,
+            r.n
+        )
+    };
+    println!("runs        {} ({} could not fly)", s.runs, s.errors);
+    println!("survival    {}", pct(&s.survival));
+    println!("goal        {}", pct(&s.goal_reached));
+    println!("detection   {} of collided", pct(&s.detection));
+    println!("recovery    {} of collided", pct(&s.recovery));
+    if let Some(l) = &s.latency_s {
+        println!(
+            "latency     mean {:.4} ± {:.4} s, median {:.4} s, p95 {:.4} s",
+            l.mean, l.ci95, l.median, l.p95
+        );
+    }
+    println!("false pos.  {:.3} per minute", s.false_positives_per_min);
 }

@@ -4,7 +4,10 @@
 mod scenario;
 mod vehicle_file;
 
-pub use scenario::{Scenario, Start, check_detector_name, load_scenario, parse_scenario};
+pub use scenario::{
+    Dist, MonteCarlo, Scenario, Start, check_detector_name, load_scenario, parse_scenario,
+    parse_scenario_with_vehicle,
+};
 pub use vehicle_file::{Vehicle, load_vehicle, parse_vehicle};
 
 use std::path::Path;

@@ -33,6 +33,64 @@ struct ScenarioToml {
     detector: Option<String>,
     #[serde(default)]
     detector_data: DetectorData,
+    monte_carlo: Option<MonteCarloToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MonteCarloToml {
+    runs: u64,
+    base_seed: u64,
+    #[serde(default)]
+    vary: std::collections::BTreeMap<String, DistToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DistToml {
+    dist: String,
+    min: Option<f64>,
+    max: Option<f64>,
+    mean: Option<f64>,
+    std: Option<f64>,
+    values: Option<Vec<f64>>,
+}
+
+/// A distribution of a varied parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Dist {
+    /// Uniform on [min, max].
+    Uniform {
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// Normal, clamped to the optional bounds.
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation.
+        std: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// One of the values, equally likely.
+    Choice(Vec<f64>),
+}
+
+/// The `[monte_carlo]` table of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarlo {
+    /// Number of runs.
+    pub runs: u64,
+    /// Base seed: run i's seed derives from (base seed, i) only.
+    pub base_seed: u64,
+    /// Varied parameters: dotted path (a `vehicle.` prefix addresses the vehicle file) and
+    /// distribution, in path order.
+    pub vary: Vec<(String, Dist)>,
 }
 
 fn default_physics_hz() -> f64 {
@@ -187,6 +245,10 @@ pub struct Scenario {
     pub detector: String,
     /// Whether the detector runs on board on the full-rate IMU (else on the ground telemetry).
     pub detector_onboard: bool,
+    /// The Monte Carlo sweep definition, if any.
+    pub monte_carlo: Option<MonteCarlo>,
+    /// The scenario file's text (for sweeps, which vary it).
+    pub text: String,
 }
 
 impl Scenario {
@@ -207,8 +269,21 @@ pub fn load_scenario(path: &Path) -> Result<Scenario, InputError> {
     parse_scenario(path, &text)
 }
 
+/// Parse scenario `text` from `path` with an already loaded vehicle (sweeps vary both files).
+pub fn parse_scenario_with_vehicle(
+    path: &Path,
+    text: &str,
+    vehicle: Vehicle,
+) -> Result<Scenario, InputError> {
+    parse(path, text, Some(vehicle))
+}
+
 /// Parse and validate scenario TOML `text` that came from `path`.
 pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
+    parse(path, text, None)
+}
+
+fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scenario, InputError> {
     let t: ScenarioToml = super::from_toml(path, text)?;
     let err = |field: &str, msg: String| InputError::field(path, text, field, msg);
     let finite_pos = |field: &str, v: f64| -> Result<(), InputError> {
@@ -229,7 +304,7 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     };
 
     let vehicle_path = path.parent().unwrap_or(Path::new(".")).join(&t.vehicle);
-    if !vehicle_path.is_file() {
+    if given_vehicle.is_none() && !vehicle_path.is_file() {
         return Err(err(
             "vehicle",
             format!(
@@ -238,7 +313,10 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
             ),
         ));
     }
-    let vehicle = load_vehicle(&vehicle_path)?;
+    let vehicle = match given_vehicle {
+        Some(v) => v,
+        None => load_vehicle(&vehicle_path)?,
+    };
 
     finite_pos("duration_s", t.duration_s)?;
     if t.duration_s > 86_400.0 {
@@ -365,6 +443,10 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     if let Err(msg) = check_detector_name(&detector) {
         return Err(err("detector", msg));
     }
+    let monte_carlo = match &t.monte_carlo {
+        None => None,
+        Some(mc) => Some(monte_carlo(&err, mc, text, &vehicle)?),
+    };
     let wind = t
         .wind
         .as_ref()
@@ -391,6 +473,8 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
         wind,
         detector,
         detector_onboard: t.detector_data == DetectorData::Onboard,
+        monte_carlo,
+        text: text.to_string(),
     })
 }
 
@@ -536,4 +620,111 @@ pub fn check_detector_name(name: &str) -> Result<(), String> {
             fcr_controllers::detector::DETECTOR_NAMES.join(", ")
         ))
     }
+}
+
+fn monte_carlo(
+    err: &impl Fn(&str, String) -> InputError,
+    mc: &MonteCarloToml,
+    text: &str,
+    vehicle: &Vehicle,
+) -> Result<MonteCarlo, InputError> {
+    if mc.runs == 0 || mc.runs > 100_000_000 {
+        return Err(err(
+            "monte_carlo.runs",
+            format!("expected 1 to 100000000 runs, got {}", mc.runs),
+        ));
+    }
+    let scenario_table: toml::Table =
+        toml::from_str(text).map_err(|e| err("monte_carlo", e.to_string()))?;
+    let vehicle_table: toml::Table =
+        toml::from_str(&vehicle.text).map_err(|e| err("monte_carlo", e.to_string()))?;
+    let mut vary = Vec::new();
+    for (path, d) in &mc.vary {
+        let field = "monte_carlo.vary";
+        let (table, inner) = match path.strip_prefix("vehicle.") {
+            Some(rest) => (&vehicle_table, rest),
+            None => (&scenario_table, path.as_str()),
+        };
+        match crate::error::value_at(table, inner) {
+            Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
+            Some(_) => return Err(err(field, format!("`{path}` is not a number in its file"))),
+            None => {
+                return Err(err(
+                    field,
+                    format!(
+                        "unknown path `{path}`: it must name a number present in the scenario file (or, after `vehicle.`, in the vehicle file)"
+                    ),
+                ));
+            }
+        }
+        let need = |v: Option<f64>, name: &str| -> Result<f64, InputError> {
+            match v {
+                Some(x) if x.is_finite() => Ok(x),
+                _ => Err(err(
+                    field,
+                    format!(
+                        "`{path}`: the {} distribution needs a finite `{name}`",
+                        d.dist
+                    ),
+                )),
+            }
+        };
+        let dist = match d.dist.as_str() {
+            "uniform" => {
+                let (min, max) = (need(d.min, "min")?, need(d.max, "max")?);
+                if max < min {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: max {max} is below min {min}"),
+                    ));
+                }
+                Dist::Uniform { min, max }
+            }
+            "normal" => {
+                let (mean, std) = (need(d.mean, "mean")?, need(d.std, "std")?);
+                if std < 0.0 {
+                    return Err(err(field, format!("`{path}`: std must be >= 0, got {std}")));
+                }
+                let (min, max) = (
+                    d.min.unwrap_or(f64::NEG_INFINITY),
+                    d.max.unwrap_or(f64::INFINITY),
+                );
+                if max < min {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: max {max} is below min {min}"),
+                    ));
+                }
+                Dist::Normal {
+                    mean,
+                    std,
+                    min,
+                    max,
+                }
+            }
+            "choice" => match &d.values {
+                Some(v) if !v.is_empty() && v.iter().all(|x| x.is_finite()) => {
+                    Dist::Choice(v.clone())
+                }
+                _ => {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: choice needs a non-empty list of finite `values`"),
+                    ));
+                }
+            },
+            other => {
+                return Err(err(
+                    field,
+                    format!("`{path}`: expected dist = uniform, normal or choice, got `{other}`"),
+                ));
+            }
+        };
+        vary.push((path.clone(), dist));
+    }
+    Ok(MonteCarlo {
+        runs: mc.runs,
+        base_seed: mc.base_seed,
+        vary,
+    })
 }

@@ -1,0 +1,274 @@
+//! Monte Carlo sweeps: many runs of one scenario with parameters drawn from the `[monte_carlo]`
+//! table, in parallel, reproducible, resumable and shardable.
+//!
+//! Run i's seed derives from (base seed, i) only, and so do its parameters (drawn from the
+//! run's own Monte Carlo stream): results depend on neither the number of threads nor the shard.
+//! Rows are appended to `runs.csv` and flushed as runs finish; a killed sweep resumes from its
+//! directory without losing or repeating runs.
+
+mod output;
+mod stats;
+
+pub use output::{RunsFile, merge, read_runs, write_reports};
+pub use stats::{Summary, summary};
+
+/// Rates with confidence intervals.
+pub mod stats_rate {
+    pub use super::stats::Rate;
+}
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::mpsc;
+
+use rand_distr::{Distribution, Normal, Uniform};
+use rayon::prelude::*;
+
+use crate::closed_loop::{NoObserver, run};
+use crate::config::{Dist, MonteCarlo, Scenario, parse_scenario_with_vehicle, parse_vehicle};
+use crate::error::{InputError, set_number};
+use crate::outcome::Outcome;
+
+/// The seed of run `i` of a sweep with `base` seed (SplitMix64 of both).
+pub fn run_seed(base: u64, i: u64) -> u64 {
+    fn mix(mut z: u64) -> u64 {
+        z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    mix(base ^ mix(i))
+}
+
+/// The parameter values of the run with `seed`, in the order of `mc.vary`.
+pub fn sample_params(mc: &MonteCarlo, seed: u64) -> Vec<f64> {
+    let mut rng = fcr_sim::rng::stream(seed, fcr_sim::rng::Stream::MonteCarlo);
+    mc.vary
+        .iter()
+        .map(|(_, d)| match d {
+            Dist::Uniform { min, max } => {
+                if max > min {
+                    Uniform::new_inclusive(*min, *max)
+                        .expect("validated bounds")
+                        .sample(&mut rng)
+                } else {
+                    *min
+                }
+            }
+            Dist::Normal {
+                mean,
+                std,
+                min,
+                max,
+            } => {
+                let x = if *std > 0.0 {
+                    Normal::new(*mean, *std)
+                        .expect("validated std")
+                        .sample(&mut rng)
+                } else {
+                    *mean
+                };
+                x.clamp(*min, *max)
+            }
+            Dist::Choice(v) => v[rand::RngExt::random_range(&mut rng, 0..v.len())],
+        })
+        .collect()
+}
+
+/// The scenario with the varied parameters set to `values`.
+pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputError> {
+    let Some(mc) = &sc.monte_carlo else {
+        return Ok(sc.clone());
+    };
+    let mut st: toml::Table =
+        toml::from_str(&sc.text).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
+    let mut vt: toml::Table = toml::from_str(&sc.vehicle.text)
+        .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+    for ((path, _), v) in mc.vary.iter().zip(values) {
+        let ok = match path.strip_prefix("vehicle.") {
+            Some(rest) => set_number(&mut vt, rest, *v),
+            None => set_number(&mut st, path, *v),
+        };
+        if !ok {
+            return Err(InputError::file(
+                &sc.path,
+                format!("monte_carlo.vary: cannot set `{path}`"),
+            ));
+        }
+    }
+    let vtext =
+        toml::to_string(&vt).map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+    let vehicle = parse_vehicle(&sc.vehicle.path, vtext)?;
+    let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
+    let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
+    out.detector = sc.detector.clone();
+    out.name = sc.name.clone();
+    Ok(out)
+}
+
+/// One finished run: its index, seed, parameter values and outcome (or why it could not run).
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Index of the run in the sweep.
+    pub index: u64,
+    /// Its seed.
+    pub seed: u64,
+    /// The varied parameters' values.
+    pub params: Vec<f64>,
+    /// The outcome, or the input error of these parameter values.
+    pub outcome: Result<Outcome, String>,
+}
+
+/// Run `i` of the sweep of `sc`.
+pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
+    let mc = sc.monte_carlo.as_ref();
+    let seed = mc.map_or(sc.seed.wrapping_add(i), |m| run_seed(m.base_seed, i));
+    let params = mc.map_or(Vec::new(), |m| sample_params(m, seed));
+    let outcome = scenario_with(sc, &params)
+        .map(|s| run(&s, seed, &mut NoObserver))
+        .map_err(|e| e.to_string());
+    RunResult {
+        index: i,
+        seed,
+        params,
+        outcome,
+    }
+}
+
+/// How to run a sweep.
+#[derive(Debug, Clone)]
+pub struct SweepOptions {
+    /// Number of runs (default: the scenario's `monte_carlo.runs`).
+    pub runs: Option<u64>,
+    /// Worker threads (0: one per core).
+    pub jobs: usize,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Continue a sweep that was stopped.
+    pub resume: bool,
+    /// Shard k of n (1-based): runs with index % n == k - 1.
+    pub shard: (u64, u64),
+}
+
+/// Parse `K/N` (1 <= K <= N).
+pub fn parse_shard(s: &str) -> Result<(u64, u64), String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("expected K/N, got `{s}`"))?;
+    let k: u64 = k
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected K/N with integers, got `{s}`"))?;
+    let n: u64 = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected K/N with integers, got `{s}`"))?;
+    if n == 0 || k == 0 || k > n {
+        return Err(format!("expected 1 <= K <= N, got `{s}`"));
+    }
+    Ok((k, n))
+}
+
+/// Run (or resume) a sweep; returns the number of runs done in this call.
+pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
+    let mc = sc.monte_carlo.as_ref().ok_or_else(|| {
+        format!(
+            "{}: the scenario has no [monte_carlo] table",
+            sc.path.display()
+        )
+    })?;
+    let runs = opts.runs.unwrap_or(mc.runs);
+    std::fs::create_dir_all(&opts.out)
+        .map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
+    let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
+    let mut file = RunsFile::open(&opts.out.join("runs.csv"), &names, opts.resume)?;
+    let (k, n) = opts.shard;
+    let todo: Vec<u64> = (0..runs)
+        .filter(|i| i % n == k - 1 && !file.done.contains(i))
+        .collect();
+    let total = todo.len();
+    let progress = Progress::new(total as u64);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.jobs)
+        .build()
+        .map_err(|e| format!("cannot start {} worker threads: {e}", opts.jobs))?;
+    let (tx, rx) = mpsc::channel::<RunResult>();
+    let mut write_error = None;
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            pool.install(|| {
+                todo.par_iter().for_each_with(tx, |tx, &i| {
+                    let _ = tx.send(run_one(sc, i));
+                });
+            });
+        });
+        for r in rx {
+            if write_error.is_none()
+                && let Err(e) = file.append(&r)
+            {
+                write_error = Some(e);
+            }
+            progress.inc();
+        }
+    });
+    progress.finish();
+    if let Some(e) = write_error {
+        return Err(e);
+    }
+    Ok(total)
+}
+
+/// Progress on a terminal (indicatif) or as plain lines.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    total: u64,
+    done: std::sync::atomic::AtomicU64,
+    start: std::time::Instant,
+}
+
+impl Progress {
+    fn new(total: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(total);
+            b.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs  {per_sec}  ETA {eta}",
+                )
+                .expect("valid template"),
+            );
+            b
+        });
+        Self {
+            bar,
+            total,
+            done: 0.into(),
+            start: std::time::Instant::now(),
+        }
+    }
+
+    fn inc(&self) {
+        let d = self.done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        match &self.bar {
+            Some(b) => b.inc(1),
+            None => {
+                let step = (self.total / 10).max(1);
+                if d % step == 0 || d == self.total {
+                    let rate = d as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
+                    eprintln!("{d}/{} runs, {rate:.1} runs/s", self.total);
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish();
+        }
+    }
+}
+
+/// The output directory's files after a sweep or a merge.
+pub fn finish_dir(dir: &Path) -> Result<Summary, String> {
+    let (names, rows) = read_runs(&dir.join("runs.csv"))?;
+    write_reports(dir, &names, &rows)
+}

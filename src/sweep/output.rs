@@ -1,0 +1,273 @@
+//! `runs.csv` (appended and flushed as runs finish, resumable), merging shard directories, and
+//! the derived reports.
+
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write;
+use std::path::Path;
+
+use super::RunResult;
+use super::stats::{Summary, factors, summary};
+
+/// Outcome columns of `runs.csv`, after `index`, `seed` and the varied parameters.
+pub const OUTCOME_COLUMNS: [&str; 27] = [
+    "error",
+    "survived",
+    "reached_goal",
+    "collided",
+    "impact_speed_mps",
+    "detected",
+    "latency_s",
+    "false_positives",
+    "flight_time_s",
+    "poc_error_m",
+    "recovered",
+    "time_to_stable_s",
+    "altitude_lost_m",
+    "repeat_collisions",
+    "crash_reason",
+    "crash_acc_x",
+    "crash_acc_y",
+    "crash_acc_z",
+    "crash_rate_x",
+    "crash_rate_y",
+    "crash_rate_z",
+    "crash_angle_x",
+    "crash_angle_y",
+    "crash_angle_z",
+    "response_angle_x",
+    "response_angle_y",
+    "response_angle_z",
+];
+
+fn header(params: &[String]) -> Vec<String> {
+    let mut h = vec!["index".to_string(), "seed".to_string()];
+    h.extend(params.iter().cloned());
+    h.extend(OUTCOME_COLUMNS.iter().map(|s| s.to_string()));
+    h
+}
+
+fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map_or(String::new(), num)
+}
+
+/// The CSV fields of a run.
+pub fn fields(r: &RunResult) -> Vec<String> {
+    let mut f = vec![r.index.to_string(), r.seed.to_string()];
+    f.extend(r.params.iter().map(|&p| num(p)));
+    match &r.outcome {
+        Err(e) => {
+            f.push(e.replace(['\n', ','], " "));
+            f.extend(std::iter::repeat_n(
+                String::new(),
+                OUTCOME_COLUMNS.len() - 1,
+            ));
+        }
+        Ok(o) => {
+            let first = o.collisions.first();
+            let hit = o.detections.iter().find(|d| d.latency_s.is_some());
+            let t1 = o.table_i.unwrap_or_default();
+            f.push(String::new());
+            f.push(o.survived.to_string());
+            f.push(o.reached_goal.to_string());
+            f.push(first.is_some().to_string());
+            f.push(opt(first.map(|c| c.speed)));
+            f.push(first.map_or(String::new(), |_| hit.is_some().to_string()));
+            f.push(opt(hit.and_then(|d| d.latency_s)));
+            f.push(o.false_positives.to_string());
+            f.push(num(o.flight_time_s));
+            f.push(opt(o.poc_error_m));
+            f.push(o.recovered.map_or(String::new(), |b| b.to_string()));
+            f.push(opt(o.time_to_stable_s));
+            f.push(opt(o.altitude_lost_m));
+            f.push(o.repeat_collisions.to_string());
+            f.push(o.crash_reason.clone().unwrap_or_default().replace(',', ";"));
+            let table = o.table_i.is_some();
+            for v in [
+                t1.crash_linear_acc,
+                t1.crash_angular_rate,
+                t1.crash_max_angle,
+                t1.response_max_angle,
+            ] {
+                for x in v {
+                    f.push(if table { num(x) } else { String::new() });
+                }
+            }
+        }
+    }
+    f
+}
+
+/// An open `runs.csv`: the indices it holds, and a writer that appends and flushes each row.
+pub struct RunsFile {
+    out: std::fs::File,
+    /// Indices already in the file.
+    pub done: HashSet<u64>,
+}
+
+impl RunsFile {
+    /// Open `path` for a sweep with these parameter columns. A new file gets the header; an
+    /// existing one needs `resume`, must have the same header, and loses a partly written last
+    /// row (a sweep killed mid-write).
+    pub fn open(path: &Path, params: &[String], resume: bool) -> Result<Self, String> {
+        let want = header(params).join(",");
+        let mut done = HashSet::new();
+        if path.exists() {
+            if !resume {
+                return Err(format!(
+                    "{} exists: pass --resume to continue that sweep, or choose another --out",
+                    path.display()
+                ));
+            }
+            let bytes =
+                std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+            let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+            let text = String::from_utf8_lossy(&bytes[..complete]).into_owned();
+            let mut lines = text.lines();
+            match lines.next() {
+                Some(h) if h == want => {}
+                Some(_) => {
+                    return Err(format!(
+                        "{}: its columns differ from this sweep's (another scenario or [monte_carlo] table?)",
+                        path.display()
+                    ));
+                }
+                None => {}
+            }
+            for l in lines {
+                if let Some(i) = l.split(',').next().and_then(|s| s.parse().ok()) {
+                    done.insert(i);
+                }
+            }
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(path)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            f.set_len(complete as u64)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            if complete == 0 {
+                drop(f);
+                std::fs::write(path, format!("{want}\n"))
+                    .map_err(|e| format!("{}: {e}", path.display()))?;
+            }
+        } else {
+            std::fs::write(path, format!("{want}\n"))
+                .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
+        }
+        let out = std::fs::OpenOptions::new()
+            .append(true)
+            .open(path)
+            .map_err(|e| format!("cannot append to {}: {e}", path.display()))?;
+        Ok(Self { out, done })
+    }
+
+    /// Append one run and flush it to the file.
+    pub fn append(&mut self, r: &RunResult) -> Result<(), String> {
+        let line = fields(r).join(",");
+        self.out
+            .write_all(format!("{line}\n").as_bytes())
+            .and_then(|_| self.out.flush())
+            .map_err(|e| format!("writing runs.csv: {e}"))?;
+        self.done.insert(r.index);
+        Ok(())
+    }
+}
+
+/// A row of `runs.csv`, by column name.
+pub type Row = BTreeMap<String, String>;
+
+/// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
+/// unless identical).
+pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
+    let mut rdr =
+        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let h: Vec<String> = rdr
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    if h.len() < 2 + OUTCOME_COLUMNS.len() || h[0] != "index" || h[1] != "seed" {
+        return Err(format!("{}: not a runs.csv of this tool", path.display()));
+    }
+    let params = h[2..h.len() - OUTCOME_COLUMNS.len()].to_vec();
+    let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
+        let row: Row = h
+            .iter()
+            .cloned()
+            .zip(rec.iter().map(String::from))
+            .collect();
+        let i: u64 = row["index"]
+            .parse()
+            .map_err(|_| format!("{}: bad index `{}`", path.display(), row["index"]))?;
+        if let Some(old) = rows.get(&i) {
+            if old != &row {
+                return Err(format!(
+                    "{}: run {i} appears twice with different results",
+                    path.display()
+                ));
+            }
+        }
+        rows.insert(i, row);
+    }
+    Ok((params, rows.into_values().collect()))
+}
+
+/// Merge the `runs.csv` of several directories into `out`, sorted by index.
+pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
+    let mut names: Option<Vec<String>> = None;
+    let mut all: BTreeMap<u64, Row> = BTreeMap::new();
+    for d in dirs {
+        let (n, rows) = read_runs(&d.join("runs.csv"))?;
+        match &names {
+            None => names = Some(n),
+            Some(m) if *m != n => {
+                return Err(format!(
+                    "{}: its parameter columns differ from the first directory's",
+                    d.display()
+                ));
+            }
+            _ => {}
+        }
+        for r in rows {
+            let i: u64 = r["index"].parse().expect("checked by read_runs");
+            if let Some(old) = all.get(&i)
+                && old != &r
+            {
+                return Err(format!("run {i} differs between the directories"));
+            }
+            all.insert(i, r);
+        }
+    }
+    let names = names.ok_or("nothing to merge")?;
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    let h = header(&names);
+    let mut text = h.join(",") + "\n";
+    for r in all.values() {
+        text.push_str(&h.iter().map(|c| r[c].clone()).collect::<Vec<_>>().join(","));
+        text.push('\n');
+    }
+    std::fs::write(out.join("runs.csv"), text)
+        .map_err(|e| format!("cannot write {}: {e}", out.display()))?;
+    let rows: Vec<Row> = all.into_values().collect();
+    write_reports(out, &names, &rows)
+}
+
+/// Write `summary.json`, `factors.md` and `factors.csv` for these rows.
+pub fn write_reports(dir: &Path, params: &[String], rows: &[Row]) -> Result<Summary, String> {
+    let s = summary(rows, params);
+    let json = serde_json::to_string_pretty(&s).expect("summary serializes");
+    std::fs::write(dir.join("summary.json"), json + "\n")
+        .map_err(|e| format!("cannot write summary.json: {e}"))?;
+    let (md, csv) = factors(rows);
+    std::fs::write(dir.join("factors.md"), md)
+        .map_err(|e| format!("cannot write factors.md: {e}"))?;
+    std::fs::write(dir.join("factors.csv"), csv)
+        .map_err(|e| format!("cannot write factors.csv: {e}"))?;
+    Ok(s)
+}

@@ -1,0 +1,275 @@
+//! Statistics of a sweep: rates with 95 % confidence intervals, the latency distribution, false
+//! positives per minute, and the paper's Table I from the runs (Welch t-tests via statrs).
+
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+
+use super::output::Row;
+
+/// A rate with its Wilson 95 % confidence interval.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Rate {
+    /// Successes.
+    pub k: usize,
+    /// Trials.
+    pub n: usize,
+    /// k / n.
+    pub rate: f64,
+    /// Lower bound of the 95 % interval.
+    pub ci_low: f64,
+    /// Upper bound of the 95 % interval.
+    pub ci_high: f64,
+}
+
+/// Wilson score interval at 95 %.
+pub fn wilson(k: usize, n: usize) -> Rate {
+    if n == 0 {
+        return Rate {
+            k,
+            n,
+            rate: f64::NAN,
+            ci_low: f64::NAN,
+            ci_high: f64::NAN,
+        };
+    }
+    let z = Normal::standard().inverse_cdf(0.975);
+    let (kf, nf) = (k as f64, n as f64);
+    let p = kf / nf;
+    let d = 1.0 + z * z / nf;
+    let c = (p + z * z / (2.0 * nf)) / d;
+    let h = z * (p * (1.0 - p) / nf + z * z / (4.0 * nf * nf)).sqrt() / d;
+    Rate {
+        k,
+        n,
+        rate: p,
+        ci_low: (c - h).max(0.0),
+        ci_high: (c + h).min(1.0),
+    }
+}
+
+/// Distribution of the detection latency (s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Latency {
+    /// Detected collisions.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Half width of the 95 % confidence interval of the mean (Student t).
+    pub ci95: f64,
+    /// Median.
+    pub median: f64,
+    /// 95th percentile.
+    pub p95: f64,
+    /// Largest.
+    pub max: f64,
+}
+
+/// `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// Runs in the sweep.
+    pub runs: usize,
+    /// Runs that could not be flown (their parameters were invalid).
+    pub errors: usize,
+    /// The varied parameters.
+    pub parameters: Vec<String>,
+    /// Survived, over all flown runs.
+    pub survival: Rate,
+    /// Goal reached, over all flown runs.
+    pub goal_reached: Rate,
+    /// Goal reached, over survived runs.
+    pub goal_reached_if_survived: Rate,
+    /// Runs with a collision.
+    pub collided: usize,
+    /// Detected, over runs with a collision.
+    pub detection: Rate,
+    /// Recovered, over runs with a collision.
+    pub recovery: Rate,
+    /// Survived, over runs with a collision.
+    pub survival_if_collided: Rate,
+    /// Detection latency.
+    pub latency_s: Option<Latency>,
+    /// False positives per minute of flight.
+    pub false_positives_per_min: f64,
+}
+
+fn f(r: &Row, c: &str) -> Option<f64> {
+    r.get(c).and_then(|v| v.parse().ok())
+}
+
+fn b(r: &Row, c: &str) -> Option<bool> {
+    r.get(c).and_then(|v| v.parse().ok())
+}
+
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let var = if v.len() > 1 {
+        v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)
+    } else {
+        0.0
+    };
+    (m, var.sqrt())
+}
+
+/// The summary of a sweep's rows.
+pub fn summary(rows: &[Row], params: &[String]) -> Summary {
+    let flown: Vec<&Row> = rows
+        .iter()
+        .filter(|r| r.get("error").is_some_and(|e| e.is_empty()))
+        .collect();
+    let count =
+        |it: &mut dyn Iterator<Item = &&Row>, c: &str| it.filter(|r| b(r, c) == Some(true)).count();
+    let survived: Vec<&Row> = flown
+        .iter()
+        .copied()
+        .filter(|r| b(r, "survived") == Some(true))
+        .collect();
+    let collided: Vec<&Row> = flown
+        .iter()
+        .copied()
+        .filter(|r| b(r, "collided") == Some(true))
+        .collect();
+    let mut lat: Vec<f64> = collided.iter().filter_map(|r| f(r, "latency_s")).collect();
+    lat.sort_by(f64::total_cmp);
+    let latency = (!lat.is_empty()).then(|| {
+        let (m, s) = mean_std(&lat);
+        let n = lat.len();
+        let t = if n > 1 {
+            StudentsT::new(0.0, 1.0, (n - 1) as f64)
+                .unwrap()
+                .inverse_cdf(0.975)
+        } else {
+            f64::NAN
+        };
+        Latency {
+            n,
+            mean: m,
+            ci95: t * s / (n as f64).sqrt(),
+            median: lat[n / 2],
+            p95: lat[((0.95 * n as f64) as usize).min(n - 1)],
+            max: lat[n - 1],
+        }
+    });
+    let fp: f64 = flown.iter().filter_map(|r| f(r, "false_positives")).sum();
+    let minutes: f64 = flown
+        .iter()
+        .filter_map(|r| f(r, "flight_time_s"))
+        .sum::<f64>()
+        / 60.0;
+    Summary {
+        runs: rows.len(),
+        errors: rows.len() - flown.len(),
+        parameters: params.to_vec(),
+        survival: wilson(survived.len(), flown.len()),
+        goal_reached: wilson(count(&mut flown.iter(), "reached_goal"), flown.len()),
+        goal_reached_if_survived: wilson(
+            count(&mut survived.iter(), "reached_goal"),
+            survived.len(),
+        ),
+        collided: collided.len(),
+        detection: wilson(count(&mut collided.iter(), "detected"), collided.len()),
+        recovery: wilson(count(&mut collided.iter(), "recovered"), collided.len()),
+        survival_if_collided: wilson(count(&mut collided.iter(), "survived"), collided.len()),
+        latency_s: latency,
+        false_positives_per_min: if minutes > 0.0 {
+            fp / minutes
+        } else {
+            f64::NAN
+        },
+    }
+}
+
+/// Welch's t-test: the two-sided p-value of equal means.
+pub fn welch_p(a: &[f64], b: &[f64]) -> f64 {
+    if a.len() < 2 || b.len() < 2 {
+        return f64::NAN;
+    }
+    let (ma, sa) = mean_std(a);
+    let (mb, sb) = mean_std(b);
+    let (va, vb) = (sa * sa / a.len() as f64, sb * sb / b.len() as f64);
+    if va + vb == 0.0 {
+        return if ma == mb { 1.0 } else { 0.0 };
+    }
+    let t = (ma - mb) / (va + vb).sqrt();
+    let df = (va + vb).powi(2) / (va * va / (a.len() - 1) as f64 + vb * vb / (b.len() - 1) as f64);
+    2.0 * (1.0 - StudentsT::new(0.0, 1.0, df).unwrap().cdf(t.abs()))
+}
+
+/// The paper's Table I from the runs with a collision: mean of each factor for survived and
+/// failed runs and the Welch p-value; as Markdown and CSV.
+pub fn factors(rows: &[Row]) -> (String, String) {
+    let collided: Vec<&Row> = rows
+        .iter()
+        .filter(|r| b(r, "collided") == Some(true))
+        .collect();
+    let (ok, bad): (Vec<&Row>, Vec<&Row>) = collided
+        .iter()
+        .partition(|r| b(r, "survived") == Some(true));
+    let mut md = format!(
+        "# Table I from the sweep\n\nRuns with a collision: {} survived, {} failed. Means of each factor; p: Welch t-test.\n\n| factor | survived | failed | p |\n|---|---|---|---|\n",
+        ok.len(),
+        bad.len()
+    );
+    let mut csv = String::from("factor,survived_mean,failed_mean,p\n");
+    let labels = [
+        ("crash_acc_x", "crash linear acc x (m/s²)"),
+        ("crash_acc_y", "crash linear acc y (m/s²)"),
+        ("crash_acc_z", "crash linear acc z (m/s²)"),
+        ("crash_rate_x", "crash angular rate x (rad/s)"),
+        ("crash_rate_y", "crash angular rate y (rad/s)"),
+        ("crash_rate_z", "crash angular rate z (rad/s)"),
+        ("crash_angle_x", "max angle during crash x (rad)"),
+        ("crash_angle_y", "max angle during crash y (rad)"),
+        ("crash_angle_z", "max angle during crash z (rad)"),
+        ("response_angle_x", "max angle of response x (rad)"),
+        ("response_angle_y", "max angle of response y (rad)"),
+        ("response_angle_z", "max angle of response z (rad)"),
+    ];
+    for (col, label) in labels {
+        let a: Vec<f64> = ok.iter().filter_map(|r| f(r, col)).collect();
+        let c: Vec<f64> = bad.iter().filter_map(|r| f(r, col)).collect();
+        let m = |v: &[f64]| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                mean_std(v).0
+            }
+        };
+        let p = welch_p(&a, &c);
+        md.push_str(&format!(
+            "| {label} | {:.3} | {:.3} | {:.3} |\n",
+            m(&a),
+            m(&c),
+            p
+        ));
+        csv.push_str(&format!("{col},{},{},{}\n", m(&a), m(&c), p));
+    }
+    (md, csv)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wilson_interval_matches_a_known_case() {
+        // 8 of 10: Wilson 95 % interval (0.490, 0.943).
+        let r = wilson(8, 10);
+        assert!(
+            (r.ci_low - 0.4902).abs() < 1e-3 && (r.ci_high - 0.9433).abs() < 1e-3,
+            "{r:?}"
+        );
+    }
+
+    #[test]
+    fn welch_p_value_matches_a_known_case() {
+        // Two samples with clearly different means, and two from the same values.
+        let a = [19.0, 22.0, 16.0, 29.0, 24.0];
+        let b = [20.0, 11.0, 17.0, 12.0];
+        let p = welch_p(&a, &b);
+        // t = 2.283, 6.93 degrees of freedom: p = 0.0568 (checked by numerical integration).
+        assert!((p - 0.0568).abs() < 1e-3, "p = {p}");
+        assert!((welch_p(&a, &a) - 1.0).abs() < 1e-12);
+    }
+}

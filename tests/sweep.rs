@@ -1,0 +1,237 @@
+//! Monte Carlo sweeps: reproducible across thread counts and shards, resumable after a kill.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+fn fcr(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(args)
+        .output()
+        .expect("fcr runs")
+}
+
+const SCENARIO: &str = "scenarios/sweep_cf_pole.toml";
+
+/// The rows of a runs.csv, sorted by index (the file holds them in order of completion).
+fn sorted_rows(dir: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().to_string();
+    let mut rows: Vec<(u64, String)> = lines
+        .map(|l| (l.split(',').next().unwrap().parse().unwrap(), l.to_string()))
+        .collect();
+    rows.sort();
+    std::iter::once(header)
+        .chain(rows.into_iter().map(|r| r.1))
+        .collect()
+}
+
+fn sweep(dir: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "24",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = fcr(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+#[test]
+fn one_and_two_jobs_give_identical_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    sweep(&a, &["--jobs", "1"]);
+    sweep(&b, &["--jobs", "2"]);
+    let ra = sorted_rows(&a);
+    assert_eq!(ra.len(), 25);
+    assert_eq!(ra, sorted_rows(&b));
+    for f in ["summary.json", "factors.md", "factors.csv"] {
+        assert!(a.join(f).is_file(), "{f} missing");
+    }
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["runs"], 24);
+    let rate = s["survival"]["rate"].as_f64().unwrap();
+    assert!(
+        s["survival"]["ci_low"].as_f64().unwrap() <= rate
+            && rate <= s["survival"]["ci_high"].as_f64().unwrap()
+    );
+}
+
+#[test]
+fn merged_shards_equal_the_unsharded_sweep() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (all, s1, s2, merged) = (
+        tmp.path().join("all"),
+        tmp.path().join("s1"),
+        tmp.path().join("s2"),
+        tmp.path().join("m"),
+    );
+    sweep(&all, &[]);
+    sweep(&s1, &["--shard", "1/2"]);
+    sweep(&s2, &["--shard", "2/2"]);
+    assert_eq!(sorted_rows(&s1).len() + sorted_rows(&s2).len(), 26);
+    let o = fcr(&[
+        "merge",
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(sorted_rows(&merged), sorted_rows(&all));
+    assert_eq!(
+        std::fs::read_to_string(merged.join("summary.json")).unwrap(),
+        {
+            // The unsharded directory's summary, from the same sorted rows.
+            let o = fcr(&[
+                "merge",
+                all.to_str().unwrap(),
+                "--out",
+                tmp.path().join("all2").to_str().unwrap(),
+            ]);
+            assert!(o.status.success());
+            std::fs::read_to_string(tmp.path().join("all2/summary.json")).unwrap()
+        }
+    );
+}
+
+fn kill_midway(dir: &Path, signal: &str) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args([
+            "sweep",
+            SCENARIO,
+            "--runs",
+            "60",
+            "--jobs",
+            "2",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until some rows are written, then kill.
+    let csv = dir.join("runs.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&csv).map_or(0, |t| t.lines().count()) < 8 {
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the sweep wrote nothing"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap();
+}
+
+#[test]
+fn a_killed_sweep_resumes_without_duplicates_or_gaps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (killed, whole) = (tmp.path().join("k"), tmp.path().join("w"));
+    kill_midway(&killed, "-KILL");
+    let partial = sorted_rows(&killed).len() - 1;
+    assert!(partial < 60, "the sweep finished before it was killed");
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "60",
+        "--out",
+        killed.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success(), "an existing directory needs --resume");
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "60",
+        "--out",
+        killed.to_str().unwrap(),
+        "--resume",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "60",
+        "--out",
+        whole.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    assert_eq!(sorted_rows(&killed), sorted_rows(&whole));
+}
+
+#[test]
+fn sigint_keeps_every_finished_row() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("i");
+    kill_midway(&dir, "-INT");
+    let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
+    assert!(text.ends_with('\n'), "rows are written whole");
+    let rows = sorted_rows(&dir);
+    assert!(rows.len() >= 8, "header and at least seven rows");
+    // Every kept row equals the same run of an uninterrupted sweep.
+    let whole = tmp.path().join("w");
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "60",
+        "--out",
+        whole.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let all = sorted_rows(&whole);
+    for r in &rows[1..] {
+        assert!(
+            all.contains(r),
+            "row {r} differs from the uninterrupted sweep"
+        );
+    }
+}
+
+#[test]
+fn unknown_paths_and_bad_shards_are_input_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(SCENARIO)
+        .unwrap()
+        .replace("\"start.yaw_deg\"", "\"start.yaw_degs\"");
+    let text = text.replace(
+        "../vehicles/",
+        &format!("{}/vehicles/", std::env::current_dir().unwrap().display()),
+    );
+    let p = tmp.path().join("bad.toml");
+    std::fs::write(&p, text).unwrap();
+    let o = fcr(&[
+        "sweep",
+        p.to_str().unwrap(),
+        "--out",
+        tmp.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("start.yaw_degs") && err.contains("monte_carlo.vary"),
+        "{err}"
+    );
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--shard",
+        "3/2",
+        "--out",
+        tmp.path().join("o").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}
