@@ -50,7 +50,13 @@ fn one_and_two_jobs_give_identical_runs() {
     let ra = sorted_rows(&a);
     assert_eq!(ra.len(), 25);
     assert_eq!(ra, sorted_rows(&b));
-    for f in ["summary.json", "factors.md", "factors.csv"] {
+    for f in [
+        "summary.json",
+        "factors.md",
+        "factors.csv",
+        "latency.svg",
+        "survival_mission_cruise_speed_mps.svg",
+    ] {
         assert!(a.join(f).is_file(), "{f} missing");
     }
     let s: serde_json::Value =

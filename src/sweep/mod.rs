@@ -7,6 +7,7 @@
 //! directory without losing or repeating runs.
 
 mod output;
+mod plots;
 mod stats;
 
 pub use output::{RunsFile, merge, read_runs, write_reports};

@@ -269,5 +269,6 @@ pub fn write_reports(dir: &Path, params: &[String], rows: &[Row]) -> Result<Summ
         .map_err(|e| format!("cannot write factors.md: {e}"))?;
     std::fs::write(dir.join("factors.csv"), csv)
         .map_err(|e| format!("cannot write factors.csv: {e}"))?;
+    super::plots::write_plots(dir, params, rows).map_err(|e| format!("plots: {e}"))?;
     Ok(s)
 }

@@ -1,0 +1,156 @@
+//! SVG plots of a sweep (plotters): survival against each varied parameter, and the detection
+//! latency histogram.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use super::output::Row;
+
+fn value(r: &Row, c: &str) -> Option<f64> {
+    r.get(c).and_then(|v| v.parse().ok())
+}
+
+/// Survival rate in 10 equal bins of `param`, as (bin center, rate, runs).
+pub fn survival_bins(rows: &[Row], param: &str) -> Vec<(f64, f64, usize)> {
+    let pts: Vec<(f64, bool)> = rows
+        .iter()
+        .filter_map(|r| Some((value(r, param)?, r.get("survived")?.parse::<bool>().ok()?)))
+        .collect();
+    if pts.is_empty() {
+        return Vec::new();
+    }
+    let lo = pts.iter().map(|p| p.0).fold(f64::INFINITY, f64::min);
+    let hi = pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+    let n = 10;
+    let w = ((hi - lo) / n as f64).max(1e-12);
+    (0..n)
+        .filter_map(|b| {
+            let (a, z) = (lo + b as f64 * w, lo + (b + 1) as f64 * w);
+            let inb: Vec<bool> = pts
+                .iter()
+                .filter(|p| p.0 >= a && (p.0 < z || (b == n - 1 && p.0 <= z)))
+                .map(|p| p.1)
+                .collect();
+            (!inb.is_empty()).then(|| {
+                (
+                    a + w / 2.0,
+                    inb.iter().filter(|s| **s).count() as f64 / inb.len() as f64,
+                    inb.len(),
+                )
+            })
+        })
+        .collect()
+}
+
+fn file_name(param: &str) -> String {
+    param
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+        .collect()
+}
+
+/// Write `survival_<param>.svg` for each parameter and `latency.svg` into `dir`.
+pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), String> {
+    for p in params {
+        let bins = survival_bins(rows, p);
+        if bins.is_empty() {
+            continue;
+        }
+        let path = dir.join(format!("survival_{}.svg", file_name(p)));
+        let root = SVGBackend::new(&path, (640, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (x0, x1) = (bins[0].0, bins[bins.len() - 1].0);
+        let pad = ((x1 - x0) * 0.1).max(1e-6);
+        let mut chart = ChartBuilder::on(&root)
+            .caption(format!("Survival against {p}"), ("sans-serif", 18))
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d((x0 - pad)..(x1 + pad), 0.0..1.05)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .light_line_style(TRANSPARENT)
+            .x_desc(p.as_str())
+            .y_desc("survival rate")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(LineSeries::new(bins.iter().map(|b| (b.0, b.1)), &BLUE))
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(
+                bins.iter()
+                    .map(|b| Circle::new((b.0, b.1), 4, BLUE.filled())),
+            )
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let lat: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| value(r, "latency_s"))
+        .map(|s| s * 1e3)
+        .collect();
+    if !lat.is_empty() {
+        let path = dir.join("latency.svg");
+        let root = SVGBackend::new(&path, (640, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let max = lat.iter().copied().fold(0.0, f64::max).max(1.0);
+        let bin = (max / 30.0).max(1.0).ceil();
+        let nb = (max / bin).ceil() as usize + 1;
+        let mut counts = vec![0u32; nb];
+        for l in &lat {
+            counts[((l / bin) as usize).min(nb - 1)] += 1;
+        }
+        let top = *counts.iter().max().unwrap_or(&1) as f64 * 1.1;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!("Detection latency ({} detected collisions)", lat.len()),
+                ("sans-serif", 18),
+            )
+            .margin(12)
+            .x_label_area_size(36)
+            .y_label_area_size(48)
+            .build_cartesian_2d(0.0..(nb as f64 * bin), 0.0..top)
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .light_line_style(TRANSPARENT)
+            .x_desc("latency (ms)")
+            .y_desc("runs")
+            .draw()
+            .map_err(|e| e.to_string())?;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
+                Rectangle::new(
+                    [(i as f64 * bin, 0.0), ((i + 1) as f64 * bin, c as f64)],
+                    BLUE.mix(0.6).filled(),
+                )
+            }))
+            .map_err(|e| e.to_string())?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_count_survival_per_parameter_range() {
+        let rows: Vec<Row> = (0..100)
+            .map(|i| {
+                let mut r = Row::new();
+                r.insert("v".into(), format!("{}", i as f64 / 99.0));
+                r.insert("survived".into(), (i < 50).to_string());
+                r
+            })
+            .collect();
+        let b = survival_bins(&rows, "v");
+        assert_eq!(b.len(), 10);
+        assert_eq!(b.iter().map(|x| x.2).sum::<usize>(), 100);
+        assert_eq!((b[0].1, b[9].1), (1.0, 0.0));
+    }
+}
