@@ -267,7 +267,7 @@ impl Mocap {
 mod tests {
     use super::*;
 
-    fn rest() -> TrueState {
+    pub(super) fn rest() -> TrueState {
         TrueState {
             t: 0.0,
             pos_world: Vector3::zeros(),
@@ -337,12 +337,7 @@ mod imu_tests {
     fn state(t: f64) -> TrueState {
         TrueState {
             t,
-            pos_world: Vector3::zeros(),
-            vel_world: Vector3::zeros(),
-            q_world_body: UnitQuaternion::identity(),
-            omega_body: Vector3::zeros(),
-            accel_world: Vector3::zeros(),
-            alpha_body: Vector3::zeros(),
+            ..super::tests::rest()
         }
     }
 

@@ -1,11 +1,13 @@
 //! Scenario and vehicle files: TOML, `deny_unknown_fields`, every value checked, every error
 //! with file, line, column and field. The field-by-field reference is `docs/files.md`.
 
+mod monte_carlo;
 mod scenario;
 mod vehicle_file;
 
+pub use monte_carlo::{Dist, MonteCarlo};
 pub use scenario::{
-    Dist, MonteCarlo, Scenario, Start, check_detector_name, load_scenario, parse_scenario,
+    Scenario, Start, check_detector_name, load_scenario, parse_scenario,
     parse_scenario_with_vehicle,
 };
 pub use vehicle_file::{Vehicle, load_vehicle, parse_vehicle};

@@ -1,0 +1,171 @@
+//! The `[monte_carlo]` table of a scenario: run count, base seed, and parameters to vary by
+//! dotted path with their distributions.
+
+use serde::Deserialize;
+
+use super::vehicle_file::Vehicle;
+use crate::error::InputError;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MonteCarloToml {
+    runs: u64,
+    base_seed: u64,
+    #[serde(default)]
+    vary: std::collections::BTreeMap<String, DistToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct DistToml {
+    dist: String,
+    min: Option<f64>,
+    max: Option<f64>,
+    mean: Option<f64>,
+    std: Option<f64>,
+    values: Option<Vec<f64>>,
+}
+
+/// A distribution of a varied parameter.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Dist {
+    /// Uniform on [min, max].
+    Uniform {
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// Normal, clamped to the optional bounds.
+    Normal {
+        /// Mean.
+        mean: f64,
+        /// Standard deviation.
+        std: f64,
+        /// Lower bound.
+        min: f64,
+        /// Upper bound.
+        max: f64,
+    },
+    /// One of the values, equally likely.
+    Choice(Vec<f64>),
+}
+
+/// The `[monte_carlo]` table of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonteCarlo {
+    /// Number of runs.
+    pub runs: u64,
+    /// Base seed: run i's seed derives from (base seed, i) only.
+    pub base_seed: u64,
+    /// Varied parameters: dotted path (a `vehicle.` prefix addresses the vehicle file) and
+    /// distribution, in path order.
+    pub vary: Vec<(String, Dist)>,
+}
+
+pub(super) fn monte_carlo(
+    err: &impl Fn(&str, String) -> InputError,
+    mc: &MonteCarloToml,
+    text: &str,
+    vehicle: &Vehicle,
+) -> Result<MonteCarlo, InputError> {
+    if mc.runs == 0 || mc.runs > 100_000_000 {
+        return Err(err(
+            "monte_carlo.runs",
+            format!("expected 1 to 100000000 runs, got {}", mc.runs),
+        ));
+    }
+    let scenario_table: toml::Table =
+        toml::from_str(text).map_err(|e| err("monte_carlo", e.to_string()))?;
+    let vehicle_table: toml::Table =
+        toml::from_str(&vehicle.text).map_err(|e| err("monte_carlo", e.to_string()))?;
+    let mut vary = Vec::new();
+    for (path, d) in &mc.vary {
+        let field = "monte_carlo.vary";
+        let (table, inner) = match path.strip_prefix("vehicle.") {
+            Some(rest) => (&vehicle_table, rest),
+            None => (&scenario_table, path.as_str()),
+        };
+        match crate::error::value_at(table, inner) {
+            Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
+            Some(_) => return Err(err(field, format!("`{path}` is not a number in its file"))),
+            None => {
+                return Err(err(
+                    field,
+                    format!(
+                        "unknown path `{path}`: it must name a number present in the scenario file (or, after `vehicle.`, in the vehicle file)"
+                    ),
+                ));
+            }
+        }
+        let need = |v: Option<f64>, name: &str| -> Result<f64, InputError> {
+            match v {
+                Some(x) if x.is_finite() => Ok(x),
+                _ => Err(err(
+                    field,
+                    format!(
+                        "`{path}`: the {} distribution needs a finite `{name}`",
+                        d.dist
+                    ),
+                )),
+            }
+        };
+        let dist = match d.dist.as_str() {
+            "uniform" => {
+                let (min, max) = (need(d.min, "min")?, need(d.max, "max")?);
+                if max < min {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: max {max} is below min {min}"),
+                    ));
+                }
+                Dist::Uniform { min, max }
+            }
+            "normal" => {
+                let (mean, std) = (need(d.mean, "mean")?, need(d.std, "std")?);
+                if std < 0.0 {
+                    return Err(err(field, format!("`{path}`: std must be >= 0, got {std}")));
+                }
+                let (min, max) = (
+                    d.min.unwrap_or(f64::NEG_INFINITY),
+                    d.max.unwrap_or(f64::INFINITY),
+                );
+                if max < min {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: max {max} is below min {min}"),
+                    ));
+                }
+                Dist::Normal {
+                    mean,
+                    std,
+                    min,
+                    max,
+                }
+            }
+            "choice" => match &d.values {
+                Some(v) if !v.is_empty() && v.iter().all(|x| x.is_finite()) => {
+                    Dist::Choice(v.clone())
+                }
+                _ => {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: choice needs a non-empty list of finite `values`"),
+                    ));
+                }
+            },
+            other => {
+                return Err(err(
+                    field,
+                    format!("`{path}`: expected dist = uniform, normal or choice, got `{other}`"),
+                ));
+            }
+        };
+        vary.push((path.clone(), dist));
+    }
+    Ok(MonteCarlo {
+        runs: mc.runs,
+        base_seed: mc.base_seed,
+        vary,
+    })
+}
