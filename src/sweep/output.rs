@@ -176,8 +176,65 @@ impl RunsFile {
     }
 }
 
-/// A row of `runs.csv`, by column name.
-pub type Row = BTreeMap<String, String>;
+/// A row of `runs.csv`, by column name. The header is shared by all rows of a file and a row
+/// keeps its line whole (no field holds a comma), so memory stays small for large sweeps.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    columns: std::sync::Arc<Vec<String>>,
+    line: String,
+    /// The value of each column, as a byte range of `line`.
+    spans: Vec<(u32, u32)>,
+}
+
+impl Row {
+    /// A row from (column, value) pairs.
+    pub fn from_pairs(pairs: &[(&str, String)]) -> Self {
+        let columns = std::sync::Arc::new(pairs.iter().map(|p| p.0.to_string()).collect());
+        Self::new(columns, pairs.iter().map(|p| p.1.as_str()))
+    }
+
+    fn new<'a>(
+        columns: std::sync::Arc<Vec<String>>,
+        values: impl Iterator<Item = &'a str>,
+    ) -> Self {
+        let mut line = String::new();
+        let mut spans = Vec::new();
+        for (k, v) in values.enumerate() {
+            if k > 0 {
+                line.push(',');
+            }
+            let a = line.len() as u32;
+            line.push_str(v);
+            spans.push((a, line.len() as u32));
+        }
+        Self {
+            columns,
+            line,
+            spans,
+        }
+    }
+
+    /// The value of column `c`.
+    pub fn get(&self, c: &str) -> Option<&str> {
+        let i = self.columns.iter().position(|h| h == c)?;
+        let (a, b) = *self.spans.get(i)?;
+        Some(&self.line[a as usize..b as usize])
+    }
+
+    /// The row as a CSV line.
+    pub fn line(&self) -> &str {
+        &self.line
+    }
+}
+
+impl std::ops::Index<&str> for Row {
+    type Output = str;
+
+    fn index(&self, c: &str) -> &str {
+        self.get(c)
+            .unwrap_or_else(|| panic!("runs.csv has no column `{c}`"))
+    }
+}
 
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
@@ -195,16 +252,13 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
     }
     let params = h[2..h.len() - OUTCOME_COLUMNS.len()].to_vec();
     let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
+    let columns = std::sync::Arc::new(h.clone());
     for rec in rdr.records() {
         let rec = rec.map_err(|e| format!("{}: {e}", path.display()))?;
-        let row: Row = h
-            .iter()
-            .cloned()
-            .zip(rec.iter().map(String::from))
-            .collect();
+        let row = Row::new(columns.clone(), rec.iter());
         let i: u64 = row["index"]
             .parse()
-            .map_err(|_| format!("{}: bad index `{}`", path.display(), row["index"]))?;
+            .map_err(|_| format!("{}: bad index `{}`", path.display(), &row["index"]))?;
         if let Some(old) = rows.get(&i) {
             if old != &row {
                 return Err(format!(
@@ -249,7 +303,7 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let h = header(&names);
     let mut text = h.join(",") + "\n";
     for r in all.values() {
-        text.push_str(&h.iter().map(|c| r[c].clone()).collect::<Vec<_>>().join(","));
+        text.push_str(&h.iter().map(|c| &r[c]).collect::<Vec<_>>().join(","));
         text.push('\n');
     }
     std::fs::write(out.join("runs.csv"), text)

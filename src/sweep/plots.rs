@@ -142,10 +142,10 @@ mod tests {
     fn bins_count_survival_per_parameter_range() {
         let rows: Vec<Row> = (0..100)
             .map(|i| {
-                let mut r = Row::new();
-                r.insert("v".into(), format!("{}", i as f64 / 99.0));
-                r.insert("survived".into(), (i < 50).to_string());
-                r
+                Row::from_pairs(&[
+                    ("v", format!("{}", i as f64 / 99.0)),
+                    ("survived", (i < 50).to_string()),
+                ])
             })
             .collect();
         let b = survival_bins(&rows, "v");
