@@ -170,7 +170,11 @@ pub fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     Ok((k, n))
 }
 
-/// Run (or resume) a sweep; returns the number of runs done in this call.
+/// Set it to stop a sweep gracefully: no new run starts; runs in flight finish and are written.
+pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Run (or resume) a sweep; returns the number of runs done in this call (fewer than asked
+/// when [`STOP`] was set).
 pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let mc = sc.monte_carlo.as_ref().ok_or_else(|| {
         format!(
@@ -195,11 +199,14 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
         .map_err(|e| format!("cannot start {} worker threads: {e}", opts.jobs))?;
     let (tx, rx) = mpsc::channel::<RunResult>();
     let mut write_error = None;
+    let mut written = 0;
     std::thread::scope(|scope| {
         scope.spawn(|| {
             pool.install(|| {
                 todo.par_iter().for_each_with(tx, |tx, &i| {
-                    let _ = tx.send(run_one(sc, i));
+                    if !STOP.load(std::sync::atomic::Ordering::Relaxed) {
+                        let _ = tx.send(run_one(sc, i));
+                    }
                 });
             });
         });
@@ -209,6 +216,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
             {
                 write_error = Some(e);
             }
+            written += 1;
             progress.inc();
         }
     });
@@ -216,7 +224,8 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     if let Some(e) = write_error {
         return Err(e);
     }
-    Ok(total)
+    let _ = total;
+    Ok(written)
 }
 
 /// Progress on a terminal (indicatif) or as plain lines.
