@@ -80,7 +80,7 @@ fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
 /// general gamma sampler of `dist`, which serves every other `nu`).
 fn student_t(rng: &mut ChaCha8Rng, dist: &StudentT<f64>, nu: f64) -> f64 {
     let k = nu.round();
-    if (nu - k).abs() < 1e-12 && k >= 2.0 && k <= 10.0 && (k as u32).is_multiple_of(2) {
+    if (nu - k).abs() < 1e-12 && (2.0..=10.0).contains(&k) && (k as u32).is_multiple_of(2) {
         let z: f64 = StandardNormal.sample(rng);
         let mut chi2 = 0.0;
         for _ in 0..(k as u32 / 2) {

@@ -262,7 +262,7 @@ impl Progress {
             Some(b) => b.inc(1),
             None => {
                 let step = (self.total / 10).max(1);
-                if d % step == 0 || d == self.total {
+                if d.is_multiple_of(step) || d == self.total {
                     let rate = d as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
                     eprintln!("{d}/{} runs, {rate:.1} runs/s", self.total);
                 }

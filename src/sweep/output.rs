@@ -259,13 +259,13 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
         let i: u64 = row["index"]
             .parse()
             .map_err(|_| format!("{}: bad index `{}`", path.display(), &row["index"]))?;
-        if let Some(old) = rows.get(&i) {
-            if old != &row {
-                return Err(format!(
-                    "{}: run {i} appears twice with different results",
-                    path.display()
-                ));
-            }
+        if let Some(old) = rows.get(&i)
+            && old != &row
+        {
+            return Err(format!(
+                "{}: run {i} appears twice with different results",
+                path.display()
+            ));
         }
         rows.insert(i, row);
     }
