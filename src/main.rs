@@ -415,6 +415,29 @@ fn print_summary(o: &Outcome) {
     if o.ground_contacts > 0 {
         println!("ground     {} contact(s)", o.ground_contacts);
     }
+    for d in &o.detections {
+        let lat = d.latency_s.map_or("false positive".to_string(), |l| {
+            format!("{:.0} ms after the touch", l * 1e3)
+        });
+        let poc = d
+            .poc_error_m
+            .map_or(String::new(), |e| format!(", POC error {:.3} m", e));
+        println!(
+            "detection  t={:.3} s ({}, detector {}): {lat}{poc}",
+            d.t, d.test, o.detector
+        );
+    }
+    if let Some(rec) = o.recovered {
+        println!(
+            "recovery   {} (stable after {}, {:.3} m lost), {} repeat collision(s), final phase {}",
+            if rec { "recovered" } else { "not recovered" },
+            o.time_to_stable_s
+                .map_or("-".into(), |t| format!("{t:.3} s")),
+            o.altitude_lost_m.unwrap_or(0.0),
+            o.repeat_collisions,
+            o.final_phase
+        );
+    }
 }
 
 fn print_replay(log: &std::path::Path, report: &fcr::replay::ReplayReport) {
