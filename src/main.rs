@@ -260,6 +260,7 @@ fn main() -> ExitCode {
                 resume,
                 shard,
             };
+            stop_sweep_on_ctrl_c();
             let t0 = std::time::Instant::now();
             match fcr::sweep::sweep(&sc, &opts) {
                 Ok(n) => {
@@ -274,7 +275,15 @@ fn main() -> ExitCode {
                     return ExitCode::from(EXIT_RUN);
                 }
             }
-            report_dir(&out)
+            let code = report_dir(&out);
+            if fcr::sweep::STOP.load(std::sync::atomic::Ordering::SeqCst) {
+                eprintln!(
+                    "stopped by Ctrl-C: continue with --resume --out {}",
+                    out.display()
+                );
+                return ExitCode::from(130);
+            }
+            code
         }
         Command::Merge { dirs, out } => {
             let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
@@ -513,4 +522,20 @@ fn print_summary_line(s: &fcr::sweep::Summary) {
         );
     }
     println!("false pos.  {:.3} per minute", s.false_positives_per_min);
+}
+
+/// The first Ctrl-C stops a sweep gracefully: no new run starts, the runs in flight finish and
+/// are written, the reports are written. A second Ctrl-C ends the process at once (every
+/// finished row is already on disk).
+fn stop_sweep_on_ctrl_c() {
+    extern "C" fn on_sigint(_: libc::c_int) {
+        if fcr::sweep::STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            // SAFETY: _exit is async-signal-safe.
+            unsafe { libc::_exit(130) };
+        }
+    }
+    // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
+    }
 }

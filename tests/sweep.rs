@@ -185,6 +185,11 @@ fn sigint_keeps_every_finished_row() {
     kill_midway(&dir, "-INT");
     let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
     assert!(text.ends_with('\n'), "rows are written whole");
+    // Ctrl-C stops cleanly: the runs in flight finish and the reports are written.
+    assert!(
+        dir.join("summary.json").is_file(),
+        "no summary after Ctrl-C"
+    );
     let rows = sorted_rows(&dir);
     assert!(rows.len() >= 8, "header and at least seven rows");
     // Every kept row equals the same run of an uninterrupted sweep.

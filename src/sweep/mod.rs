@@ -170,7 +170,8 @@ pub fn parse_shard(s: &str) -> Result<(u64, u64), String> {
     Ok((k, n))
 }
 
-/// Set it to stop a sweep gracefully: no new run starts; runs in flight finish and are written.
+/// Set (by the first Ctrl-C of `fcr sweep`) to stop a sweep gracefully: no new run starts; runs
+/// in flight finish and are written.
 pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Run (or resume) a sweep; returns the number of runs done in this call (fewer than asked
