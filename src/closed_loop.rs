@@ -188,7 +188,11 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     // The vehicle was flying before the run starts: the on-board side holds a level hover.
     let (mut offboard, mut on_vehicle) = match p.interface {
         Interface::LowLevel => {
-            let mut onboard = OnboardStack::new(&v.stack, v.airframe()).expect("validated stack");
+            let mut onboard = OnboardStack::new(
+                &v.stack,
+                sc.nominal_airframe.clone().unwrap_or_else(|| v.airframe()),
+            )
+            .expect("validated stack");
             onboard.on_command(&AttitudeTarget {
                 thrust_acc: fcr_controllers::GRAVITY,
                 q_world_body: q0,

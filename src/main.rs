@@ -68,6 +68,13 @@ enum Command {
         /// Run only shard K of N (1-based): runs with index % N == K - 1.
         #[arg(long, value_name = "K/N", default_value = "1/1")]
         shard: String,
+        /// Send the selected runs to Rerun (a .rrd path or a rerun+http:// URL), one recording
+        /// each, plus a summary recording.
+        #[arg(long, value_name = "SINK")]
+        rerun: Option<RerunSink>,
+        /// Which runs go to Rerun: failures, all, or every:N.
+        #[arg(long, value_name = "WHICH", default_value = "failures")]
+        rerun_runs: fcr::sweep::RunSelection,
     },
     /// Merge the runs.csv of sweep (shard) directories into one directory.
     Merge {
@@ -234,6 +241,8 @@ fn main() -> ExitCode {
             out,
             resume,
             shard,
+            rerun,
+            rerun_runs,
         } => {
             let sc = match load_scenario(&scenario) {
                 Ok(s) => s,
@@ -259,6 +268,23 @@ fn main() -> ExitCode {
                 out: out.clone(),
                 resume,
                 shard,
+                rerun: match rerun {
+                    None => None,
+                    Some(RerunSink::File(path)) => match fcr::viz::SharedFile::create(&path) {
+                        Ok(f) => Some((RerunSink::Shared(f), rerun_runs)),
+                        Err(e) => {
+                            eprintln!("error: --rerun: {e}");
+                            return ExitCode::from(EXIT_RUN);
+                        }
+                    },
+                    Some(RerunSink::Spawn) => {
+                        eprintln!(
+                            "error: --rerun: a sweep streams to a .rrd file or a rerun+http:// URL, not `spawn`"
+                        );
+                        return ExitCode::from(EXIT_INPUT);
+                    }
+                    Some(other) => Some((other, rerun_runs)),
+                },
             };
             stop_sweep_on_ctrl_c();
             let t0 = std::time::Instant::now();

@@ -302,3 +302,41 @@ fn bad_sinks_fail_cleanly() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.rrd"));
 }
+
+#[test]
+fn a_sweep_sends_selected_runs_and_a_summary_to_one_file() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("sweep.rrd");
+    let o = fcr(&[
+        "sweep",
+        "scenarios/sweep_cf_pole.toml",
+        "--runs",
+        "8",
+        "--out",
+        dir.path().join("out").to_str().unwrap(),
+        "--rerun",
+        file.to_str().unwrap(),
+        "--rerun-runs",
+        "every:4",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    verify(&cli, &file, true);
+    let print = Command::new(&cli)
+        .args(["rrd", "print"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&print.stdout);
+    for id in [
+        "sweep_cf_pole-run0-",
+        "sweep_cf_pole-run4-",
+        "sweep_cf_pole-summary",
+    ] {
+        assert!(text.contains(id), "no recording {id}");
+    }
+    assert!(
+        !text.contains("sweep_cf_pole-run1-"),
+        "run 1 was not selected"
+    );
+}

@@ -193,6 +193,9 @@ pub struct Scenario {
     pub monte_carlo: Option<MonteCarlo>,
     /// The scenario file's text (for sweeps, which vary it).
     pub text: String,
+    /// The airframe the flight stack believes in, when it differs from the simulated vehicle
+    /// (a sweep varies the vehicle, not the stack's model of it); `None`: the vehicle's own.
+    pub nominal_airframe: Option<fcr_controllers::config::AirframeModel>,
 }
 
 impl Scenario {
@@ -419,6 +422,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         detector_onboard: t.detector_data == DetectorData::Onboard,
         monte_carlo,
         text: text.to_string(),
+        nominal_airframe: None,
     })
 }
 

@@ -104,6 +104,13 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
     out.detector = sc.detector.clone();
     out.name = sc.name.clone();
+    // The stack keeps the nominal model of the unvaried vehicle file: a varied mass or motor is
+    // a model error it must cope with, as on a real vehicle.
+    out.nominal_airframe = Some(
+        sc.nominal_airframe
+            .clone()
+            .unwrap_or_else(|| sc.vehicle.airframe()),
+    );
     Ok(out)
 }
 
@@ -149,6 +156,91 @@ pub struct SweepOptions {
     pub resume: bool,
     /// Shard k of n (1-based): runs with index % n == k - 1.
     pub shard: (u64, u64),
+    /// Send selected runs to Rerun, each as its own recording, plus a summary recording.
+    pub rerun: Option<(crate::viz::RerunSink, RunSelection)>,
+}
+
+/// Which runs of a sweep go to Rerun.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunSelection {
+    /// Runs that did not survive.
+    Failures,
+    /// Every run.
+    All,
+    /// Every n-th run by index.
+    Every(u64),
+}
+
+impl std::str::FromStr for RunSelection {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "failures" => Ok(Self::Failures),
+            "all" => Ok(Self::All),
+            _ => match s.strip_prefix("every:").map(str::parse::<u64>) {
+                Some(Ok(n)) if n > 0 => Ok(Self::Every(n)),
+                _ => Err(format!(
+                    "expected failures, all or every:N (N > 0), got `{s}`"
+                )),
+            },
+        }
+    }
+}
+
+impl RunSelection {
+    fn picks(self, r: &RunResult) -> bool {
+        match self {
+            Self::All => true,
+            Self::Every(n) => r.index.is_multiple_of(n),
+            Self::Failures => r.outcome.as_ref().is_ok_and(|o| !o.survived),
+        }
+    }
+}
+
+/// Fly run `r` again with a Rerun recorder (the run is deterministic, so it is the same flight).
+fn record(sc: &Scenario, r: &RunResult, sink: &crate::viz::RerunSink) -> Result<(), String> {
+    let s = scenario_with(sc, &r.params).map_err(|e| e.to_string())?;
+    let opts = crate::viz::VizOptions {
+        visual_hz: 100.0,
+        run_index: r.index,
+    };
+    let mut rec = crate::viz::RerunRecorder::open(sink, &s, r.seed, opts)?;
+    run(&s, r.seed, &mut rec);
+    rec.finish()
+}
+
+/// The summary recording of a sweep: each run's outcome on a `run` timeline.
+fn record_summary(
+    sc: &Scenario,
+    sink: &crate::viz::RerunSink,
+    rows: &[output::Row],
+) -> Result<(), String> {
+    let rec = crate::viz::open_stream(
+        sink,
+        &format!("{}-summary", sc.name),
+        &format!("{} sweep summary", sc.name),
+        rerun::blueprint::Blueprint::auto(),
+    )?;
+    let v = |r: &output::Row, c: &str| r.get(c).and_then(|x| x.parse::<f64>().ok());
+    let flag = |r: &output::Row, c: &str| r.get(c).map(|x| if x == "true" { 1.0 } else { 0.0 });
+    for r in rows {
+        let Some(i) = v(r, "index") else { continue };
+        rec.set_time_sequence("run", i as i64);
+        for (entity, value) in [
+            ("summary/survived", flag(r, "survived")),
+            ("summary/reached_goal", flag(r, "reached_goal")),
+            ("summary/impact_speed_mps", v(r, "impact_speed_mps")),
+            ("summary/latency_s", v(r, "latency_s")),
+        ] {
+            if let Some(x) = value {
+                rec.log(entity, &rerun::Scalars::single(x))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+    }
+    rec.flush_with_timeout(std::time::Duration::from_secs(3))
+        .map_err(|e| e.to_string())
 }
 
 /// Parse `K/N` (1 <= K <= N).
@@ -206,7 +298,14 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
             pool.install(|| {
                 todo.par_iter().for_each_with(tx, |tx, &i| {
                     if !STOP.load(std::sync::atomic::Ordering::Relaxed) {
-                        let _ = tx.send(run_one(sc, i));
+                        let r = run_one(sc, i);
+                        if let Some((sink, sel)) = &opts.rerun
+                            && sel.picks(&r)
+                            && let Err(e) = record(sc, &r, sink)
+                        {
+                            eprintln!("warning: Rerun recording of run {i}: {e}");
+                        }
+                        let _ = tx.send(r);
                     }
                 });
             });
@@ -226,6 +325,12 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
         return Err(e);
     }
     let _ = total;
+    if let Some((sink, _)) = &opts.rerun {
+        let (_, rows) = read_runs(&opts.out.join("runs.csv"))?;
+        if let Err(e) = record_summary(sc, sink, &rows) {
+            eprintln!("warning: Rerun summary recording: {e}");
+        }
+    }
     Ok(written)
 }
 

@@ -14,6 +14,50 @@ pub enum RerunSink {
     Grpc(String),
     /// Start the `rerun` viewer from PATH and stream to it.
     Spawn,
+    /// One `.rrd` file shared by many recordings (sweeps).
+    Shared(SharedFile),
+}
+
+/// An `.rrd` file that many recordings write to; the footer is written when the last handle
+/// drops.
+#[derive(Clone)]
+pub struct SharedFile(pub std::sync::Arc<rerun::sink::FileSink>);
+
+impl SharedFile {
+    /// Create (truncate) the file.
+    pub fn create(path: &std::path::Path) -> Result<Self, String> {
+        rerun::sink::FileSink::new(path)
+            .map(|f| Self(std::sync::Arc::new(f)))
+            .map_err(|e| format!("cannot write the Rerun file {}: {e}", path.display()))
+    }
+}
+
+impl std::fmt::Debug for SharedFile {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SharedFile")
+    }
+}
+
+impl PartialEq for SharedFile {
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
+}
+
+impl Eq for SharedFile {}
+
+impl rerun::sink::LogSink for SharedFile {
+    fn send(&self, msg: rerun::log::LogMsg) {
+        rerun::sink::LogSink::send(&*self.0, msg);
+    }
+
+    fn flush_blocking(&self, timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
+        rerun::sink::LogSink::flush_blocking(&*self.0, timeout)
+    }
+
+    fn defers_finalization_to_shutdown(&self) -> bool {
+        true
+    }
 }
 
 impl std::str::FromStr for RerunSink {
@@ -56,6 +100,9 @@ pub fn open_stream(
         RerunSink::Grpc(url) => builder
             .connect_grpc_opts(url.clone())
             .map_err(|e| format!("cannot stream to {url}: {e}"))?,
+        RerunSink::Shared(file) => builder
+            .set_sinks(vec![Box::new(file.clone()) as Box<dyn rerun::sink::LogSink>])
+            .map_err(|e| format!("cannot write to the shared Rerun file: {e}"))?,
         RerunSink::Spawn => builder.spawn().map_err(|e| {
             format!(
                 "cannot start the Rerun viewer ({e}). Install it with `python3 -m pip install rerun-sdk==0.36.3` \
