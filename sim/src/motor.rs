@@ -64,7 +64,7 @@ impl Motors {
             } else {
                 1.0
             };
-            out[i] = k * self.thrust[i];
+            out[i] = k * self.params.thrust_scale * self.thrust[i];
         }
         out
     }
@@ -100,6 +100,7 @@ mod tests {
             thrust_max_n: 1.0,
             tau_s: tau,
             yaw_moment_per_thrust_m: 0.006,
+            thrust_scale: 1.0,
         }
     }
 

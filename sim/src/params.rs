@@ -108,6 +108,13 @@ pub struct MotorParams {
     pub tau_s: f64,
     /// Yaw reaction torque per newton of thrust (N m / N = m).
     pub yaw_moment_per_thrust_m: f64,
+    /// Delivered thrust per commanded thrust: the error of the stack's thrust map (1: none).
+    #[serde(default = "one")]
+    pub thrust_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// The radio link between the ground computer and the vehicle.
@@ -438,6 +445,12 @@ impl VehicleParams {
             ));
         }
         non_negative("motor.tau_s", m.tau_s)?;
+        if !(m.thrust_scale.is_finite() && (0.5..=1.5).contains(&m.thrust_scale)) {
+            return Err(ParamError::new(
+                "motor.thrust_scale",
+                format!("expected 0.5 <= scale <= 1.5, got {}", m.thrust_scale),
+            ));
+        }
         non_negative("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
         non_negative("link.command_delay_s", self.link.command_delay_s)?;
         for i in 0..3 {
