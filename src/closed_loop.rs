@@ -21,6 +21,7 @@ use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
 use fcr_sim::vehicle::PartKind;
 use fcr_sim::world::TrueState;
 use nalgebra::{UnitQuaternion, Vector3};
+use rand_distr::{Distribution, StandardNormal};
 
 use crate::config::Scenario;
 use crate::outcome::{
@@ -225,6 +226,10 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         DelayLine::new(ticks(p.telemetry.latency_s, dt));
     let mut fired: Vec<Detection> = Vec::new();
     let mut recovery = RecoveryTracker::default();
+    let (gust_std, gust_tau) = sc.gust;
+    let gust_a = (-dt / gust_tau).exp();
+    let mut gust_rng = stream(seed, Stream::Disturbance);
+    let mut gust = Vector3::zeros();
     let mut table_i = crate::outcome::TableITracker::default();
     let mut telemetry_pairs: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
     let mut monitor = Monitor::new(
@@ -387,7 +392,12 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         }
         // 5. Motors and physics.
         let thrusts = motors.step(t + dt);
-        world.step(&thrusts, &sc.wind);
+        if gust_std > 0.0 {
+            // First-order Gauss-Markov gust: exact discretization, stationary std gust_std.
+            let n: Vector3<f64> = Vector3::from_fn(|_, _| StandardNormal.sample(&mut gust_rng));
+            gust = gust * gust_a + n * (gust_std * (1.0 - gust_a * gust_a).sqrt());
+        }
+        world.step(&thrusts, &(sc.wind + gust));
         k += 1;
         // 6. Prop strikes.
         let mut on_ground = false;

@@ -168,3 +168,31 @@ fn goal_behind_a_pole_is_reached_or_the_vehicle_lands_safely() {
         assert_eq!(out.repeat_collisions, 0, "seed {seed}");
     }
 }
+
+#[test]
+fn gusts_push_the_vehicle_and_stay_reproducible() {
+    let text = |gust: f64| {
+        format!(
+            "vehicle = \"vehicles/crazyflie2.toml\"\nduration_s = 5.0\n[start]\nposition_m = [0.0, 0.0, 1.0]\n\
+             [mission]\ngoal_m = [0.0, 0.0, 1.0]\ncruise_speed_mps = 0.5\nstop_at_goal = false\n\
+             [wind]\nvelocity_mps = [0.0, 0.0, 0.0]\ngust_std_mps = {gust}\n"
+        )
+    };
+    let path = Path::new("gust.toml");
+    let calm = fcr::config::parse_scenario(path, &text(0.0)).unwrap();
+    let gusty = fcr::config::parse_scenario(path, &text(1.0)).unwrap();
+    let a = run(&gusty, 3, &mut NoObserver);
+    let b = run(&gusty, 3, &mut NoObserver);
+    assert_eq!(a, b, "same seed, same gusts");
+    let c = run(&calm, 3, &mut NoObserver);
+    let dist = |o: &Outcome| {
+        nalgebra::Vector3::from(o.final_position_m)
+            .metric_distance(&nalgebra::Vector3::new(0.0, 0.0, 1.0))
+    };
+    assert!(
+        dist(&a) > 5.0 * dist(&c).max(0.005),
+        "gusts {} m vs calm {} m",
+        dist(&a),
+        dist(&c)
+    );
+}

@@ -98,6 +98,14 @@ struct MaterialToml {
 #[serde(deny_unknown_fields)]
 struct WindToml {
     velocity_mps: [f64; 3],
+    #[serde(default)]
+    gust_std_mps: f64,
+    #[serde(default = "default_gust_tau")]
+    gust_time_constant_s: f64,
+}
+
+fn default_gust_tau() -> f64 {
+    1.0
 }
 
 /// Which IMU data the detector sees.
@@ -185,6 +193,9 @@ pub struct Scenario {
     pub ground: Material,
     /// Constant wind (m/s, world).
     pub wind: Vector3<f64>,
+    /// Gusts: standard deviation per axis (m/s) and time constant (s) of a first-order
+    /// Gauss-Markov process added to the wind.
+    pub gust: (f64, f64),
     /// Collision detector: `paper`, `consistency`, or `none`.
     pub detector: String,
     /// Whether the detector runs on board on the full-rate IMU (else on the ground telemetry).
@@ -394,6 +405,17 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         None => None,
         Some(mc) => Some(monte_carlo(&err, mc, text, &vehicle)?),
     };
+    let (gust_std, gust_tau) = t
+        .wind
+        .as_ref()
+        .map_or((0.0, 1.0), |w| (w.gust_std_mps, w.gust_time_constant_s));
+    if !(gust_std.is_finite() && gust_std >= 0.0) {
+        return Err(err(
+            "wind.gust_std_mps",
+            format!("expected a finite number >= 0, got {gust_std}"),
+        ));
+    }
+    finite_pos("wind.gust_time_constant_s", gust_tau)?;
     let wind = t
         .wind
         .as_ref()
@@ -418,6 +440,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         obstacles,
         ground,
         wind,
+        gust: (gust_std, gust_tau),
         detector,
         detector_onboard: t.detector_data == DetectorData::Onboard,
         monte_carlo,
