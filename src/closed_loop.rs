@@ -231,7 +231,6 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let mut gust_rng = stream(seed, Stream::Disturbance);
     let mut gust = Vector3::zeros();
     let mut table_i = crate::outcome::TableITracker::default();
-    let mut telemetry_pairs: Vec<(Vector3<f64>, Vector3<f64>)> = Vec::new();
     let mut monitor = Monitor::new(
         p.crash,
         sc.mission.goal,
@@ -414,9 +413,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         // 8. Ground truth and observers.
         monitor.update(&state, world.contacts(), on_ground);
         recovery.update(&state, world.contacts());
-        telemetry_pairs.clear();
-        telemetry_pairs.extend(ground_batch.iter().map(|r| (r.accel_body, r.gyro_body)));
-        table_i.update(&state, world.contacts(), &telemetry_pairs);
+        table_i.update(&state, world.contacts(), &ground_batch);
         let (onboard_tel, vel_target) = match &on_vehicle {
             OnVehicle::LowLevel(o) => (Some(o.telemetry()), None),
             OnVehicle::Velocity { target, .. } => (None, Some(target)),

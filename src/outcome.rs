@@ -123,7 +123,7 @@ impl TableITracker {
         &mut self,
         s: &TrueState,
         contacts: &[ContactRecord],
-        telemetry: &[(Vector3<f64>, Vector3<f64>)],
+        telemetry: &[fcr_sim::sensors::ImuReading],
     ) {
         if self.start.is_none() {
             let Some(c) = contacts.iter().find(|c| c.obstacle != 0) else {
@@ -151,7 +151,8 @@ impl TableITracker {
         };
         if dt <= CRASH_WINDOW_S {
             max3(&mut self.f.crash_max_angle, angles);
-            for (acc, gyro) in telemetry {
+            for r in telemetry {
+                let (acc, gyro) = (&r.accel_body, &r.gyro_body);
                 // Specific force minus the 1 g of level flight on z: the linear acceleration felt.
                 max3(
                     &mut self.f.crash_linear_acc,

@@ -107,6 +107,20 @@ fn merged_shards_equal_the_unsharded_sweep() {
     );
 }
 
+/// `fcr sweep` of 60 runs into `dir`.
+fn sweep_60(dir: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec![
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "60",
+        "--out",
+        dir.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    fcr(&args)
+}
+
 fn kill_midway(dir: &Path, signal: &str) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_fcr"))
         .args([
@@ -147,33 +161,11 @@ fn a_killed_sweep_resumes_without_duplicates_or_gaps() {
     kill_midway(&killed, "-KILL");
     let partial = sorted_rows(&killed).len() - 1;
     assert!(partial < 60, "the sweep finished before it was killed");
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "60",
-        "--out",
-        killed.to_str().unwrap(),
-    ]);
+    let o = sweep_60(&killed, &[]);
     assert!(!o.status.success(), "an existing directory needs --resume");
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "60",
-        "--out",
-        killed.to_str().unwrap(),
-        "--resume",
-    ]);
+    let o = sweep_60(&killed, &["--resume"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "60",
-        "--out",
-        whole.to_str().unwrap(),
-    ]);
+    let o = sweep_60(&whole, &[]);
     assert!(o.status.success());
     assert_eq!(sorted_rows(&killed), sorted_rows(&whole));
 }
@@ -194,14 +186,7 @@ fn sigint_keeps_every_finished_row() {
     assert!(rows.len() >= 8, "header and at least seven rows");
     // Every kept row equals the same run of an uninterrupted sweep.
     let whole = tmp.path().join("w");
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "60",
-        "--out",
-        whole.to_str().unwrap(),
-    ]);
+    let o = sweep_60(&whole, &[]);
     assert!(o.status.success());
     let all = sorted_rows(&whole);
     for r in &rows[1..] {

@@ -460,6 +460,14 @@ mod tests {
         }
     }
 
+    /// A detection at time `t` while at (1.9, 0, 1) next to a pole at x = 2.
+    fn hit_pole(s: &mut Supervisor, t: f64, tilt: f64) {
+        s.on_detection(
+            &obs(t, [1.9, 0.0, 1.0], tilt),
+            Some(Vector3::new(2.0, 0.0, 1.0)),
+        );
+    }
+
     fn nominal() -> Setpoint {
         Setpoint {
             pos_world: Vector3::new(9.0, 9.0, 9.0),
@@ -515,10 +523,7 @@ mod tests {
     fn stabilize_timeout_and_repeated_collisions_land() {
         let goal = Vector3::new(3.0, 0.0, 1.0);
         let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        s.on_detection(
-            &obs(1.0, [1.9, 0.0, 1.0], 0.3),
-            Some(Vector3::new(2.0, 0.0, 1.0)),
-        );
+        hit_pole(&mut s, 1.0, 0.3);
         s.setpoint(&obs(4.5, [1.9, 0.0, 1.0], 1.0), &nominal());
         assert_eq!(s.phase(), Phase::Land);
         // Landing descends, then cuts the motors on the ground.
@@ -534,10 +539,7 @@ mod tests {
 
         let mut s = Supervisor::new(cfg(), goal, false, 0.07);
         for k in 0..4 {
-            s.on_detection(
-                &obs(k as f64, [1.9, 0.0, 1.0], 0.0),
-                Some(Vector3::new(2.0, 0.0, 1.0)),
-            );
+            hit_pole(&mut s, k as f64, 0.0);
         }
         assert_eq!(s.phase(), Phase::Land);
     }
@@ -546,10 +548,7 @@ mod tests {
     fn replanning_too_long_lands() {
         let goal = Vector3::new(3.0, 0.0, 1.0);
         let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        s.on_detection(
-            &obs(1.0, [1.9, 0.0, 1.0], 0.0),
-            Some(Vector3::new(2.0, 0.0, 1.0)),
-        );
+        hit_pole(&mut s, 1.0, 0.0);
         s.setpoint(&obs(1.1, [1.9, 0.0, 1.0], 0.0), &nominal());
         s.setpoint(&obs(1.35, [1.9, 0.0, 1.0], 0.0), &nominal());
         assert_eq!(s.phase(), Phase::Replan);

@@ -331,11 +331,6 @@ impl OnboardStack {
     pub fn telemetry(&self) -> &OnboardTelemetry {
         &self.telemetry
     }
-
-    /// Replace the attitude gains (gain scheduling).
-    pub fn attitude_controller_mut(&mut self) -> &mut AttitudeController {
-        &mut self.attitude
-    }
 }
 
 #[cfg(test)]

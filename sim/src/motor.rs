@@ -74,19 +74,9 @@ impl Motors {
         self.strike_until[i] = self.strike_until[i].max(t + self.strike_duration);
     }
 
-    /// Whether rotor `i` is struck at time `t`.
-    pub fn is_struck(&self, i: usize, t: f64) -> bool {
-        t < self.strike_until[i]
-    }
-
     /// Thrust commands as clamped (N).
     pub fn commands(&self) -> [f64; 4] {
         self.command
-    }
-
-    /// Yaw reaction torque per unit thrust (m).
-    pub fn yaw_moment_per_thrust(&self) -> f64 {
-        self.params.yaw_moment_per_thrust_m
     }
 }
 

@@ -284,8 +284,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let todo: Vec<u64> = (0..runs)
         .filter(|i| i % n == k - 1 && !file.done.contains(i))
         .collect();
-    let total = todo.len();
-    let progress = Progress::new(total as u64);
+    let progress = Progress::new(todo.len() as u64);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
@@ -324,7 +323,6 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     if let Some(e) = write_error {
         return Err(e);
     }
-    let _ = total;
     if let Some((sink, _)) = &opts.rerun {
         let (_, rows) = read_runs(&opts.out.join("runs.csv"))?;
         if let Err(e) = record_summary(sc, sink, &rows) {

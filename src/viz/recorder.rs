@@ -112,7 +112,6 @@ fn rpy_deg(q: &UnitQuaternion<f64>) -> [f64; 3] {
 pub struct RerunRecorder {
     rec: RecordingStream,
     sink: RerunSink,
-    opts: VizOptions,
     visual_every: u64,
     series: Series,
     /// IMU telemetry as the ground computer receives it, with the thrust command.
@@ -217,7 +216,6 @@ impl RerunRecorder {
         Ok(Self {
             rec,
             sink: sink.clone(),
-            opts,
             visual_every,
             series: Series {
                 t: Vec::with_capacity(rows),
@@ -526,11 +524,6 @@ impl RerunRecorder {
             (None, Err(e)) => Err(e),
             (None, Ok(())) => Ok(()),
         }
-    }
-
-    /// The options in use.
-    pub fn options(&self) -> VizOptions {
-        self.opts
     }
 }
 
