@@ -43,6 +43,10 @@ enum Command {
         /// Collision detector: `paper`, `consistency` or `none` (default: the scenario's).
         #[arg(long)]
         detector: Option<String>,
+        /// Fly run INDEX of the scenario's [monte_carlo] sweep: its seed and sampled values,
+        /// exactly as `fcr sweep` flew it (the `index` column of runs.csv).
+        #[arg(long, value_name = "INDEX", conflicts_with = "seed")]
+        sweep_run: Option<u64>,
     },
     /// Validate a scenario and its vehicle without flying.
     Check {
@@ -142,10 +146,21 @@ fn main() -> ExitCode {
             rerun_rate,
             flight_log,
             detector,
+            sweep_run,
         } => {
             let sc = match load_scenario(&scenario) {
                 Ok(s) => s,
                 Err(e) => return input_error(e),
+            };
+            let (sc, seed) = match sweep_run {
+                None => (sc, seed),
+                Some(i) => match fcr::sweep::sweep_run(&sc, i) {
+                    Ok((s, seed)) => (s, Some(seed)),
+                    Err(msg) => {
+                        eprintln!("error: --sweep-run: {}: {msg}", scenario.display());
+                        return ExitCode::from(EXIT_INPUT);
+                    }
+                },
             };
             if !(rerun_rate.is_finite() && rerun_rate > 0.0) {
                 eprintln!("error: --rerun-rate: expected a rate > 0 Hz, got {rerun_rate}");

@@ -197,7 +197,12 @@ pub struct DetectionOutcome {
     pub test: String,
     /// Its statistic.
     pub residual: f64,
-    /// Time since the first touch of the collision it detects (s), or null for a false positive.
+    /// What it detected: `"obstacle"` (a collision began in the 0.3 s before it, or a contact
+    /// with an obstacle lasted into that window), `"ground"` (a touch of the ground in that
+    /// window: a hard landing is an impact too, so it is not a false positive) or `"none"` (a
+    /// false positive).
+    pub cause: &'static str,
+    /// Time since the first touch of the collision it detects (s), or null.
     pub latency_s: Option<f64>,
     /// Estimated point of collision (m, world).
     pub poc: Option<[f64; 3]>,
@@ -220,7 +225,8 @@ pub struct Scored {
 /// A detection within this long after a collision's first touch detects it (s).
 pub const DETECTION_WINDOW_S: f64 = 0.3;
 
-/// Score detections against obstacle contacts (the ground does not count) over `flight_s`.
+/// Score detections against obstacle contacts over `flight_s`; a detection after a ground touch
+/// detects neither a collision nor nothing (see [`DetectionOutcome::cause`]).
 pub fn score_detections(
     dets: &[crate::closed_loop::GroundDetection],
     contacts: &[ContactRecord],
@@ -230,17 +236,33 @@ pub fn score_detections(
     let mut false_positives = 0;
     let mut poc_error = None;
     for d in dets {
+        let within =
+            |c: &&ContactRecord| c.t_start <= d.t + 1e-9 && d.t - c.t_start <= DETECTION_WINDOW_S;
         let hit = contacts
             .iter()
-            .filter(|c| {
-                c.obstacle != 0 && c.t_start <= d.t + 1e-9 && d.t - c.t_start <= DETECTION_WINDOW_S
-            })
+            .filter(|c| c.obstacle != 0)
+            .filter(within)
             .min_by(|a, b| a.t_start.total_cmp(&b.t_start));
+        // Touching in the window (a contact that began earlier and lasts, or the ground).
+        let touching = |ground: bool| {
+            contacts.iter().any(|c| {
+                (c.obstacle == 0) == ground
+                    && c.t_start <= d.t + 1e-9
+                    && c.t_end.is_none_or(|e| e >= d.t - DETECTION_WINDOW_S)
+            })
+        };
+        let cause = if hit.is_some() || touching(false) {
+            "obstacle"
+        } else if touching(true) {
+            "ground"
+        } else {
+            "none"
+        };
         let err = match (hit, d.poc) {
             (Some(c), Some(p)) => Some((p - Vector3::from(c.point)).norm()),
             _ => None,
         };
-        if hit.is_none() {
+        if cause == "none" {
             false_positives += 1;
         } else if poc_error.is_none() {
             poc_error = err.map(r6);
@@ -249,6 +271,7 @@ pub fn score_detections(
             t: r6(d.t),
             test: d.test.to_string(),
             residual: r6(d.residual),
+            cause,
             latency_s: hit.map(|c| r6(d.t - c.t_start)),
             poc: d.poc.map(|p| [r6(p.x), r6(p.y), r6(p.z)]),
             poc_error_m: err.map(r6),

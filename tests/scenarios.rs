@@ -104,33 +104,69 @@ fn crazyflie_recovers_from_a_head_on_pole_hit_and_reaches_the_goal() {
     assert!(!none.survived, "no recovery should crash: {none:?}");
 }
 
-#[test]
-fn tello_recovers_from_a_yawed_wall_and_mostly_reaches_the_goal() {
-    for name in ["tello_wall_30", "tello_wall_m30"] {
-        let sc = load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap();
-        let mut reached = 0;
-        for seed in 1..=5 {
-            let out = run(&sc, seed, &mut NoObserver);
-            assert!(out.survived, "{name} seed {seed}: {:?}", out.crash_reason);
-            assert!(
-                out.detections.iter().any(|d| d.latency_s.is_some()),
-                "{name} seed {seed}: {:?}",
-                out.detections
-            );
-            assert!(
-                out.reached_goal || out.final_phase == "landed",
-                "{name} seed {seed}: {}",
-                out.final_phase
-            );
-            reached += out.reached_goal as usize;
-        }
-        // The potential field around single points of collision finds its way round a yawed
-        // wall in most runs; the rest land safely.
-        assert!(reached >= 3, "{name}: goal reached in {reached} of 5 runs");
+/// Distance of the vehicle to the wall's center plane, and the phase, at every tick.
+#[derive(Default)]
+struct WallTrack {
+    normal: nalgebra::Vector2<f64>,
+    center: nalgebra::Vector2<f64>,
+    samples: Vec<(f64, f64, fcr_controllers::recovery::Phase)>,
+}
+
+impl fcr::Observer for WallTrack {
+    fn on_tick(&mut self, v: &fcr::TickView<'_>) {
+        let d = (v.state.pos_world.xy() - self.center)
+            .dot(&self.normal)
+            .abs();
+        self.samples.push((v.state.t, d, v.phase));
     }
-    // Head-on into the flat wall the field finds no way round within the time: it lands safely.
-    let (_, out) = fly("tello_wall_0");
-    assert!(out.survived, "{:?}", out.crash_reason);
+}
+
+#[test]
+fn tello_detects_the_wall_backs_away_and_reaches_the_goal_in_three_orientations() {
+    use fcr_controllers::recovery::Phase;
+    for name in ["tello_wall_0", "tello_wall_30", "tello_wall_m30"] {
+        let sc = load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap();
+        let (center, yaw) = match sc.obstacles[0].kind {
+            fcr_sim::world::ObstacleKind::Wall { center, yaw, .. } => {
+                (nalgebra::Vector2::new(center[0], center[1]), yaw)
+            }
+            ref other => panic!("{name}: {other:?}"),
+        };
+        for seed in 1..=5 {
+            let mut track = WallTrack {
+                normal: nalgebra::Vector2::new(-yaw.sin(), yaw.cos()),
+                center,
+                ..Default::default()
+            };
+            let out = run(&sc, seed, &mut track);
+            assert!(out.survived, "{name} seed {seed}: {:?}", out.crash_reason);
+            let det = out
+                .detections
+                .iter()
+                .find(|d| d.latency_s.is_some())
+                .unwrap_or_else(|| panic!("{name} seed {seed}: {:?}", out.detections));
+            // Away from the wall: the retreat that follows the detection ends at least 0.5 m
+            // farther from the wall than the vehicle was when it detected the collision.
+            let at = |t: f64| track.samples.iter().find(|s| s.0 >= t).unwrap();
+            let retreat_end = track
+                .samples
+                .iter()
+                .skip_while(|s| s.0 < det.t || s.2 != Phase::Retreat)
+                .find(|s| s.2 != Phase::Retreat)
+                .unwrap();
+            assert!(
+                retreat_end.1 > at(det.t).1 + 0.5,
+                "{name} seed {seed}: {} m from the wall at detection, {} m after the retreat",
+                at(det.t).1,
+                retreat_end.1
+            );
+            assert!(
+                out.reached_goal,
+                "{name} seed {seed}: goal not reached, {} at {:?}",
+                out.final_phase, out.final_position_m
+            );
+        }
+    }
 }
 
 #[test]

@@ -70,6 +70,37 @@ fn one_and_two_jobs_give_identical_runs() {
 }
 
 #[test]
+fn a_sweep_run_flies_again_exactly_with_sweep_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("s");
+    sweep(&dir, &[]);
+    let rows = sorted_rows(&dir);
+    let header: Vec<&str> = rows[0].split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for row in rows[1..].iter().step_by(4) {
+        let f: Vec<&str> = row.split(',').collect();
+        let o = fcr(&["run", SCENARIO, "--sweep-run", f[0], "--json"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!(out["seed"].to_string(), f[col("seed")], "run {}", f[0]);
+        assert_eq!(
+            out["survived"].to_string(),
+            f[col("survived")],
+            "run {}",
+            f[0]
+        );
+        let t: f64 = f[col("flight_time_s")].parse().unwrap();
+        assert_eq!(out["flight_time_s"].as_f64().unwrap(), t, "run {}", f[0]);
+    }
+    // Not a sweep, or together with --seed: input errors.
+    let o = fcr(&["run", "scenarios/cf_hover.toml", "--sweep-run", "0"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no [monte_carlo] table"));
+    let o = fcr(&["run", SCENARIO, "--sweep-run", "0", "--seed", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
 fn merged_shards_equal_the_unsharded_sweep() {
     let tmp = tempfile::tempdir().unwrap();
     let (all, s1, s2, merged) = (

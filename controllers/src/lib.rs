@@ -15,6 +15,7 @@
 //!
 //! Frames: world is Z up, body is FLU; `q_world_body` rotates body vectors into the world frame.
 
+pub mod apf;
 pub mod attitude;
 pub mod config;
 pub mod detector;

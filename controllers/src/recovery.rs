@@ -8,16 +8,21 @@
 //!   on tilt meanwhile (see `OnboardStack`).
 //! - Retreat (velocity-command vehicles, the paper's Tello): fly away from the point of
 //!   collision at `retreat_speed_mps` for `retreat_s`.
-//! - Replan: the artificial potential field of eq. (7)-(11) over the map of points of
-//!   collision, saturated to `max_speed_mps`, with a tangential term when the goal lies behind a
-//!   point of collision (the local minimum of a plain potential field). Back to Nominal on a
-//!   straight line to the goal once that line clears every point by `rho0_m`.
+//! - Replan: the artificial potential field of eq. (7)-(11) over the obstacles the points of
+//!   collision describe (points closer than `join_m` are one wall-like segment, see
+//!   [`crate::apf`]), saturated to `max_speed_mps`, with a tangential term when the goal lies
+//!   behind an obstacle (the local minimum of a plain potential field). The way round (clockwise
+//!   or not) is the shorter one, chosen once and kept until the mission resumes, so a wall hit
+//!   again further along is followed on the same side. Back to Nominal on a straight line to the
+//!   goal once that line clears every obstacle by `rho0_m`.
 //! - Land: descend at `land_speed_mps` and cut the motors on the ground, when stabilizing or
-//!   replanning times out, the vehicle stops making progress, or it collides too often.
+//!   replanning times out, the vehicle stops making progress (hovers, or oscillates back to
+//!   where it was), or it collides too often.
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
 
+use crate::apf::{self, Obstacle};
 use crate::messages::Setpoint;
 use crate::poc::PocMap;
 
@@ -49,6 +54,8 @@ pub struct RecoveryConfig {
     pub rho0_m: f64,
     /// Tangential term, as a fraction of the repulsion, when the goal lies behind a point.
     pub tangential_gain: f64,
+    /// Points of collision closer than this are one obstacle, the segment between them (m).
+    pub join_m: f64,
     /// Speed limit of the replanned motion (m/s).
     pub max_speed_mps: f64,
     /// Progress towards the goal of less than `stuck_progress_m` over `stuck_window_s` is stuck.
@@ -112,64 +119,6 @@ pub struct Observed {
     pub yaw: f64,
 }
 
-/// Eq. (7)-(11): the velocity command `τ(x) = -∇U = F_att + Σ F_rep` at `x`, with
-/// `F_att = -ξ (x - x_goal)` and, for each point `o` within ρ0,
-/// `F_rep = η (1/ρ - 1/ρ0) (1/ρ²) ∇ρ`, `∇ρ = (x - o) / ρ`. Horizontal (obstacles are vertical).
-pub fn apf_velocity(
-    x: &Vector2<f64>,
-    goal: &Vector2<f64>,
-    pocs: &[Vector2<f64>],
-    xi: f64,
-    eta: f64,
-    rho0: f64,
-) -> Vector2<f64> {
-    -xi * (x - goal) + apf_repulsion(x, pocs, eta, rho0)
-}
-
-/// Eq. (9)-(11): the sum of the repulsive terms of the points within ρ0 of `x`.
-pub fn apf_repulsion(x: &Vector2<f64>, pocs: &[Vector2<f64>], eta: f64, rho0: f64) -> Vector2<f64> {
-    let mut f = Vector2::zeros();
-    for o in pocs {
-        let d = x - o;
-        let rho = d.norm();
-        if rho > 1e-9 && rho <= rho0 {
-            f += eta * (1.0 / rho - 1.0 / rho0) / (rho * rho) * (d / rho);
-        }
-    }
-    f
-}
-
-/// The potential whose negative gradient is [`apf_velocity`].
-pub fn apf_potential(
-    x: &Vector2<f64>,
-    goal: &Vector2<f64>,
-    pocs: &[Vector2<f64>],
-    xi: f64,
-    eta: f64,
-    rho0: f64,
-) -> f64 {
-    let mut u = 0.5 * xi * (x - goal).norm_squared();
-    for o in pocs {
-        let rho = (x - o).norm();
-        if rho <= rho0 {
-            u += 0.5 * eta * (1.0 / rho - 1.0 / rho0).powi(2);
-        }
-    }
-    u
-}
-
-/// Distance from point `p` to the segment `a`-`b`.
-fn segment_distance(p: &Vector2<f64>, a: &Vector2<f64>, b: &Vector2<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let s = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (a + ab * s - p).norm()
-}
-
 /// The supervisor.
 #[derive(Debug, Clone)]
 pub struct Supervisor {
@@ -182,12 +131,15 @@ pub struct Supervisor {
     hold: Vector3<f64>,
     away: Vector2<f64>,
     stable_since: Option<f64>,
-    progress: (f64, f64),
-    progress_pos: Vector3<f64>,
+    /// Start of the current stuck window: time, distance to the goal, position.
+    progress: (f64, f64, Vector3<f64>),
+    /// Start of the window before it: distance to the goal, position.
+    progress_prev: Option<(f64, Vector3<f64>)>,
     detections: usize,
     yaw: f64,
     merge_m: f64,
     resumed: bool,
+    sense: Option<f64>,
 }
 
 impl Supervisor {
@@ -208,12 +160,13 @@ impl Supervisor {
             hold: goal,
             away: Vector2::zeros(),
             stable_since: None,
-            progress: (0.0, f64::INFINITY),
-            progress_pos: goal,
+            progress: (0.0, f64::INFINITY, goal),
+            progress_prev: None,
             detections: 0,
             yaw: 0.0,
             merge_m: epsilon,
             resumed: false,
+            sense: None,
         }
     }
 
@@ -225,6 +178,17 @@ impl Supervisor {
     /// The map of points of collision.
     pub fn map(&self) -> &PocMap {
         &self.map
+    }
+
+    fn start_progress(&mut self, o: &Observed) {
+        self.progress = (o.t, (o.pos - self.goal).norm(), o.pos);
+        self.progress_prev = None;
+    }
+
+    /// The obstacles the map's points of collision describe (see [`crate::apf`]).
+    pub fn obstacles(&self) -> Vec<Obstacle> {
+        let pts: Vec<_> = self.map.points().iter().map(|p| p.xy()).collect();
+        apf::obstacles(&pts, self.cfg.join_m)
     }
 
     fn enter(&mut self, phase: Phase, t: f64) {
@@ -288,8 +252,7 @@ impl Supervisor {
                 if stable {
                     let s = *self.stable_since.get_or_insert(t);
                     if t - s >= c.stable_hold_s {
-                        self.progress = (t, (o.pos - self.goal).norm());
-                        self.progress_pos = o.pos;
+                        self.start_progress(o);
                         self.enter(Phase::Replan, t);
                     }
                 } else {
@@ -302,8 +265,7 @@ impl Supervisor {
             }
             Phase::Retreat => {
                 if t - self.since >= c.retreat_s {
-                    self.progress = (t, (o.pos - self.goal).norm());
-                    self.progress_pos = o.pos;
+                    self.start_progress(o);
                     self.enter(Phase::Replan, t);
                 }
                 let v = Vector3::new(self.away.x, self.away.y, 0.0) * c.retreat_speed_mps;
@@ -317,31 +279,34 @@ impl Supervisor {
             Phase::Replan => {
                 let x = o.pos.xy();
                 let g = self.goal.xy();
-                let pocs: Vec<Vector2<f64>> = self.map.points().iter().map(|p| p.xy()).collect();
+                let obstacles = self.obstacles();
                 // Clear line to the goal: back to the mission.
-                if pocs.iter().all(|p| segment_distance(p, &x, &g) > c.rho0_m) {
+                let Some(block) = apf::blocking(&x, &g, &obstacles, c.rho0_m) else {
                     self.enter(Phase::Nominal, t);
+                    self.sense = None;
                     self.resumed = true;
                     return Some(hover(o.pos, nominal.yaw));
-                }
+                };
+                // The way round: the shorter one, chosen once and kept until the line is clear
+                // (at the middle of a wall both ways are alike, and a choice remade at every
+                // step flips sides and oscillates).
+                let sense = *self
+                    .sense
+                    .get_or_insert_with(|| apf::shorter_sense(&x, &g, &block).unwrap_or(1.0));
                 // Eq. (7)-(11), with the attraction capped at the speed limit so that the
-                // repulsion of a nearby point always wins over a distant goal.
+                // repulsion of a nearby obstacle always wins over a distant goal.
                 let mut att = -c.xi * (x - g);
                 if att.norm() > c.max_speed_mps {
                     att *= c.max_speed_mps / att.norm();
                 }
-                let mut v = att + apf_repulsion(&x, &pocs, c.eta, c.rho0_m);
-                // The local minimum of a goal straight behind a point: turn around it.
-                for p in &pocs {
-                    let d = x - p;
-                    let rho = d.norm();
-                    if rho <= c.rho0_m && rho > 1e-9 && (g - x).dot(&d) < 0.0 {
-                        let n = d / rho;
-                        let mut tangent = Vector2::new(-n.y, n.x);
-                        if tangent.dot(&(g - x)) < 0.0 {
-                            tangent = -tangent;
+                let mut v = att + apf::repulsion(&x, &obstacles, c.eta, c.rho0_m);
+                // The local minimum of a goal behind an obstacle: turn around it.
+                for ob in &obstacles {
+                    let d = x - ob.nearest(&x);
+                    if d.norm() <= c.rho0_m && (g - x).dot(&d) < 0.0 {
+                        if let Some(tn) = apf::tangent(&x, ob, sense) {
+                            v += tn * c.tangential_gain * c.max_speed_mps;
                         }
-                        v += tangent * c.tangential_gain * c.max_speed_mps;
                     }
                 }
                 if v.norm() > c.max_speed_mps {
@@ -351,15 +316,21 @@ impl Supervisor {
                 let vel = Vector3::new(v.x, v.y, vz);
                 // Stuck or out of time: land.
                 // Stuck: over a window, neither closer to the goal nor anywhere else (moving
-                // around an obstacle is progress; hovering or oscillating in place is not).
+                // around an obstacle is progress; hovering in place is not), or over two
+                // windows not closer and back where it was (oscillating).
                 let dist = (o.pos - self.goal).norm();
                 if t - self.progress.0 >= c.stuck_window_s {
-                    let moved = (o.pos - self.progress_pos).norm();
-                    if self.progress.1 - dist < c.stuck_progress_m && moved < c.stuck_progress_m {
+                    let p = c.stuck_progress_m;
+                    let (_, d1, p1) = self.progress;
+                    let hovering = d1 - dist < p && (o.pos - p1).norm() < p;
+                    let oscillating = self
+                        .progress_prev
+                        .is_some_and(|(d2, p2)| d2 - dist < p && (o.pos - p2).norm() < p);
+                    if hovering || oscillating {
                         self.enter(Phase::Land, t);
                     } else {
-                        self.progress = (t, dist);
-                        self.progress_pos = o.pos;
+                        self.progress_prev = Some((d1, p1));
+                        self.progress = (t, dist, o.pos);
                     }
                 }
                 if t - self.since > c.replan_timeout_s {
@@ -400,197 +371,4 @@ impl Supervisor {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn cfg() -> RecoveryConfig {
-        RecoveryConfig {
-            stable_tilt_rad: 0.2,
-            stable_rate_radps: 1.0,
-            stable_vz_mps: 0.3,
-            stable_hold_s: 0.2,
-            stabilize_timeout_s: 3.0,
-            backoff_m: 0.1,
-            retreat_speed_mps: 0.3,
-            retreat_s: 3.0,
-            xi: 1.0,
-            eta: 0.02,
-            rho0_m: 0.4,
-            tangential_gain: 0.5,
-            max_speed_mps: 0.5,
-            stuck_window_s: 2.0,
-            stuck_progress_m: 0.1,
-            replan_timeout_s: 15.0,
-            land_speed_mps: 0.3,
-            max_detections: 3,
-        }
-    }
-
-    #[test]
-    fn apf_gradient_matches_finite_differences() {
-        let goal = Vector2::new(3.0, 0.5);
-        let pocs = [Vector2::new(1.0, 0.0), Vector2::new(1.2, 0.3)];
-        for x in [
-            Vector2::new(0.8, 0.1),
-            Vector2::new(1.1, -0.2),
-            Vector2::new(0.2, 0.9),
-        ] {
-            let v = apf_velocity(&x, &goal, &pocs, 1.0, 0.02, 0.4);
-            let h = 1e-6;
-            let u = |p: Vector2<f64>| apf_potential(&p, &goal, &pocs, 1.0, 0.02, 0.4);
-            let grad = Vector2::new(
-                (u(x + Vector2::new(h, 0.0)) - u(x - Vector2::new(h, 0.0))) / (2.0 * h),
-                (u(x + Vector2::new(0.0, h)) - u(x - Vector2::new(0.0, h))) / (2.0 * h),
-            );
-            assert!(
-                (v + grad).norm() < 1e-5 * (1.0 + v.norm()),
-                "at {x:?}: {v:?} vs -{grad:?}"
-            );
-        }
-    }
-
-    fn obs(t: f64, pos: [f64; 3], tilt: f64) -> Observed {
-        Observed {
-            t,
-            pos: Vector3::from(pos),
-            vel: Vector3::zeros(),
-            tilt,
-            rate: 0.0,
-            yaw: 0.0,
-        }
-    }
-
-    /// A detection at time `t` while at (1.9, 0, 1) next to a pole at x = 2.
-    fn hit_pole(s: &mut Supervisor, t: f64, tilt: f64) {
-        s.on_detection(
-            &obs(t, [1.9, 0.0, 1.0], tilt),
-            Some(Vector3::new(2.0, 0.0, 1.0)),
-        );
-    }
-
-    fn nominal() -> Setpoint {
-        Setpoint {
-            pos_world: Vector3::new(9.0, 9.0, 9.0),
-            vel_world: Vector3::zeros(),
-            acc_world: Vector3::zeros(),
-            yaw: 0.0,
-        }
-    }
-
-    #[test]
-    fn nominal_stabilize_replan_nominal() {
-        let goal = Vector3::new(3.0, 0.0, 1.0);
-        let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        assert_eq!(
-            s.setpoint(&obs(0.0, [0.0, 0.0, 1.0], 0.0), &nominal()),
-            Some(nominal())
-        );
-        // Collision with a pole ahead at x = 2.
-        s.on_detection(
-            &obs(1.0, [1.93, 0.0, 1.0], 0.3),
-            Some(Vector3::new(2.0, 0.0, 1.0)),
-        );
-        assert_eq!(s.phase(), Phase::Stabilize);
-        let sp = s
-            .setpoint(&obs(1.0, [1.93, 0.0, 1.0], 0.5), &nominal())
-            .unwrap();
-        assert!(
-            (sp.pos_world.x - 1.83).abs() < 1e-9,
-            "backed off from the POC: {sp:?}"
-        );
-        // Tilted: stays. Level for 0.2 s: replan.
-        s.setpoint(&obs(1.5, [1.85, 0.0, 0.9], 0.3), &nominal());
-        assert_eq!(s.phase(), Phase::Stabilize);
-        s.setpoint(&obs(1.6, [1.85, 0.0, 0.9], 0.05), &nominal());
-        s.setpoint(&obs(1.85, [1.85, 0.0, 0.9], 0.05), &nominal());
-        assert_eq!(s.phase(), Phase::Replan);
-        // Goal straight behind the POC: the field turns the vehicle sideways.
-        let sp = s
-            .setpoint(&obs(1.9, [1.8, 0.0, 0.9], 0.0), &nominal())
-            .unwrap();
-        assert!(
-            sp.vel_world.y.abs() > 0.05,
-            "tangential escape from the local minimum: {sp:?}"
-        );
-        assert!(sp.vel_world.xy().norm() <= 0.5 + 1e-9);
-        // Once beside the pole with a clear line to the goal: nominal again.
-        s.setpoint(&obs(3.0, [2.0, 0.6, 1.0], 0.0), &nominal());
-        assert_eq!(s.phase(), Phase::Nominal);
-        assert!(s.take_resumed() && !s.take_resumed());
-    }
-
-    #[test]
-    fn stabilize_timeout_and_repeated_collisions_land() {
-        let goal = Vector3::new(3.0, 0.0, 1.0);
-        let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        hit_pole(&mut s, 1.0, 0.3);
-        s.setpoint(&obs(4.5, [1.9, 0.0, 1.0], 1.0), &nominal());
-        assert_eq!(s.phase(), Phase::Land);
-        // Landing descends, then cuts the motors on the ground.
-        let sp = s
-            .setpoint(&obs(4.6, [1.9, 0.0, 0.5], 0.0), &nominal())
-            .unwrap();
-        assert!(sp.pos_world.z < 0.5 && sp.vel_world.z < 0.0);
-        assert_eq!(
-            s.setpoint(&obs(6.0, [1.9, 0.0, 0.02], 0.0), &nominal()),
-            None
-        );
-        assert_eq!(s.phase(), Phase::Landed);
-
-        let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        for k in 0..4 {
-            hit_pole(&mut s, k as f64, 0.0);
-        }
-        assert_eq!(s.phase(), Phase::Land);
-    }
-
-    #[test]
-    fn replanning_too_long_lands() {
-        let goal = Vector3::new(3.0, 0.0, 1.0);
-        let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-        hit_pole(&mut s, 1.0, 0.0);
-        s.setpoint(&obs(1.1, [1.9, 0.0, 1.0], 0.0), &nominal());
-        s.setpoint(&obs(1.35, [1.9, 0.0, 1.0], 0.0), &nominal());
-        assert_eq!(s.phase(), Phase::Replan);
-        // Circling the pole (moving, so not stuck) without ever clearing the line to the goal.
-        let mut t = 1.4;
-        while t < 18.0 && s.phase() == Phase::Replan {
-            let a = t;
-            s.setpoint(
-                &obs(t, [2.0 - 0.3 * a.cos(), 0.3 * a.sin(), 1.0], 0.0),
-                &nominal(),
-            );
-            t += 0.1;
-        }
-        assert_eq!(s.phase(), Phase::Land);
-        assert!(
-            t > 1.35 + 15.0 - 0.2,
-            "landed at {t} s, before the replan timeout"
-        );
-    }
-
-    #[test]
-    fn velocity_vehicles_retreat_then_replan_and_stuck_lands() {
-        let goal = Vector3::new(0.0, 1.0, 1.0);
-        let mut s = Supervisor::new(cfg(), goal, true, 0.08);
-        s.on_detection(
-            &obs(15.0, [0.0, -0.1, 1.0], 0.0),
-            Some(Vector3::new(0.0, -0.02, 1.0)),
-        );
-        assert_eq!(s.phase(), Phase::Retreat);
-        let sp = s
-            .setpoint(&obs(15.1, [0.0, -0.1, 1.0], 0.0), &nominal())
-            .unwrap();
-        assert!(sp.vel_world.y < -0.29, "away from the wall: {sp:?}");
-        s.setpoint(&obs(18.1, [0.0, -0.9, 1.0], 0.0), &nominal());
-        assert_eq!(s.phase(), Phase::Replan);
-        // No progress for the stuck window: land.
-        for k in 0..50 {
-            s.setpoint(
-                &obs(18.1 + 0.1 * k as f64, [0.0, -0.3, 1.0], 0.0),
-                &nominal(),
-            );
-        }
-        assert_eq!(s.phase(), Phase::Land);
-    }
-}
+mod tests;

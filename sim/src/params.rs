@@ -216,6 +216,15 @@ pub struct ImuParams {
     /// smaller; must exceed 2).
     #[serde(default = "default_vibration_dof")]
     pub vibration_dof: f64,
+    /// Bound on the x/y vibration of one sample at hover thrust (m/s², growing with thrust like
+    /// the scale): the Student-t is truncated here, since the imbalance forces behind the
+    /// vibration are finite (default: no bound).
+    #[serde(default = "default_vibration_max")]
+    pub vibration_max_mps2: f64,
+}
+
+fn default_vibration_max() -> f64 {
+    f64::INFINITY
 }
 
 fn default_vibration_dof() -> f64 {
@@ -499,6 +508,15 @@ impl VehicleParams {
         non_negative("imu.gyro_bias_walk", imu.gyro_bias_walk)?;
         non_negative("imu.vibration_xy_mps2", imu.vibration_xy_mps2)?;
         non_negative("imu.vibration_z_mps2", imu.vibration_z_mps2)?;
+        if !(imu.vibration_max_mps2 > 0.0 && imu.vibration_max_mps2 >= imu.vibration_xy_mps2) {
+            return Err(ParamError::new(
+                "imu.vibration_max_mps2",
+                format!(
+                    "expected a number >= imu.vibration_xy_mps2 = {} and > 0, got {}",
+                    imu.vibration_xy_mps2, imu.vibration_max_mps2
+                ),
+            ));
+        }
         if !(imu.vibration_dof.is_finite() && imu.vibration_dof > 2.0) {
             return Err(ParamError::new(
                 "imu.vibration_dof",

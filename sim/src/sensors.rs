@@ -177,8 +177,17 @@ impl Imu {
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
                 let r = &mut self.vibration_rng;
-                let vx = student_t(r, &self.vibration_t, p.vibration_dof);
-                let vy = student_t(r, &self.vibration_t, p.vibration_dof);
+                // Truncated by rejection (validated: the bound is at least one scale, so at
+                // least 60 % of the draws are kept).
+                let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
+                let mut draw = || loop {
+                    let v = student_t(r, &self.vibration_t, p.vibration_dof);
+                    if v.abs() <= bound {
+                        break v;
+                    }
+                };
+                let vx = draw();
+                let vy = draw();
                 let vz: f64 = StandardNormal.sample(r);
                 Vector3::new(
                     p.vibration_xy_mps2 * vx,
@@ -322,6 +331,7 @@ mod imu_tests {
             vibration_xy_mps2: 0.0,
             vibration_z_mps2: 0.0,
             vibration_dof: 4.0,
+            vibration_max_mps2: f64::INFINITY,
         }
     }
 
@@ -435,7 +445,7 @@ mod imu_tests {
         let mut p = quiet(100.0);
         p.vibration_xy_mps2 = 2.0;
         p.vibration_z_mps2 = 0.4;
-        let run = |ratio: f64| {
+        let run = |p: ImuParams, ratio: f64| {
             let mut m = imu(p, 6);
             let mut xs = Vec::new();
             let mut zs = Vec::new();
@@ -448,8 +458,23 @@ mod imu_tests {
             }
             (xs, zs)
         };
-        let (x1, z1) = run(1.0);
-        let (x2, _) = run(2.0);
+        let (x1, z1) = run(p, 1.0);
+        let (x2, _) = run(p, 2.0);
+        // Unbounded: some draws beyond 10 scales (the t(4) tail, P = 2e-3 per sample).
+        assert!(x1.iter().any(|x| x.abs() > 20.0));
+        p.vibration_max_mps2 = 10.0;
+        let (xb, _) = run(p, 1.0);
+        let (xb2, _) = run(p, 2.0);
+        let max = |v: &[f64]| v.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(
+            max(&xb) <= 10.0 + 1e-9 && max(&xb) > 9.0,
+            "bounded at 10: {}",
+            max(&xb)
+        );
+        assert!(
+            max(&xb2) <= 20.0 + 1e-9 && max(&xb2) > 18.0,
+            "bound grows with thrust"
+        );
         assert!(std(&x1) > 3.0 * std(&z1));
         assert!((std(&x2) / std(&x1) - 2.0).abs() < 1e-9);
         // Student-t with 4 degrees of freedom: std = scale * sqrt(2).

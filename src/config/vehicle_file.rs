@@ -172,6 +172,7 @@ impl Vehicle {
             ("recovery.backoff_m", r.backoff_m),
             ("recovery.retreat_s", r.retreat_s),
             ("recovery.tangential_gain", r.tangential_gain),
+            ("recovery.join_m", r.join_m),
             ("recovery.stuck_progress_m", r.stuck_progress_m),
         ] {
             nonneg(field, v)?;

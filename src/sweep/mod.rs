@@ -127,6 +127,17 @@ pub struct RunResult {
     pub outcome: Result<Outcome, String>,
 }
 
+/// The scenario and seed of run `i` of the sweep of `sc`.
+pub fn sweep_run(sc: &Scenario, i: u64) -> Result<(Scenario, u64), String> {
+    let mc = sc
+        .monte_carlo
+        .as_ref()
+        .ok_or("the scenario has no [monte_carlo] table")?;
+    let seed = run_seed(mc.base_seed, i);
+    let s = scenario_with(sc, &sample_params(mc, seed)).map_err(|e| e.to_string())?;
+    Ok((s, seed))
+}
+
 /// Run `i` of the sweep of `sc`.
 pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
     let mc = sc.monte_carlo.as_ref();
