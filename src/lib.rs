@@ -13,6 +13,7 @@ pub mod config;
 pub mod error;
 pub mod flight_log;
 pub mod outcome;
+pub mod print;
 pub mod replay;
 pub mod sweep;
 pub mod viz;

@@ -6,7 +6,6 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use fcr::closed_loop::{Observer, Observers};
 use fcr::flight_log::FlightLogWriter;
-use fcr::outcome::Outcome;
 use fcr::viz::{RerunRecorder, RerunSink, VizOptions};
 use fcr::{load_scenario, run};
 
@@ -43,6 +42,10 @@ enum Command {
         /// Collision detector: `paper`, `consistency` or `none` (default: the scenario's).
         #[arg(long)]
         detector: Option<String>,
+        /// Where the detector runs: `telemetry` (ground computer, the IMU telemetry) or
+        /// `onboard` (flight computer, the full-rate IMU) (default: the scenario's).
+        #[arg(long, value_name = "PATH")]
+        detector_data: Option<String>,
         /// Fly run INDEX of the scenario's [monte_carlo] sweep: its seed and sampled values,
         /// exactly as `fcr sweep` flew it (the `index` column of runs.csv).
         #[arg(long, value_name = "INDEX", conflicts_with = "seed")]
@@ -79,6 +82,13 @@ enum Command {
         /// Which runs go to Rerun: failures, all, or every:N.
         #[arg(long, value_name = "WHICH", default_value = "failures")]
         rerun_runs: fcr::sweep::RunSelection,
+        /// Collision detector: `paper`, `consistency` or `none` (default: the scenario's).
+        #[arg(long)]
+        detector: Option<String>,
+        /// Where the detector runs: `telemetry` (ground computer, the IMU telemetry) or
+        /// `onboard` (flight computer, the full-rate IMU) (default: the scenario's).
+        #[arg(long, value_name = "PATH")]
+        detector_data: Option<String>,
     },
     /// Merge the runs.csv of sweep (shard) directories into one directory.
     Merge {
@@ -146,6 +156,7 @@ fn main() -> ExitCode {
             rerun_rate,
             flight_log,
             detector,
+            detector_data,
             sweep_run,
         } => {
             let sc = match load_scenario(&scenario) {
@@ -167,12 +178,13 @@ fn main() -> ExitCode {
                 return ExitCode::from(EXIT_INPUT);
             }
             let mut sc = sc;
-            if let Some(name) = detector {
-                if let Err(msg) = fcr::config::check_detector_name(&name) {
-                    eprintln!("error: --detector: {msg}");
-                    return ExitCode::from(EXIT_INPUT);
-                }
-                sc.detector = name;
+            if let Err(msg) = fcr::config::override_detector(
+                &mut sc,
+                detector.as_deref(),
+                detector_data.as_deref(),
+            ) {
+                eprintln!("error: {msg}");
+                return ExitCode::from(EXIT_INPUT);
             }
             let seed = seed.unwrap_or(sc.seed);
             let mut recorder = match &rerun {
@@ -227,7 +239,7 @@ fn main() -> ExitCode {
                     serde_json::to_string(&outcome).expect("outcome serializes")
                 );
             } else {
-                print_summary(&outcome);
+                fcr::print::print_summary(&outcome);
             }
             if failed {
                 ExitCode::from(EXIT_RUN)
@@ -258,11 +270,21 @@ fn main() -> ExitCode {
             shard,
             rerun,
             rerun_runs,
+            detector,
+            detector_data,
         } => {
-            let sc = match load_scenario(&scenario) {
+            let mut sc = match load_scenario(&scenario) {
                 Ok(s) => s,
                 Err(e) => return input_error(e),
             };
+            if let Err(msg) = fcr::config::override_detector(
+                &mut sc,
+                detector.as_deref(),
+                detector_data.as_deref(),
+            ) {
+                eprintln!("error: {msg}");
+                return ExitCode::from(EXIT_INPUT);
+            }
             let shard = match fcr::sweep::parse_shard(&shard) {
                 Ok(s) => s,
                 Err(e) => {
@@ -330,7 +352,7 @@ fn main() -> ExitCode {
             let refs: Vec<&std::path::Path> = dirs.iter().map(|d| d.as_path()).collect();
             match fcr::sweep::merge(&refs, &out) {
                 Ok(s) => {
-                    print_summary_line(&s);
+                    fcr::print::print_summary_line(&s);
                     ExitCode::SUCCESS
                 }
                 Err(e) => {
@@ -368,7 +390,7 @@ fn main() -> ExitCode {
                     serde_json::to_string(&report).expect("report serializes")
                 );
             } else {
-                print_replay(&log, &report);
+                fcr::print::print_replay(&log, &report);
             }
             ExitCode::SUCCESS
         }
@@ -431,107 +453,10 @@ fn input_error(e: fcr::InputError) -> ExitCode {
     ExitCode::from(EXIT_INPUT)
 }
 
-fn print_summary(o: &Outcome) {
-    println!("scenario   {} ({}), seed {}", o.scenario, o.vehicle, o.seed);
-    let status = match &o.crash_reason {
-        None => "survived".to_string(),
-        Some(r) => format!(
-            "CRASHED at {:.3} s: {r}",
-            o.crash_time_s.unwrap_or(o.flight_time_s)
-        ),
-    };
-    println!("flight     {:.3} s simulated, {status}", o.flight_time_s);
-    match o.time_to_goal_s {
-        Some(t) => println!("goal       reached at {t:.3} s"),
-        None => println!("goal       not reached"),
-    }
-    let p = o.final_position_m;
-    println!(
-        "final      ({:.3}, {:.3}, {:.3}) m, max tilt {:.1} deg",
-        p[0], p[1], p[2], o.max_tilt_deg
-    );
-    if o.collisions.is_empty() {
-        println!("collisions none");
-    }
-    for c in &o.collisions {
-        let dur = c
-            .duration_s
-            .map_or("ongoing".to_string(), |d| format!("{:.0} ms", d * 1e3));
-        println!(
-            "collision  t={:.3} s with {} by {} at {:.3} m/s (normal {:.3} m/s), peak {:.2} N, {dur}",
-            c.t, c.obstacle, c.part, c.speed, c.normal_speed, c.peak_force_n
-        );
-    }
-    if o.ground_contacts > 0 {
-        println!("ground     {} contact(s)", o.ground_contacts);
-    }
-    for d in &o.detections {
-        let lat = d.latency_s.map_or("false positive".to_string(), |l| {
-            format!("{:.0} ms after the touch", l * 1e3)
-        });
-        let poc = d
-            .poc_error_m
-            .map_or(String::new(), |e| format!(", POC error {:.3} m", e));
-        println!(
-            "detection  t={:.3} s ({}, detector {}): {lat}{poc}",
-            d.t, d.test, o.detector
-        );
-    }
-    if let Some(rec) = o.recovered {
-        println!(
-            "recovery   {} (stable after {}, {:.3} m lost), {} repeat collision(s), final phase {}",
-            if rec { "recovered" } else { "not recovered" },
-            o.time_to_stable_s
-                .map_or("-".into(), |t| format!("{t:.3} s")),
-            o.altitude_lost_m.unwrap_or(0.0),
-            o.repeat_collisions,
-            o.final_phase
-        );
-    }
-}
-
-fn print_replay(log: &std::path::Path, report: &fcr::replay::ReplayReport) {
-    println!(
-        "{}: {} samples, {:.2} min armed, detector {}",
-        log.display(),
-        report.samples,
-        report.armed_minutes,
-        report.detector
-    );
-    for d in &report.detections {
-        let poc = d.poc.map_or("-".into(), |p| {
-            format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2])
-        });
-        println!(
-            "detection  t={:.3} s {:<12} {:6.2} > {:5.2}  POC {poc}{}",
-            d.t,
-            d.test,
-            d.residual,
-            d.threshold,
-            if d.armed { "" } else { "  (not armed)" }
-        );
-    }
-    if let Some(t) = &report.truth {
-        let lat: Vec<String> = t
-            .latencies_s
-            .iter()
-            .map(|l| l.map_or("missed".into(), |x| format!("{:.3} s", x)))
-            .collect();
-        println!(
-            "truth      {} collision(s), detection rate {:.0} %, latency {}, {} false positive(s) = {:.2}/min",
-            t.collisions.len(),
-            100.0 * t.detection_rate,
-            lat.join(", "),
-            t.false_positives,
-            t.false_positives_per_min
-        );
-    }
-}
-
 fn report_dir(out: &std::path::Path) -> ExitCode {
     match fcr::sweep::finish_dir(out) {
         Ok(s) => {
-            print_summary_line(&s);
+            fcr::print::print_summary_line(&s);
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -539,30 +464,6 @@ fn report_dir(out: &std::path::Path) -> ExitCode {
             ExitCode::from(EXIT_RUN)
         }
     }
-}
-
-fn print_summary_line(s: &fcr::sweep::Summary) {
-    let pct = |r: &fcr::sweep::stats_rate::Rate| {
-        format!(
-            "{:.1} % [{:.1}, {:.1}] of {}",
-            100.0 * r.rate,
-            100.0 * r.ci_low,
-            100.0 * r.ci_high,
-            r.n
-        )
-    };
-    println!("runs        {} ({} could not fly)", s.runs, s.errors);
-    println!("survival    {}", pct(&s.survival));
-    println!("goal        {}", pct(&s.goal_reached));
-    println!("detection   {} of collided", pct(&s.detection));
-    println!("recovery    {} of collided", pct(&s.recovery));
-    if let Some(l) = &s.latency_s {
-        println!(
-            "latency     mean {:.4} ± {:.4} s, median {:.4} s, p95 {:.4} s",
-            l.mean, l.ci95, l.median, l.p95
-        );
-    }
-    println!("false pos.  {:.3} per minute", s.false_positives_per_min);
 }
 
 /// The first Ctrl-C stops a sweep gracefully: no new run starts, the runs in flight finish and

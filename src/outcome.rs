@@ -92,13 +92,16 @@ pub struct Outcome {
 /// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first
 /// touch) the peak |linear acceleration| and |angular rate| per body axis from the IMU
 /// telemetry, and the largest |angle| per axis (roll, pitch, yaw change since the touch); and
-/// the largest |angle| per axis during the response (the 3 s after the crash window).
+/// the peak |angular rate| and largest |angle| per axis during the response (the 3 s after the
+/// crash window).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
 pub struct TableI {
     /// Peak |a| per body axis during the crash (m/s²).
     pub crash_linear_acc: [f64; 3],
     /// Peak |ω| per body axis during the crash (rad/s).
     pub crash_angular_rate: [f64; 3],
+    /// Peak |ω| per body axis during the response (rad/s).
+    pub response_angular_rate: [f64; 3],
     /// Largest |roll|, |pitch|, |yaw change| during the crash (rad).
     pub crash_max_angle: [f64; 3],
     /// Largest |roll|, |pitch|, |yaw change| during the response (rad).
@@ -165,6 +168,13 @@ impl TableITracker {
             }
         } else {
             max3(&mut self.f.response_max_angle, angles);
+            for r in telemetry {
+                let g = &r.gyro_body;
+                max3(
+                    &mut self.f.response_angular_rate,
+                    [g.x.abs(), g.y.abs(), g.z.abs()],
+                );
+            }
         }
     }
 
@@ -175,6 +185,7 @@ impl TableITracker {
             for v in [
                 &mut f.crash_linear_acc,
                 &mut f.crash_angular_rate,
+                &mut f.response_angular_rate,
                 &mut f.crash_max_angle,
                 &mut f.response_max_angle,
             ] {

@@ -582,6 +582,31 @@ fn obstacle(
 }
 
 /// Check a detector name: one of the detectors, or `none`.
+/// Override the scenario's detector (`detector`) and its data path (`data`: `telemetry` or
+/// `onboard`), as `--detector` and `--detector-data` do; errors name the flag.
+pub fn override_detector(
+    sc: &mut Scenario,
+    detector: Option<&str>,
+    data: Option<&str>,
+) -> Result<(), String> {
+    if let Some(name) = detector {
+        check_detector_name(name).map_err(|m| format!("--detector: {m}"))?;
+        sc.detector = name.to_string();
+    }
+    match data {
+        None => {}
+        Some("telemetry") => sc.detector_onboard = false,
+        Some("onboard") => sc.detector_onboard = true,
+        Some(other) => {
+            return Err(format!(
+                "--detector-data: expected telemetry or onboard, got `{other}`"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Check a detector name (`none` included).
 pub fn check_detector_name(name: &str) -> Result<(), String> {
     if name == "none" || fcr_controllers::detector::DETECTOR_NAMES.contains(&name) {
         Ok(())

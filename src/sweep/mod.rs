@@ -103,6 +103,7 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
     let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
     out.detector = sc.detector.clone();
+    out.detector_onboard = sc.detector_onboard;
     out.name = sc.name.clone();
     // The stack keeps the nominal model of the unvaried vehicle file: a varied mass or motor is
     // a model error it must cope with, as on a real vehicle.

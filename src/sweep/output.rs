@@ -9,7 +9,7 @@ use super::RunResult;
 use super::stats::{Summary, factors, summary};
 
 /// Outcome columns of `runs.csv`, after `index`, `seed` and the varied parameters.
-pub const OUTCOME_COLUMNS: [&str; 27] = [
+pub const OUTCOME_COLUMNS: [&str; 30] = [
     "error",
     "survived",
     "reached_goal",
@@ -31,6 +31,9 @@ pub const OUTCOME_COLUMNS: [&str; 27] = [
     "crash_rate_x",
     "crash_rate_y",
     "crash_rate_z",
+    "response_rate_x",
+    "response_rate_y",
+    "response_rate_z",
     "crash_angle_x",
     "crash_angle_y",
     "crash_angle_z",
@@ -89,6 +92,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
             for v in [
                 t1.crash_linear_acc,
                 t1.crash_angular_rate,
+                t1.response_angular_rate,
                 t1.crash_max_angle,
                 t1.response_max_angle,
             ] {

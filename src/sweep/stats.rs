@@ -197,7 +197,117 @@ pub fn welch_p(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// The paper's Table I from the runs with a collision: mean of each factor for survived and
-/// failed runs and the Welch p-value; as Markdown and CSV.
+/// failed runs and the Welch p-value, beside the paper's; as Markdown and CSV.
+/// The factors of the paper's Table I: runs.csv column, label, and the paper's mean with
+/// success, mean without success and p-value (16 real Crazyflie collisions).
+pub const TABLE_I: [(&str, &str, f64, f64, f64); 15] = [
+    (
+        "crash_acc_x",
+        "linear acc. during crash x (m/s²)",
+        21.0,
+        25.5,
+        0.338,
+    ),
+    (
+        "crash_acc_y",
+        "linear acc. during crash y (m/s²)",
+        34.0,
+        32.5,
+        0.446,
+    ),
+    (
+        "crash_acc_z",
+        "linear acc. during crash z (m/s²)",
+        11.0,
+        11.5,
+        0.456,
+    ),
+    (
+        "crash_rate_x",
+        "angular rate during crash x (rad/s)",
+        5.6,
+        6.0,
+        0.386,
+    ),
+    (
+        "crash_rate_y",
+        "angular rate during crash y (rad/s)",
+        6.2,
+        6.7,
+        0.419,
+    ),
+    (
+        "crash_rate_z",
+        "angular rate during crash z (rad/s)",
+        7.0,
+        15.6,
+        0.011,
+    ),
+    (
+        "response_rate_x",
+        "angular rate of response x (rad/s)",
+        8.4,
+        12.2,
+        0.126,
+    ),
+    (
+        "response_rate_y",
+        "angular rate of response y (rad/s)",
+        5.6,
+        8.2,
+        0.230,
+    ),
+    (
+        "response_rate_z",
+        "angular rate of response z (rad/s)",
+        1.2,
+        3.0,
+        0.149,
+    ),
+    (
+        "crash_angle_x",
+        "max angle during crash x (rad)",
+        0.66,
+        0.93,
+        0.161,
+    ),
+    (
+        "crash_angle_y",
+        "max angle during crash y (rad)",
+        0.46,
+        0.57,
+        0.263,
+    ),
+    (
+        "crash_angle_z",
+        "max angle during crash z (rad)",
+        0.84,
+        2.05,
+        0.019,
+    ),
+    (
+        "response_angle_x",
+        "max angle of response x (rad)",
+        0.37,
+        2.7,
+        0.003,
+    ),
+    (
+        "response_angle_y",
+        "max angle of response y (rad)",
+        0.41,
+        0.88,
+        0.032,
+    ),
+    (
+        "response_angle_z",
+        "max angle of response z (rad)",
+        0.0,
+        2.7,
+        0.001,
+    ),
+];
+
 pub fn factors(rows: &[Row]) -> (String, String) {
     let collided: Vec<&Row> = rows
         .iter()
@@ -207,26 +317,13 @@ pub fn factors(rows: &[Row]) -> (String, String) {
         .iter()
         .partition(|r| b(r, "survived") == Some(true));
     let mut md = format!(
-        "# Table I from the sweep\n\nRuns with a collision: {} survived, {} failed. Means of each factor; p: Welch t-test.\n\n| factor | survived | failed | p |\n|---|---|---|---|\n",
+        "# Table I from the sweep\n\nRuns with a collision: {} survived, {} failed. Means of each factor; p: Welch t-test. The paper's columns: its 16 real Crazyflie collisions.\n\n| factor | survived | failed | p | paper: survived | paper: failed | paper: p |\n|---|---|---|---|---|---|---|\n",
         ok.len(),
         bad.len()
     );
-    let mut csv = String::from("factor,survived_mean,failed_mean,p\n");
-    let labels = [
-        ("crash_acc_x", "crash linear acc x (m/s²)"),
-        ("crash_acc_y", "crash linear acc y (m/s²)"),
-        ("crash_acc_z", "crash linear acc z (m/s²)"),
-        ("crash_rate_x", "crash angular rate x (rad/s)"),
-        ("crash_rate_y", "crash angular rate y (rad/s)"),
-        ("crash_rate_z", "crash angular rate z (rad/s)"),
-        ("crash_angle_x", "max angle during crash x (rad)"),
-        ("crash_angle_y", "max angle during crash y (rad)"),
-        ("crash_angle_z", "max angle during crash z (rad)"),
-        ("response_angle_x", "max angle of response x (rad)"),
-        ("response_angle_y", "max angle of response y (rad)"),
-        ("response_angle_z", "max angle of response z (rad)"),
-    ];
-    for (col, label) in labels {
+    let mut csv =
+        String::from("factor,survived_mean,failed_mean,p,paper_survived,paper_failed,paper_p\n");
+    for (col, label, ps, pf, pp) in TABLE_I {
         let a: Vec<f64> = ok.iter().filter_map(|r| f(r, col)).collect();
         let c: Vec<f64> = bad.iter().filter_map(|r| f(r, col)).collect();
         let m = |v: &[f64]| {
@@ -238,12 +335,12 @@ pub fn factors(rows: &[Row]) -> (String, String) {
         };
         let p = welch_p(&a, &c);
         md.push_str(&format!(
-            "| {label} | {:.3} | {:.3} | {:.3} |\n",
+            "| {label} | {:.3} | {:.3} | {:.3} | {ps} | {pf} | {pp} |\n",
             m(&a),
             m(&c),
             p
         ));
-        csv.push_str(&format!("{col},{},{},{}\n", m(&a), m(&c), p));
+        csv.push_str(&format!("{col},{},{},{},{ps},{pf},{pp}\n", m(&a), m(&c), p));
     }
     (md, csv)
 }

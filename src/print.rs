@@ -1,0 +1,124 @@
+//! What `fcr` prints on a terminal: a run's outcome, a replay's detections, a sweep's summary.
+
+use crate::outcome::Outcome;
+
+pub fn print_summary(o: &Outcome) {
+    println!("scenario   {} ({}), seed {}", o.scenario, o.vehicle, o.seed);
+    let status = match &o.crash_reason {
+        None => "survived".to_string(),
+        Some(r) => format!(
+            "CRASHED at {:.3} s: {r}",
+            o.crash_time_s.unwrap_or(o.flight_time_s)
+        ),
+    };
+    println!("flight     {:.3} s simulated, {status}", o.flight_time_s);
+    match o.time_to_goal_s {
+        Some(t) => println!("goal       reached at {t:.3} s"),
+        None => println!("goal       not reached"),
+    }
+    let p = o.final_position_m;
+    println!(
+        "final      ({:.3}, {:.3}, {:.3}) m, max tilt {:.1} deg",
+        p[0], p[1], p[2], o.max_tilt_deg
+    );
+    if o.collisions.is_empty() {
+        println!("collisions none");
+    }
+    for c in &o.collisions {
+        let dur = c
+            .duration_s
+            .map_or("ongoing".to_string(), |d| format!("{:.0} ms", d * 1e3));
+        println!(
+            "collision  t={:.3} s with {} by {} at {:.3} m/s (normal {:.3} m/s), peak {:.2} N, {dur}",
+            c.t, c.obstacle, c.part, c.speed, c.normal_speed, c.peak_force_n
+        );
+    }
+    if o.ground_contacts > 0 {
+        println!("ground     {} contact(s)", o.ground_contacts);
+    }
+    for d in &o.detections {
+        let lat = d.latency_s.map_or("false positive".to_string(), |l| {
+            format!("{:.0} ms after the touch", l * 1e3)
+        });
+        let poc = d
+            .poc_error_m
+            .map_or(String::new(), |e| format!(", POC error {:.3} m", e));
+        println!(
+            "detection  t={:.3} s ({}, detector {}): {lat}{poc}",
+            d.t, d.test, o.detector
+        );
+    }
+    if let Some(rec) = o.recovered {
+        println!(
+            "recovery   {} (stable after {}, {:.3} m lost), {} repeat collision(s), final phase {}",
+            if rec { "recovered" } else { "not recovered" },
+            o.time_to_stable_s
+                .map_or("-".into(), |t| format!("{t:.3} s")),
+            o.altitude_lost_m.unwrap_or(0.0),
+            o.repeat_collisions,
+            o.final_phase
+        );
+    }
+}
+
+pub fn print_replay(log: &std::path::Path, report: &crate::replay::ReplayReport) {
+    println!(
+        "{}: {} samples, {:.2} min armed, detector {}",
+        log.display(),
+        report.samples,
+        report.armed_minutes,
+        report.detector
+    );
+    for d in &report.detections {
+        let poc = d.poc.map_or("-".into(), |p| {
+            format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2])
+        });
+        println!(
+            "detection  t={:.3} s {:<12} {:6.2} > {:5.2}  POC {poc}{}",
+            d.t,
+            d.test,
+            d.residual,
+            d.threshold,
+            if d.armed { "" } else { "  (not armed)" }
+        );
+    }
+    if let Some(t) = &report.truth {
+        let lat: Vec<String> = t
+            .latencies_s
+            .iter()
+            .map(|l| l.map_or("missed".into(), |x| format!("{:.3} s", x)))
+            .collect();
+        println!(
+            "truth      {} collision(s), detection rate {:.0} %, latency {}, {} false positive(s) = {:.2}/min",
+            t.collisions.len(),
+            100.0 * t.detection_rate,
+            lat.join(", "),
+            t.false_positives,
+            t.false_positives_per_min
+        );
+    }
+}
+
+pub fn print_summary_line(s: &crate::sweep::Summary) {
+    let pct = |r: &crate::sweep::stats_rate::Rate| {
+        format!(
+            "{:.1} % [{:.1}, {:.1}] of {}",
+            100.0 * r.rate,
+            100.0 * r.ci_low,
+            100.0 * r.ci_high,
+            r.n
+        )
+    };
+    println!("runs        {} ({} could not fly)", s.runs, s.errors);
+    println!("survival    {}", pct(&s.survival));
+    println!("goal        {}", pct(&s.goal_reached));
+    println!("detection   {} of collided", pct(&s.detection));
+    println!("recovery    {} of collided", pct(&s.recovery));
+    if let Some(l) = &s.latency_s {
+        println!(
+            "latency     mean {:.4} ± {:.4} s, median {:.4} s, p95 {:.4} s",
+            l.mean, l.ci95, l.median, l.p95
+        );
+    }
+    println!("false pos.  {:.3} per minute", s.false_positives_per_min);
+}
