@@ -15,6 +15,7 @@ pub mod flight_log;
 pub mod outcome;
 pub mod print;
 pub mod replay;
+pub mod reproduce;
 pub mod sweep;
 pub mod viz;
 

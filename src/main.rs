@@ -127,6 +127,30 @@ enum Command {
         #[arg(long, default_value = "results/calibration.md")]
         out: PathBuf,
     },
+    /// Regenerate everything under results/ (seeded) and the results block of the README.
+    Reproduce {
+        /// Output directory.
+        #[arg(long, default_value = "results")]
+        out: PathBuf,
+        /// Directory of the bundled scenarios.
+        #[arg(long, default_value = "scenarios")]
+        scenarios: PathBuf,
+        /// Directory of the real flight logs (skipped when absent).
+        #[arg(long, default_value = "../shared/flight-logs")]
+        logs: PathBuf,
+        /// A few runs per study: checks the pipeline in seconds; the numbers mean nothing.
+        #[arg(long)]
+        quick: bool,
+        /// Worker threads (default: one per core).
+        #[arg(long, default_value_t = 0)]
+        jobs: usize,
+        /// README whose results block is rewritten.
+        #[arg(long, default_value = "README.md")]
+        readme: PathBuf,
+        /// Leave the README alone.
+        #[arg(long)]
+        no_readme: bool,
+    },
     /// Time the full closed-loop step against the bare rapier step of the same world.
     Bench {
         /// Scenario file (default: scenarios/cf_pole_headon.toml).
@@ -393,6 +417,35 @@ fn main() -> ExitCode {
                 fcr::print::print_replay(&log, &report);
             }
             ExitCode::SUCCESS
+        }
+        Command::Reproduce {
+            out,
+            scenarios,
+            logs,
+            quick,
+            jobs,
+            readme,
+            no_readme,
+        } => {
+            stop_sweep_on_ctrl_c();
+            let opts = fcr::reproduce::Options {
+                out,
+                scenarios,
+                logs,
+                quick,
+                jobs,
+                readme: (!no_readme).then_some(readme),
+            };
+            match fcr::reproduce::reproduce(&opts) {
+                Ok(page) => {
+                    eprintln!("wrote {}", page.display());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::from(EXIT_RUN)
+                }
+            }
         }
         Command::Calibrate {
             logs,

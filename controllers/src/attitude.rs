@@ -5,8 +5,13 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::config::{AttitudeGains, RateGains};
 use crate::pid::Pid;
 
-/// Attitude loop: the attitude error as a rotation vector in the body frame, times a gain per
-/// axis, is the body-rate target.
+/// Attitude loop, tilt first: the roll/pitch rate target turns the body's thrust axis onto the
+/// desired one by the shortest arc, and the yaw rate target turns the heading about it; each
+/// error times its gain is the body-rate target. Splitting them keeps a large yaw error (a
+/// collision's spin) out of the roll and pitch rates: a single rotation-vector error of a
+/// combined tilt and half-turn yaw points mostly along z and tilts the vehicle along a detour.
+/// The Crazyflie firmware's attitude PID separates them the same way (roll and pitch apart from
+/// yaw), as does PX4's reduced-attitude controller. For small errors both are the same.
 #[derive(Debug, Clone)]
 pub struct AttitudeController {
     /// Gains in use (replaceable at run time, for gain scheduling).
@@ -16,14 +21,21 @@ pub struct AttitudeController {
 impl AttitudeController {
     /// Body-rate target (rad/s) that turns `q_est` towards `q_des`.
     pub fn update(&self, q_des: &UnitQuaternion<f64>, q_est: &UnitQuaternion<f64>) -> Vector3<f64> {
-        let q_err = q_est.inverse() * q_des;
-        // Shortest rotation: the scaled axis of q_err is already in (-pi, pi].
-        let e = q_err.scaled_axis();
+        let z = Vector3::z();
+        let (e_z, e_zd) = (q_est * z, q_des * z);
+        let q_tilt = UnitQuaternion::rotation_between(&e_z, &e_zd).unwrap_or_else(|| {
+            // Upside down: any horizontal axis; the body x axis.
+            UnitQuaternion::from_axis_angle(&(q_est * Vector3::x_axis()), std::f64::consts::PI)
+        });
+        // The reduced attitude: tilted onto the desired thrust axis, heading kept.
+        let q_red = q_tilt * q_est;
+        let tilt = (q_est.inverse() * q_red).scaled_axis();
+        let yaw = (q_red.inverse() * q_des).scaled_axis().z;
         let g = &self.gains;
         Vector3::new(
-            (g.kp_rp * e.x).clamp(-g.max_rate_rp, g.max_rate_rp),
-            (g.kp_rp * e.y).clamp(-g.max_rate_rp, g.max_rate_rp),
-            (g.kp_yaw * e.z).clamp(-g.max_rate_yaw, g.max_rate_yaw),
+            (g.kp_rp * tilt.x).clamp(-g.max_rate_rp, g.max_rate_rp),
+            (g.kp_rp * tilt.y).clamp(-g.max_rate_rp, g.max_rate_rp),
+            (g.kp_yaw * yaw).clamp(-g.max_rate_yaw, g.max_rate_yaw),
         )
     }
 }
@@ -100,6 +112,36 @@ mod tests {
         let yaw = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
         let rate = c.update(&(yaw * q_des), &yaw);
         assert!((rate.x - 0.5).abs() < 1e-9 && rate.y.abs() < 1e-9);
+        // A pure yaw error asks for yaw rate only.
+        let rate = c.update(&yaw, &UnitQuaternion::identity());
+        assert!(rate.xy().norm() < 1e-9 && (rate.z - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_large_yaw_error_leaves_the_tilt_correction_alone() {
+        let c = AttitudeController {
+            gains: AttitudeGains {
+                kp_rp: 5.0,
+                kp_yaw: 2.0,
+                max_rate_rp: 100.0,
+                max_rate_yaw: 100.0,
+            },
+        };
+        // Level target; the vehicle rolled 0.3 rad and spun 170 deg.
+        let q_est = UnitQuaternion::from_euler_angles(0.3, 0.0, 170f64.to_radians());
+        let rate = c.update(&UnitQuaternion::identity(), &q_est);
+        // Exactly the roll back of a vehicle that did not spin, and the yaw back.
+        assert!(
+            (rate.x + 1.5).abs() < 1e-9 && rate.y.abs() < 1e-9,
+            "{rate:?}"
+        );
+        assert!(
+            (rate.z + 2.0 * 170f64.to_radians()).abs() < 0.05,
+            "{rate:?}"
+        );
+        // The tilt axis of the rotation-vector error would be far off.
+        let e = (q_est.inverse()).scaled_axis();
+        assert!((e.x / e.norm()).abs() < 0.2);
     }
 
     #[test]

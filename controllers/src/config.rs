@@ -129,6 +129,12 @@ pub struct AttitudeSchedule {
     pub kp_rp: Vec<f64>,
     /// Roll/pitch rate limit at each breakpoint (rad/s).
     pub max_rate_rp: Vec<f64>,
+    /// Fraction of the yaw torque demand passed to the mixer at each breakpoint, in [0, 1]
+    /// (default 1 everywhere). Below 1 at large tilt, the rotors are not spent on stopping a
+    /// collision's yaw spin while roll and pitch still need them (the paper's Table I: failed
+    /// recoveries spun faster in yaw; it proposes ignoring yaw during the initial recovery).
+    #[serde(default)]
+    pub yaw_authority: Option<Vec<f64>>,
 }
 
 impl AttitudeSchedule {
@@ -160,27 +166,47 @@ impl AttitudeSchedule {
         {
             return Err(("kp_rp", "expected finite gains and rate limits > 0".into()));
         }
+        if let Some(y) = &self.yaw_authority {
+            if y.len() != n {
+                return Err((
+                    "yaw_authority",
+                    format!("expected {n} values, one per tilt_deg breakpoint"),
+                ));
+            }
+            if y.iter().any(|v| !(0.0..=1.0).contains(v)) {
+                return Err(("yaw_authority", "expected fractions in [0, 1]".into()));
+            }
+        }
         Ok(())
+    }
+
+    /// The yaw authority at `tilt_rad` (1 without a `yaw_authority` row).
+    pub fn yaw_at(&self, tilt_rad: f64) -> f64 {
+        self.yaw_authority.as_ref().map_or(1.0, |y| {
+            interpolate(&self.tilt_deg, y, tilt_rad.to_degrees())
+        })
     }
 
     /// (kp_rp, max_rate_rp) at `tilt_rad`.
     pub fn at(&self, tilt_rad: f64) -> (f64, f64) {
         let t = tilt_rad.to_degrees();
-        let x = &self.tilt_deg;
-        let lerp = |v: &[f64]| -> f64 {
-            if t <= x[0] {
-                return v[0];
-            }
-            for i in 1..x.len() {
-                if t <= x[i] {
-                    let s = (t - x[i - 1]) / (x[i] - x[i - 1]);
-                    return v[i - 1] + s * (v[i] - v[i - 1]);
-                }
-            }
-            v[v.len() - 1]
-        };
+        let lerp = |v: &[f64]| interpolate(&self.tilt_deg, v, t);
         (lerp(&self.kp_rp), lerp(&self.max_rate_rp))
     }
+}
+
+/// Piecewise linear through (x[i], v[i]), held beyond the ends.
+fn interpolate(x: &[f64], v: &[f64], t: f64) -> f64 {
+    if t <= x[0] {
+        return v[0];
+    }
+    for i in 1..x.len() {
+        if t <= x[i] {
+            let s = (t - x[i - 1]) / (x[i] - x[i - 1]);
+            return v[i - 1] + s * (v[i] - v[i - 1]);
+        }
+    }
+    v[v.len() - 1]
 }
 
 #[cfg(test)]
@@ -193,9 +219,25 @@ mod tests {
             tilt_deg: vec![10.0, 30.0, 60.0],
             kp_rp: vec![3.5, 6.0, 8.0],
             max_rate_rp: vec![8.0, 12.0, 16.0],
+            yaw_authority: None,
         };
         s.validate().unwrap();
         assert_eq!(s.at(0.0), (3.5, 8.0));
+        assert_eq!(s.yaw_at(1.0), 1.0);
+        let y = AttitudeSchedule {
+            yaw_authority: Some(vec![1.0, 0.5, 0.0]),
+            ..s.clone()
+        };
+        y.validate().unwrap();
+        assert!((y.yaw_at(45f64.to_radians()) - 0.25).abs() < 1e-9);
+        assert_eq!(y.yaw_at(0.0), 1.0);
+        for bad in [vec![1.0, 0.5], vec![1.0, 1.5, 0.0]] {
+            let b = AttitudeSchedule {
+                yaw_authority: Some(bad),
+                ..s.clone()
+            };
+            assert_eq!(b.validate().unwrap_err().0, "yaw_authority");
+        }
         let (k, r) = s.at(20f64.to_radians());
         assert!((k - 4.75).abs() < 1e-9 && (r - 10.0).abs() < 1e-9);
         assert_eq!(s.at(90f64.to_radians()), (8.0, 16.0));

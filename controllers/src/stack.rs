@@ -249,6 +249,7 @@ pub struct OnboardStack {
     mixer: Mixer,
     target: Option<AttitudeTarget>,
     rate_target: Vector3<f64>,
+    yaw_authority: f64,
     last_rate_t: Option<f64>,
     telemetry: OnboardTelemetry,
 }
@@ -268,6 +269,7 @@ impl OnboardStack {
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
+            yaw_authority: 1.0,
             last_rate_t: None,
             telemetry: OnboardTelemetry::default(),
         })
@@ -296,6 +298,7 @@ impl OnboardStack {
                 let (kp, max_rate) = s.at(tilt);
                 self.attitude.gains.kp_rp = kp;
                 self.attitude.gains.max_rate_rp = max_rate;
+                self.yaw_authority = s.yaw_at(tilt);
             }
             self.rate_target = self.attitude.update(&t.q_world_body, &q);
         }
@@ -310,7 +313,8 @@ impl OnboardStack {
             return self.telemetry.rotors;
         };
         let omega = self.estimator.body_rate();
-        let torque = self.rate.update(&self.rate_target, &omega, dt);
+        let mut torque = self.rate.update(&self.rate_target, &omega, dt);
+        torque.z *= self.yaw_authority;
         let thrust = target.thrust_acc * self.airframe.mass;
         let rotors = self.mixer.mix(thrust, &torque);
         self.telemetry = OnboardTelemetry {

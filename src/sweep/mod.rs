@@ -6,9 +6,9 @@
 //! Rows are appended to `runs.csv` and flushed as runs finish; a killed sweep resumes from its
 //! directory without losing or repeating runs.
 
-mod output;
+pub mod output;
 mod plots;
-mod stats;
+pub mod stats;
 
 pub use output::{RunsFile, merge, read_runs, write_reports};
 pub use stats::{Summary, summary};

@@ -1,0 +1,361 @@
+//! `fcr reproduce`: regenerate everything under `results/` (seeded, so every number but the
+//! timings comes out the same on any machine): the detection study beside the paper's figures,
+//! false positives over hours of collision-free aggressive flight, Table I from a 1000-run
+//! sweep beside the paper's, the Tello at the wall (Fig. 9 and 10), survival against impact
+//! speed with and without recovery, the real flights through the detector, the calibration
+//! report and the performance figures; and the results page with the goals.
+
+mod figures;
+mod page;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::config::{Scenario, load_scenario, load_vehicle, override_detector};
+use crate::sweep::output::Row;
+use crate::sweep::{STOP, Summary, SweepOptions, read_runs, sweep, write_reports};
+
+pub use figures::{Trace, by_speed, trace};
+
+/// What `fcr reproduce` does.
+#[derive(Debug, Clone)]
+pub struct Options {
+    /// Output directory (`results`).
+    pub out: PathBuf,
+    /// Directory of the bundled scenarios.
+    pub scenarios: PathBuf,
+    /// Directory of the real flight logs (skipped when absent).
+    pub logs: PathBuf,
+    /// Few runs per study: checks the pipeline, not the numbers.
+    pub quick: bool,
+    /// Worker threads (0: one per core).
+    pub jobs: usize,
+    /// README whose results block is replaced (none: leave it).
+    pub readme: Option<PathBuf>,
+}
+
+/// One sweep of the reproduction.
+pub struct Study {
+    /// Its summary.
+    pub summary: Summary,
+    /// Its rows, sorted by index.
+    pub rows: Vec<Row>,
+    /// Wall time (s).
+    pub seconds: f64,
+    /// Runs flown.
+    pub runs: usize,
+}
+
+impl Study {
+    /// Minutes flown.
+    pub fn minutes(&self) -> f64 {
+        self.sum("flight_time_s") / 60.0
+    }
+
+    /// Sum of a numeric column.
+    pub fn sum(&self, col: &str) -> f64 {
+        self.rows
+            .iter()
+            .filter_map(|r| r.get(col)?.parse::<f64>().ok())
+            .sum()
+    }
+}
+
+fn load(o: &Options, file: &str) -> Result<Scenario, String> {
+    load_scenario(&o.scenarios.join(file)).map_err(|e| e.to_string())
+}
+
+/// Sweep `file` with the detector overrides into `out/dir` (fresh), `quick_runs` runs in quick
+/// mode, else the scenario's own count.
+fn study(
+    o: &Options,
+    file: &str,
+    dir: &str,
+    detector: Option<&str>,
+    data: Option<&str>,
+    quick_runs: u64,
+) -> Result<Study, String> {
+    let mut sc = load(o, file)?;
+    override_detector(&mut sc, detector, data)?;
+    run_study(o, sc, file, dir, quick_runs)
+}
+
+/// The bundled Crazyflie pole sweep with a yaw authority row in the attitude schedule: the
+/// paper's proposal to ignore yaw during the initial recovery.
+fn yaw_authority_study(o: &Options, dir: &str, authority: [f64; 3]) -> Result<Study, String> {
+    let file = "sweep_cf_pole.toml";
+    let mut sc = load(o, file)?;
+    override_detector(&mut sc, Some("consistency"), Some("onboard"))?;
+    let mut t: toml::Table = toml::from_str(&sc.vehicle.text).map_err(|e| e.to_string())?;
+    let sched = t
+        .get_mut("controller")
+        .and_then(|c| c.get_mut("attitude_schedule"))
+        .and_then(|s| s.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.attitude_schedule]")?;
+    sched.insert(
+        "yaw_authority".into(),
+        toml::Value::Array(authority.iter().map(|&v| toml::Value::Float(v)).collect()),
+    );
+    let text = toml::to_string(&t).map_err(|e| e.to_string())?;
+    sc.vehicle = crate::config::parse_vehicle(&sc.vehicle.path, text).map_err(|e| e.to_string())?;
+    run_study(o, sc, file, dir, 40)
+}
+
+fn run_study(
+    o: &Options,
+    sc: Scenario,
+    file: &str,
+    dir: &str,
+    quick_runs: u64,
+) -> Result<Study, String> {
+    let out = o.out.join(dir);
+    if out.exists() {
+        std::fs::remove_dir_all(&out)
+            .map_err(|e| format!("cannot clear {}: {e}", out.display()))?;
+    }
+    let runs = if o.quick {
+        quick_runs
+    } else {
+        sc.monte_carlo.as_ref().map_or(1, |m| m.runs)
+    };
+    eprintln!("{dir}: {runs} runs of {file}");
+    let t0 = Instant::now();
+    let done = sweep(
+        &sc,
+        &SweepOptions {
+            runs: Some(runs),
+            jobs: o.jobs,
+            out: out.clone(),
+            resume: false,
+            shard: (1, 1),
+            rerun: None,
+        },
+    )?;
+    let seconds = t0.elapsed().as_secs_f64();
+    if STOP.load(std::sync::atomic::Ordering::Relaxed) || (done as u64) < runs {
+        return Err(format!(
+            "interrupted during {dir} ({done} of {runs} runs); the finished runs are in {}",
+            out.display()
+        ));
+    }
+    let (names, mut rows) = read_runs(&out.join("runs.csv"))?;
+    let summary = write_reports(&out, &names, &rows)?;
+    rows.sort_by_key(|r| r.get("index").and_then(|i| i.parse::<u64>().ok()));
+    Ok(Study {
+        summary,
+        rows,
+        seconds,
+        runs: runs as usize,
+    })
+}
+
+/// The four detector configurations: (directory, label, detector, data path).
+pub const CONFIGS: [(&str, &str, &str, &str); 4] = [
+    (
+        "paper_100hz",
+        "paper, 100 Hz telemetry",
+        "paper",
+        "telemetry",
+    ),
+    ("paper_1khz", "paper, 1 kHz on board", "paper", "onboard"),
+    (
+        "consistency_100hz",
+        "consistency, 100 Hz telemetry",
+        "consistency",
+        "telemetry",
+    ),
+    (
+        "consistency_1khz",
+        "consistency, 1 kHz on board",
+        "consistency",
+        "onboard",
+    ),
+];
+
+/// The yaw authority at the schedule's tilt breakpoints (10°, 30°, 60°) for the study of the
+/// paper's proposal.
+pub const YAW_AUTHORITY: [f64; 3] = [1.0, 0.3, 0.0];
+
+/// Everything the results page reports.
+pub struct Results {
+    /// Detection studies, per configuration.
+    pub detection: Vec<Study>,
+    /// False-positive studies, per configuration.
+    pub false_positives: Vec<Study>,
+    /// The 1000-run sweep with recovery (Table I, survival against speed).
+    pub recovery: Study,
+    /// The same sweep without recovery.
+    pub none: Study,
+    /// The same sweep with the yaw authority of [`YAW_AUTHORITY`] in the attitude schedule.
+    pub yaw: Study,
+    /// Tello flights at the wall: (scenario name, scenario, seed-1 outcome, trace, goal
+    /// reached over seeds 1-5).
+    pub tello: Vec<(String, Scenario, crate::Outcome, Trace, usize)>,
+    /// Real flights: (file, detector, report).
+    pub real: Vec<(String, String, crate::replay::ReplayReport)>,
+    /// Performance.
+    pub bench: crate::bench::BenchReport,
+    /// Sweep throughput: (runs, jobs, seconds) with one job and with all.
+    pub throughput: Vec<(usize, usize, f64)>,
+    /// Whether this was a quick run.
+    pub quick: bool,
+}
+
+/// Regenerate the results; returns the path of the results page.
+pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(&o.out)
+        .map_err(|e| format!("cannot create {}: {e}", o.out.display()))?;
+    let mut detection = Vec::new();
+    let mut false_positives = Vec::new();
+    for (dir, _, det, data) in CONFIGS {
+        detection.push(study(
+            o,
+            "study_detection.toml",
+            &format!("detection/{dir}"),
+            Some(det),
+            Some(data),
+            24,
+        )?);
+        false_positives.push(study(
+            o,
+            "study_false_positives.toml",
+            &format!("false_positives/{dir}"),
+            Some(det),
+            Some(data),
+            6,
+        )?);
+    }
+    let recovery = study(
+        o,
+        "sweep_cf_pole.toml",
+        "pole_recovery",
+        Some("consistency"),
+        Some("onboard"),
+        40,
+    )?;
+    let none = study(o, "sweep_cf_pole.toml", "pole_none", Some("none"), None, 40)?;
+    let yaw = yaw_authority_study(o, "pole_yaw_authority", YAW_AUTHORITY)?;
+
+    eprintln!("tello: the three wall orientations");
+    let mut tello = Vec::new();
+    for name in ["tello_wall_0", "tello_wall_30", "tello_wall_m30"] {
+        let sc = load(o, &format!("{name}.toml"))?;
+        let (out, tr) = trace(&sc, 1);
+        let reached = (1..=5)
+            .filter(|&s| crate::run(&sc, s, &mut crate::NoObserver).reached_goal)
+            .count();
+        tello.push((name.to_string(), sc, out, tr, reached));
+    }
+    let flights: Vec<_> = tello
+        .iter()
+        .map(|(n, sc, out, tr, _)| {
+            let title = format!("{} (wall yaw {})", n, wall_yaw_label(n));
+            (title, sc.clone(), out.clone(), tr.clone())
+        })
+        .collect();
+    figures::fig9(&o.out.join("tello_fig9.svg"), &flights)?;
+    figures::fig10(
+        &o.out.join("tello_fig10.svg"),
+        "tello_wall_0",
+        &tello[0].2,
+        &tello[0].3,
+    )?;
+    figures::speed_plot(
+        &o.out.join("survival_vs_impact_speed.svg"),
+        &by_speed(&recovery.rows, 0.25),
+        &by_speed(&none.rows, 0.25),
+    )?;
+
+    let real = real_flights(o)?;
+
+    eprintln!("calibration");
+    let sim = crate::calibration_report::simulate(&o.scenarios).map_err(|e| e.to_string())?;
+    let real_facts = crate::calibration_report::real(&o.logs).map_err(|e| e.to_string())?;
+    let cal = crate::calibration_report::markdown(&sim, &real_facts, &o.logs);
+    write(&o.out.join("calibration.md"), &cal)?;
+
+    eprintln!("performance");
+    let bench_sc = load(o, "cf_pole_headon.toml")?;
+    let bench = crate::bench::bench(&bench_sc, if o.quick { 5_000 } else { 200_000 });
+    let throughput = throughput(o)?;
+
+    let results = Results {
+        detection,
+        false_positives,
+        recovery,
+        none,
+        yaw,
+        tello,
+        real,
+        bench,
+        throughput,
+        quick: o.quick,
+    };
+    let text = page::page(&results);
+    let path = o.out.join("README.md");
+    write(&path, &text)?;
+    if let Some(readme) = &o.readme {
+        page::update_readme(readme, &page::readme_block(&results))?;
+    }
+    Ok(path)
+}
+
+fn wall_yaw_label(name: &str) -> &'static str {
+    match name {
+        "tello_wall_30" => "30°",
+        "tello_wall_m30" => "-30°",
+        _ => "0°",
+    }
+}
+
+fn write(path: &Path, text: &str) -> Result<(), String> {
+    std::fs::write(path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// The real flights through both detectors, with their labelled impacts.
+fn real_flights(o: &Options) -> Result<Vec<(String, String, crate::replay::ReplayReport)>, String> {
+    let mut out = Vec::new();
+    let vehicle = load_vehicle(&o.scenarios.join("../vehicles/crazyflie2.toml"))
+        .map_err(|e| e.to_string())?;
+    for (file, t_impact, _) in crate::calibration_report::REAL_FLIGHTS {
+        let path = o.logs.join(file);
+        if !path.is_file() {
+            continue;
+        }
+        let rows = crate::flight_log::read(&path).map_err(|e| e.to_string())?;
+        for det in ["paper", "consistency"] {
+            if let Some(r) = crate::replay::replay(&rows, &vehicle, det, Some(&[t_impact])) {
+                out.push((file.to_string(), det.to_string(), r));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Sweep throughput: the same runs with one job and with every core.
+fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64)>, String> {
+    let sc = load(o, "sweep_cf_pole.toml")?;
+    let runs = if o.quick { 8 } else { 200 };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let mut out = Vec::new();
+    for jobs in [1, if o.jobs == 0 { cores } else { o.jobs }] {
+        let dir =
+            std::env::temp_dir().join(format!("fcr-throughput-{}-{jobs}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let t0 = Instant::now();
+        sweep(
+            &sc,
+            &SweepOptions {
+                runs: Some(runs),
+                jobs,
+                out: dir.clone(),
+                resume: false,
+                shard: (1, 1),
+                rerun: None,
+            },
+        )?;
+        out.push((runs as usize, jobs, t0.elapsed().as_secs_f64()));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    Ok(out)
+}
