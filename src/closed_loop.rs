@@ -99,6 +99,13 @@ pub trait Observer {
     fn on_end(&mut self, _outcome: &Outcome) {}
 }
 
+/// Set (by the first Ctrl-C of `fcr run`) to end the run at the next step: the outcome, the
+/// flight log and the Rerun recording cover the flight up to then.
+pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Spacing of the points at which a step's path is tested against the obstacles (m).
+const TUNNEL_STEP_M: f64 = 0.002;
+
 /// An observer that does nothing.
 pub struct NoObserver;
 impl Observer for NoObserver {}
@@ -153,7 +160,8 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let hz = sc.physics_hz;
     let v = &sc.vehicle;
     let p = &v.params;
-    let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
+    let (roll0, pitch0) = sc.start.roll_pitch;
+    let q0 = UnitQuaternion::from_euler_angles(roll0, pitch0, sc.start.yaw);
     let mut world = World::new(
         p,
         sc.ground,
@@ -257,7 +265,12 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let mut imu_batch: Vec<ImuReading> = Vec::with_capacity(4);
     let steps = sc.steps();
     let mut k = 0;
+    let mut interrupted = None;
     while k < steps {
+        if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
+            interrupted = Some(world.state().t);
+            break;
+        }
         let t = k as f64 * dt;
         // 1. Sensor samples that are due.
         imu_batch.clear();
@@ -396,6 +409,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
             let n: Vector3<f64> = Vector3::from_fn(|_, _| StandardNormal.sample(&mut gust_rng));
             gust = gust * gust_a + n * (gust_std * (1.0 - gust_a * gust_a).sqrt());
         }
+        let before = world.state().pos_world;
         world.step(&thrusts, &(sc.wind + gust));
         k += 1;
         // 6. Prop strikes.
@@ -412,6 +426,16 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         mocap.sense(k, &state);
         // 8. Ground truth and observers.
         monitor.update(&state, world.contacts(), on_ground);
+        if monitor.crash.is_none() {
+            // Tunnelling: the center of mass went through an obstacle (the contact model
+            // should never let it; when it does, the run is not physical any more).
+            if let Some(o) = (1..world.obstacle_count())
+                .map(|i| world.obstacle(i))
+                .find(|o| o.crossed_by(&before, &state.pos_world, TUNNEL_STEP_M))
+            {
+                monitor.crash = Some((format!("diverged: tunnelled into `{}`", o.name), state.t));
+            }
+        }
         recovery.update(&state, world.contacts());
         table_i.update(&state, world.contacts(), &ground_batch);
         let (onboard_tel, vel_target) = match &on_vehicle {
@@ -461,6 +485,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
         flight_time_s: r6(state.t),
         crash_reason: monitor.crash.as_ref().map(|c| c.0.clone()),
         crash_time_s: monitor.crash.as_ref().map(|c| r6(c.1)),
+        interrupted_at_s: interrupted.map(r6),
         collisions,
         ground_contacts,
         final_position_m: [

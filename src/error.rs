@@ -87,21 +87,34 @@ enum Seg<'a> {
     Index(usize),
 }
 
+/// The segments of a dotted path with `[i]` indices. A malformed path (`a[`, `a[x]`, `a[[1]]`,
+/// an empty key) gives a key no table holds, so every lookup of it fails.
 fn segments(path: &str) -> Vec<Seg<'_>> {
+    const NOWHERE: Seg<'static> = Seg::Key("\u{0}malformed path");
     let mut out = Vec::new();
     for part in path.split('.') {
         let (key, mut rest) = match part.find('[') {
             Some(i) => (&part[..i], &part[i..]),
             None => (part, ""),
         };
+        if key.is_empty() && out.is_empty() && rest.is_empty() {
+            return vec![NOWHERE];
+        }
         if !key.is_empty() {
             out.push(Seg::Key(key));
         }
-        while let Some(end) = rest.find(']') {
-            if let Ok(i) = rest[1..end].parse() {
-                out.push(Seg::Index(i));
+        while !rest.is_empty() {
+            let index = rest
+                .strip_prefix('[')
+                .and_then(|r| r.split_once(']'))
+                .and_then(|(i, after)| Some((i.parse::<usize>().ok()?, after)));
+            match index {
+                Some((i, after)) => {
+                    out.push(Seg::Index(i));
+                    rest = after;
+                }
+                None => return vec![NOWHERE],
             }
-            rest = &rest[end + 1..];
         }
     }
     out

@@ -244,6 +244,7 @@ fn main() -> ExitCode {
             if let Some(w) = log.as_mut() {
                 observers.push(w);
             }
+            end_run_on_ctrl_c();
             let outcome = run(&sc, seed, &mut Observers(observers));
             if let Some(r) = recorder
                 && let Err(e) = r.finish()
@@ -265,7 +266,12 @@ fn main() -> ExitCode {
             } else {
                 fcr::print::print_summary(&outcome);
             }
-            if failed {
+            if let Some(t) = outcome.interrupted_at_s {
+                eprintln!(
+                    "interrupted at t = {t} s: the outcome, flight log and recording cover the flight up to then"
+                );
+                ExitCode::from(130)
+            } else if failed {
                 ExitCode::from(EXIT_RUN)
             } else {
                 ExitCode::SUCCESS
@@ -522,6 +528,20 @@ fn report_dir(out: &std::path::Path) -> ExitCode {
 /// The first Ctrl-C stops a sweep gracefully: no new run starts, the runs in flight finish and
 /// are written, the reports are written. A second Ctrl-C ends the process at once (every
 /// finished row is already on disk).
+/// First Ctrl-C: end the run at the next step and write everything; second: quit at once.
+fn end_run_on_ctrl_c() {
+    extern "C" fn on_sigint(_: libc::c_int) {
+        if fcr::closed_loop::INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            // SAFETY: _exit is async-signal-safe.
+            unsafe { libc::_exit(130) };
+        }
+    }
+    // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
+    }
+}
+
 fn stop_sweep_on_ctrl_c() {
     extern "C" fn on_sigint(_: libc::c_int) {
         if fcr::sweep::STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {

@@ -55,6 +55,9 @@ pub struct Outcome {
     pub crash_reason: Option<String>,
     /// When it crashed (s), or null.
     pub crash_time_s: Option<f64>,
+    /// When the user interrupted the run (Ctrl-C), or null: the outcome covers the flight up
+    /// to then.
+    pub interrupted_at_s: Option<f64>,
     /// Collisions with obstacles, in order.
     pub collisions: Vec<Collision>,
     /// Number of distinct ground contacts.

@@ -11,7 +11,13 @@ pub fn print_summary(o: &Outcome) {
             o.crash_time_s.unwrap_or(o.flight_time_s)
         ),
     };
-    println!("flight     {:.3} s simulated, {status}", o.flight_time_s);
+    let cut = o
+        .interrupted_at_s
+        .map_or(String::new(), |t| format!(" (interrupted at {t:.3} s)"));
+    println!(
+        "flight     {:.3} s simulated{cut}, {status}",
+        o.flight_time_s
+    );
     match o.time_to_goal_s {
         Some(t) => println!("goal       reached at {t:.3} s"),
         None => println!("goal       not reached"),

@@ -4,51 +4,14 @@
 //!
 //! Without the CLI on PATH these tests say so and skip; under CI (`CI=true`) they fail instead.
 
+mod common;
+
 use std::collections::BTreeSet;
-use std::net::{TcpListener, TcpStream};
-use std::os::unix::process::CommandExt;
 use std::path::Path;
-use std::process::{Child, Command, Output, Stdio};
+use std::process::Command;
 use std::time::{Duration, Instant};
 
-fn fcr(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_fcr"))
-        .args(args)
-        .output()
-        .expect("fcr runs")
-}
-
-fn rerun_cli() -> Option<String> {
-    let bin = std::env::var("RERUN_BIN").unwrap_or_else(|_| "rerun".into());
-    match Command::new(&bin).arg("--version").output() {
-        Ok(o) if o.status.success() => Some(bin),
-        _ => {
-            let msg = "the `rerun` CLI is not on PATH: install it with \
-                       `python3 -m pip install --no-deps rerun-sdk==0.36.3` (or set RERUN_BIN)";
-            if std::env::var("CI").is_ok_and(|v| v == "true") {
-                panic!("{msg}");
-            }
-            eprintln!("SKIPPED: {msg}");
-            None
-        }
-    }
-}
-
-fn verify(cli: &str, file: &Path, footers: bool) {
-    let mut cmd = Command::new(cli);
-    cmd.args(["rrd", "verify"]);
-    if !footers {
-        cmd.args(["--check-footers", "false"]);
-    }
-    let o = cmd.arg(file).output().unwrap();
-    assert!(
-        o.status.success(),
-        "rerun rrd verify {} failed:\n{}{}",
-        file.display(),
-        String::from_utf8_lossy(&o.stdout),
-        String::from_utf8_lossy(&o.stderr)
-    );
-}
+use common::{fcr, free_port, rerun_cli, start_server, verify};
 
 /// Entity paths of the recording (not the blueprint) in a file, from `rerun rrd stats`.
 fn entities(cli: &str, file: &Path) -> BTreeSet<String> {
@@ -147,28 +110,6 @@ fn a_ten_second_run_stays_under_ten_megabytes() {
     assert!(size < 10_000_000, "10 s recording is {size} bytes");
 }
 
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
-
-struct Server(Child);
-impl Drop for Server {
-    fn drop(&mut self) {
-        if self.0.try_wait().ok().flatten().is_none() {
-            let group = format!("-{}", self.0.id());
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &group])
-                .stderr(Stdio::null())
-                .status();
-        }
-        let _ = self.0.wait();
-    }
-}
-
 #[test]
 fn streaming_to_a_real_grpc_server_gives_the_same_entities() {
     let Some(cli) = rerun_cli() else { return };
@@ -177,30 +118,7 @@ fn streaming_to_a_real_grpc_server_gives_the_same_entities() {
     let port = free_port();
     // In its own process group: `rerun` from pip is a wrapper around the real binary, and the
     // interrupt must reach both.
-    let server = Command::new(&cli)
-        .args([
-            "--serve-grpc",
-            "--bind",
-            "127.0.0.1",
-            "--port",
-            &port.to_string(),
-            "--save",
-        ])
-        .arg(&live)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .process_group(0)
-        .spawn()
-        .expect("rerun --serve-grpc starts");
-    let mut server = Server(server);
-    let t0 = Instant::now();
-    while TcpStream::connect(("127.0.0.1", port)).is_err() {
-        assert!(
-            t0.elapsed() < Duration::from_secs(30),
-            "rerun server did not listen on {port}"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    }
+    let mut server = start_server(&cli, port, Some(&live));
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
     let o = fcr(&["run", "scenarios/cf_pole_headon.toml", "--rerun", &url]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -36,6 +36,9 @@ impl Mixer {
 
     /// Rotor thrusts (N) for a collective thrust (N) and body torque (N m).
     pub fn mix(&self, thrust: f64, torque: &Vector3<f64>) -> RotorCommand {
+        // A non-finite demand (a diverging loop) asks for nothing on that axis.
+        let clean = |x: f64| if x.is_finite() { x } else { 0.0 };
+        let (thrust, torque) = (clean(thrust), torque.map(clean));
         let part = |w: Vector4<f64>| self.inv * w;
         let t_rp = part(Vector4::new(0.0, torque.x, torque.y, 0.0));
         let t_yaw = part(Vector4::new(0.0, 0.0, 0.0, torque.z));
@@ -44,7 +47,12 @@ impl Mixer {
         // 1. Roll and pitch, scaled down only if their spread cannot fit at all.
         let spread = t_rp.max() - t_rp.min();
         let t_rp = if spread > range {
-            t_rp * (range / spread)
+            // Finite but huge demands can overflow the spread: then no roll/pitch at all.
+            if spread.is_finite() {
+                t_rp * (range / spread)
+            } else {
+                Vector4::zeros()
+            }
         } else {
             t_rp
         };
@@ -55,6 +63,11 @@ impl Mixer {
         let c = base.clamp(lo, hi.max(lo));
         let t = t_rp.add_scalar(c);
         // 3. Yaw, scaled into the room that is left.
+        let t_yaw = if t_yaw.iter().all(|y| y.is_finite()) {
+            t_yaw
+        } else {
+            Vector4::zeros()
+        };
         let mut k: f64 = 1.0;
         for i in 0..4 {
             let y = t_yaw[i];
@@ -67,7 +80,11 @@ impl Mixer {
         let t = t + t_yaw * k;
         let mut out = [0.0; 4];
         for i in 0..4 {
-            out[i] = t[i].clamp(self.t_min, self.t_max);
+            out[i] = if t[i].is_nan() {
+                self.t_min
+            } else {
+                t[i].clamp(self.t_min, self.t_max)
+            };
         }
         RotorCommand(out)
     }
@@ -132,5 +149,22 @@ mod tests {
         assert!((w[1] - tau.x).abs() < 1e-9, "roll torque kept: {}", w[1]);
         assert!(w[3].abs() < tau.z, "yaw reduced");
         assert!(w[0] < 0.58, "collective reduced to make room");
+    }
+
+    #[test]
+    fn non_finite_or_huge_demands_give_rotor_thrusts_in_range() {
+        let mixer = Mixer::new(&airframe());
+        for (f, tau) in [
+            (f64::NAN, Vector3::new(0.0, 0.0, 0.0)),
+            (0.3, Vector3::new(f64::NAN, 1e-4, f64::INFINITY)),
+            (1e308, Vector3::new(1e308, -1e308, 1e308)),
+            (-1e308, Vector3::new(f64::NEG_INFINITY, 0.0, 0.0)),
+        ] {
+            let t = mixer.mix(f, &tau);
+            assert!(
+                t.0.iter().all(|&x| (0.0..=0.15).contains(&x)),
+                "{f} {tau:?}: {t:?}"
+            );
+        }
     }
 }

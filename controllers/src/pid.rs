@@ -36,6 +36,43 @@ fn default_out_limit() -> f64 {
 }
 
 impl PidGains {
+    /// Check the gains and limits; the error names the field at fault and the valid range.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        for (field, v) in [("kp", self.kp), ("ki", self.ki), ("kd", self.kd)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err((field, format!("expected a finite gain >= 0, got {v}")));
+            }
+        }
+        if !(self.i_limit >= 0.0) {
+            return Err((
+                "i_limit",
+                format!(
+                    "expected a bound >= 0 (or leave it out), got {}",
+                    self.i_limit
+                ),
+            ));
+        }
+        if !(self.out_limit > 0.0) {
+            return Err((
+                "out_limit",
+                format!(
+                    "expected a bound > 0 (or leave it out), got {}",
+                    self.out_limit
+                ),
+            ));
+        }
+        if !(self.d_cutoff_hz.is_finite() && self.d_cutoff_hz > 0.0) {
+            return Err((
+                "d_cutoff_hz",
+                format!(
+                    "expected a finite frequency > 0 Hz, got {}",
+                    self.d_cutoff_hz
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// Gains with only a proportional term.
     pub fn p(kp: f64) -> Self {
         Self {

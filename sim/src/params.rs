@@ -460,7 +460,7 @@ impl VehicleParams {
                 format!("expected 0.5 <= scale <= 1.5, got {}", m.thrust_scale),
             ));
         }
-        non_negative("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+        positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
         non_negative("link.command_delay_s", self.link.command_delay_s)?;
         for i in 0..3 {
             non_negative(

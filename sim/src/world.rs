@@ -49,6 +49,33 @@ pub struct ObstacleSpec {
 }
 
 impl ObstacleSpec {
+    /// Whether the world point `p` lies inside the obstacle (the ground: below z = 0).
+    pub fn contains(&self, p: &Vector3<f64>) -> bool {
+        match &self.kind {
+            ObstacleKind::Ground => p.z < 0.0,
+            ObstacleKind::Pole {
+                base,
+                radius,
+                height,
+            } => (0.0..=*height).contains(&p.z) && (p.x - base[0]).hypot(p.y - base[1]) < *radius,
+            ObstacleKind::Wall { center, size, yaw } => {
+                let (dx, dy) = (p.x - center[0], p.y - center[1]);
+                let (c, s) = (yaw.cos(), yaw.sin());
+                let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+                lx.abs() < size[0] / 2.0
+                    && ly.abs() < size[1] / 2.0
+                    && (p.z - center[2]).abs() < size[2] / 2.0
+            }
+        }
+    }
+
+    /// Whether the straight path from `a` to `b` passes through the obstacle, tested at points
+    /// at most `step` apart.
+    pub fn crossed_by(&self, a: &Vector3<f64>, b: &Vector3<f64>, step: f64) -> bool {
+        let n = ((b - a).norm() / step).ceil().clamp(1.0, 1e4) as usize;
+        (0..=n).any(|k| self.contains(&(a + (b - a) * (k as f64 / n as f64))))
+    }
+
     /// The collider shape and its pose in the world.
     pub fn shape_and_pose(&self) -> (SharedShape, Pose) {
         match &self.kind {

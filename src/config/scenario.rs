@@ -48,6 +48,10 @@ struct StartToml {
     #[serde(default)]
     yaw_deg: f64,
     #[serde(default)]
+    roll_deg: f64,
+    #[serde(default)]
+    pitch_deg: f64,
+    #[serde(default)]
     velocity_mps: [f64; 3],
 }
 
@@ -158,6 +162,8 @@ pub struct Start {
     pub position: Vector3<f64>,
     /// Heading (rad).
     pub yaw: f64,
+    /// Initial roll and pitch (rad): a vehicle thrown or dropped, or upside down.
+    pub roll_pitch: (f64, f64),
     /// Initial velocity (m/s, world).
     pub velocity: Vector3<f64>,
 }
@@ -236,6 +242,28 @@ pub fn parse_scenario_with_vehicle(
     parse(path, text, Some(vehicle))
 }
 
+/// The rates `physics_hz / n` just above and below `rate`, for error messages.
+fn nearest_divisors(physics_hz: f64, rate: f64) -> String {
+    let n = if rate.is_finite() && rate > 0.0 {
+        (physics_hz / rate).max(1.0)
+    } else {
+        1.0
+    };
+    let (lo, hi) = (n.floor().max(1.0), n.ceil().max(1.0));
+    let mut v = vec![physics_hz / lo];
+    if hi != lo {
+        v.push(physics_hz / hi);
+    }
+    v.iter()
+        .map(|r| format!("{} Hz", (r * 1e3).round() / 1e3))
+        .collect::<Vec<_>>()
+        .join(" or ")
+}
+
+/// Coordinates and sizes beyond this many metres from the origin are refused (the flight
+/// arena of a quadrotor testbed; also keeps distances far from overflow).
+pub const MAX_EXTENT_M: f64 = 1.0e4;
+
 /// Parse and validate scenario TOML `text` that came from `path`.
 pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     parse(path, text, None)
@@ -252,10 +280,13 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         }
     };
     let finite3 = |field: &str, v: &[f64]| -> Result<(), InputError> {
-        match v.iter().position(|x| !x.is_finite()) {
+        match v.iter().position(|x| !(x.abs() <= MAX_EXTENT_M)) {
             Some(i) => Err(err(
                 &format!("{field}[{i}]"),
-                "expected a finite number".into(),
+                format!(
+                    "expected a finite number within ±{MAX_EXTENT_M} m, got {}",
+                    v[i]
+                ),
             )),
             None => Ok(()),
         }
@@ -295,9 +326,11 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             return Err(vehicle.error(
                 field,
                 format!(
-                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}",
+                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}; expected {} Hz divided by a whole number (nearest: {})",
                     t.physics_hz,
-                    path.display()
+                    path.display(),
+                    t.physics_hz,
+                    nearest_divisors(t.physics_hz, rate)
                 ),
             ));
         }
@@ -305,6 +338,17 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
 
     finite3("start.position_m", &t.start.position_m)?;
     finite3("start.velocity_mps", &t.start.velocity_mps)?;
+    for (field, v) in [
+        ("start.roll_deg", t.start.roll_deg),
+        ("start.pitch_deg", t.start.pitch_deg),
+    ] {
+        if !(-180.0..=180.0).contains(&v) {
+            return Err(err(
+                field,
+                format!("expected -180 <= angle <= 180 degrees, got {v}"),
+            ));
+        }
+    }
     if !t.start.yaw_deg.is_finite() {
         return Err(err("start.yaw_deg", "expected a finite number".into()));
     }
@@ -432,6 +476,10 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         start: Start {
             position: Vector3::from(t.start.position_m),
             yaw,
+            roll_pitch: (
+                t.start.roll_deg.to_radians(),
+                t.start.pitch_deg.to_radians(),
+            ),
             velocity: Vector3::from(t.start.velocity_mps),
         },
         mission,
@@ -525,20 +573,23 @@ fn obstacle(
         }
     }
     let positive = |name: &str, v: f64| -> Result<(), InputError> {
-        if v.is_finite() && v > 0.0 {
+        if v > 0.0 && v <= MAX_EXTENT_M {
             Ok(())
         } else {
             Err(err(
                 &f(name),
-                format!("expected a finite number > 0, got {v}"),
+                format!("expected a number > 0 and <= {MAX_EXTENT_M} m, got {v}"),
             ))
         }
     };
     let finite = |name: &str, v: &[f64]| -> Result<(), InputError> {
-        match v.iter().position(|x| !x.is_finite()) {
+        match v.iter().position(|x| !(x.abs() <= MAX_EXTENT_M)) {
             Some(k) => Err(err(
                 &format!("{}[{k}]", f(name)),
-                "expected a finite number".into(),
+                format!(
+                    "expected a finite number within ±{MAX_EXTENT_M} m, got {}",
+                    v[k]
+                ),
             )),
             None => Ok(()),
         }

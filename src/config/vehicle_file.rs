@@ -205,6 +205,26 @@ impl Vehicle {
                     }
                 }
                 let p = s.position.unwrap();
+                let r = s.body_rate.unwrap();
+                for (table, g) in [
+                    ("controller.position.xy", &p.xy),
+                    ("controller.position.z", &p.z),
+                    ("controller.body_rate.roll", &r.roll),
+                    ("controller.body_rate.pitch", &r.pitch),
+                    ("controller.body_rate.yaw", &r.yaw),
+                ] {
+                    g.validate()
+                        .map_err(|(field, msg)| self.error(&format!("{table}.{field}"), msg))?;
+                }
+                let a = s.attitude.unwrap();
+                for (field, v) in [
+                    ("controller.attitude.kp_rp", a.kp_rp),
+                    ("controller.attitude.kp_yaw", a.kp_yaw),
+                    ("controller.attitude.max_rate_rp", a.max_rate_rp),
+                    ("controller.attitude.max_rate_yaw", a.max_rate_yaw),
+                ] {
+                    pos(field, v)?;
+                }
                 pos("controller.position.max_error_m", p.max_error_m)?;
                 if !(p.max_tilt_deg > 0.0 && p.max_tilt_deg < 90.0) {
                     return Err(self.error(

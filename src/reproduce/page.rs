@@ -48,11 +48,15 @@ fn latency(s: &Study) -> (String, String, String) {
     }
 }
 
+fn met(ok: bool) -> &'static str {
+    if ok { "met" } else { "**missed**" }
+}
+
 fn goal_row(md: &mut String, goal: &str, target: &str, measured: String, met: bool) {
     let _ = writeln!(
         md,
         "| {goal} | {target} | {measured} | {} |",
-        if met { "met" } else { "**missed**" }
+        self::met(met)
     );
 }
 
@@ -317,7 +321,7 @@ pub fn page(r: &Results) -> String {
         r.recovery.runs,
         table_i_reading(&r.recovery.rows)
     );
-    md.push_str("\n## Survival and goal against impact speed\n\n![survival against impact speed](survival_vs_impact_speed.svg)\n\n| impact speed (m/s) | runs | survival, recovery | survival, none | goal if survived, recovery | goal if survived, none |\n|---|---|---|---|---|---|\n");
+    md.push_str("\n## Survival and goal against impact speed\n\n![survival against impact speed](survival_vs_impact_speed.svg)\n\n| impact speed (m/s) | runs (recovery) | survival, recovery | survival, none | goal if survived, recovery | goal if survived, none |\n|---|---|---|---|---|---|\n");
     let rec = by_speed(&r.recovery.rows, 0.25);
     let none = by_speed(&r.none.rows, 0.25);
     for b in &rec {
@@ -401,13 +405,21 @@ pub fn page(r: &Results) -> String {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let _ = writeln!(
         md,
-        "Measured on this run's machine ({cpu}, {cores} cores; timings vary from run to run), release build, `{}`:\n\n| measure | value | goal |\n|---|---|---|\n| bare rapier step | {:.2} µs | |\n| full closed-loop step | {:.2} µs | |\n| ratio full / bare | {:.2} | <= 1.3 |\n| real-time factor | {:.0}x | >= 100x |\n| run saved to .rrd / headless | {:.2} | <= 2 |",
-        b.scenario, b.rapier_step_us, b.full_step_us, b.ratio, b.real_time_factor, b.rrd_ratio
+        "Measured on this run's machine ({cpu}, {cores} cores; timings vary from run to run), release build, `{}`:\n\n| measure | value | goal | |\n|---|---|---|---|\n| bare rapier step | {:.2} µs | | |\n| full closed-loop step | {:.2} µs | | |\n| ratio full / bare | {:.2} | <= 1.3 | {} |\n| real-time factor | {:.0}x | >= 100x | {} |\n| run saved to .rrd / headless | {:.2} | <= 2 | {} |",
+        b.scenario,
+        b.rapier_step_us,
+        b.full_step_us,
+        b.ratio,
+        met(b.ratio <= 1.3),
+        b.real_time_factor,
+        met(b.real_time_factor >= 100.0),
+        b.rrd_ratio,
+        met(b.rrd_ratio <= 2.0)
     );
     if let [one, all] = r.throughput.as_slice() {
         let _ = writeln!(
             md,
-            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s) | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s), {:.2}x | >= 1.8x on 2 cores |",
+            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s), {:.2}x | >= 1.8x on 2 cores | {} |",
             one.0,
             one.1,
             one.2,
@@ -415,9 +427,11 @@ pub fn page(r: &Results) -> String {
             all.1,
             all.2,
             all.0 as f64 / all.2,
-            one.2 / all.2
+            one.2 / all.2,
+            met(one.2 / all.2 >= 1.8)
         );
     }
+    md.push_str("\nWhere the full step's extra time goes (profiled with perf): the contact geometry of each vehicle part against a nearby obstacle (GJK/EPA of a propeller disk against the pole), the IMU noise draws at 1 kHz, and the detector, supervisor and telemetry; rapier's own step dominates.\n");
     let total: f64 = r
         .detection
         .iter()

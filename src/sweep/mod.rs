@@ -304,11 +304,17 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let (tx, rx) = mpsc::channel::<RunResult>();
     let mut write_error = None;
     let mut written = 0;
+    // A failed write (full disk, lost file) starts no new run.
+    let abort = std::sync::atomic::AtomicBool::new(false);
+    let stopped = || {
+        STOP.load(std::sync::atomic::Ordering::Relaxed)
+            || abort.load(std::sync::atomic::Ordering::Relaxed)
+    };
     std::thread::scope(|scope| {
         scope.spawn(|| {
             pool.install(|| {
                 todo.par_iter().for_each_with(tx, |tx, &i| {
-                    if !STOP.load(std::sync::atomic::Ordering::Relaxed) {
+                    if !stopped() {
                         let r = run_one(sc, i);
                         if let Some((sink, sel)) = &opts.rerun
                             && sel.picks(&r)
@@ -322,18 +328,25 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
             });
         });
         for r in rx {
-            if write_error.is_none()
-                && let Err(e) = file.append(&r)
-            {
-                write_error = Some(e);
+            if write_error.is_none() {
+                match file.append(&r) {
+                    Ok(()) => written += 1,
+                    Err(e) => {
+                        abort.store(true, std::sync::atomic::Ordering::Relaxed);
+                        write_error = Some(e);
+                    }
+                }
             }
-            written += 1;
             progress.inc();
         }
     });
     progress.finish();
     if let Some(e) = write_error {
-        return Err(e);
+        return Err(format!(
+            "{e}; stopped: the {} run(s) written before are intact in {} (a half-written last line is dropped on resume); make room and continue with --resume",
+            file.done.len(),
+            opts.out.join("runs.csv").display()
+        ));
     }
     if let Some((sink, _)) = &opts.rerun {
         let (_, rows) = read_runs(&opts.out.join("runs.csv"))?;

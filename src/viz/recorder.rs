@@ -504,6 +504,21 @@ impl RerunRecorder {
         Ok(())
     }
 
+    /// Whether something listens at the host and port of a `rerun+http://HOST:PORT/...` URL.
+    fn server_answers(url: &str) -> bool {
+        use std::net::ToSocketAddrs;
+        let rest = url.split("://").nth(1).unwrap_or(url);
+        let host_port = rest.split('/').next().unwrap_or(rest);
+        host_port
+            .to_socket_addrs()
+            .ok()
+            .and_then(|mut a| a.next())
+            .is_some_and(|addr| {
+                std::net::TcpStream::connect_timeout(&addr, std::time::Duration::from_secs(1))
+                    .is_ok()
+            })
+    }
+
     /// Deliver everything and close the recording (writes the file footer). A gRPC sink gets at
     /// most a few seconds; an error here is a warning for the caller, the run stands.
     pub fn finish(mut self) -> Result<(), String> {
@@ -519,6 +534,14 @@ impl RerunRecorder {
                 .map_err(|e| format!("could not deliver the recording to the viewer: {e}")),
         };
         drop(self.rec);
+        // The gRPC client drops what it cannot send once a server goes away, and its flush
+        // then reports nothing: ask the server itself whether it is still there.
+        let flush = match (&self.sink, flush) {
+            (RerunSink::Grpc(url), Ok(())) if !Self::server_answers(url) => Err(format!(
+                "the Rerun server at {url} stopped answering during the run: it keeps what it received before, the rest of the recording is lost (the outcome is unaffected)"
+            )),
+            (_, f) => f,
+        };
         match (self.error.take(), flush) {
             (Some(e), _) => Err(format!("Rerun logging failed: {e}")),
             (None, Err(e)) => Err(e),
