@@ -202,13 +202,8 @@ fn main() -> ExitCode {
                 return ExitCode::from(EXIT_INPUT);
             }
             let mut sc = sc;
-            if let Err(msg) = fcr::config::override_detector(
-                &mut sc,
-                detector.as_deref(),
-                detector_data.as_deref(),
-            ) {
-                eprintln!("error: {msg}");
-                return ExitCode::from(EXIT_INPUT);
+            if let Err(code) = apply_detector(&mut sc, &detector, &detector_data) {
+                return code;
             }
             let seed = seed.unwrap_or(sc.seed);
             let mut recorder = match &rerun {
@@ -307,13 +302,8 @@ fn main() -> ExitCode {
                 Ok(s) => s,
                 Err(e) => return input_error(e),
             };
-            if let Err(msg) = fcr::config::override_detector(
-                &mut sc,
-                detector.as_deref(),
-                detector_data.as_deref(),
-            ) {
-                eprintln!("error: {msg}");
-                return ExitCode::from(EXIT_INPUT);
+            if let Err(code) = apply_detector(&mut sc, &detector, &detector_data) {
+                return code;
             }
             let shard = match fcr::sweep::parse_shard(&shard) {
                 Ok(s) => s,
@@ -507,6 +497,18 @@ fn main() -> ExitCode {
     }
 }
 
+/// `--detector` and `--detector-data` on a loaded scenario; a bad value is an input error.
+fn apply_detector(
+    sc: &mut fcr::Scenario,
+    detector: &Option<String>,
+    data: &Option<String>,
+) -> Result<(), ExitCode> {
+    fcr::config::override_detector(sc, detector.as_deref(), data.as_deref()).map_err(|msg| {
+        eprintln!("error: {msg}");
+        ExitCode::from(EXIT_INPUT)
+    })
+}
+
 fn input_error(e: fcr::InputError) -> ExitCode {
     eprintln!("error: {e}");
     ExitCode::from(EXIT_INPUT)
@@ -528,29 +530,34 @@ fn report_dir(out: &std::path::Path) -> ExitCode {
 /// The first Ctrl-C stops a sweep gracefully: no new run starts, the runs in flight finish and
 /// are written, the reports are written. A second Ctrl-C ends the process at once (every
 /// finished row is already on disk).
-/// First Ctrl-C: end the run at the next step and write everything; second: quit at once.
-fn end_run_on_ctrl_c() {
+/// What the first Ctrl-C stops: 1 the run (`fcr run`), 2 the sweep (`fcr sweep`, `fcr
+/// reproduce`). A second Ctrl-C quits at once.
+static CTRL_C_STOPS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+fn on_ctrl_c(stops: u8) {
     extern "C" fn on_sigint(_: libc::c_int) {
-        if fcr::closed_loop::INTERRUPT.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        let flag = match CTRL_C_STOPS.load(std::sync::atomic::Ordering::SeqCst) {
+            1 => &fcr::closed_loop::INTERRUPT,
+            _ => &fcr::sweep::STOP,
+        };
+        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
             // SAFETY: _exit is async-signal-safe.
             unsafe { libc::_exit(130) };
         }
     }
-    // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
+    CTRL_C_STOPS.store(stops, std::sync::atomic::Ordering::SeqCst);
+    // SAFETY: the handler only touches atomics and calls _exit, all async-signal-safe.
     unsafe {
         libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
     }
 }
 
+/// First Ctrl-C: end the run at the next step and write everything.
+fn end_run_on_ctrl_c() {
+    on_ctrl_c(1);
+}
+
+/// First Ctrl-C: start no new run; the runs in flight finish and are written.
 fn stop_sweep_on_ctrl_c() {
-    extern "C" fn on_sigint(_: libc::c_int) {
-        if fcr::sweep::STOP.swap(true, std::sync::atomic::Ordering::SeqCst) {
-            // SAFETY: _exit is async-signal-safe.
-            unsafe { libc::_exit(130) };
-        }
-    }
-    // SAFETY: the handler only touches an atomic and calls _exit, both async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
-    }
+    on_ctrl_c(2);
 }

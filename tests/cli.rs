@@ -299,3 +299,28 @@ fn controllers_crate_has_no_physics_dependency() {
         );
     }
 }
+
+#[test]
+fn bad_detector_flags_are_input_errors() {
+    for args in [
+        [
+            "run",
+            "scenarios/cf_hover.toml",
+            "--detector-data",
+            "sideways",
+        ],
+        ["run", "scenarios/cf_hover.toml", "--detector", "psychic"],
+        [
+            "sweep",
+            "scenarios/sweep_cf_pole.toml",
+            "--detector-data",
+            "x",
+        ],
+    ] {
+        let o = fcr(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        let err = stderr(&o);
+        assert!(err.contains("--detector"), "{args:?}: {err}");
+        assert!(err.contains("expected"), "{args:?}: {err}");
+    }
+}

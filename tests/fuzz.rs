@@ -224,17 +224,23 @@ fn mutated_vehicles_never_panic_and_accepted_ones_fly() {
     );
 }
 
-#[test]
-fn mutated_flight_logs_never_panic() {
-    // A log of a short real run, then mutations of it.
-    let tmp = tempfile::tempdir().unwrap();
-    let log = tmp.path().join("log.csv");
+/// The flight log of the bundled hover, written into `dir`.
+fn hover_log(dir: &Path) -> PathBuf {
+    let log = dir.join("log.csv");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_fcr"))
         .args(["run", "scenarios/cf_hover.toml", "--flight-log"])
         .arg(&log)
         .output()
         .unwrap();
     assert!(o.status.success());
+    log
+}
+
+#[test]
+fn mutated_flight_logs_never_panic() {
+    // A log of a short real run, then mutations of it.
+    let tmp = tempfile::tempdir().unwrap();
+    let log = hover_log(tmp.path());
     let full = std::fs::read_to_string(&log).unwrap();
     let text: String = full.lines().take(200).collect::<Vec<_>>().join("\n");
     let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -258,13 +264,7 @@ fn mutated_flight_logs_never_panic() {
 #[test]
 fn a_nan_in_a_log_is_refused_with_its_line_column_and_field() {
     let tmp = tempfile::tempdir().unwrap();
-    let log = tmp.path().join("log.csv");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_fcr"))
-        .args(["run", "scenarios/cf_hover.toml", "--flight-log"])
-        .arg(&log)
-        .output()
-        .unwrap();
-    assert!(o.status.success());
+    let log = hover_log(tmp.path());
     let text = std::fs::read_to_string(&log).unwrap();
     let mut lines: Vec<String> = text.lines().map(String::from).collect();
     let mut f: Vec<String> = lines[5].split(',').map(String::from).collect();

@@ -95,16 +95,20 @@ mod tests {
     use super::*;
     use crate::pid::PidGains;
 
-    #[test]
-    fn attitude_error_maps_to_rates_in_the_body_frame() {
-        let c = AttitudeController {
+    fn controller() -> AttitudeController {
+        AttitudeController {
             gains: AttitudeGains {
                 kp_rp: 5.0,
                 kp_yaw: 2.0,
                 max_rate_rp: 100.0,
                 max_rate_yaw: 100.0,
             },
-        };
+        }
+    }
+
+    #[test]
+    fn attitude_error_maps_to_rates_in_the_body_frame() {
+        let c = controller();
         let q_des = UnitQuaternion::from_euler_angles(0.1, 0.0, 0.0);
         let rate = c.update(&q_des, &UnitQuaternion::identity());
         assert!((rate.x - 0.5).abs() < 1e-12 && rate.y.abs() < 1e-12 && rate.z.abs() < 1e-12);
@@ -119,14 +123,7 @@ mod tests {
 
     #[test]
     fn a_large_yaw_error_leaves_the_tilt_correction_alone() {
-        let c = AttitudeController {
-            gains: AttitudeGains {
-                kp_rp: 5.0,
-                kp_yaw: 2.0,
-                max_rate_rp: 100.0,
-                max_rate_yaw: 100.0,
-            },
-        };
+        let c = controller();
         // Level target; the vehicle rolled 0.3 rad and spun 170 deg.
         let q_est = UnitQuaternion::from_euler_angles(0.3, 0.0, 170f64.to_radians());
         let rate = c.update(&UnitQuaternion::identity(), &q_est);

@@ -43,7 +43,7 @@ impl PidGains {
                 return Err((field, format!("expected a finite gain >= 0, got {v}")));
             }
         }
-        if !(self.i_limit >= 0.0) {
+        if self.i_limit.is_nan() || self.i_limit < 0.0 {
             return Err((
                 "i_limit",
                 format!(
@@ -52,7 +52,7 @@ impl PidGains {
                 ),
             ));
         }
-        if !(self.out_limit > 0.0) {
+        if self.out_limit.is_nan() || self.out_limit <= 0.0 {
             return Err((
                 "out_limit",
                 format!(

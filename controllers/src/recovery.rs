@@ -303,10 +303,11 @@ impl Supervisor {
                 // The local minimum of a goal behind an obstacle: turn around it.
                 for ob in &obstacles {
                     let d = x - ob.nearest(&x);
-                    if d.norm() <= c.rho0_m && (g - x).dot(&d) < 0.0 {
-                        if let Some(tn) = apf::tangent(&x, ob, sense) {
-                            v += tn * c.tangential_gain * c.max_speed_mps;
-                        }
+                    if d.norm() <= c.rho0_m
+                        && (g - x).dot(&d) < 0.0
+                        && let Some(tn) = apf::tangent(&x, ob, sense)
+                    {
+                        v += tn * c.tangential_gain * c.max_speed_mps;
                     }
                 }
                 if v.norm() > c.max_speed_mps {

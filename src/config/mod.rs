@@ -2,6 +2,7 @@
 //! with file, line, column and field. The field-by-field reference is `docs/files.md`.
 
 mod monte_carlo;
+mod obstacle;
 mod scenario;
 mod vehicle_file;
 

@@ -140,9 +140,14 @@ pub fn fig10(path: &Path, title: &str, out: &Outcome, tr: &Trace) -> Result<(), 
     root.fill(&WHITE).map_err(err)?;
     let (top, bottom) = root.split_vertically(280);
     let t_end = tr.path.last().map_or(1.0, |p| p.0);
-    let series: [(&DrawingArea<_, _>, &[(f64, f64, f64)], &str, &str); 2] = [
-        (&top, &tr.accel, "acceleration (m/s²)", "a_x, a_y"),
-        (&bottom, &tr.command, "velocity command (m/s)", "v_x, v_y"),
+    let series = [
+        (&top, &tr.accel[..], "acceleration (m/s²)", "a_x, a_y"),
+        (
+            &bottom,
+            &tr.command[..],
+            "velocity command (m/s)",
+            "v_x, v_y",
+        ),
     ];
     for (k, (area, data, ydesc, names)) in series.into_iter().enumerate() {
         let lim = data
@@ -255,7 +260,7 @@ pub fn speed_plot(
         .y_desc("rate")
         .draw()
         .map_err(err)?;
-    let lines: [(&[(f64, Rate, Rate)], bool, RGBColor, &str); 4] = [
+    let lines = [
         (recovery, true, BLUE, "survival, recovery"),
         (recovery, false, GREEN, "goal reached if survived, recovery"),
         (none, true, RED, "survival, no recovery"),

@@ -121,14 +121,20 @@ fn stabilize_timeout_and_repeated_collisions_land() {
     assert_eq!(s.phase(), Phase::Land);
 }
 
-#[test]
-fn replanning_too_long_lands() {
+/// A supervisor hit at t = 1 s by the pole at x = 2 and level since: in Replan at 1.35 s.
+fn replanning_behind_pole() -> Supervisor {
     let goal = Vector3::new(3.0, 0.0, 1.0);
     let mut s = Supervisor::new(cfg(), goal, false, 0.07);
     hit_pole(&mut s, 1.0, 0.0);
     s.setpoint(&obs(1.1, [1.9, 0.0, 1.0], 0.0), &nominal());
     s.setpoint(&obs(1.35, [1.9, 0.0, 1.0], 0.0), &nominal());
     assert_eq!(s.phase(), Phase::Replan);
+    s
+}
+
+#[test]
+fn replanning_too_long_lands() {
+    let mut s = replanning_behind_pole();
     // Circling the pole (moving, so not stuck) without ever clearing the line to the goal.
     let mut t = 1.4;
     while t < 18.0 && s.phase() == Phase::Replan {
@@ -219,12 +225,7 @@ fn a_wall_hit_twice_is_followed_round_its_end_without_oscillating() {
 
 #[test]
 fn oscillating_in_place_lands() {
-    let goal = Vector3::new(3.0, 0.0, 1.0);
-    let mut s = Supervisor::new(cfg(), goal, false, 0.07);
-    hit_pole(&mut s, 1.0, 0.0);
-    s.setpoint(&obs(1.1, [1.9, 0.0, 1.0], 0.0), &nominal());
-    s.setpoint(&obs(1.35, [1.9, 0.0, 1.0], 0.0), &nominal());
-    assert_eq!(s.phase(), Phase::Replan);
+    let mut s = replanning_behind_pole();
     // Back and forth 0.4 m with a 4 s period: moves more than stuck_progress_m in every
     // 2 s window, but is back where it was after two.
     let mut t = 1.4;
