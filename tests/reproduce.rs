@@ -31,6 +31,7 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
         "## Survival and goal against impact speed",
         "## Tello at the wall",
         "## Real flights",
+        "## The viewer",
         "## Performance",
         "Quick run",
     ] {

@@ -197,6 +197,8 @@ pub struct Results {
     pub bench: crate::bench::BenchReport,
     /// Sweep throughput: (runs, jobs, seconds) with one job and with all.
     pub throughput: Vec<(usize, usize, f64)>,
+    /// What became of the viewer screenshots.
+    pub screenshots: Vec<String>,
     /// Whether this was a quick run.
     pub quick: bool,
 }
@@ -274,6 +276,12 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     let cal = crate::calibration_report::markdown(&sim, &real_facts, &o.logs);
     write(&o.out.join("calibration.md"), &cal)?;
 
+    let screenshots = if o.quick {
+        vec!["skipped in a quick run".to_string()]
+    } else {
+        screenshots(o)
+    };
+
     eprintln!("performance");
     let bench_sc = load(o, "cf_pole_headon.toml")?;
     let bench = crate::bench::bench(&bench_sc, if o.quick { 5_000 } else { 200_000 });
@@ -289,6 +297,7 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
         real,
         bench,
         throughput,
+        screenshots,
         quick: o.quick,
     };
     let text = page::page(&results);
@@ -330,6 +339,82 @@ fn real_flights(o: &Options) -> Result<Vec<(String, String, crate::replay::Repla
         }
     }
     Ok(out)
+}
+
+fn on_path(bin: &str) -> bool {
+    std::process::Command::new("sh")
+        .args(["-c", &format!("command -v {bin}")])
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+/// The real Rerun viewer's view of the head-on pole flight, without and with recovery, under
+/// Xvfb (`xvfb-run` and the `rerun` CLI on PATH; otherwise the committed pictures stay).
+fn screenshots(o: &Options) -> Vec<String> {
+    if !(on_path("xvfb-run") && on_path("rerun")) {
+        return vec![
+            "not retaken: `xvfb-run` or `rerun` is not on PATH (the committed pictures stay)"
+                .into(),
+        ];
+    }
+    let fcr = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => return vec![format!("not retaken: {e}")],
+    };
+    let scenario = o.scenarios.join("cf_pole_headon.toml");
+    let tmp = std::env::temp_dir().join(format!("fcr-shots-{}", std::process::id()));
+    let _ = std::fs::create_dir_all(&tmp);
+    let mut notes = Vec::new();
+    for (name, extra) in [
+        ("rerun_cf_pole_headon", &["--detector", "none"][..]),
+        ("rerun_cf_pole_headon_recovery", &[][..]),
+    ] {
+        eprintln!("screenshot: {name}");
+        let rrd = tmp.join(format!("{name}.rrd"));
+        let raw = tmp.join(format!("{name}.png"));
+        let out = o.out.join(format!("{name}.png"));
+        let ok = std::process::Command::new(&fcr)
+            .arg("run")
+            .arg(&scenario)
+            .args(extra)
+            .arg("--rerun")
+            .arg(&rrd)
+            .stdout(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        // The viewer exits with an error after saving the picture: check the file.
+        let _ = std::process::Command::new("timeout")
+            .arg("180")
+            .args(["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", "rerun"])
+            .arg(&rrd)
+            .arg("--screenshot-to")
+            .arg(&raw)
+            .args(["--window-size", "1600x1000"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status();
+        if !(ok && raw.is_file()) {
+            notes.push(format!(
+                "{name}.png: not retaken (the viewer saved no picture)"
+            ));
+            continue;
+        }
+        // A 256-colour PNG is a tenth of the size and looks the same.
+        let small = on_path("convert")
+            && std::process::Command::new("convert")
+                .arg(&raw)
+                .arg("-strip")
+                .arg(format!("PNG8:{}", out.display()))
+                .status()
+                .is_ok_and(|s| s.success());
+        if !small && std::fs::copy(&raw, &out).is_err() {
+            notes.push(format!("{name}.png: cannot write {}", out.display()));
+            continue;
+        }
+        notes.push(format!("{name}.png: retaken"));
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    notes
 }
 
 /// Sweep throughput: the same runs with one job and with every core.

@@ -391,6 +391,11 @@ pub fn page(r: &Results) -> String {
             );
         }
     }
+    let _ = writeln!(
+        md,
+        "\n## The viewer\n\nThe head-on pole flight in the real Rerun viewer (under Xvfb), without recovery (`--detector none`) and with it:\n\n![crash](rerun_cf_pole_headon.png)\n\n![recovery](rerun_cf_pole_headon_recovery.png)\n\nScreenshots this run: {}.",
+        r.screenshots.join("; ")
+    );
     md.push_str("\n## Calibration\n\nThe simulated IMU against the real flights and the published facts: [calibration.md](calibration.md).\n\n## Performance\n\n");
     let b = &r.bench;
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
