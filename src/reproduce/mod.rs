@@ -195,7 +195,8 @@ pub struct Results {
     pub real: Vec<(String, String, crate::replay::ReplayReport)>,
     /// Performance.
     pub bench: crate::bench::BenchReport,
-    /// Sweep throughput: (runs, jobs, seconds) with one job and with all.
+    /// Sweep throughput: (runs, jobs, seconds) with one job and with all, then (runs in all,
+    /// workers, seconds) of independent one-job sweeps side by side (the machine's ceiling).
     pub throughput: Vec<(usize, usize, f64)>,
     /// What became of the viewer screenshots.
     pub screenshots: Vec<String>,
@@ -417,30 +418,56 @@ fn screenshots(o: &Options) -> Vec<String> {
     notes
 }
 
-/// Sweep throughput: the same runs with one job and with every core.
+/// One sweep of `runs` runs with `jobs` threads into a scratch directory; its wall time (s).
+fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<f64, String> {
+    let dir = std::env::temp_dir().join(format!("fcr-throughput-{}-{tag}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let t0 = Instant::now();
+    let r = sweep(
+        sc,
+        &SweepOptions {
+            runs: Some(runs),
+            jobs,
+            out: dir.clone(),
+            resume: false,
+            shard: (1, 1),
+            rerun: None,
+        },
+    );
+    let t = t0.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    r.map(|_| t)
+}
+
+/// Sweep throughput: the same runs with one job and with every core, and the machine's own
+/// ceiling: as many independent one-job sweeps at once as there are workers, each of the same
+/// runs. Returns (runs, jobs, seconds) for the first two, (runs in all, workers, seconds of the
+/// slowest) for the last.
 fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64)>, String> {
     let sc = load(o, "sweep_cf_pole.toml")?;
-    let runs = if o.quick { 8 } else { 200 };
+    let runs = if o.quick { 8 } else { 300 };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let mut out = Vec::new();
-    for jobs in [1, if o.jobs == 0 { cores } else { o.jobs }] {
-        let dir =
-            std::env::temp_dir().join(format!("fcr-throughput-{}-{jobs}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        let t0 = Instant::now();
-        sweep(
-            &sc,
-            &SweepOptions {
-                runs: Some(runs),
-                jobs,
-                out: dir.clone(),
-                resume: false,
-                shard: (1, 1),
-                rerun: None,
-            },
-        )?;
-        out.push((runs as usize, jobs, t0.elapsed().as_secs_f64()));
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-    Ok(out)
+    let jobs = if o.jobs == 0 { cores } else { o.jobs };
+    let one = timed_sweep(&sc, runs, 1, "one")?;
+    let all = timed_sweep(&sc, runs, jobs, "all")?;
+    // `jobs` independent sweeps of `runs` each, concurrently: the throughput these cores give
+    // to workers that share nothing.
+    let apart = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..jobs)
+            .map(|k| {
+                let sc = &sc;
+                s.spawn(move || timed_sweep(sc, runs, 1, &format!("apart{k}")))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
+            .collect::<Result<Vec<f64>, String>>()
+    })?;
+    let slowest = apart.iter().copied().fold(0.0, f64::max);
+    Ok(vec![
+        (runs as usize, 1, one),
+        (runs as usize, jobs, all),
+        (runs as usize * jobs, jobs, slowest),
+    ])
 }

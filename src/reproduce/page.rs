@@ -421,10 +421,12 @@ pub fn page(r: &Results) -> String {
         b.rrd_ratio,
         met(b.rrd_ratio <= 2.0)
     );
-    if let [one, all] = r.throughput.as_slice() {
+    if let [one, all, apart] = r.throughput.as_slice() {
+        let speedup = one.2 / all.2;
+        let ceiling = (apart.0 as f64 / apart.2) / (one.0 as f64 / one.2);
         let _ = writeln!(
             md,
-            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s), {:.2}x | >= 1.8x on 2 cores | {} |",
+            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s), {speedup:.2}x | >= 1.8x on 2 cores | {} |\n| {} independent one-job sweeps of {} runs side by side | {:.1} s, {ceiling:.2}x the one-job throughput | | |",
             one.0,
             one.1,
             one.2,
@@ -432,9 +434,24 @@ pub fn page(r: &Results) -> String {
             all.1,
             all.2,
             all.0 as f64 / all.2,
-            one.2 / all.2,
-            met(one.2 / all.2 >= 1.8)
+            met(speedup >= 1.8),
+            apart.1,
+            one.0,
+            apart.2
         );
+        if speedup < 1.8 {
+            let share = speedup / ceiling;
+            let why = if share >= 0.95 {
+                "so the shortfall from the goal is the machine's (its cores slow each other down even for separate processes), not the sweep's scheduling"
+            } else {
+                "so the sweep itself loses the rest (scheduling, the writer thread, the tail of the last runs)"
+            };
+            let _ = writeln!(
+                md,
+                "\nThe sweep's {speedup:.2}x is {:.0} % of what these cores give workers that share nothing ({ceiling:.2}x for separate sweeps side by side), {why}.",
+                100.0 * share
+            );
+        }
     }
     md.push_str("\nWhere the full step's extra time goes (profiled with perf): the contact geometry of each vehicle part against a nearby obstacle (GJK/EPA of a propeller disk against the pole), the IMU noise draws at 1 kHz, and the detector, supervisor and telemetry; rapier's own step dominates.\n");
     let total: f64 = r
