@@ -138,9 +138,20 @@ fn run_study(
             out.display()
         ));
     }
-    let (names, mut rows) = read_runs(&out.join("runs.csv"))?;
-    let summary = write_reports(&out, &names, &rows)?;
+    // Rows sorted by index (a sweep writes them as they finish), so that the committed files
+    // and every sum over them are the same from one regeneration to the next.
+    let csv = out.join("runs.csv");
+    let (names, mut rows) = read_runs(&csv)?;
     rows.sort_by_key(|r| r.get("index").and_then(|i| i.parse::<u64>().ok()));
+    let text = std::fs::read_to_string(&csv).map_err(|e| format!("{}: {e}", csv.display()))?;
+    let header = text.lines().next().unwrap_or_default();
+    let mut sorted = String::with_capacity(text.len());
+    for line in std::iter::once(header).chain(rows.iter().map(|r| r.line())) {
+        sorted.push_str(line);
+        sorted.push('\n');
+    }
+    write(&csv, &sorted)?;
+    let summary = write_reports(&out, &names, &rows)?;
     Ok(Study {
         summary,
         rows,
