@@ -48,6 +48,8 @@ pub struct GroundDetection {
     pub threshold: f64,
     /// Estimated point of collision, eq. (4)-(6) (m, world).
     pub poc: Option<Vector3<f64>>,
+    /// Where the ground computer believed the vehicle was then (latest mocap, m, world).
+    pub from: Option<Vector3<f64>>,
 }
 
 /// Everything an observer may look at after one tick.
@@ -337,6 +339,7 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
                     residual: d.residual,
                     threshold: d.threshold,
                     poc,
+                    from: ground_mocap.as_ref().map(|m| m.pos_world),
                 });
             }
         }

@@ -222,6 +222,9 @@ pub struct DetectionOutcome {
     pub poc: Option<[f64; 3]>,
     /// Distance to the true contact point of that collision (m).
     pub poc_error_m: Option<f64>,
+    /// Angle between the estimated and the true direction of the contact, seen horizontally
+    /// from where the vehicle was believed to be (degrees).
+    pub poc_direction_error_deg: Option<f64>,
 }
 
 /// Detections scored against the ground-truth contacts.
@@ -276,6 +279,13 @@ pub fn score_detections(
             (Some(c), Some(p)) => Some((p - Vector3::from(c.point)).norm()),
             _ => None,
         };
+        let dir_err = match (hit, d.poc, d.from) {
+            (Some(c), Some(p), Some(x)) => {
+                let (est, truth) = ((p - x).xy(), (Vector3::from(c.point) - x).xy());
+                (est.norm() > 1e-9 && truth.norm() > 1e-9).then(|| est.angle(&truth).to_degrees())
+            }
+            _ => None,
+        };
         if cause == "none" {
             false_positives += 1;
         } else if poc_error.is_none() {
@@ -289,6 +299,7 @@ pub fn score_detections(
             latency_s: hit.map(|c| r6(d.t - c.t_start)),
             poc: d.poc.map(|p| [r6(p.x), r6(p.y), r6(p.z)]),
             poc_error_m: err.map(r6),
+            poc_direction_error_deg: dir_err.map(r6),
         });
     }
     Scored {

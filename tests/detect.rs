@@ -162,6 +162,9 @@ fn closed_loop_detection_is_scored_against_ground_truth() {
             "{name}: POC error {err} m > 2 eps = {} m",
             2.0 * epsilon
         );
+        // Head-on: the estimated direction of the contact is the true one within 30 degrees.
+        let dir = first.poc_direction_error_deg.unwrap();
+        assert!(dir < 30.0, "{name}: direction error {dir} deg");
         // The paper's eq. (2) at Δ = 20 m/s² also fires on the largest vibration spikes (as on
         // the real flights); the consistency detector must not.
         if name == "consistency" {

@@ -158,13 +158,30 @@ fn detection_table(r: &Results) -> String {
         let (k, m, rate, _) = fp(f);
         let _ = writeln!(
             md,
-            "| {label} | {} | {} | {mean} | {median} | {p95} | {rate:.3} ({k} in {m:.0} min) |",
+            "| {label} | {} | {} | {mean} | {median} | {p95} | {rate:.3} ({k} in {m:.0} min) | {:.1} | {:.0} |",
             d.summary.collided,
-            pct(&d.summary.detection)
+            pct(&d.summary.detection),
+            100.0 * median_of(&d.rows, "poc_error_m"),
+            median_of(&d.rows, "poc_direction_error_deg")
         );
     }
-    md.push_str("| the paper (real Crazyflie, 100 Hz) | 16 | 88 % | 26 ± 7 | | | 0.48 (8 min) |\n");
+    md.push_str(
+        "| the paper (real Crazyflie, 100 Hz) | 16 | 88 % | 26 ± 7 | | | 0.48 (8 min) | | |\n",
+    );
     md
+}
+
+/// Median of a numeric column over the rows that have it (NaN when none).
+fn median_of(rows: &[crate::sweep::output::Row], col: &str) -> f64 {
+    let mut v: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.get(col)?.parse::<f64>().ok())
+        .collect();
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
 }
 
 /// The generated results block of the README.
@@ -274,7 +291,7 @@ pub fn page(r: &Results) -> String {
         pct(&r.yaw.summary.survival),
         pct(&r.recovery.summary.survival)
     );
-    md.push_str("\n## Detection\n\nCrazyflie pole collisions at 0.5-2.0 m/s, lateral offset ±6 cm, airframe yaw ±45°, gusts up to 0.3 m/s (`study_detection.toml`, 500 runs per row), each detector on each data path. A collision is detected by a detection within 0.3 s of its first touch; latency is from the first touch to the flag (on the ground computer on the telemetry path, where samples arrive 10 ms apart and 3 ms late; on the flight computer on board). False positives come from the collision-free study below. The paper's detector (eq. 2-3) on the paper's data path gives the paper's figures back; the consistency detector pairs a horizontal push with the rotation onset it causes.\n\n");
+    md.push_str("\n## Detection\n\nCrazyflie pole collisions at 0.5-2.0 m/s, lateral offset ±6 cm, airframe yaw ±45°, gusts up to 0.3 m/s (`study_detection.toml`, 500 runs per row), each detector on each data path. A collision is detected by a detection within 0.3 s of its first touch; latency is from the first touch to the flag (on the ground computer on the telemetry path, where samples arrive 10 ms apart and 3 ms late; on the flight computer on board). False positives come from the collision-free study below. The point of collision (eq. 4-6, with ε the propeller-tip radius) is scored at the first detection of each collision: its distance to the true first contact point, and the angle between the estimated and the true direction of the contact seen from the vehicle. The paper's detector (eq. 2-3) on the paper's data path gives the paper's figures back; the consistency detector pairs a horizontal push with the rotation onset it causes.\n\n");
     md.push_str(&detection_table(r));
     md.push_str("\nThe first 16 runs, like the paper's 16 flights (latency in ms; - : missed):\n\n| run | impact speed (m/s) | paper, 100 Hz | consistency, 1 kHz |\n|---|---|---|---|\n");
     for (a, b) in r.detection[0]

@@ -9,7 +9,7 @@ use super::RunResult;
 use super::stats::{Summary, factors, summary};
 
 /// Outcome columns of `runs.csv`, after `index`, `seed` and the varied parameters.
-pub const OUTCOME_COLUMNS: [&str; 30] = [
+pub const OUTCOME_COLUMNS: [&str; 31] = [
     "error",
     "survived",
     "reached_goal",
@@ -20,6 +20,7 @@ pub const OUTCOME_COLUMNS: [&str; 30] = [
     "false_positives",
     "flight_time_s",
     "poc_error_m",
+    "poc_direction_error_deg",
     "recovered",
     "time_to_stable_s",
     "altitude_lost_m",
@@ -83,6 +84,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
             f.push(o.false_positives.to_string());
             f.push(num(o.flight_time_s));
             f.push(opt(o.poc_error_m));
+            f.push(opt(hit.and_then(|d| d.poc_direction_error_deg)));
             f.push(o.recovered.map_or(String::new(), |b| b.to_string()));
             f.push(opt(o.time_to_stable_s));
             f.push(opt(o.altitude_lost_m));
