@@ -37,6 +37,19 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
     ] {
         assert!(page.contains(section), "{section} missing");
     }
+    // Every table row has as many cells as its header.
+    let mut cells = None;
+    for line in page.lines() {
+        if !line.starts_with('|') {
+            cells = None;
+            continue;
+        }
+        let n = line.matches('|').count() - line.matches("\\|").count();
+        match cells {
+            None => cells = Some(n),
+            Some(h) => assert_eq!(n, h, "row `{line}` does not match its header"),
+        }
+    }
     // Every figure the page shows exists, and is an SVG.
     for f in [
         "tello_fig9.svg",

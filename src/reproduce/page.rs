@@ -148,7 +148,7 @@ fn goals(r: &Results) -> String {
 
 fn detection_table(r: &Results) -> String {
     let mut md = String::from(
-        "| detector, data path | collided runs | detection rate [95 % CI] | latency mean ± 95 % CI (ms) | median (ms) | p95 (ms) | false positives / min (collision-free) |\n|---|---|---|---|---|---|---|\n",
+        "| detector, data path | collided runs | detection rate [95 % CI] | latency mean ± 95 % CI (ms) | median (ms) | p95 (ms) | false positives / min (collision-free) | POC error, median (cm) | POC direction error, median (°) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for ((_, label, _, _), (d, f)) in CONFIGS
         .iter()
