@@ -332,7 +332,9 @@ pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
                         epsilon,
                     )
                 });
-                offboard.on_detection(poc);
+                if sc.recovery {
+                    offboard.on_detection(poc);
+                }
                 detections.push(GroundDetection {
                     t: d.t,
                     test: d.test.name(),

@@ -97,7 +97,7 @@ fn segments(path: &str) -> Vec<Seg<'_>> {
             Some(i) => (&part[..i], &part[i..]),
             None => (part, ""),
         };
-        if key.is_empty() && out.is_empty() && rest.is_empty() {
+        if key.is_empty() && (out.is_empty() || rest.is_empty()) {
             return vec![NOWHERE];
         }
         if !key.is_empty() {

@@ -43,9 +43,12 @@ pub fn print_summary(o: &Outcome) {
         println!("ground     {} contact(s)", o.ground_contacts);
     }
     for d in &o.detections {
-        let lat = d.latency_s.map_or("false positive".to_string(), |l| {
-            format!("{:.0} ms after the touch", l * 1e3)
-        });
+        let lat = match (d.latency_s, d.cause) {
+            (Some(l), _) => format!("{:.0} ms after the touch", l * 1e3),
+            (None, "ground") => "after a ground touch".to_string(),
+            (None, "obstacle") => "during a lasting contact".to_string(),
+            _ => "false positive".to_string(),
+        };
         let poc = d
             .poc_error_m
             .map_or(String::new(), |e| format!(", POC error {:.3} m", e));

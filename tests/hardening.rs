@@ -35,6 +35,9 @@ fn assert_accounted(name: &str, o: &Outcome) {
     if !o.survived {
         assert!(o.crash_time_s.unwrap() <= o.flight_time_s + 1e-9, "{name}");
     }
+    // Valid flights crash physically, if at all: never a numerical divergence.
+    let reason = o.crash_reason.as_deref().unwrap_or("");
+    assert!(!reason.starts_with("diverged"), "{name}: {reason}");
 }
 
 #[test]
@@ -104,13 +107,14 @@ fn foil_body(speed: f64) -> String {
 #[test]
 fn tunnelling_through_an_obstacle_stops_the_run_with_its_reason_and_time() {
     let tmp = tempfile::tempdir().unwrap();
-    let o = fly(&scenario(tmp.path(), "bullet", &foil_body(80.0)));
+    // At 70 m/s a step moves 70 mm: the foil falls between two poses of every part.
+    let o = fly(&scenario(tmp.path(), "bullet", &foil_body(70.0)));
     assert!(!o.survived);
     let reason = o.crash_reason.as_deref().unwrap();
     assert!(reason.contains("tunnelled into `foil`"), "{reason}");
-    // At 80 m/s from 0.5 m away: within a few steps of reaching the wall.
+    // From 0.5 m away: within a few steps of reaching the wall.
     let t = o.crash_time_s.unwrap();
-    assert!(t < 0.5 / 80.0 + 0.01, "stopped at {t} s");
+    assert!(t < 0.5 / 70.0 + 0.01, "stopped at {t} s");
     assert!((o.flight_time_s - t).abs() < 1e-9, "the run stops there");
 }
 

@@ -77,6 +77,6 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
     assert!(text.starts_with("# x\n\nbefore\n\n"));
     assert!(text.ends_with("\n\nafter\n"));
     assert!(!text.contains("\nold\n"));
-    assert!(text.contains("| detection rate, pole collisions |"));
+    assert!(text.contains("| detection rate, pole collisions (detector study) |"));
     assert_eq!(text.matches("<!-- results:begin").count(), 1);
 }

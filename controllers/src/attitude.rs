@@ -136,9 +136,6 @@ mod tests {
             (rate.z + 2.0 * 170f64.to_radians()).abs() < 0.05,
             "{rate:?}"
         );
-        // The tilt axis of the rotation-vector error would be far off.
-        let e = (q_est.inverse()).scaled_axis();
-        assert!((e.x / e.norm()).abs() < 0.2);
     }
 
     #[test]

@@ -52,7 +52,7 @@ pub struct RecoveryConfig {
     pub eta: f64,
     /// ρ0 of eq. (9)-(10): range of the repulsion (m); must exceed ε.
     pub rho0_m: f64,
-    /// Tangential term, as a fraction of the repulsion, when the goal lies behind a point.
+    /// Tangential speed, as a fraction of `max_speed_mps`, round an obstacle that hides the goal.
     pub tangential_gain: f64,
     /// Points of collision closer than this are one obstacle, the segment between them (m).
     pub join_m: f64,
@@ -140,6 +140,8 @@ pub struct Supervisor {
     merge_m: f64,
     resumed: bool,
     sense: Option<f64>,
+    /// The map's point of the latest detection (merged), if it had one.
+    last_poc: Option<Vector3<f64>>,
 }
 
 impl Supervisor {
@@ -167,6 +169,7 @@ impl Supervisor {
             merge_m: epsilon,
             resumed: false,
             sense: None,
+            last_poc: None,
         }
     }
 
@@ -204,12 +207,14 @@ impl Supervisor {
         }
         self.detections += 1;
         if let Some(p) = poc {
-            self.map.add(p, self.merge_m);
+            let i = self.map.add(p, self.merge_m);
+            self.last_poc = Some(self.map.points()[i]);
             let d = (o.pos - p).xy();
             self.away = d
                 .try_normalize(1e-9)
                 .unwrap_or_else(|| -o.vel.xy().try_normalize(1e-9).unwrap_or_default());
         } else {
+            self.last_poc = None;
             self.away = -o.vel.xy().try_normalize(1e-9).unwrap_or_default();
         }
         self.hold = o.pos + Vector3::new(self.away.x, self.away.y, 0.0) * self.cfg.backoff_m;
@@ -241,7 +246,7 @@ impl Supervisor {
                 // point follows the vehicle (backed off from the point of collision) until it
                 // has slowed down.
                 if o.vel.xy().norm() > 0.3 {
-                    let away = self.map.points().last().map_or(self.away, |p| {
+                    let away = self.last_poc.map_or(self.away, |p| {
                         (o.pos - p).xy().try_normalize(1e-9).unwrap_or(self.away)
                     });
                     self.hold = o.pos + Vector3::new(away.x, away.y, 0.0) * c.backoff_m;

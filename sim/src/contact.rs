@@ -10,7 +10,8 @@
 //! where δ is the penetration of the true part geometry into the obstacle, δ̇ its rate, `v_in`
 //! the normal approach speed at first touch and `e` the restitution of the pair. Friction is
 //! regularized Coulomb, `|F_t| <= μ F_n`, bounded so that it never reverses the sliding velocity
-//! within a step. When δ exceeds `max_compression_m` the layer has bottomed out and a rigid stop
+//! within a step. When δ exceeds `max_compression_m` (`body_max_compression_m` for the central
+//! body) or would within the step, the layer has bottomed out and a rigid stop
 //! removes the normal approach velocity (with restitution) in one step, so a fast vehicle cannot
 //! tunnel through a thin obstacle.
 //!
@@ -285,7 +286,16 @@ impl ContactModel {
                                     * (k * delta.powf(self.params.exponent) * (1.0 + alpha * v_n))
                                         .max(0.0);
                                 // Rigid stop once the compliant layer is used up.
-                                if delta > self.params.max_compression_m && v_n > 0.0 {
+                                let max_delta = match part.kind {
+                                    PartKind::Body => self
+                                        .params
+                                        .body_max_compression_m
+                                        .unwrap_or(self.params.max_compression_m),
+                                    _ => self.params.max_compression_m,
+                                };
+                                // Predictive: the layer would bottom out within this step at this
+                                // approach speed (a 10 m/s impact moves 10 mm per 1 ms step).
+                                if v_n > 0.0 && delta + v_n * dt > max_delta {
                                     let rn = r.cross(&n);
                                     let m_eff = 1.0
                                         / (1.0 / body.mass

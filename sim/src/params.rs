@@ -156,6 +156,10 @@ pub struct ContactParams {
     pub exponent: f64,
     /// Penetration at which the compliant layer bottoms out and a rigid stop acts (m).
     pub max_compression_m: f64,
+    /// The same for the central body, whose board and battery give far less than bending
+    /// propellers and arms (m; default `max_compression_m`, at most that).
+    #[serde(default)]
+    pub body_max_compression_m: Option<f64>,
     /// Central body.
     pub body: Material,
     /// Rotor disks or guards.
@@ -481,6 +485,17 @@ impl VehicleParams {
             ));
         }
         positive("contact.max_compression_m", c.max_compression_m)?;
+        if let Some(b) = c.body_max_compression_m
+            && !(b > 0.0 && b <= c.max_compression_m)
+        {
+            return Err(ParamError::new(
+                "contact.body_max_compression_m",
+                format!(
+                    "expected 0 < depth <= contact.max_compression_m = {}, got {b}",
+                    c.max_compression_m
+                ),
+            ));
+        }
         for (name, mat) in [("body", c.body), ("rotor", c.rotor)] {
             unit_interval(
                 &format!("contact.{name}.restitution"),

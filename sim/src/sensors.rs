@@ -177,8 +177,8 @@ impl Imu {
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
                 let r = &mut self.vibration_rng;
-                // Truncated by rejection (validated: the bound is at least one scale, so at
-                // least 60 % of the draws are kept).
+                // Truncated by rejection (validated: the bound is at least one scale, so more
+                // than half of the draws are kept for any degrees of freedom above 2).
                 let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
                 let mut draw = || loop {
                     let v = student_t(r, &self.vibration_t, p.vibration_dof);

@@ -35,6 +35,8 @@ struct ScenarioToml {
     detector: Option<String>,
     #[serde(default)]
     detector_data: DetectorData,
+    #[serde(default = "default_true")]
+    recovery: bool,
     monte_carlo: Option<MonteCarloToml>,
 }
 
@@ -175,6 +177,9 @@ pub struct Scenario {
     pub detector: String,
     /// Whether the detector runs on board on the full-rate IMU (else on the ground telemetry).
     pub detector_onboard: bool,
+    /// Whether detections reach the recovery supervisor (false: the detector only watches and
+    /// is scored, the mission flies on; for studies of the detector alone).
+    pub recovery: bool,
     /// The Monte Carlo sweep definition, if any.
     pub monte_carlo: Option<MonteCarlo>,
     /// The scenario file's text (for sweeps, which vary it).
@@ -460,6 +465,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         gust: (gust_std, gust_tau),
         detector,
         detector_onboard: t.detector_data == DetectorData::Onboard,
+        recovery: t.recovery,
         monte_carlo,
         text: text.to_string(),
         nominal_airframe: None,

@@ -276,8 +276,8 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     )?;
     figures::speed_plot(
         &o.out.join("survival_vs_impact_speed.svg"),
-        &by_speed(&recovery.rows, 0.25),
-        &by_speed(&none.rows, 0.25),
+        &by_speed(&recovery.rows, page::SPEED_BIN_MPS),
+        &by_speed(&none.rows, page::SPEED_BIN_MPS),
     )?;
 
     let real = real_flights(o)?;
@@ -312,6 +312,9 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
         screenshots,
         quick: o.quick,
     };
+    if STOP.load(std::sync::atomic::Ordering::Relaxed) {
+        return Err("interrupted: the results page and the README were left as they were".into());
+    }
     let text = page::page(&results);
     let path = o.out.join("README.md");
     write(&path, &text)?;
@@ -447,7 +450,12 @@ fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<f64, 
     );
     let t = t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
-    r.map(|_| t)
+    match r? {
+        done if (done as u64) < runs => Err(format!(
+            "interrupted while timing sweeps ({done} of {runs} runs)"
+        )),
+        _ => Ok(t),
+    }
 }
 
 /// Sweep throughput: the same runs with one job and with every core, and the machine's own

@@ -104,6 +104,7 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
     out.detector = sc.detector.clone();
     out.detector_onboard = sc.detector_onboard;
+    out.recovery = sc.recovery;
     out.name = sc.name.clone();
     // The stack keeps the nominal model of the unvaried vehicle file: a varied mass or motor is
     // a model error it must cope with, as on a real vehicle.

@@ -72,7 +72,17 @@ pub fn fields(r: &RunResult) -> Vec<String> {
         }
         Ok(o) => {
             let first = o.collisions.first();
-            let hit = o.detections.iter().find(|d| d.latency_s.is_some());
+            // Detected: a detection within the window after the *first* collision's touch
+            // (not a later one), with its latency from that touch.
+            let hit = first.and_then(|c| {
+                o.detections
+                    .iter()
+                    .find(|d| d.t >= c.t - 1e-9 && d.t - c.t <= crate::outcome::DETECTION_WINDOW_S)
+            });
+            let latency = match (first, hit) {
+                (Some(c), Some(d)) => Some(crate::outcome::r6(d.t - c.t)),
+                _ => None,
+            };
             let t1 = o.table_i.unwrap_or_default();
             f.push(String::new());
             f.push(o.survived.to_string());
@@ -80,7 +90,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
             f.push(first.is_some().to_string());
             f.push(opt(first.map(|c| c.speed)));
             f.push(first.map_or(String::new(), |_| hit.is_some().to_string()));
-            f.push(opt(hit.and_then(|d| d.latency_s)));
+            f.push(opt(latency));
             f.push(o.false_positives.to_string());
             f.push(num(o.flight_time_s));
             f.push(opt(o.poc_error_m));

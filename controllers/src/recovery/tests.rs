@@ -226,14 +226,17 @@ fn a_wall_hit_twice_is_followed_round_its_end_without_oscillating() {
 #[test]
 fn oscillating_in_place_lands() {
     let mut s = replanning_behind_pole();
-    // Back and forth 0.4 m with a 4 s period: moves more than stuck_progress_m in every
-    // 2 s window, but is back where it was after two.
+    // Back and forth 0.4 m with a 4 s period, at the ends of the swing at each 2 s window
+    // boundary: 0.4 m from where it was one window ago (not hovering), back where it was two
+    // windows ago (oscillating).
     let mut t = 1.4;
     while t < 12.0 && s.phase() == Phase::Replan {
-        let y = 0.2 * (std::f64::consts::PI * (t - 1.35) / 2.0).sin();
+        let y = 0.2 * (std::f64::consts::PI * (t - 1.35) / 2.0).cos();
         s.setpoint(&obs(t, [1.5, y, 1.0], 0.0), &nominal());
         t += 0.05;
     }
     assert_eq!(s.phase(), Phase::Land);
-    assert!(t < 1.35 + 3.0 * 2.0 + 0.1, "landed only at {t} s");
+    // Two windows after the first one that could compare (each check falls on the first step
+    // past a window's end): well before the 15 s replanning timeout.
+    assert!(t < 1.35 + 4.0 * 2.0, "landed only at {t} s");
 }
