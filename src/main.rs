@@ -527,9 +527,6 @@ fn report_dir(out: &std::path::Path) -> ExitCode {
     }
 }
 
-/// The first Ctrl-C stops a sweep gracefully: no new run starts, the runs in flight finish and
-/// are written, the reports are written. A second Ctrl-C ends the process at once (every
-/// finished row is already on disk).
 /// What the first Ctrl-C stops: 1 the run (`fcr run`), 2 the sweep (`fcr sweep`, `fcr
 /// reproduce`). A second Ctrl-C quits at once.
 static CTRL_C_STOPS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
@@ -557,7 +554,8 @@ fn end_run_on_ctrl_c() {
     on_ctrl_c(1);
 }
 
-/// First Ctrl-C: start no new run; the runs in flight finish and are written.
+/// First Ctrl-C: start no new run; the runs in flight finish and are written, and so are the
+/// reports. A second Ctrl-C ends the process at once (every finished row is already on disk).
 fn stop_sweep_on_ctrl_c() {
     on_ctrl_c(2);
 }

@@ -305,7 +305,9 @@ impl Supervisor {
                     att *= c.max_speed_mps / att.norm();
                 }
                 let mut v = att + apf::repulsion(&x, &obstacles, c.eta, c.rho0_m);
-                // The local minimum of a goal behind an obstacle: turn around it.
+                // The local minimum of a goal behind an obstacle: turn around it. A simplification:
+                // every obstacle in reach is turned in the one sense chosen for the blocking one
+                // (points closer than `join_m` are one obstacle already).
                 for ob in &obstacles {
                     let d = x - ob.nearest(&x);
                     if d.norm() <= c.rho0_m

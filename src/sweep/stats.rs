@@ -196,8 +196,6 @@ pub fn welch_p(a: &[f64], b: &[f64]) -> f64 {
     2.0 * (1.0 - StudentsT::new(0.0, 1.0, df).unwrap().cdf(t.abs()))
 }
 
-/// The paper's Table I from the runs with a collision: mean of each factor for survived and
-/// failed runs and the Welch p-value, beside the paper's; as Markdown and CSV.
 /// The factors of the paper's Table I: runs.csv column, label, and the paper's mean with
 /// success, mean without success and p-value (16 real Crazyflie collisions).
 pub const TABLE_I: [(&str, &str, f64, f64, f64); 15] = [
@@ -308,6 +306,8 @@ pub const TABLE_I: [(&str, &str, f64, f64, f64); 15] = [
     ),
 ];
 
+/// The paper's Table I from the runs with a collision: mean of each factor for survived and
+/// failed runs and the Welch p-value, beside the paper's; as Markdown and CSV.
 pub fn factors(rows: &[Row]) -> (String, String) {
     let collided: Vec<&Row> = rows
         .iter()
