@@ -131,20 +131,24 @@ pub struct RunResult {
 
 /// The scenario and seed of run `i` of the sweep of `sc`.
 pub fn sweep_run(sc: &Scenario, i: u64) -> Result<(Scenario, u64), String> {
-    let mc = sc
-        .monte_carlo
-        .as_ref()
-        .ok_or("the scenario has no [monte_carlo] table")?;
-    let seed = run_seed(mc.base_seed, i);
-    let s = scenario_with(sc, &sample_params(mc, seed)).map_err(|e| e.to_string())?;
+    if sc.monte_carlo.is_none() {
+        return Err("the scenario has no [monte_carlo] table".into());
+    }
+    let (seed, params) = draw(sc, i);
+    let s = scenario_with(sc, &params).map_err(|e| e.to_string())?;
     Ok((s, seed))
+}
+
+/// Run `i`'s seed and parameter values (from the base seed and `i` only).
+fn draw(sc: &Scenario, i: u64) -> (u64, Vec<f64>) {
+    let mc = sc.monte_carlo.as_ref();
+    let seed = mc.map_or(sc.seed.wrapping_add(i), |m| run_seed(m.base_seed, i));
+    (seed, mc.map_or(Vec::new(), |m| sample_params(m, seed)))
 }
 
 /// Run `i` of the sweep of `sc`.
 pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
-    let mc = sc.monte_carlo.as_ref();
-    let seed = mc.map_or(sc.seed.wrapping_add(i), |m| run_seed(m.base_seed, i));
-    let params = mc.map_or(Vec::new(), |m| sample_params(m, seed));
+    let (seed, params) = draw(sc, i);
     let outcome = scenario_with(sc, &params)
         .map(|s| run(&s, seed, &mut NoObserver))
         .map_err(|e| e.to_string());
