@@ -1,0 +1,254 @@
+//! The valid range of every vehicle parameter.
+
+use super::{Interface, ParamError, Protection, VehicleParams};
+
+fn positive(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            field,
+            format!("expected a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::new(
+            field,
+            format!("expected a finite number >= 0, got {v}"),
+        ))
+    }
+}
+
+fn unit_interval(field: &str, v: f64, include_zero: bool) -> Result<(), ParamError> {
+    let ok = v.is_finite() && v <= 1.0 && if include_zero { v >= 0.0 } else { v > 0.0 };
+    if ok {
+        Ok(())
+    } else {
+        let lo = if include_zero { "[0" } else { "(0" };
+        Err(ParamError::new(
+            field,
+            format!("expected a number in {lo}, 1], got {v}"),
+        ))
+    }
+}
+
+impl VehicleParams {
+    /// Check every value against its valid range; the first violation is returned.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let b = &self.body;
+        positive("body.mass_kg", b.mass_kg)?;
+        for (i, &v) in b.inertia_kgm2.iter().enumerate() {
+            positive(&format!("body.inertia_kgm2[{i}]"), v)?;
+        }
+        for (i, &v) in b.half_extents_m.iter().enumerate() {
+            positive(&format!("body.half_extents_m[{i}]"), v)?;
+        }
+        let [ixx, iyy, izz] = b.inertia_kgm2;
+        if ixx + iyy < izz || ixx + izz < iyy || iyy + izz < ixx {
+            return Err(ParamError::new(
+                "body.inertia_kgm2",
+                "the moments must satisfy the triangle inequality (Ixx + Iyy >= Izz, ...)",
+            ));
+        }
+        let inertia = nalgebra::Matrix3::new(
+            ixx,
+            -b.inertia_products_kgm2[0],
+            -b.inertia_products_kgm2[1],
+            -b.inertia_products_kgm2[0],
+            iyy,
+            -b.inertia_products_kgm2[2],
+            -b.inertia_products_kgm2[1],
+            -b.inertia_products_kgm2[2],
+            izz,
+        );
+        if inertia.symmetric_eigenvalues().min() <= 0.0 {
+            return Err(ParamError::new(
+                "body.inertia_products_kgm2",
+                "the inertia tensor must be positive definite",
+            ));
+        }
+        let r = &self.rotors;
+        positive("rotors.radius_m", r.radius_m)?;
+        positive("rotors.disk_thickness_m", r.disk_thickness_m)?;
+        for (i, p) in r.positions_m.iter().enumerate() {
+            if p.iter().any(|x| !x.is_finite()) || (p[0] * p[0] + p[1] * p[1]).sqrt() < 1e-3 {
+                return Err(ParamError::new(
+                    format!("rotors.positions_m[{i}]"),
+                    "expected a finite position at least 1 mm from the z axis",
+                ));
+            }
+        }
+        if r.protection == Protection::Guard {
+            positive("rotors.guard_radius_m", r.guard_radius_m)?;
+            positive("rotors.guard_tube_radius_m", r.guard_tube_radius_m)?;
+            if r.guard_radius_m < r.radius_m {
+                return Err(ParamError::new(
+                    "rotors.guard_radius_m",
+                    format!(
+                        "the guard ({} m) must enclose the propeller ({} m)",
+                        r.guard_radius_m, r.radius_m
+                    ),
+                ));
+            }
+        }
+        let m = &self.motor;
+        non_negative("motor.thrust_min_n", m.thrust_min_n)?;
+        positive("motor.thrust_max_n", m.thrust_max_n)?;
+        if m.thrust_max_n <= m.thrust_min_n {
+            return Err(ParamError::new(
+                "motor.thrust_max_n",
+                "expected more than motor.thrust_min_n",
+            ));
+        }
+        if 4.0 * m.thrust_max_n <= b.mass_kg * crate::GRAVITY {
+            return Err(ParamError::new(
+                "motor.thrust_max_n",
+                format!(
+                    "four rotors at {} N cannot lift {} kg (need > {:.4} N each)",
+                    m.thrust_max_n,
+                    b.mass_kg,
+                    b.mass_kg * crate::GRAVITY / 4.0
+                ),
+            ));
+        }
+        non_negative("motor.tau_s", m.tau_s)?;
+        if !(m.thrust_scale.is_finite() && (0.5..=1.5).contains(&m.thrust_scale)) {
+            return Err(ParamError::new(
+                "motor.thrust_scale",
+                format!("expected 0.5 <= scale <= 1.5, got {}", m.thrust_scale),
+            ));
+        }
+        positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+        non_negative("link.command_delay_s", self.link.command_delay_s)?;
+        for i in 0..3 {
+            non_negative(
+                &format!("drag.linear_n_per_mps[{i}]"),
+                self.drag.linear_n_per_mps[i],
+            )?;
+            non_negative(
+                &format!("drag.quadratic_n_per_mps2[{i}]"),
+                self.drag.quadratic_n_per_mps2[i],
+            )?;
+        }
+        let c = &self.contact;
+        positive("contact.stiffness", c.stiffness)?;
+        if !(c.exponent.is_finite() && (1.0..=2.0).contains(&c.exponent)) {
+            return Err(ParamError::new(
+                "contact.exponent",
+                format!("expected 1 <= n <= 2, got {}", c.exponent),
+            ));
+        }
+        positive("contact.max_compression_m", c.max_compression_m)?;
+        if let Some(b) = c.body_max_compression_m
+            && !(b > 0.0 && b <= c.max_compression_m)
+        {
+            return Err(ParamError::new(
+                "contact.body_max_compression_m",
+                format!(
+                    "expected 0 < depth <= contact.max_compression_m = {}, got {b}",
+                    c.max_compression_m
+                ),
+            ));
+        }
+        for (name, mat) in [("body", c.body), ("rotor", c.rotor)] {
+            unit_interval(
+                &format!("contact.{name}.restitution"),
+                mat.restitution,
+                false,
+            )?;
+            non_negative(&format!("contact.{name}.friction"), mat.friction)?;
+        }
+        unit_interval(
+            "prop_strike.thrust_fraction",
+            self.prop_strike.thrust_fraction,
+            true,
+        )?;
+        non_negative("prop_strike.duration_s", self.prop_strike.duration_s)?;
+        let imu = &self.imu;
+        positive("imu.rate_hz", imu.rate_hz)?;
+        non_negative("imu.latency_s", imu.latency_s)?;
+        non_negative("imu.accel_noise_density", imu.accel_noise_density)?;
+        non_negative("imu.gyro_noise_density", imu.gyro_noise_density)?;
+        positive("imu.accel_range_mps2", imu.accel_range_mps2)?;
+        positive("imu.gyro_range_radps", imu.gyro_range_radps)?;
+        non_negative("imu.accel_lpf_hz", imu.accel_lpf_hz)?;
+        non_negative("imu.gyro_lpf_hz", imu.gyro_lpf_hz)?;
+        non_negative("imu.accel_bias_walk", imu.accel_bias_walk)?;
+        non_negative("imu.gyro_bias_walk", imu.gyro_bias_walk)?;
+        non_negative("imu.vibration_xy_mps2", imu.vibration_xy_mps2)?;
+        non_negative("imu.vibration_z_mps2", imu.vibration_z_mps2)?;
+        if !(imu.vibration_max_mps2 > 0.0 && imu.vibration_max_mps2 >= imu.vibration_xy_mps2) {
+            return Err(ParamError::new(
+                "imu.vibration_max_mps2",
+                format!(
+                    "expected a number >= imu.vibration_xy_mps2 = {} and > 0, got {}",
+                    imu.vibration_xy_mps2, imu.vibration_max_mps2
+                ),
+            ));
+        }
+        if !(imu.vibration_dof.is_finite() && imu.vibration_dof > 2.0) {
+            return Err(ParamError::new(
+                "imu.vibration_dof",
+                format!("expected a number > 2, got {}", imu.vibration_dof),
+            ));
+        }
+        let mc = &self.mocap;
+        positive("mocap.rate_hz", mc.rate_hz)?;
+        non_negative("mocap.latency_s", mc.latency_s)?;
+        non_negative("mocap.position_noise_m", mc.position_noise_m)?;
+        non_negative("mocap.velocity_noise_mps", mc.velocity_noise_mps)?;
+        non_negative("mocap.attitude_noise_rad", mc.attitude_noise_rad)?;
+        unit_interval("mocap.dropout_probability", mc.dropout_probability, true)?;
+        if mc.dropout_probability >= 1.0 {
+            return Err(ParamError::new(
+                "mocap.dropout_probability",
+                "expected a number in [0, 1)",
+            ));
+        }
+        match (self.interface, &self.internal_controller) {
+            (Interface::Velocity, None) => {
+                return Err(ParamError::new(
+                    "internal_controller",
+                    "a velocity-command vehicle needs an [internal_controller] table",
+                ));
+            }
+            (Interface::Velocity, Some(ic)) => {
+                positive("internal_controller.vel_kp_xy", ic.vel_kp_xy)?;
+                non_negative("internal_controller.vel_ki_xy", ic.vel_ki_xy)?;
+                positive("internal_controller.vel_kp_z", ic.vel_kp_z)?;
+                positive("internal_controller.att_kp", ic.att_kp)?;
+                non_negative("internal_controller.att_kd", ic.att_kd)?;
+                positive("internal_controller.yaw_rate_kp", ic.yaw_rate_kp)?;
+                positive("internal_controller.rate_hz", ic.rate_hz)?;
+                if !(ic.max_tilt_deg > 0.0 && ic.max_tilt_deg < 90.0) {
+                    return Err(ParamError::new(
+                        "internal_controller.max_tilt_deg",
+                        "expected 0 < tilt < 90",
+                    ));
+                }
+            }
+            _ => {}
+        }
+        positive("telemetry.rate_hz", self.telemetry.rate_hz)?;
+        non_negative("telemetry.latency_s", self.telemetry.latency_s)?;
+        let ratio = self.imu.rate_hz / self.telemetry.rate_hz;
+        if self.telemetry.rate_hz > self.imu.rate_hz || (ratio - ratio.round()).abs() > 1e-9 {
+            return Err(ParamError::new(
+                "telemetry.rate_hz",
+                format!(
+                    "{} Hz must divide the IMU rate of {} Hz",
+                    self.telemetry.rate_hz, self.imu.rate_hz
+                ),
+            ));
+        }
+        positive("crash.ground_speed_mps", self.crash.ground_speed_mps)?;
+        positive("crash.ground_tilt_deg", self.crash.ground_tilt_deg)?;
+        positive("crash.inverted_hold_s", self.crash.inverted_hold_s)?;
+        Ok(())
+    }
+}
