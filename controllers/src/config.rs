@@ -129,7 +129,7 @@ pub struct AttitudeSchedule {
     pub kp_rp: Vec<f64>,
     /// Roll/pitch rate limit at each breakpoint (rad/s).
     pub max_rate_rp: Vec<f64>,
-    /// Fraction of the yaw torque demand passed to the mixer at each breakpoint, in [0, 1]
+    /// Fraction of the yaw-rate error the rate loop acts on at each breakpoint, in [0, 1]
     /// (default 1 everywhere). Below 1 at large tilt, the rotors are not spent on stopping a
     /// collision's yaw spin while roll and pitch still need them (the paper's Table I: failed
     /// recoveries spun faster in yaw; it proposes ignoring yaw during the initial recovery).

@@ -313,8 +313,11 @@ impl OnboardStack {
             return self.telemetry.rotors;
         };
         let omega = self.estimator.body_rate();
-        let mut torque = self.rate.update(&self.rate_target, &omega, dt);
-        torque.z *= self.yaw_authority;
+        // Yaw authority below 1 shrinks the yaw-rate error the loop sees, so its integrator
+        // winds no more than the output it is allowed.
+        let mut rate_target = self.rate_target;
+        rate_target.z = omega.z + self.yaw_authority * (rate_target.z - omega.z);
+        let torque = self.rate.update(&rate_target, &omega, dt);
         let thrust = target.thrust_acc * self.airframe.mass;
         let rotors = self.mixer.mix(thrust, &torque);
         self.telemetry = OnboardTelemetry {

@@ -282,7 +282,7 @@ pub fn page(r: &Results) -> String {
     let (yaw, _) = survival_up_to(&r.yaw.rows, 1.5);
     let _ = writeln!(
         md,
-        "\nSurvival up to 1.5 m/s: {} of the {} collided runs fell ({} touched the pole again after the first collision; {} did not, but turned more than 1 rad in yaw within 0.3 s of the touch; {} neither). The yaw spin is the paper's own finding (Table I: the failed collisions spun faster). Its proposed cure, ignoring yaw during the initial recovery, flown on the same {} runs with the yaw torque scaled by {:?} at tilts of 10°, 30° and 60° (`yaw_authority` in the vehicle file's attitude schedule; `pole_yaw_authority/`): survival up to 1.5 m/s {} against {} with full yaw authority, overall {} against {}.",
+        "\nSurvival up to 1.5 m/s: {} of the {} collided runs fell ({} touched the pole again after the first collision; {} did not, but turned more than 1 rad in yaw within 0.3 s of the touch; {} neither). The yaw spin is the paper's own finding (Table I: the failed collisions spun faster). Its proposed cure, ignoring yaw during the initial recovery, flown on the same {} runs with the yaw-rate error of the rate loop scaled by {:?} at tilts of 10°, 30° and 60° (`yaw_authority` in the vehicle file's attitude schedule; `pole_yaw_authority/`): survival up to 1.5 m/s {} against {} with full yaw authority, overall {} against {}.",
         why[0],
         surv.n,
         why[1],
