@@ -3,25 +3,10 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-use common::fcr;
+use common::{fcr, scenario};
 use fcr::{NoObserver, Outcome, load_scenario, run};
-
-/// Write a Crazyflie scenario with `body` (start, mission, obstacles) into `dir`.
-fn scenario(dir: &Path, name: &str, body: &str) -> PathBuf {
-    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
-    let path = dir.join(format!("{name}.toml"));
-    std::fs::write(
-        &path,
-        format!(
-            "description = \"{name}\"\nvehicle = {:?}\nseed = 1\n{body}",
-            vehicle.display().to_string()
-        ),
-    )
-    .unwrap();
-    path
-}
 
 fn fly(path: &Path) -> Outcome {
     let sc = load_scenario(path).unwrap_or_else(|e| panic!("{e}"));

@@ -7,21 +7,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{fcr, free_port, rerun_cli, signal_group, start_server, verify};
+use common::{fcr, free_port, rerun_cli, scenario, signal_group, start_server, verify};
 
 /// A hover of `seconds` simulated seconds (a long run to interrupt).
 fn hover(dir: &Path, seconds: f64) -> PathBuf {
-    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
-    let path = dir.join("hover.toml");
-    std::fs::write(
-        &path,
-        format!(
-            "description = \"long hover\"\nvehicle = {:?}\nduration_s = {seconds}\nseed = 1\n[start]\nposition_m = [0.0, 0.0, 1.0]\n[mission]\ngoal_m = [0.0, 0.0, 1.0]\ncruise_speed_mps = 0.5\nstop_at_goal = false\n",
-            vehicle.display().to_string()
+    scenario(
+        dir,
+        "hover",
+        &format!(
+            "duration_s = {seconds}\n[start]\nposition_m = [0.0, 0.0, 1.0]\n[mission]\ngoal_m = [0.0, 0.0, 1.0]\ncruise_speed_mps = 0.5\nstop_at_goal = false\n"
         ),
     )
-    .unwrap();
-    path
 }
 
 fn spawn(args: &[&str]) -> Child {

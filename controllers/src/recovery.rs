@@ -142,6 +142,8 @@ pub struct Supervisor {
     sense: Option<f64>,
     /// The map's point of the latest detection (merged), if it had one.
     last_poc: Option<Vector3<f64>>,
+    /// The obstacles of the map's points.
+    obstacles: Vec<Obstacle>,
 }
 
 impl Supervisor {
@@ -170,6 +172,7 @@ impl Supervisor {
             resumed: false,
             sense: None,
             last_poc: None,
+            obstacles: Vec::new(),
         }
     }
 
@@ -188,10 +191,10 @@ impl Supervisor {
         self.progress_prev = None;
     }
 
-    /// The obstacles the map's points of collision describe (see [`crate::apf`]).
-    pub fn obstacles(&self) -> Vec<Obstacle> {
-        let pts: Vec<_> = self.map.points().iter().map(|p| p.xy()).collect();
-        apf::obstacles(&pts, self.cfg.join_m)
+    /// The obstacles the map's points of collision describe (see [`crate::apf`]); rebuilt
+    /// when a point of collision is added.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
     }
 
     fn enter(&mut self, phase: Phase, t: f64) {
@@ -208,6 +211,8 @@ impl Supervisor {
         self.detections += 1;
         if let Some(p) = poc {
             let i = self.map.add(p, self.merge_m);
+            let pts: Vec<_> = self.map.points().iter().map(|p| p.xy()).collect();
+            self.obstacles = apf::obstacles(&pts, self.cfg.join_m);
             self.last_poc = Some(self.map.points()[i]);
             let d = (o.pos - p).xy();
             self.away = d
@@ -284,9 +289,8 @@ impl Supervisor {
             Phase::Replan => {
                 let x = o.pos.xy();
                 let g = self.goal.xy();
-                let obstacles = self.obstacles();
                 // Clear line to the goal: back to the mission.
-                let Some(block) = apf::blocking(&x, &g, &obstacles, c.rho0_m) else {
+                let Some(block) = apf::blocking(&x, &g, &self.obstacles, c.rho0_m) else {
                     self.enter(Phase::Nominal, t);
                     self.sense = None;
                     self.resumed = true;
@@ -304,11 +308,12 @@ impl Supervisor {
                 if att.norm() > c.max_speed_mps {
                     att *= c.max_speed_mps / att.norm();
                 }
-                let mut v = att + apf::repulsion(&x, &obstacles, c.eta, c.rho0_m);
+                let obstacles = &self.obstacles;
+                let mut v = att + apf::repulsion(&x, obstacles, c.eta, c.rho0_m);
                 // The local minimum of a goal behind an obstacle: turn around it. A simplification:
                 // every obstacle in reach is turned in the one sense chosen for the blocking one
                 // (points closer than `join_m` are one obstacle already).
-                for ob in &obstacles {
+                for ob in obstacles {
                     let d = x - ob.nearest(&x);
                     if d.norm() <= c.rho0_m
                         && (g - x).dot(&d) < 0.0

@@ -69,11 +69,11 @@ impl ObstacleSpec {
         }
     }
 
-    /// Whether the straight path from `a` to `b` passes through the obstacle, tested at points
-    /// at most `step` apart.
+    /// Whether the straight path from `a` (excluded: the previous step's end, tested then) to
+    /// `b` passes through the obstacle, tested at points at most `step` apart.
     pub fn crossed_by(&self, a: &Vector3<f64>, b: &Vector3<f64>, step: f64) -> bool {
         let n = ((b - a).norm() / step).ceil().clamp(1.0, 1e4) as usize;
-        (0..=n).any(|k| self.contains(&(a + (b - a) * (k as f64 / n as f64))))
+        (1..=n).any(|k| self.contains(&(a + (b - a) * (k as f64 / n as f64))))
     }
 
     /// The collider shape and its pose in the world.

@@ -11,7 +11,7 @@ mod page;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::config::{Scenario, load_scenario, load_vehicle, override_detector};
+use crate::config::{Scenario, load_scenario, override_detector};
 use crate::sweep::output::Row;
 use crate::sweep::{STOP, Summary, SweepOptions, read_runs, sweep, write_reports};
 
@@ -215,6 +215,18 @@ pub struct Results {
     pub quick: bool,
 }
 
+impl Results {
+    /// The detection and false-positive studies of the configuration in directory `dir` of
+    /// [`CONFIGS`].
+    pub fn config(&self, dir: &str) -> (&Study, &Study) {
+        let i = CONFIGS
+            .iter()
+            .position(|c| c.0 == dir)
+            .expect("a configuration of CONFIGS");
+        (&self.detection[i], &self.false_positives[i])
+    }
+}
+
 /// Regenerate the results; returns the path of the results page.
 pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     std::fs::create_dir_all(&o.out)
@@ -339,8 +351,8 @@ fn write(path: &Path, text: &str) -> Result<(), String> {
 /// The real flights through both detectors, with their labelled impacts.
 fn real_flights(o: &Options) -> Result<Vec<(String, String, crate::replay::ReplayReport)>, String> {
     let mut out = Vec::new();
-    let vehicle = load_vehicle(&o.scenarios.join("../vehicles/crazyflie2.toml"))
-        .map_err(|e| e.to_string())?;
+    // The Crazyflie of the bundled scenarios.
+    let vehicle = load(o, "cf_pole_headon.toml")?.vehicle;
     for (file, t_impact, _) in crate::calibration_report::REAL_FLIGHTS {
         let path = o.logs.join(file);
         if !path.is_file() {

@@ -102,8 +102,7 @@ fn survival_up_to(rows: &[crate::sweep::output::Row], v: f64) -> (Rate, Vec<usiz
 
 /// The goals with their measured values (shared by the page and the README block).
 fn goals(r: &Results) -> String {
-    let c = &r.detection[3];
-    let f = &r.false_positives[3];
+    let (c, f) = r.config("consistency_1khz");
     let (k, m, rate, upper) = fp(f);
     let (surv, _) = survival_up_to(&r.recovery.rows, 1.5);
     let goal = r.recovery.summary.goal_reached_if_survived;
@@ -302,12 +301,8 @@ pub fn page(r: &Results) -> String {
     );
     md.push_str(&detection_table(r));
     md.push_str("\nThe first 16 runs, like the paper's 16 flights (latency in ms; - : missed):\n\n| run | impact speed (m/s) | paper, 100 Hz | consistency, 1 kHz |\n|---|---|---|---|\n");
-    for (a, b) in r.detection[0]
-        .rows
-        .iter()
-        .zip(&r.detection[3].rows)
-        .take(16)
-    {
+    let (paper, better) = (r.config("paper_100hz").0, r.config("consistency_1khz").0);
+    for (a, b) in paper.rows.iter().zip(&better.rows).take(16) {
         let cell = |row: &crate::sweep::output::Row| match row.get("latency_s") {
             Some(l) if !l.is_empty() => {
                 format!("{:.0}", 1e3 * l.parse::<f64>().unwrap_or(f64::NAN))

@@ -3,7 +3,7 @@
 
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
@@ -112,4 +112,19 @@ pub fn signal_group(child: &Child, signal: &str) {
         .args([signal, "--", &group])
         .stderr(Stdio::null())
         .status();
+}
+
+/// Write a Crazyflie scenario with `body` (start, mission, obstacles) into `dir`.
+pub fn scenario(dir: &Path, name: &str, body: &str) -> PathBuf {
+    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(
+        &path,
+        format!(
+            "description = \"{name}\"\nvehicle = {:?}\nseed = 1\n{body}",
+            vehicle.display().to_string()
+        ),
+    )
+    .unwrap();
+    path
 }

@@ -206,7 +206,7 @@ fn a_wall_hit_twice_is_followed_round_its_end_without_oscillating() {
         &obs(5.0, [0.42, -0.1, 1.0], 0.0),
         Some(Vector3::new(0.42, 0.0, 1.0)),
     );
-    let obstacles = s.obstacles();
+    let obstacles = s.obstacles().to_vec();
     assert_eq!(obstacles.len(), 1, "one wall: {obstacles:?}");
     s.setpoint(&obs(8.1, [0.3, -0.6, 1.0], 0.0), &nominal());
     assert_eq!(s.phase(), Phase::Replan);
