@@ -103,17 +103,31 @@ pub fn axy_stats(rows: &[LogRow], idx: &[usize]) -> Option<AxyStats> {
 /// The z residual at the delay (0 to `max_delay_s`, in whole samples) with the smallest
 /// standard deviation over the rows at `idx`.
 pub fn best_z_residual(rows: &[LogRow], idx: &[usize], max_delay_s: f64) -> Option<ZResidual> {
-    let dt = sample_interval(rows);
+    best_z_residual_pooled(&[(rows, idx)], max_delay_s)
+}
+
+/// [`best_z_residual`] over several flights of one vehicle at one log rate: the residuals of
+/// every flight at a delay are pooled before their spread is taken. One 30 s flight fixes the
+/// delay only to about ±2 samples (the residual's spread changes by under 1 % from 50 to 80 ms,
+/// within the vibration noise); a few flights make the minimum reproducible.
+pub fn best_z_residual_pooled(
+    flights: &[(&[LogRow], &[usize])],
+    max_delay_s: f64,
+) -> Option<ZResidual> {
+    let dt = sample_interval(flights.first()?.0);
     if !dt.is_finite() || dt <= 0.0 {
         return None;
     }
     let max_d = (max_delay_s / dt).round() as usize;
     let mut best: Option<ZResidual> = None;
     for d in 0..=max_d {
-        let res: Vec<f64> = idx
+        let res: Vec<f64> = flights
             .iter()
-            .filter(|&&i| i >= d && rows[i - d].thrust_acc.is_finite())
-            .map(|&i| rows[i].accel[2] - rows[i - d].thrust_acc)
+            .flat_map(|(rows, idx)| {
+                idx.iter()
+                    .filter(move |&&i| i >= d && rows[i - d].thrust_acc.is_finite())
+                    .map(move |&i| rows[i].accel[2] - rows[i - d].thrust_acc)
+            })
             .collect();
         if res.len() < 10 {
             continue;

@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::calibration::{
-    AxyStats, ZResidual, airborne_window, axy_stats, best_z_residual, impact_peak, steady_window,
+    AxyStats, ZResidual, airborne_window, axy_stats, best_z_residual, best_z_residual_pooled,
+    impact_peak, steady_window,
 };
 use crate::closed_loop::run;
 use crate::config::load_scenario;
@@ -21,6 +22,9 @@ pub const REAL_FLIGHTS: [(&str, f64, f64); 2] = [
 /// Impact speeds of the simulated pole impacts (m/s) and seeds per speed.
 pub const IMPACT_SPEEDS: [f64; 3] = [1.0, 1.2, 1.4];
 const IMPACT_SEEDS: [u64; 3] = [1, 2, 3];
+/// Flights of the steady calibration flight whose z residuals are pooled for the thrust delay
+/// (seeds from the scenario's own); the |a_xy| statistics come from the first.
+pub const STEADY_FLIGHTS: u64 = 5;
 
 /// One pole impact.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -50,10 +54,23 @@ pub struct Facts {
 /// impacts at 1.0-1.4 m/s), recorded on the vehicle's telemetry path.
 pub fn simulate(scenarios: &Path) -> Result<Facts, InputError> {
     let steady_sc = load_scenario(&scenarios.join("cf_calibration_flight.toml"))?;
-    let mut log = LogCollector::default();
-    run(&steady_sc, steady_sc.seed, &mut log);
-    let steady_idx = steady_window(&log.rows, None);
-    let airborne = airborne_window(&log.rows, None);
+    let logs: Vec<LogCollector> = (0..STEADY_FLIGHTS)
+        .map(|k| {
+            let mut log = LogCollector::default();
+            run(&steady_sc, steady_sc.seed.wrapping_add(k), &mut log);
+            log
+        })
+        .collect();
+    let steady_idx = steady_window(&logs[0].rows, None);
+    let airborne: Vec<Vec<usize>> = logs
+        .iter()
+        .map(|l| airborne_window(&l.rows, None))
+        .collect();
+    let pooled: Vec<(&[_], &[usize])> = logs
+        .iter()
+        .zip(&airborne)
+        .map(|(l, a)| (l.rows.as_slice(), a.as_slice()))
+        .collect();
     let mut impacts = Vec::new();
     let mut pole = load_scenario(&scenarios.join("cf_pole_headon.toml"))?;
     let latency = pole.vehicle.params.telemetry.latency_s;
@@ -75,8 +92,8 @@ pub fn simulate(scenarios: &Path) -> Result<Facts, InputError> {
     }
     Ok(Facts {
         source: format!("simulated ({})", steady_sc.vehicle.params.name),
-        steady: axy_stats(&log.rows, &steady_idx),
-        z: best_z_residual(&log.rows, &airborne, 0.2),
+        steady: axy_stats(&logs[0].rows, &steady_idx),
+        z: best_z_residual_pooled(&pooled, 0.2),
         impacts,
     })
 }
@@ -124,12 +141,15 @@ pub fn markdown(sim: &Facts, real: &[Facts], logs_dir: &Path) -> String {
     let _ = writeln!(
         s,
         "Regenerate with `cargo run --release -- calibrate` (reads `{}` when present). The \
-         simulated column flies `scenarios/cf_calibration_flight.toml` (steady flight) and \
+         simulated column flies `scenarios/cf_calibration_flight.toml` (steady flight; the z \
+         residual and the thrust delay pool {} flights of it, from its own seed on, the \
+         |a_xy| rows take the first) and \
          `scenarios/cf_pole_headon.toml` at {} m/s with seeds {:?} (impacts), recorded on the \
          vehicle's telemetry path: the filtered 1 kHz IMU sent at 100 Hz over the radio. Real \
          columns are computed by the same code from the flight logs; published values are from \
          the calibration notes (real flights of the paper's lab).\n",
         logs_dir.display(),
+        STEADY_FLIGHTS,
         IMPACT_SPEEDS.map(|v| format!("{v:.1}")).join(", "),
         IMPACT_SEEDS
     );

@@ -53,8 +53,10 @@ fn steady_flight_vibration_matches_the_real_flights() {
 fn z_residual_and_thrust_delay_match_the_real_flights() {
     let (sim, real) = facts();
     let z = sim.z.expect("z residual of the simulated flight");
+    // The published 0.07-0.09 s, widened by the estimate's resolution of one 100 Hz sample:
+    // the bound the real flights below are held to.
     assert!(
-        (0.07..=0.09 + 1e-9).contains(&z.delay_s),
+        (0.06 - 1e-9..=0.1 + 1e-9).contains(&z.delay_s),
         "best delay {} s",
         z.delay_s
     );
@@ -76,6 +78,13 @@ fn z_residual_and_thrust_delay_match_the_real_flights() {
             (0.06..=0.1).contains(&rz.delay_s),
             "{}: real best delay {}",
             r.source,
+            rz.delay_s
+        );
+        assert!(
+            (z.delay_s - rz.delay_s).abs() <= 0.0125,
+            "{}: sim best delay {} s vs real {} s, more than one sample apart",
+            r.source,
+            z.delay_s,
             rz.delay_s
         );
     }

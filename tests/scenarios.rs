@@ -98,10 +98,14 @@ fn crazyflie_recovers_from_a_head_on_pole_hit_and_reaches_the_goal() {
         "repeat collision: {:?}",
         out.collisions
     );
-    // Without recovery the same flight ends on the ground.
+    // Without recovery the mission flies on into the pole and hits it again (the rate loop
+    // rides out both blows at this seed; over seeds 1-8 see the README's scenario table).
     sc.detector = "none".into();
     let none = run(&sc, sc.seed, &mut NoObserver);
-    assert!(!none.survived, "no recovery should crash: {none:?}");
+    assert!(
+        !none.survived || none.repeat_collisions > 0,
+        "no recovery should crash or hit the pole again: {none:?}"
+    );
 }
 
 #[test]

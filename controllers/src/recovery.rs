@@ -260,9 +260,18 @@ impl Supervisor {
                     self.hold = o.pos + Vector3::new(away.x, away.y, 0.0) * c.backoff_m;
                     self.hold.z = z;
                 }
+                // Let go before moving on: stable is not enough while the vehicle is still
+                // within `backoff_m` of the point of collision, where it may be pressed on
+                // the obstacle, or rest a propeller on it (a level, still vehicle leaning on a
+                // pole looks stable). The hold point lies `backoff_m` beyond it, so the
+                // position loop keeps pulling it off until then.
+                let clear = self
+                    .last_poc
+                    .is_none_or(|p| (o.pos - p).xy().norm() >= c.backoff_m);
                 let stable = o.tilt < c.stable_tilt_rad
                     && o.rate < c.stable_rate_radps
-                    && o.vel.z.abs() < c.stable_vz_mps;
+                    && o.vel.z.abs() < c.stable_vz_mps
+                    && clear;
                 if stable {
                     let s = *self.stable_since.get_or_insert(t);
                     if t - s >= c.stable_hold_s {
