@@ -204,8 +204,8 @@ fn recovery_metrics_are_reported() {
     assert_eq!(out.recovered, Some(true));
     let t = out.time_to_stable_s.unwrap();
     assert!(t > 0.0 && t < 3.0, "time to stable {t}");
-    // Both front propellers stalled: it drops most of a metre before it is level and climbing
-    // again (the real cf_real_09 dropped 0.8 m and recovered).
+    // Both front propellers stalled: it drops before it is level and climbing again (0.23 m
+    // here; the real cf_real_09 dropped 0.8 m and recovered).
     let lost = out.altitude_lost_m.unwrap();
     assert!((0.0..0.9).contains(&lost), "altitude lost {lost}");
     assert_eq!(out.repeat_collisions, 0);
