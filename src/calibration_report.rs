@@ -160,6 +160,13 @@ pub fn markdown(sim: &Facts, real: &[Facts], logs_dir: &Path) -> String {
             logs_dir.display()
         );
     }
+    s.push_str(&facts_table(sim, real));
+    s
+}
+
+/// The table of facts: one row per fact, one column per source and the published value.
+fn facts_table(sim: &Facts, real: &[Facts]) -> String {
+    let mut s = String::new();
     let mut header = "| fact | simulated |".to_string();
     let mut rule = "|---|---|".to_string();
     for r in real {

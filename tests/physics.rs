@@ -24,6 +24,25 @@ const STEEL: Material = Material {
     friction: 0.5,
 };
 
+/// A level vehicle among `obstacles` at `pos` moving at `vel`, over a steel ground.
+fn level_world(
+    p: &VehicleParams,
+    obstacles: &[ObstacleSpec],
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    dt: f64,
+) -> World {
+    World::new(
+        p,
+        STEEL,
+        obstacles,
+        pos,
+        UnitQuaternion::identity(),
+        vel,
+        dt,
+    )
+}
+
 /// A steel pole 2 m high with its axis at `base`.
 fn steel_pole(base: [f64; 2], radius: f64) -> ObstacleSpec {
     ObstacleSpec {
@@ -42,15 +61,7 @@ fn free_fall_follows_half_g_t_squared() {
     let p = crazyflie();
     let z0 = 10.0;
     let dt = 1e-3;
-    let mut w = World::new(
-        &p,
-        STEEL,
-        &[],
-        Vector3::new(0.0, 0.0, z0),
-        UnitQuaternion::identity(),
-        Vector3::zeros(),
-        dt,
-    );
+    let mut w = level_world(&p, &[], Vector3::new(0.0, 0.0, z0), Vector3::zeros(), dt);
     for _ in 0..1000 {
         w.step(&[0.0; 4], &Vector3::zeros());
     }
@@ -115,15 +126,7 @@ fn hover_and_slide(
     steps: usize,
 ) -> World {
     let dt = 1e-3;
-    let mut w = World::new(
-        p,
-        STEEL,
-        &[obstacle],
-        start,
-        UnitQuaternion::identity(),
-        vel,
-        dt,
-    );
+    let mut w = level_world(p, &[obstacle], start, vel, dt);
     let hover = [p.hover_thrust_per_rotor(); 4];
     for _ in 0..steps {
         w.step(&hover, &Vector3::zeros());
@@ -374,12 +377,10 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
     for v0 in [1.0, 3.0] {
         // Level, the body's underside 1 cm above the ground, falling at v0, motors off.
         let z0 = p.body.half_extents_m[2] + 0.01;
-        let mut w = World::new(
+        let mut w = level_world(
             &p,
-            STEEL,
             &[],
             Vector3::new(0.0, 0.0, z0),
-            UnitQuaternion::identity(),
             Vector3::new(0.0, 0.0, -v0),
             dt,
         );
@@ -442,15 +443,7 @@ fn a_guard_touched_where_two_of_its_segments_meet_is_one_layer() {
     let com = Vector3::new(0.0, 0.0, 1.0);
     let x_pole = com.x + hub.x + r.guard_radius_m + r.guard_tube_radius_m + r_pole - depth;
     let pole = steel_pole([x_pole, com.y + hub.y], r_pole);
-    let mut w = World::new(
-        &p,
-        STEEL,
-        &[pole],
-        com,
-        UnitQuaternion::identity(),
-        Vector3::zeros(),
-        1e-3,
-    );
+    let mut w = level_world(&p, &[pole], com, Vector3::zeros(), 1e-3);
     w.step(&[p.hover_thrust_per_rotor(); 4], &Vector3::zeros());
     let recs = w.contacts();
     assert_eq!(recs.len(), 1, "{recs:?}");

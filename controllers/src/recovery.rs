@@ -236,163 +236,186 @@ impl Supervisor {
     /// The setpoint to fly now: `nominal` in the Nominal phase, an override otherwise. Returns
     /// `None` when the motors must stay off (landed).
     pub fn setpoint(&mut self, o: &Observed, nominal: &Setpoint) -> Option<Setpoint> {
-        let c = self.cfg;
-        let t = o.t;
-        let hover = |p: Vector3<f64>, yaw: f64| Setpoint {
-            pos_world: p,
-            vel_world: Vector3::zeros(),
-            acc_world: Vector3::zeros(),
-            yaw,
-        };
         match self.phase {
             Phase::Nominal => Some(*nominal),
-            Phase::Stabilize => {
-                // Brake where the vehicle is rather than fly back past the obstacle: the hold
-                // point follows the vehicle horizontally (backed off from the point of
-                // collision) until it has slowed down. Its height stays the one of the
-                // collision: a vehicle knocked into a fall must climb back, not have its
-                // setpoint fall with it.
-                if o.vel.xy().norm() > 0.3 {
-                    let away = self.last_poc.map_or(self.away, |p| {
-                        (o.pos - p).xy().try_normalize(1e-9).unwrap_or(self.away)
-                    });
-                    let z = self.hold.z;
-                    self.hold = o.pos + Vector3::new(away.x, away.y, 0.0) * c.backoff_m;
-                    self.hold.z = z;
-                }
-                // Let go before moving on: stable is not enough while the vehicle is still
-                // within `backoff_m` of the point of collision, where it may be pressed on
-                // the obstacle, or rest a propeller on it (a level, still vehicle leaning on a
-                // pole looks stable). The hold point lies `backoff_m` beyond it, so the
-                // position loop keeps pulling it off until then.
-                let clear = self
-                    .last_poc
-                    .is_none_or(|p| (o.pos - p).xy().norm() >= c.backoff_m);
-                let stable = o.tilt < c.stable_tilt_rad
-                    && o.rate < c.stable_rate_radps
-                    && o.vel.z.abs() < c.stable_vz_mps
-                    && clear;
-                if stable {
-                    let s = *self.stable_since.get_or_insert(t);
-                    if t - s >= c.stable_hold_s {
-                        self.start_progress(o);
-                        self.enter(Phase::Replan, t);
-                    }
-                } else {
-                    self.stable_since = None;
-                }
-                if self.phase == Phase::Stabilize && t - self.since > c.stabilize_timeout_s {
-                    self.enter(Phase::Land, t);
-                }
-                Some(hover(self.hold, self.yaw))
-            }
-            Phase::Retreat => {
-                if t - self.since >= c.retreat_s {
-                    self.start_progress(o);
-                    self.enter(Phase::Replan, t);
-                }
-                let v = Vector3::new(self.away.x, self.away.y, 0.0) * c.retreat_speed_mps;
-                Some(Setpoint {
-                    pos_world: o.pos + v * 0.2,
-                    vel_world: v,
-                    acc_world: Vector3::zeros(),
-                    yaw: self.yaw,
-                })
-            }
-            Phase::Replan => {
-                let x = o.pos.xy();
-                let g = self.goal.xy();
-                // Clear line to the goal: back to the mission.
-                let Some(block) = apf::blocking(&x, &g, &self.obstacles, c.rho0_m) else {
-                    self.enter(Phase::Nominal, t);
-                    self.sense = None;
-                    self.resumed = true;
-                    return Some(hover(o.pos, nominal.yaw));
-                };
-                // The way round: the shorter one, chosen once and kept until the line is clear
-                // (at the middle of a wall both ways are alike, and a choice remade at every
-                // step flips sides and oscillates).
-                let sense = *self
-                    .sense
-                    .get_or_insert_with(|| apf::shorter_sense(&x, &g, &block).unwrap_or(1.0));
-                // Eq. (7)-(11), with the attraction capped at the speed limit so that the
-                // repulsion of a nearby obstacle always wins over a distant goal.
-                let mut att = -c.xi * (x - g);
-                if att.norm() > c.max_speed_mps {
-                    att *= c.max_speed_mps / att.norm();
-                }
-                let obstacles = &self.obstacles;
-                let mut v = att + apf::repulsion(&x, obstacles, c.eta, c.rho0_m);
-                // The local minimum of a goal behind an obstacle: turn around it. A simplification:
-                // every obstacle in reach is turned in the one sense chosen for the blocking one
-                // (points closer than `join_m` are one obstacle already).
-                for ob in obstacles {
-                    let d = x - ob.nearest(&x);
-                    if d.norm() <= c.rho0_m
-                        && (g - x).dot(&d) < 0.0
-                        && let Some(tn) = apf::tangent(&x, ob, sense)
-                    {
-                        v += tn * c.tangential_gain * c.max_speed_mps;
-                    }
-                }
-                if v.norm() > c.max_speed_mps {
-                    v *= c.max_speed_mps / v.norm();
-                }
-                let vz = (self.goal.z - o.pos.z).clamp(-0.3, 0.3);
-                let vel = Vector3::new(v.x, v.y, vz);
-                // Stuck or out of time: land.
-                // Stuck: over a window, neither closer to the goal nor anywhere else (moving
-                // around an obstacle is progress; hovering in place is not), or over two
-                // windows not closer and back where it was (oscillating).
-                let dist = (o.pos - self.goal).norm();
-                if t - self.progress.0 >= c.stuck_window_s {
-                    let p = c.stuck_progress_m;
-                    let (_, d1, p1) = self.progress;
-                    let hovering = d1 - dist < p && (o.pos - p1).norm() < p;
-                    let oscillating = self
-                        .progress_prev
-                        .is_some_and(|(d2, p2)| d2 - dist < p && (o.pos - p2).norm() < p);
-                    if hovering || oscillating {
-                        self.enter(Phase::Land, t);
-                    } else {
-                        self.progress_prev = Some((d1, p1));
-                        self.progress = (t, dist, o.pos);
-                    }
-                }
-                if t - self.since > c.replan_timeout_s {
-                    self.enter(Phase::Land, t);
-                }
-                if self.phase == Phase::Land {
-                    self.hold = o.pos;
-                }
-                Some(Setpoint {
-                    pos_world: o.pos + vel * 0.2,
-                    vel_world: vel,
-                    acc_world: Vector3::zeros(),
-                    yaw: nominal.yaw,
-                })
-            }
-            Phase::Land => {
-                if o.pos.z < 0.05 && o.vel.z.abs() < 0.1 {
-                    self.enter(Phase::Landed, t);
-                    return None;
-                }
-                let z = (o.pos.z - c.land_speed_mps * 0.3).max(-0.1);
-                Some(Setpoint {
-                    pos_world: Vector3::new(self.hold.x, self.hold.y, z),
-                    vel_world: Vector3::new(0.0, 0.0, -c.land_speed_mps),
-                    acc_world: Vector3::zeros(),
-                    yaw: self.yaw,
-                })
-            }
+            Phase::Stabilize => Some(self.stabilize(o)),
+            Phase::Retreat => Some(self.retreat(o)),
+            Phase::Replan => Some(self.replan(o, nominal)),
+            Phase::Land => self.land(o),
             Phase::Landed => None,
         }
+    }
+
+    /// Stabilize: hover at the hold point until level, still and clear of the obstacle.
+    fn stabilize(&mut self, o: &Observed) -> Setpoint {
+        let c = self.cfg;
+        let t = o.t;
+        // Brake where the vehicle is rather than fly back past the obstacle: the hold
+        // point follows the vehicle horizontally (backed off from the point of
+        // collision) until it has slowed down. Its height stays the one of the
+        // collision: a vehicle knocked into a fall must climb back, not have its
+        // setpoint fall with it.
+        if o.vel.xy().norm() > 0.3 {
+            let away = self.last_poc.map_or(self.away, |p| {
+                (o.pos - p).xy().try_normalize(1e-9).unwrap_or(self.away)
+            });
+            let z = self.hold.z;
+            self.hold = o.pos + Vector3::new(away.x, away.y, 0.0) * c.backoff_m;
+            self.hold.z = z;
+        }
+        // Let go before moving on: stable is not enough while the vehicle is still
+        // within `backoff_m` of the point of collision, where it may be pressed on
+        // the obstacle, or rest a propeller on it (a level, still vehicle leaning on a
+        // pole looks stable). The hold point lies `backoff_m` beyond it, so the
+        // position loop keeps pulling it off until then.
+        let clear = self
+            .last_poc
+            .is_none_or(|p| (o.pos - p).xy().norm() >= c.backoff_m);
+        let stable = o.tilt < c.stable_tilt_rad
+            && o.rate < c.stable_rate_radps
+            && o.vel.z.abs() < c.stable_vz_mps
+            && clear;
+        if stable {
+            let s = *self.stable_since.get_or_insert(t);
+            if t - s >= c.stable_hold_s {
+                self.start_progress(o);
+                self.enter(Phase::Replan, t);
+            }
+        } else {
+            self.stable_since = None;
+        }
+        if self.phase == Phase::Stabilize && t - self.since > c.stabilize_timeout_s {
+            self.enter(Phase::Land, t);
+        }
+        hover(self.hold, self.yaw)
+    }
+
+    /// Retreat (velocity-command vehicles): fly away from the point of collision.
+    fn retreat(&mut self, o: &Observed) -> Setpoint {
+        let c = self.cfg;
+        let t = o.t;
+        if t - self.since >= c.retreat_s {
+            self.start_progress(o);
+            self.enter(Phase::Replan, t);
+        }
+        let v = Vector3::new(self.away.x, self.away.y, 0.0) * c.retreat_speed_mps;
+        Setpoint {
+            pos_world: o.pos + v * 0.2,
+            vel_world: v,
+            acc_world: Vector3::zeros(),
+            yaw: self.yaw,
+        }
+    }
+
+    /// Replan: the potential field round the known obstacles, back to Nominal once the line to
+    /// the goal is clear.
+    fn replan(&mut self, o: &Observed, nominal: &Setpoint) -> Setpoint {
+        let c = self.cfg;
+        let t = o.t;
+        let x = o.pos.xy();
+        let g = self.goal.xy();
+        // Clear line to the goal: back to the mission.
+        let Some(block) = apf::blocking(&x, &g, &self.obstacles, c.rho0_m) else {
+            self.enter(Phase::Nominal, t);
+            self.sense = None;
+            self.resumed = true;
+            return hover(o.pos, nominal.yaw);
+        };
+        // The way round: the shorter one, chosen once and kept until the line is clear
+        // (at the middle of a wall both ways are alike, and a choice remade at every
+        // step flips sides and oscillates).
+        let sense = *self
+            .sense
+            .get_or_insert_with(|| apf::shorter_sense(&x, &g, &block).unwrap_or(1.0));
+        // Eq. (7)-(11), with the attraction capped at the speed limit so that the
+        // repulsion of a nearby obstacle always wins over a distant goal.
+        let mut att = -c.xi * (x - g);
+        if att.norm() > c.max_speed_mps {
+            att *= c.max_speed_mps / att.norm();
+        }
+        let obstacles = &self.obstacles;
+        let mut v = att + apf::repulsion(&x, obstacles, c.eta, c.rho0_m);
+        // The local minimum of a goal behind an obstacle: turn around it. A simplification:
+        // every obstacle in reach is turned in the one sense chosen for the blocking one
+        // (points closer than `join_m` are one obstacle already).
+        for ob in obstacles {
+            let d = x - ob.nearest(&x);
+            if d.norm() <= c.rho0_m
+                && (g - x).dot(&d) < 0.0
+                && let Some(tn) = apf::tangent(&x, ob, sense)
+            {
+                v += tn * c.tangential_gain * c.max_speed_mps;
+            }
+        }
+        if v.norm() > c.max_speed_mps {
+            v *= c.max_speed_mps / v.norm();
+        }
+        let vz = (self.goal.z - o.pos.z).clamp(-0.3, 0.3);
+        let vel = Vector3::new(v.x, v.y, vz);
+        // Stuck or out of time: land.
+        // Stuck: over a window, neither closer to the goal nor anywhere else (moving
+        // around an obstacle is progress; hovering in place is not), or over two
+        // windows not closer and back where it was (oscillating).
+        let dist = (o.pos - self.goal).norm();
+        if t - self.progress.0 >= c.stuck_window_s {
+            let p = c.stuck_progress_m;
+            let (_, d1, p1) = self.progress;
+            let hovering = d1 - dist < p && (o.pos - p1).norm() < p;
+            let oscillating = self
+                .progress_prev
+                .is_some_and(|(d2, p2)| d2 - dist < p && (o.pos - p2).norm() < p);
+            if hovering || oscillating {
+                self.enter(Phase::Land, t);
+            } else {
+                self.progress_prev = Some((d1, p1));
+                self.progress = (t, dist, o.pos);
+            }
+        }
+        if t - self.since > c.replan_timeout_s {
+            self.enter(Phase::Land, t);
+        }
+        if self.phase == Phase::Land {
+            self.hold = o.pos;
+        }
+        Setpoint {
+            pos_world: o.pos + vel * 0.2,
+            vel_world: vel,
+            acc_world: Vector3::zeros(),
+            yaw: nominal.yaw,
+        }
+    }
+
+    /// Land: descend at the hold point; `None` once on the ground.
+    fn land(&mut self, o: &Observed) -> Option<Setpoint> {
+        let c = self.cfg;
+        let t = o.t;
+        if o.pos.z < 0.05 && o.vel.z.abs() < 0.1 {
+            self.enter(Phase::Landed, t);
+            return None;
+        }
+        let z = (o.pos.z - c.land_speed_mps * 0.3).max(-0.1);
+        Some(Setpoint {
+            pos_world: Vector3::new(self.hold.x, self.hold.y, z),
+            vel_world: Vector3::new(0.0, 0.0, -c.land_speed_mps),
+            acc_world: Vector3::zeros(),
+            yaw: self.yaw,
+        })
     }
 
     /// True once after Replan hands back to the mission: the mission must restart on a
     /// straight line from the current position, not on its old path through the obstacle.
     pub fn take_resumed(&mut self) -> bool {
         std::mem::take(&mut self.resumed)
+    }
+}
+
+/// Hover at `p` with heading `yaw`.
+fn hover(p: Vector3<f64>, yaw: f64) -> Setpoint {
+    Setpoint {
+        pos_world: p,
+        vel_world: Vector3::zeros(),
+        acc_world: Vector3::zeros(),
+        yaw,
     }
 }
 

@@ -320,6 +320,35 @@ pub enum Failure {
     Run(String),
 }
 
+/// Warnings where the rebuilt crash differs from the logged one in kind: another part touched
+/// first, or the airframe spun the other way (`logged_yaw`, rad/s).
+fn mismatches(
+    t: &SimTouch,
+    expected_part: &str,
+    sim_rows: &[crate::flight_log::LogRow],
+    logged_yaw: f64,
+) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if t.part != expected_part {
+        warnings.push(format!(
+            "the rebuilt pole was first touched by {}, not by {expected_part} as placed",
+            t.part
+        ));
+    }
+    let sim_yaw = yaw_change(sim_rows, t.t_s);
+    if logged_yaw.abs() >= YAW_SIGN_MIN_RADPS
+        && sim_yaw.abs() >= YAW_SIGN_MIN_RADPS
+        && sim_yaw.signum() != logged_yaw.signum()
+    {
+        warnings.push(format!(
+            "the rebuilt airframe spun the other way ({} rad/s against {} rad/s logged): the pole is likely on the other side of the part; set --offset",
+            r3(sim_yaw),
+            r3(logged_yaw)
+        ));
+    }
+    warnings
+}
+
 /// Rebuild the crash of `req`, fly it, and write `scenario.toml`, `run.json`, `flight.csv`,
 /// `compare.json` and `compare.svg` into `req.out` (and one Rerun recording to `rerun`).
 pub fn reconstruct(
@@ -386,27 +415,10 @@ pub fn reconstruct(
     let comparison = touch
         .as_ref()
         .map(|t| compare(&rows, req.impact_t, &collector.rows, t.t_s));
-    let mut warnings = Vec::new();
     let expected_part = pl.part.map_or("body".to_string(), |i| format!("rotor{i}"));
-    if let Some(t) = &touch {
-        if t.part != expected_part {
-            warnings.push(format!(
-                "the rebuilt pole was first touched by {}, not by {expected_part} as placed",
-                t.part
-            ));
-        }
-        let sim_yaw = yaw_change(&collector.rows, t.t_s);
-        if yaw.abs() >= YAW_SIGN_MIN_RADPS
-            && sim_yaw.abs() >= YAW_SIGN_MIN_RADPS
-            && sim_yaw.signum() != yaw.signum()
-        {
-            warnings.push(format!(
-                "the rebuilt airframe spun the other way ({} rad/s against {} rad/s logged): the pole is likely on the other side of the part; set --offset",
-                r3(sim_yaw),
-                r3(yaw)
-            ));
-        }
-    }
+    let warnings = touch.as_ref().map_or_else(Vec::new, |t| {
+        mismatches(t, &expected_part, &collector.rows, yaw)
+    });
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -418,7 +430,7 @@ pub fn reconstruct(
             base_m: base,
             radius_m: req.radius,
             placement: pl,
-            part: pl.part.map_or("body".into(), |i| format!("rotor{i}")),
+            part: expected_part,
             offset_from: how,
             logged_yaw_change_radps: yaw,
         },

@@ -71,24 +71,21 @@ pub fn write_svg(
             .y_desc(label)
             .draw()
             .map_err(|e| e.to_string())?;
-        let blue = RGBColor(30, 90, 200);
-        let red = RGBColor(210, 40, 40);
-        chart
-            .draw_series(LineSeries::new(a.iter().copied(), blue.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label("logged")
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], blue.stroke_width(2)));
-        chart
-            .draw_series(a.iter().map(|p| Circle::new(*p, 2, blue.filled())))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(b.iter().copied(), red.stroke_width(2)))
-            .map_err(|e| e.to_string())?
-            .label("simulated")
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 18, y)], red.stroke_width(2)));
-        chart
-            .draw_series(b.iter().map(|p| Circle::new(*p, 2, red.filled())))
-            .map_err(|e| e.to_string())?;
+        for (pts, color, name) in [
+            (a, RGBColor(30, 90, 200), "logged"),
+            (b, RGBColor(210, 40, 40), "simulated"),
+        ] {
+            chart
+                .draw_series(LineSeries::new(pts.iter().copied(), color.stroke_width(2)))
+                .map_err(|e| e.to_string())?
+                .label(name)
+                .legend(move |(x, y)| {
+                    PathElement::new([(x, y), (x + 18, y)], color.stroke_width(2))
+                });
+            chart
+                .draw_series(pts.iter().map(|p| Circle::new(*p, 2, color.filled())))
+                .map_err(|e| e.to_string())?;
+        }
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.8))

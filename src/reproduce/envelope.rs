@@ -5,6 +5,8 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use super::figures::{err, legend_and_present, rate_chart};
+
 use crate::sweep::output::Row;
 use crate::sweep::stats::{Rate, wilson};
 
@@ -31,33 +33,22 @@ pub struct Bin {
     pub goal: Rate,
 }
 
-fn get(r: &Row, c: &str) -> Option<f64> {
-    r.get(c).and_then(|v| v.parse().ok())
-}
-
-fn flag(r: &Row, c: &str) -> bool {
-    r.get(c) == Some("true")
-}
-
 /// Whether a collided run's first contact was a graze.
 pub fn is_graze(r: &Row) -> bool {
-    match (
-        get(r, "impact_normal_speed_mps"),
-        get(r, "impact_speed_mps"),
-    ) {
+    match (r.num("impact_normal_speed_mps"), r.num("impact_speed_mps")) {
         (Some(n), Some(v)) => v > 0.0 && n < GRAZE_NORMAL_FRACTION * v,
         _ => false,
     }
 }
 
 fn rates(runs: &[&Row]) -> (Rate, Rate, Option<f64>, Rate) {
-    let survived = runs.iter().filter(|r| flag(r, "survived")).count();
-    let detected = runs.iter().filter(|r| flag(r, "detected")).count();
+    let survived = runs.iter().filter(|r| r.flag("survived")).count();
+    let detected = runs.iter().filter(|r| r.flag("detected")).count();
     let goal = runs
         .iter()
-        .filter(|r| flag(r, "survived") && flag(r, "reached_goal"))
+        .filter(|r| r.flag("survived") && r.flag("reached_goal"))
         .count();
-    let mut lat: Vec<f64> = runs.iter().filter_map(|r| get(r, "latency_s")).collect();
+    let mut lat: Vec<f64> = runs.iter().filter_map(|r| r.num("latency_s")).collect();
     lat.sort_by(f64::total_cmp);
     (
         wilson(survived, runs.len()),
@@ -69,7 +60,7 @@ fn rates(runs: &[&Row]) -> (Rate, Rate, Option<f64>, Rate) {
 
 /// The bins of the collided, non-graze runs, and the grazes pooled.
 pub fn bins(rows: &[Row]) -> (Vec<Bin>, (Rate, Rate)) {
-    let collided: Vec<&Row> = rows.iter().filter(|r| flag(r, "collided")).collect();
+    let collided: Vec<&Row> = rows.iter().filter(|r| r.flag("collided")).collect();
     let n = ((RANGE_MPS.1 - RANGE_MPS.0) / BIN_MPS).round() as usize;
     let mut out = Vec::with_capacity(n);
     for b in 0..n {
@@ -79,7 +70,10 @@ pub fn bins(rows: &[Row]) -> (Vec<Bin>, (Rate, Rate)) {
             .iter()
             .copied()
             .filter(|r| !is_graze(r))
-            .filter(|r| get(r, "impact_speed_mps").is_some_and(|v| v >= lo - 1e-9 && v < hi - 1e-9))
+            .filter(|r| {
+                r.num("impact_speed_mps")
+                    .is_some_and(|v| v >= lo - 1e-9 && v < hi - 1e-9)
+            })
             .collect();
         let (survival, detection, latency_median_s, goal) = rates(&inb);
         out.push(Bin {
@@ -102,32 +96,16 @@ pub fn worst(bins: &[Bin], from: f64, below: f64, rate: impl Fn(&Bin) -> &Rate) 
         .min_by(|a, b| rate(a).rate.total_cmp(&rate(b).rate))
 }
 
-fn err<E: std::fmt::Display>(e: E) -> String {
-    e.to_string()
-}
-
 /// One vehicle's envelope: survival and detection against impact speed, pole and wall, as
 /// points per bin.
 pub fn plot(path: &Path, vehicle: &str, series: &[(&str, &[Bin])]) -> Result<(), String> {
     let root = SVGBackend::new(path, (780, 460)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            format!("{vehicle}: survival and detection per 0.1 m/s of impact speed"),
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(RANGE_MPS.0..RANGE_MPS.1, 0.0..1.05)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .light_line_style(TRANSPARENT)
-        .x_desc("impact speed (m/s)")
-        .y_desc("rate")
-        .draw()
-        .map_err(err)?;
+    let mut chart = rate_chart(
+        &root,
+        &format!("{vehicle}: survival and detection per 0.1 m/s of impact speed"),
+        RANGE_MPS.0..RANGE_MPS.1,
+    )?;
     let colors = [BLUE, RED, GREEN, MAGENTA];
     let mut k = 0;
     for (obstacle, bins) in series {
@@ -152,5 +130,5 @@ pub fn plot(path: &Path, vehicle: &str, series: &[(&str, &[Bin])]) -> Result<(),
                 .map_err(err)?;
         }
     }
-    super::figures::legend_and_present(&mut chart, &root)
+    legend_and_present(&mut chart, &root)
 }

@@ -66,7 +66,7 @@ pub fn trace(sc: &Scenario, seed: u64) -> (Outcome, Trace) {
     (out, t)
 }
 
-fn err(e: impl std::fmt::Display) -> String {
+pub(super) fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
 }
 
@@ -244,23 +244,11 @@ pub fn speed_plot(
     let root = SVGBackend::new(path, (760, 440)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let x1 = recovery.iter().chain(none).map(|b| b.0).fold(0.0, f64::max) + 0.25;
-    let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Crazyflie pole impacts: survival and goal reached",
-            ("sans-serif", 18),
-        )
-        .margin(12)
-        .x_label_area_size(36)
-        .y_label_area_size(48)
-        .build_cartesian_2d(0.0..x1, 0.0..1.05)
-        .map_err(err)?;
-    chart
-        .configure_mesh()
-        .light_line_style(TRANSPARENT)
-        .x_desc("impact speed (m/s)")
-        .y_desc("rate")
-        .draw()
-        .map_err(err)?;
+    let mut chart = rate_chart(
+        &root,
+        "Crazyflie pole impacts: survival and goal reached",
+        0.0..x1,
+    )?;
     let lines = [
         (recovery, true, BLUE, "survival, recovery"),
         (recovery, false, GREEN, "goal reached if survived, recovery"),
@@ -289,6 +277,29 @@ pub fn speed_plot(
             .map_err(err)?;
     }
     legend_and_present(&mut chart, &root)
+}
+
+/// A chart of rates (0 to 1) against impact speed over `x` (m/s), with its caption and mesh.
+pub(super) fn rate_chart<'a, 'b>(
+    root: &'a DrawingArea<SVGBackend<'b>, plotters::coord::Shift>,
+    caption: &str,
+    x: std::ops::Range<f64>,
+) -> Result<ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>, String> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(48)
+        .build_cartesian_2d(x, 0.0..1.05)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .light_line_style(TRANSPARENT)
+        .x_desc("impact speed (m/s)")
+        .y_desc("rate")
+        .draw()
+        .map_err(err)?;
+    Ok(chart)
 }
 
 /// Draw a rate chart's legend (lower left) and write the file.

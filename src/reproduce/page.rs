@@ -97,23 +97,14 @@ fn worst_row(
 fn survival_up_to(rows: &[crate::sweep::output::Row], v: f64) -> (Rate, Vec<usize>) {
     let slow: Vec<_> = rows
         .iter()
-        .filter(|r| {
-            r.get("impact_speed_mps")
-                .and_then(|s| s.parse::<f64>().ok())
-                .is_some_and(|s| s <= v)
-        })
+        .filter(|r| r.num("impact_speed_mps").is_some_and(|s| s <= v))
         .collect();
-    let ok = slow
-        .iter()
-        .filter(|r| r.get("survived") == Some("true"))
-        .count();
+    let ok = slow.iter().filter(|r| r.flag("survived")).count();
     let failed: Vec<_> = slow
         .iter()
         .filter(|r| r.get("survived") == Some("false"))
         .collect();
-    let num = |r: &&&crate::sweep::output::Row, c: &str| {
-        r.get(c).and_then(|s| s.parse::<f64>().ok()).unwrap_or(0.0)
-    };
+    let num = |r: &&&crate::sweep::output::Row, c: &str| r.num(c).unwrap_or(0.0);
     // How they fell: after touching the pole again, or spun away in the
     // crash itself (yaw change over 1 rad in the 0.3 s after the first touch), or otherwise.
     let grind = failed
@@ -387,8 +378,7 @@ pub fn page(r: &Results) -> String {
             md,
             "| {} | {} | {} | {} |",
             a.get("index").unwrap_or(""),
-            a.get("impact_speed_mps")
-                .and_then(|s| s.parse::<f64>().ok())
+            a.num("impact_speed_mps")
                 .map_or("-".into(), |v| format!("{v:.2}")),
             cell(a),
             cell(b)

@@ -239,6 +239,16 @@ impl Row {
         Some(&self.line[a as usize..b as usize])
     }
 
+    /// The value of column `c` as a number (`None` when empty or absent).
+    pub fn num(&self, c: &str) -> Option<f64> {
+        self.get(c).and_then(|v| v.parse().ok())
+    }
+
+    /// Whether column `c` holds `true`.
+    pub fn flag(&self, c: &str) -> bool {
+        self.get(c) == Some("true")
+    }
+
     /// The row as a CSV line.
     pub fn line(&self) -> &str {
         &self.line

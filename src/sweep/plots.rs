@@ -7,15 +7,11 @@ use plotters::prelude::*;
 
 use super::output::Row;
 
-fn value(r: &Row, c: &str) -> Option<f64> {
-    r.get(c).and_then(|v| v.parse().ok())
-}
-
 /// Survival rate in 10 equal bins of `param`, as (bin center, rate, runs).
 pub fn survival_bins(rows: &[Row], param: &str) -> Vec<(f64, f64, usize)> {
     let pts: Vec<(f64, bool)> = rows
         .iter()
-        .filter_map(|r| Some((value(r, param)?, r.get("survived")?.parse::<bool>().ok()?)))
+        .filter_map(|r| Some((r.num(param)?, r.get("survived")?.parse::<bool>().ok()?)))
         .collect();
     if pts.is_empty() {
         return Vec::new();
@@ -89,7 +85,7 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
     }
     let lat: Vec<f64> = rows
         .iter()
-        .filter_map(|r| value(r, "latency_s"))
+        .filter_map(|r| r.num("latency_s"))
         .map(|s| s * 1e3)
         .collect();
     if !lat.is_empty() {

@@ -93,14 +93,6 @@ pub struct Summary {
     pub false_positives_per_min: f64,
 }
 
-fn f(r: &Row, c: &str) -> Option<f64> {
-    r.get(c).and_then(|v| v.parse().ok())
-}
-
-fn b(r: &Row, c: &str) -> Option<bool> {
-    r.get(c).and_then(|v| v.parse().ok())
-}
-
 fn mean_std(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     let m = v.iter().sum::<f64>() / n;
@@ -118,19 +110,18 @@ pub fn summary(rows: &[Row], params: &[String]) -> Summary {
         .iter()
         .filter(|r| r.get("error").is_some_and(|e| e.is_empty()))
         .collect();
-    let count =
-        |it: &mut dyn Iterator<Item = &&Row>, c: &str| it.filter(|r| b(r, c) == Some(true)).count();
+    let count = |it: &mut dyn Iterator<Item = &&Row>, c: &str| it.filter(|r| r.flag(c)).count();
     let survived: Vec<&Row> = flown
         .iter()
         .copied()
-        .filter(|r| b(r, "survived") == Some(true))
+        .filter(|r| r.flag("survived"))
         .collect();
     let collided: Vec<&Row> = flown
         .iter()
         .copied()
-        .filter(|r| b(r, "collided") == Some(true))
+        .filter(|r| r.flag("collided"))
         .collect();
-    let mut lat: Vec<f64> = collided.iter().filter_map(|r| f(r, "latency_s")).collect();
+    let mut lat: Vec<f64> = collided.iter().filter_map(|r| r.num("latency_s")).collect();
     lat.sort_by(f64::total_cmp);
     let latency = (!lat.is_empty()).then(|| {
         let (m, s) = mean_std(&lat);
@@ -151,10 +142,10 @@ pub fn summary(rows: &[Row], params: &[String]) -> Summary {
             max: lat[n - 1],
         }
     });
-    let fp: f64 = flown.iter().filter_map(|r| f(r, "false_positives")).sum();
+    let fp: f64 = flown.iter().filter_map(|r| r.num("false_positives")).sum();
     let minutes: f64 = flown
         .iter()
-        .filter_map(|r| f(r, "flight_time_s"))
+        .filter_map(|r| r.num("flight_time_s"))
         .sum::<f64>()
         / 60.0;
     Summary {
@@ -309,13 +300,8 @@ pub const TABLE_I: [(&str, &str, f64, f64, f64); 15] = [
 /// The paper's Table I from the runs with a collision: mean of each factor for survived and
 /// failed runs and the Welch p-value, beside the paper's; as Markdown and CSV.
 pub fn factors(rows: &[Row]) -> (String, String) {
-    let collided: Vec<&Row> = rows
-        .iter()
-        .filter(|r| b(r, "collided") == Some(true))
-        .collect();
-    let (ok, bad): (Vec<&Row>, Vec<&Row>) = collided
-        .iter()
-        .partition(|r| b(r, "survived") == Some(true));
+    let collided: Vec<&Row> = rows.iter().filter(|r| r.flag("collided")).collect();
+    let (ok, bad): (Vec<&Row>, Vec<&Row>) = collided.iter().partition(|r| r.flag("survived"));
     let mut md = format!(
         "# Table I from the sweep\n\nRuns with a collision: {} survived, {} failed. Means of each factor; p: Welch t-test. The paper's columns: its 16 real Crazyflie collisions.\n\n| factor | survived | failed | p | paper: survived | paper: failed | paper: p |\n|---|---|---|---|---|---|---|\n",
         ok.len(),
@@ -324,8 +310,8 @@ pub fn factors(rows: &[Row]) -> (String, String) {
     let mut csv =
         String::from("factor,survived_mean,failed_mean,p,paper_survived,paper_failed,paper_p\n");
     for (col, label, ps, pf, pp) in TABLE_I {
-        let a: Vec<f64> = ok.iter().filter_map(|r| f(r, col)).collect();
-        let c: Vec<f64> = bad.iter().filter_map(|r| f(r, col)).collect();
+        let a: Vec<f64> = ok.iter().filter_map(|r| r.num(col)).collect();
+        let c: Vec<f64> = bad.iter().filter_map(|r| r.num(col)).collect();
         let m = |v: &[f64]| {
             if v.is_empty() {
                 f64::NAN

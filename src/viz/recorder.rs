@@ -4,12 +4,11 @@ use fcr_sim::World;
 use nalgebra::{UnitQuaternion, Vector3};
 use rerun::blueprint::components::{PanelState, PlayState};
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, Tabs, TextLogView,
-    TimePanel, TimeSeriesView, Vertical,
+    Blueprint, Horizontal, Spatial3DView, Tabs, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::{RecordingStream, TimeColumn};
 
-use super::sink::{GRPC_FLUSH_TIMEOUT, RerunSink};
+use super::sink::{GRPC_FLUSH_TIMEOUT, RerunSink, with_panels_collapsed};
 use crate::closed_loop::{Observer, TickView};
 use crate::config::Scenario;
 use crate::outcome::Outcome;
@@ -138,39 +137,37 @@ pub fn blueprint(velocity_vehicle: bool) -> Blueprint {
     } else {
         TimeSeriesView::new("Attitude (deg): actual vs target").with_origin("plots/attitude")
     };
-    Blueprint::new(
-        Horizontal::new([
-            Spatial3DView::new("Scene").with_origin("world").into(),
-            Vertical::new([
-                TimeSeriesView::new("Position (m): actual vs setpoint")
-                    .with_origin("plots/position")
-                    .into(),
-                middle.into(),
-                TimeSeriesView::new("Rotor thrust (N): command vs delivered")
-                    .with_origin("plots/rotors")
-                    .into(),
-                TimeSeriesView::new("Contact force (N) and recovery phase")
-                    .with_origin("plots/contact")
-                    .into(),
-                Tabs::new([
-                    TimeSeriesView::new("Detector: statistic vs threshold (m/s²)")
-                        .with_origin("plots/detector")
+    with_panels_collapsed(
+        Blueprint::new(
+            Horizontal::new([
+                Spatial3DView::new("Scene").with_origin("world").into(),
+                Vertical::new([
+                    TimeSeriesView::new("Position (m): actual vs setpoint")
+                        .with_origin("plots/position")
                         .into(),
-                    TimeSeriesView::new("IMU at the ground computer (m/s², rad/s)")
-                        .with_origin("plots/imu")
+                    middle.into(),
+                    TimeSeriesView::new("Rotor thrust (N): command vs delivered")
+                        .with_origin("plots/rotors")
                         .into(),
+                    TimeSeriesView::new("Contact force (N) and recovery phase")
+                        .with_origin("plots/contact")
+                        .into(),
+                    Tabs::new([
+                        TimeSeriesView::new("Detector: statistic vs threshold (m/s²)")
+                            .with_origin("plots/detector")
+                            .into(),
+                        TimeSeriesView::new("IMU at the ground computer (m/s², rad/s)")
+                            .with_origin("plots/imu")
+                            .into(),
+                    ])
+                    .into(),
+                    TextLogView::new("Events").with_origin("events").into(),
                 ])
                 .into(),
-                TextLogView::new("Events").with_origin("events").into(),
             ])
-            .into(),
-        ])
-        .with_column_shares([0.6, 0.4]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    // Follow the latest data: a saved file opens at the end of the run, where a crash ends it.
-    .with_time_panel(
+            .with_column_shares([0.6, 0.4]),
+        ),
+        // Follow the latest data: a saved file opens at the end of the run, where a crash ends it.
         TimePanel::new()
             .with_timeline("sim_time")
             .with_state(PanelState::Collapsed)

@@ -81,6 +81,20 @@ impl std::str::FromStr for RerunSink {
 /// How long a gRPC sink may take to deliver the last data before the run gives up on it.
 pub const GRPC_FLUSH_TIMEOUT: Duration = Duration::from_secs(3);
 
+/// `blueprint` with the blueprint and selection panels collapsed and `time` as the time panel:
+/// the views take the window.
+pub fn with_panels_collapsed(
+    blueprint: rerun::blueprint::Blueprint,
+    time: rerun::blueprint::TimePanel,
+) -> rerun::blueprint::Blueprint {
+    use rerun::blueprint::components::PanelState;
+    use rerun::blueprint::{BlueprintPanel, SelectionPanel};
+    blueprint
+        .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
+        .with_time_panel(time)
+}
+
 /// Open a recording stream for one run. `blueprint` becomes the recording's default layout.
 pub fn open_stream(
     sink: &RerunSink,

@@ -11,13 +11,12 @@
 
 use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, BlueprintPanel, Horizontal, SelectionPanel, Spatial3DView, TextLogView, TimePanel,
-    TimeSeriesView, Vertical,
+    Blueprint, Horizontal, Spatial3DView, TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 
 use rerun::{RecordingStream, RecordingStreamResult};
 
-use super::sink::{RerunSink, open_stream};
+use super::sink::{RerunSink, open_stream, with_panels_collapsed};
 use crate::config::Scenario;
 
 /// What the summary needs of one run.
@@ -61,7 +60,8 @@ fn class(r: &SummaryRun) -> usize {
 
 /// Write the summary recording of a sweep of `sc` with `runs`.
 pub fn record_envelope(sc: &Scenario, sink: &RerunSink, runs: &[SummaryRun]) -> Result<(), String> {
-    let blueprint = Blueprint::new(
+    let blueprint = with_panels_collapsed(
+        Blueprint::new(
         Horizontal::new([
             Spatial3DView::new("Every run, by outcome (green goal, blue survived, orange landed, red crashed)")
                 .with_origin("world")
@@ -78,10 +78,7 @@ pub fn record_envelope(sc: &Scenario, sink: &RerunSink, runs: &[SummaryRun]) -> 
             .into(),
         ])
         .with_column_shares([0.55, 0.45]),
-    )
-    .with_blueprint_panel(BlueprintPanel::new().with_state(PanelState::Collapsed))
-    .with_selection_panel(SelectionPanel::new().with_state(PanelState::Collapsed))
-    .with_time_panel(
+        ),
         TimePanel::new()
             .with_timeline("impact_speed_cm_per_s")
             .with_state(PanelState::Collapsed),
