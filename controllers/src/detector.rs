@@ -32,6 +32,8 @@ pub enum Test {
     /// A yaw acceleration the rotors cannot make, taking the yaw rate from what steady flight
     /// has to what it never has.
     YawTorque,
+    /// A detector from outside this crate, by its own name.
+    Named(&'static str),
 }
 
 impl Test {
@@ -43,6 +45,7 @@ impl Test {
             Test::XyRotation => "xy+rotation",
             Test::XyHard => "xy-hard",
             Test::YawTorque => "yaw-torque",
+            Test::Named(n) => n,
         }
     }
 }
@@ -63,7 +66,8 @@ pub struct Detection {
 }
 
 impl Detection {
-    fn of(s: &ImuSample, test: Test, residual: f64, threshold: f64) -> Self {
+    /// A detection by `test` on the sample `s`.
+    pub fn of(s: &ImuSample, test: Test, residual: f64, threshold: f64) -> Self {
         Self {
             t: s.t,
             test,
@@ -171,16 +175,25 @@ pub struct DetectorConfig {
 /// The detector names `fcr` accepts.
 pub const DETECTOR_NAMES: [&str; 2] = ["paper", "consistency"];
 
-/// A collision detector.
+/// A collision detector. Only [`Detector::on_imu`] is required: a detector that does not use
+/// the thrust commands, or has no statistics to plot, leaves the others as they are.
 pub trait Detector {
-    /// The ground computer sent a thrust command.
-    fn on_thrust_command(&mut self, t: f64, thrust_acc: f64);
+    /// Its name in outcomes (`detector`); the built-in ones go by their `fcr` names.
+    fn name(&self) -> &str {
+        "outside"
+    }
+    /// The ground computer sent a thrust command (collective thrust per unit mass, m/s²).
+    fn on_thrust_command(&mut self, _t: f64, _thrust_acc: f64) {}
     /// An IMU sample arrives; returns a detection when one fires.
     fn on_imu(&mut self, s: &ImuSample) -> Option<Detection>;
-    /// The statistics of the last sample.
-    fn residuals(&self) -> Residuals;
-    /// Thresholds, for plots: (xy, z).
-    fn thresholds(&self) -> (f64, f64);
+    /// The statistics of the last sample, for plots.
+    fn residuals(&self) -> Residuals {
+        Residuals::default()
+    }
+    /// Thresholds, for plots: (xy, z); not a number where there is none.
+    fn thresholds(&self) -> (f64, f64) {
+        (f64::NAN, f64::NAN)
+    }
 }
 
 /// Build the detector `name` from a vehicle's configuration.

@@ -176,8 +176,21 @@ impl OffboardStack {
                 }),
             });
         };
+        Some(self.fly(sp, &m))
+    }
+
+    /// One off-board step flying `sp` instead of the mission's (or the supervisor's) setpoint:
+    /// an outside policy in command. The mission does not advance meanwhile. `None` before the
+    /// first mocap sample.
+    pub fn step_to(&mut self, sp: Setpoint) -> Option<LinkCommand> {
+        let m = self.mocap?;
+        Some(self.fly(sp, &m))
+    }
+
+    /// The command that flies `sp` from the pose `m`, through the vehicle's interface.
+    fn fly(&mut self, sp: Setpoint, m: &MocapSample) -> LinkCommand {
         self.setpoint = Some(sp);
-        Some(match &mut self.mode {
+        match &mut self.mode {
             OffboardMode::Attitude(pc) => LinkCommand::Attitude(pc.update(
                 &sp,
                 &m.pos_world,
@@ -198,7 +211,7 @@ impl OffboardStack {
                     yaw_rate: g.kp_yaw * yaw_err,
                 })
             }
-        })
+        }
     }
 
     /// The latest setpoint of the mission.

@@ -1,0 +1,721 @@
+//! One flight of a scenario, advanced a physics tick at a time: [`Flight::step`] runs the
+//! stages of the closed loop in the order of the Crazyflie stabilizer loop (sensors due ->
+//! ground computer at its rate -> radio link -> the vehicle's own loops -> motors and physics
+//! -> ground truth). [`crate::closed_loop::run`] is a loop over it; a caller that steps it
+//! itself can read what the ground computer sees ([`Flight::observation`]), replace the
+//! built-in detector ([`Flight::with_detector`]) and take command ([`Flight::command`]).
+
+use fcr_controllers::detector::{Detection, Detector, Residuals, build as build_detector};
+use fcr_controllers::messages::{
+    AttitudeTarget, ImuSample, LinkCommand, MocapSample, Setpoint, VelocityTarget,
+};
+use fcr_controllers::poc::estimate_poc;
+use fcr_controllers::rate::due;
+use fcr_controllers::recovery::Phase;
+use fcr_controllers::stack::{OffboardStack, OnboardStack};
+use fcr_sim::World;
+use fcr_sim::delay::{DelayLine, ticks};
+use fcr_sim::internal::InternalController;
+use fcr_sim::motor::Motors;
+use fcr_sim::params::Interface;
+use fcr_sim::rng::{Stream, stream};
+use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
+use fcr_sim::vehicle::PartKind;
+use fcr_sim::world::TrueState;
+use nalgebra::{UnitQuaternion, Vector3};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::closed_loop::{GroundDetection, TickView};
+use crate::config::Scenario;
+use crate::outcome::{
+    Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, TableITracker, collision, r6,
+    repeat_collisions,
+};
+
+/// Spacing of the points at which a step's path is tested against the obstacles (m).
+const TUNNEL_STEP_M: f64 = 0.002;
+
+/// A message on the radio link from the ground computer to the vehicle.
+#[derive(Debug, Clone, Copy)]
+enum Uplink {
+    Command(LinkCommand),
+    Pose(MocapSample),
+}
+
+/// The vehicle side of the link (one per run, so the size difference does not matter).
+#[allow(clippy::large_enum_variant)]
+enum OnVehicle {
+    LowLevel(Box<OnboardStack>),
+    Velocity {
+        internal: InternalController,
+        target: VelocityTarget,
+    },
+}
+
+/// A command from outside the built-in stack, sent by the ground computer at its rate in place
+/// of the mission's and the supervisor's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ExternalCommand {
+    /// Fly this world velocity (m/s) with this heading (rad): through the position controller
+    /// on a low-level vehicle, as a velocity command on a velocity-command vehicle.
+    Velocity {
+        /// World velocity (m/s).
+        vel_world: Vector3<f64>,
+        /// Heading (rad).
+        yaw: f64,
+    },
+    /// Send this attitude and collective thrust target as it is (low-level vehicles only).
+    Attitude(AttitudeTarget),
+}
+
+/// What the ground computer has received by the end of a tick: no true state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Simulated time at the end of the tick (s).
+    pub t: f64,
+    /// The latest mocap sample (position, velocity, attitude, and its own time).
+    pub mocap: Option<MocapSample>,
+    /// The latest IMU telemetry sample (body-frame specific force and rate, and its time).
+    pub imu: Option<ImuSample>,
+    /// The latest attitude command sent (low-level vehicles).
+    pub attitude_command: Option<AttitudeTarget>,
+    /// The latest velocity command sent (velocity-command vehicles).
+    pub velocity_command: Option<VelocityTarget>,
+    /// Detections so far.
+    pub detections: usize,
+    /// The recovery supervisor's phase.
+    pub phase: Phase,
+}
+
+/// One flight of a scenario with a seed.
+pub struct Flight {
+    sc: Scenario,
+    seed: u64,
+    dt: f64,
+    world: World,
+    blade_strikes: bool,
+    motors: Motors,
+    imu: Imu,
+    hover_total: f64,
+    mocap: Mocap,
+    uplink: DelayLine<Uplink>,
+    downlink: DelayLine<ImuReading>,
+    telemetry_every: u64,
+    imu_count: u64,
+    imu_batch: Vec<ImuReading>,
+    ground_batch: Vec<ImuReading>,
+    thrust_acc_command: Option<f64>,
+    offboard: OffboardStack,
+    on_vehicle: OnVehicle,
+    last_attitude_target: Option<AttitudeTarget>,
+    last_velocity_command: Option<VelocityTarget>,
+    last_telemetry: Option<ImuSample>,
+    ground_mocap: Option<MocapSample>,
+    detector: Option<Box<dyn Detector + Send>>,
+    detector_name: String,
+    epsilon: f64,
+    detections: Vec<GroundDetection>,
+    new_detections: usize,
+    detector_view: Option<(Residuals, (f64, f64))>,
+    detection_downlink: DelayLine<Detection>,
+    fired: Vec<Detection>,
+    external: Option<ExternalCommand>,
+    recovery: RecoveryTracker,
+    gust_a: f64,
+    gust_rng: ChaCha8Rng,
+    gust: Vector3<f64>,
+    table_i: TableITracker,
+    monitor: Monitor,
+    state: TrueState,
+    k: u64,
+    steps: u64,
+    interrupted: Option<f64>,
+}
+
+impl Flight {
+    /// A flight of `sc` with `seed`, with the scenario's own detector.
+    pub fn new(sc: &Scenario, seed: u64) -> Self {
+        let detector = build_detector(&sc.detector, &sc.vehicle.detector);
+        let mut f = Self::with_detector(sc, seed, detector);
+        f.detector_name.clone_from(&sc.detector);
+        f
+    }
+
+    /// A flight of `sc` with `seed` whose collision detector is `detector` (none: no detector
+    /// and no recovery). It sees the data the scenario's `detector_data` names, and its
+    /// detections are scored and reach the recovery supervisor like the built-in ones.
+    pub fn with_detector(
+        sc: &Scenario,
+        seed: u64,
+        detector: Option<Box<dyn Detector + Send>>,
+    ) -> Self {
+        let dt = sc.dt();
+        let v = &sc.vehicle;
+        let p = &v.params;
+        let (roll0, pitch0) = sc.start.roll_pitch;
+        let q0 = UnitQuaternion::from_euler_angles(roll0, pitch0, sc.start.yaw);
+        let world = World::new(
+            p,
+            sc.ground,
+            &sc.obstacles,
+            sc.start.position,
+            q0,
+            sc.start.velocity,
+            dt,
+        );
+        // Blade spin, where modelled, decides a struck rotor's thrust; else `[prop_strike]`.
+        let blade_strikes = world.models_blade_strikes();
+        let motors = Motors::new(
+            p.motor,
+            p.prop_strike.thrust_fraction,
+            p.prop_strike.duration_s,
+            dt,
+            p.hover_thrust_per_rotor(),
+        );
+        let mut imu = Imu::new(
+            p.imu,
+            dt,
+            stream(seed, Stream::Imu),
+            stream(seed, Stream::Vibration),
+        );
+        let mut mocap = Mocap::new(p.mocap, dt, stream(seed, Stream::Mocap));
+        // The vehicle was flying before the run starts: the on-board side holds a level hover.
+        let (mut offboard, mut on_vehicle) = match p.interface {
+            Interface::LowLevel => {
+                let mut onboard = OnboardStack::new(
+                    &v.stack,
+                    sc.nominal_airframe.clone().unwrap_or_else(|| v.airframe()),
+                )
+                .expect("validated stack");
+                onboard.on_command(&AttitudeTarget {
+                    thrust_acc: fcr_controllers::GRAVITY,
+                    q_world_body: q0,
+                });
+                (
+                    OffboardStack::attitude(&v.stack, sc.mission.clone()).expect("validated stack"),
+                    OnVehicle::LowLevel(Box::new(onboard)),
+                )
+            }
+            Interface::Velocity => (
+                OffboardStack::velocity(&v.stack, sc.mission.clone()).expect("validated stack"),
+                OnVehicle::Velocity {
+                    internal: InternalController::new(p).expect("validated internal controller"),
+                    target: VelocityTarget {
+                        vel_world: Vector3::zeros(),
+                        yaw_rate: 0.0,
+                    },
+                },
+            ),
+        };
+        let epsilon = p.epsilon();
+        if detector.is_some() {
+            offboard = offboard.with_recovery(v.recovery, epsilon);
+        }
+        let monitor = Monitor::new(
+            p.crash,
+            sc.mission.goal,
+            sc.mission.goal_tolerance,
+            sc.goal_hold_s,
+        );
+        // The vehicle was flying before the run: the stacks start from a pose it held then.
+        let mut ground_mocap = None;
+        if let Some(r) = std::iter::repeat_with(|| mocap.measure(world.state()))
+            .take(100)
+            .flatten()
+            .next()
+        {
+            let m = mocap_msg(&r);
+            offboard.on_mocap(&m);
+            ground_mocap = Some(m);
+            if let OnVehicle::LowLevel(onboard) = &mut on_vehicle {
+                onboard.on_mocap(&m);
+            }
+        }
+        imu.sense(0, world.state(), 1.0);
+        mocap.sense(0, world.state());
+        let state = *world.state();
+        Self {
+            seed,
+            dt,
+            blade_strikes,
+            motors,
+            imu,
+            hover_total: 4.0 * p.hover_thrust_per_rotor(),
+            mocap,
+            uplink: DelayLine::new(ticks(p.link.command_delay_s, dt)),
+            downlink: DelayLine::new(ticks(p.telemetry.latency_s, dt)),
+            telemetry_every: (p.imu.rate_hz / p.telemetry.rate_hz).round().max(1.0) as u64,
+            imu_count: 0,
+            imu_batch: Vec::with_capacity(4),
+            ground_batch: Vec::with_capacity(4),
+            thrust_acc_command: None,
+            offboard,
+            on_vehicle,
+            last_attitude_target: None,
+            last_velocity_command: None,
+            last_telemetry: None,
+            ground_mocap,
+            detector_name: detector
+                .as_ref()
+                .map_or("none".into(), |d| d.name().to_string()),
+            detector,
+            epsilon,
+            detections: Vec::new(),
+            new_detections: 0,
+            detector_view: None,
+            detection_downlink: DelayLine::new(ticks(p.telemetry.latency_s, dt)),
+            fired: Vec::new(),
+            external: None,
+            recovery: RecoveryTracker::default(),
+            gust_a: (-dt / sc.gust.1).exp(),
+            gust_rng: stream(seed, Stream::Disturbance),
+            gust: Vector3::zeros(),
+            table_i: TableITracker::default(),
+            monitor,
+            state,
+            k: 0,
+            steps: sc.steps(),
+            interrupted: None,
+            world,
+            sc: sc.clone(),
+        }
+    }
+
+    /// The scenario flown.
+    pub fn scenario(&self) -> &Scenario {
+        &self.sc
+    }
+
+    /// The seed of the flight.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The simulated world (true state, contacts, obstacles).
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// The true state at the end of the last tick (what no sensor reports).
+    pub fn true_state(&self) -> &TrueState {
+        &self.state
+    }
+
+    /// Ticks flown.
+    pub fn ticks(&self) -> u64 {
+        self.k
+    }
+
+    /// Physics step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Whether the flight is over: its duration flown, a crash, or the goal held when the
+    /// scenario stops there, or interrupted.
+    pub fn finished(&self) -> bool {
+        self.k >= self.steps
+            || self.interrupted.is_some()
+            || self.monitor.crash.is_some()
+            || (self.sc.stop_at_goal && self.monitor.reached_at.is_some())
+    }
+
+    /// End the flight now (the outcome records the time).
+    pub fn interrupt(&mut self) {
+        if self.interrupted.is_none() {
+            self.interrupted = Some(self.state.t);
+        }
+    }
+
+    /// Take command with `cmd` from the next ground-computer step on, in place of the mission
+    /// and the recovery supervisor (which still hears of detections); `None` hands back.
+    pub fn command(&mut self, cmd: Option<ExternalCommand>) {
+        self.external = cmd;
+    }
+
+    /// What the ground computer has received by now.
+    pub fn observation(&self) -> Observation {
+        Observation {
+            t: self.state.t,
+            mocap: self.ground_mocap,
+            imu: self.last_telemetry,
+            attitude_command: self.last_attitude_target,
+            velocity_command: self.last_velocity_command,
+            detections: self.detections.len(),
+            phase: self.offboard.phase(),
+        }
+    }
+
+    /// The detections so far.
+    pub fn detections(&self) -> &[GroundDetection] {
+        &self.detections
+    }
+
+    /// Advance one physics tick. Does nothing once [`Flight::finished`].
+    pub fn step(&mut self) {
+        if self.finished() {
+            return;
+        }
+        let t = self.k as f64 * self.dt;
+        self.sensors();
+        self.ground_computer(t);
+        self.link(t);
+        self.vehicle_loops(t);
+        let (before, on_ground) = self.motors_and_physics(t);
+        self.ground_truth(&before, on_ground);
+    }
+
+    /// Stage 1: Sensor samples that are due: the IMU to the flight computer (and every n-th down
+    /// the telemetry link), the telemetry that reaches the ground now.
+    fn sensors(&mut self) {
+        let k = self.k;
+        self.imu_batch.clear();
+        while let Some(r) = self.imu.deliver(k) {
+            if let OnVehicle::LowLevel(onboard) = &mut self.on_vehicle {
+                onboard.on_imu(&imu_msg(&r));
+            }
+            if self.imu_count.is_multiple_of(self.telemetry_every) {
+                self.downlink.push(k, r);
+            }
+            self.imu_count += 1;
+            self.imu_batch.push(r);
+        }
+        self.ground_batch.clear();
+        while let Some(r) = self.downlink.pop_due(k) {
+            self.ground_batch.push(r);
+        }
+    }
+
+    /// Stage 2: The ground computer: the collision detector (on the telemetry it receives, or on
+    /// board on the full-rate IMU with its detections sent down the telemetry link), the mocap
+    /// samples due, and the off-board stack at its rate.
+    fn ground_computer(&mut self, t: f64) {
+        self.detect(t);
+        let k = self.k;
+        while let Some(r) = self.mocap.deliver(k) {
+            let m = mocap_msg(&r);
+            self.offboard.on_mocap(&m);
+            self.ground_mocap = Some(m);
+            if matches!(self.on_vehicle, OnVehicle::LowLevel(_)) {
+                self.uplink.push(k, Uplink::Pose(m));
+            }
+        }
+        if due(
+            k,
+            self.sc.physics_hz,
+            self.sc.vehicle.stack.rates.offboard_hz,
+        ) && let Some(cmd) = self.offboard_command()
+        {
+            match &cmd {
+                LinkCommand::Attitude(a) => {
+                    self.thrust_acc_command = Some(a.thrust_acc);
+                    if let Some(det) = self.detector.as_mut().filter(|_| !self.sc.detector_onboard)
+                    {
+                        det.on_thrust_command(t, a.thrust_acc);
+                    }
+                }
+                LinkCommand::Velocity(v) => self.last_velocity_command = Some(*v),
+            }
+            self.uplink.push(k, Uplink::Command(cmd));
+        }
+    }
+
+    /// The collision detector on the data it sees, its detections with their points of
+    /// collision to the supervisor.
+    fn detect(&mut self, t: f64) {
+        let k = self.k;
+        let before = self.detections.len();
+        self.detector_view = None;
+        if let Some(r) = self.ground_batch.last() {
+            self.last_telemetry = Some(ImuSample {
+                t,
+                accel_body: r.accel_body,
+                gyro_body: r.gyro_body,
+            });
+        }
+        if let Some(det) = self.detector.as_mut() {
+            for r in &self.ground_batch {
+                self.offboard.on_telemetry(&imu_msg(r));
+            }
+            if self.sc.detector_onboard {
+                for r in &self.imu_batch {
+                    if let Some(d) = det.on_imu(&imu_msg(r)) {
+                        self.detection_downlink.push(k, d);
+                    }
+                    self.detector_view = Some((det.residuals(), det.thresholds()));
+                }
+                while let Some(d) = self.detection_downlink.pop_due(k) {
+                    self.fired.push(d);
+                }
+            } else {
+                for r in &self.ground_batch {
+                    let s = ImuSample {
+                        t,
+                        accel_body: r.accel_body,
+                        gyro_body: r.gyro_body,
+                    };
+                    self.fired.extend(det.on_imu(&s));
+                    self.detector_view = Some((det.residuals(), det.thresholds()));
+                }
+            }
+            for d in self.fired.drain(..) {
+                let v_cmd = self
+                    .offboard
+                    .setpoint()
+                    .map_or(Vector3::zeros(), |sp| sp.vel_world);
+                let poc = self.ground_mocap.as_ref().and_then(|m| {
+                    estimate_poc(
+                        &m.pos_world,
+                        &m.q_world_body,
+                        &v_cmd,
+                        &Vector3::from(d.accel_body),
+                        self.epsilon,
+                    )
+                });
+                if self.sc.recovery {
+                    self.offboard.on_detection(poc);
+                }
+                self.detections.push(GroundDetection {
+                    t: d.t,
+                    test: d.test.name(),
+                    residual: d.residual,
+                    threshold: d.threshold,
+                    poc,
+                    from: self.ground_mocap.as_ref().map(|m| m.pos_world),
+                });
+            }
+        }
+        self.new_detections = self.detections.len() - before;
+    }
+
+    /// The off-board stack's command, or the outside command in its place.
+    fn offboard_command(&mut self) -> Option<LinkCommand> {
+        match self.external {
+            None => self.offboard.step(),
+            Some(ExternalCommand::Velocity { vel_world, yaw }) => {
+                let pos = self.ground_mocap?.pos_world;
+                self.offboard.step_to(Setpoint {
+                    pos_world: pos + vel_world * 0.2,
+                    vel_world,
+                    acc_world: Vector3::zeros(),
+                    yaw,
+                })
+            }
+            Some(ExternalCommand::Attitude(a)) => match self.on_vehicle {
+                OnVehicle::LowLevel(_) => Some(LinkCommand::Attitude(a)),
+                // A velocity-command vehicle takes no attitude: it keeps its last command.
+                OnVehicle::Velocity { .. } => None,
+            },
+        }
+    }
+
+    /// Stage 3: The radio link delivers what is due to the vehicle.
+    fn link(&mut self, t: f64) {
+        while let Some(msg) = self.uplink.pop_due(self.k) {
+            match (&mut self.on_vehicle, msg) {
+                (OnVehicle::LowLevel(onboard), Uplink::Pose(m)) => onboard.on_mocap(&m),
+                (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Attitude(a))) => {
+                    onboard.on_command(&a);
+                    if let Some(det) = self.detector.as_mut().filter(|_| self.sc.detector_onboard) {
+                        det.on_thrust_command(t, a.thrust_acc);
+                    }
+                    self.last_attitude_target = Some(a);
+                }
+                (
+                    OnVehicle::Velocity { target, .. },
+                    Uplink::Command(LinkCommand::Velocity(vt)),
+                ) => *target = vt,
+                _ => {}
+            }
+        }
+    }
+
+    /// Stage 4: The vehicle's own loops at their rates: attitude and rate loops and mixer, or the
+    /// internal velocity controller.
+    fn vehicle_loops(&mut self, t: f64) {
+        let (k, hz) = (self.k, self.sc.physics_hz);
+        let rates = self.sc.vehicle.stack.rates;
+        match &mut self.on_vehicle {
+            OnVehicle::LowLevel(onboard) => {
+                if due(k, hz, rates.attitude_hz) {
+                    onboard.attitude_step();
+                }
+                if due(k, hz, rates.rate_hz) {
+                    self.motors.command(&onboard.rate_step(t).0);
+                }
+            }
+            OnVehicle::Velocity { internal, target } => {
+                let rate = internal.rate_hz();
+                if due(k, hz, rate) {
+                    let cmd = internal.update(
+                        &target.vel_world,
+                        target.yaw_rate,
+                        self.world.state(),
+                        1.0 / rate,
+                    );
+                    self.motors.command(&cmd);
+                }
+            }
+        }
+    }
+
+    /// Stage 5: Motors, wind and physics; the struck propellers. Returns the position before the
+    /// step and whether the vehicle touches the ground.
+    fn motors_and_physics(&mut self, t: f64) -> (Vector3<f64>, bool) {
+        let thrusts = self.motors.step(t + self.dt);
+        let gust_std = self.sc.gust.0;
+        if gust_std > 0.0 {
+            // First-order Gauss-Markov gust: exact discretization, stationary std gust_std.
+            let n: Vector3<f64> =
+                Vector3::from_fn(|_, _| StandardNormal.sample(&mut self.gust_rng));
+            let a = self.gust_a;
+            self.gust = self.gust * a + n * (gust_std * (1.0 - a * a).sqrt());
+        }
+        let before = self.world.state().pos_world;
+        self.world.step(&thrusts, &(self.sc.wind + self.gust));
+        self.k += 1;
+        let mut on_ground = false;
+        for (part, obstacle) in &self.world.contact_wrench().touching {
+            if let PartKind::Rotor(i) = part
+                && !self.blade_strikes
+            {
+                self.motors.strike(*i, t);
+            }
+            on_ground |= *obstacle == 0;
+        }
+        // The sensors sense the new state.
+        let state = *self.world.state();
+        self.imu.sense(
+            self.k,
+            &state,
+            thrusts.iter().sum::<f64>() / self.hover_total,
+        );
+        self.mocap.sense(self.k, &state);
+        (before, on_ground)
+    }
+
+    /// Stage 6: Ground truth: crash and goal, tunnelling, recovery and Table I statistics.
+    fn ground_truth(&mut self, before: &Vector3<f64>, on_ground: bool) {
+        self.state = *self.world.state();
+        let state = &self.state;
+        self.monitor.update(state, self.world.contacts(), on_ground);
+        if self.monitor.crash.is_none() {
+            // Tunnelling: the center of mass went through an obstacle (the contact model
+            // should never let it; when it does, the run is not physical any more).
+            if let Some(o) = (1..self.world.obstacle_count())
+                .map(|i| self.world.obstacle(i))
+                .find(|o| o.crossed_by(before, &state.pos_world, TUNNEL_STEP_M))
+            {
+                self.monitor.crash =
+                    Some((format!("diverged: tunnelled into `{}`", o.name), state.t));
+            }
+        }
+        self.recovery.update(state, self.world.contacts());
+        self.table_i
+            .update(state, self.world.contacts(), &self.ground_batch);
+    }
+
+    /// Everything an observer may look at after the last tick.
+    pub fn view(&self) -> TickView<'_> {
+        let (onboard, velocity_target) = match &self.on_vehicle {
+            OnVehicle::LowLevel(o) => (Some(o.telemetry()), None),
+            OnVehicle::Velocity { target, .. } => (None, Some(target)),
+        };
+        TickView {
+            tick: self.k,
+            state: &self.state,
+            setpoint: self.offboard.setpoint(),
+            attitude_target: self.last_attitude_target.as_ref(),
+            velocity_target,
+            onboard,
+            rotor_commands: self.motors.commands(),
+            rotor_thrusts: self.world.applied_thrusts(),
+            contact: self.world.contact_wrench(),
+            contacts: self.world.contacts(),
+            imu: &self.imu_batch,
+            telemetry: &self.ground_batch,
+            thrust_acc_command: self.thrust_acc_command,
+            mocap: self.ground_mocap.as_ref(),
+            detections: &self.detections[self.detections.len() - self.new_detections..],
+            detector: self.detector_view,
+            phase: self.offboard.phase(),
+        }
+    }
+
+    /// The outcome of the flight so far (final once [`Flight::finished`]).
+    pub fn outcome(&self) -> Outcome {
+        let world = &self.world;
+        let state = *world.state();
+        let p = &self.sc.vehicle.params;
+        let monitor = &self.monitor;
+        let recovery = &self.recovery;
+        let collisions = world
+            .contacts()
+            .iter()
+            .filter(|c| c.obstacle != 0)
+            .map(|c| collision(c, &world.obstacle(c.obstacle).name))
+            .collect();
+        let ground_contacts = world.contacts().iter().filter(|c| c.obstacle == 0).count();
+        let scored = crate::outcome::score_detections(&self.detections, world.contacts(), state.t);
+        Outcome {
+            scenario: self.sc.name.clone(),
+            vehicle: p.name.clone(),
+            seed: self.seed,
+            survived: monitor.crash.is_none(),
+            reached_goal: monitor.reached_at.is_some(),
+            time_to_goal_s: monitor.reached_at.map(r6),
+            flight_time_s: r6(state.t),
+            crash_reason: monitor.crash.as_ref().map(|c| c.0.clone()),
+            crash_time_s: monitor.crash.as_ref().map(|c| r6(c.1)),
+            interrupted_at_s: self.interrupted.map(r6),
+            collisions,
+            ground_contacts,
+            final_position_m: [
+                r6(state.pos_world.x),
+                r6(state.pos_world.y),
+                r6(state.pos_world.z),
+            ],
+            max_tilt_deg: r6(monitor.max_tilt().to_degrees()),
+            detector: self.detector_name.clone(),
+            detections: scored.detections,
+            false_positives: scored.false_positives,
+            false_positives_per_min: scored.false_positives_per_min,
+            poc_error_m: scored.poc_error_m,
+            recovered: recovery.collided().then(|| {
+                recovery
+                    .time_to_stable
+                    .is_some_and(|t| t <= RECOVERY_LIMIT_S)
+                    && monitor.crash.is_none()
+            }),
+            time_to_stable_s: recovery.time_to_stable.map(r6),
+            altitude_lost_m: recovery.collided().then_some(r6(recovery.altitude_lost)),
+            repeat_collisions: repeat_collisions(world.contacts()),
+            long_contacts_undetected: crate::outcome::long_contacts_undetected(
+                world.contacts(),
+                &self.detections.iter().map(|d| d.t).collect::<Vec<_>>(),
+                state.t,
+            ),
+            final_phase: self.offboard.phase().name().to_string(),
+            table_i: self.table_i.factors(),
+            steps: self.k,
+        }
+    }
+}
+
+fn imu_msg(r: &ImuReading) -> ImuSample {
+    ImuSample {
+        t: r.t,
+        accel_body: r.accel_body,
+        gyro_body: r.gyro_body,
+    }
+}
+
+fn mocap_msg(r: &MocapReading) -> MocapSample {
+    MocapSample {
+        t: r.t,
+        pos_world: r.pos_world,
+        vel_world: r.vel_world,
+        q_world_body: r.q_world_body,
+    }
+}

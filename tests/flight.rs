@@ -1,0 +1,121 @@
+//! A flight stepped from outside: the same flight as `run`, an outside detector scored like a
+//! built-in one, and an outside command in place of the mission.
+
+use std::path::Path;
+
+use fcr::{ExternalCommand, Flight, NoObserver, load_scenario, run};
+use fcr_controllers::detector::{Detection, Detector, Test};
+use fcr_controllers::messages::{AttitudeTarget, ImuSample};
+use nalgebra::{UnitQuaternion, Vector3};
+
+fn scenario(name: &str) -> fcr::Scenario {
+    load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap()
+}
+
+#[test]
+fn stepping_a_flight_to_its_end_is_the_run() {
+    for (name, seed) in [
+        ("cf_pole_headon", 1),
+        ("tello_wall_0", 2),
+        ("cf_pole_graze", 3),
+    ] {
+        let sc = scenario(name);
+        let mut f = Flight::new(&sc, seed);
+        let mut n = 0;
+        while !f.finished() {
+            f.step();
+            n += 1;
+        }
+        let stepped = serde_json::to_string(&f.outcome()).unwrap();
+        let ran = serde_json::to_string(&run(&sc, seed, &mut NoObserver)).unwrap();
+        assert_eq!(stepped, ran, "{name}");
+        assert_eq!(n, f.ticks());
+        // Stepping a finished flight changes nothing.
+        f.step();
+        assert_eq!(serde_json::to_string(&f.outcome()).unwrap(), ran);
+    }
+}
+
+/// |a_xy| past a threshold on the telemetry: the paper's eq. (2) written outside the crate.
+struct Spike(f64);
+
+impl Detector for Spike {
+    fn name(&self) -> &str {
+        "spike"
+    }
+    fn on_imu(&mut self, s: &ImuSample) -> Option<Detection> {
+        let a = s.accel_body.xy().norm();
+        (a > self.0).then(|| Detection::of(s, Test::Named("spike"), a, self.0))
+    }
+}
+
+#[test]
+fn an_outside_detector_is_scored_and_drives_the_recovery() {
+    let sc = scenario("cf_pole_headon");
+    let mut f = Flight::with_detector(&sc, 1, Some(Box::new(Spike(20.0))));
+    while !f.finished() {
+        f.step();
+    }
+    let out = f.outcome();
+    assert_eq!(out.detector, "spike");
+    let first = out
+        .detections
+        .first()
+        .expect("the head-on impact is detected");
+    assert_eq!(first.test, "spike");
+    assert_eq!(first.cause, "obstacle");
+    assert!(first.latency_s.unwrap() < 0.05, "{first:?}");
+    // It recovers from the impact (the recovery supervisor heard of it); a detector this
+    // plain also fires on vibration later, which the outcome counts as false positives.
+    assert_eq!(out.recovered, Some(true), "{out:?}");
+    assert!(out.survived, "{out:?}");
+    // Without any detector there is no recovery: the mission flies on into the pole.
+    let mut blind = Flight::with_detector(&sc, 1, None);
+    while !blind.finished() {
+        blind.step();
+    }
+    let blind = blind.outcome();
+    assert!(blind.detections.is_empty());
+    assert_eq!(blind.detector, "none");
+    assert!(blind.repeat_collisions > 0 || !blind.survived, "{blind:?}");
+}
+
+#[test]
+fn an_outside_command_flies_the_vehicle() {
+    let sc = scenario("cf_waypoints");
+    let mut f = Flight::new(&sc, 1);
+    for _ in 0..500 {
+        f.step();
+    }
+    let x0 = f.observation().mocap.unwrap().pos_world;
+    // 0.5 m/s along -y for 2 s, whatever the mission wants.
+    f.command(Some(ExternalCommand::Velocity {
+        vel_world: Vector3::new(0.0, -0.5, 0.0),
+        yaw: 0.0,
+    }));
+    for _ in 0..2000 {
+        f.step();
+    }
+    let o = f.observation();
+    let v = o.mocap.unwrap().vel_world;
+    assert!((v.y + 0.5).abs() < 0.15 && v.x.abs() < 0.15, "{v:?}");
+    let moved = o.mocap.unwrap().pos_world - x0;
+    assert!(moved.y < -0.6, "{moved:?}");
+    // An attitude target tilted about x accelerates the vehicle along -y... and +y when
+    // tilted the other way: the command reaches the vehicle as it is.
+    let tilt = UnitQuaternion::from_euler_angles(-0.2, 0.0, 0.0);
+    f.command(Some(ExternalCommand::Attitude(AttitudeTarget {
+        thrust_acc: fcr_controllers::GRAVITY / 0.2f64.cos(),
+        q_world_body: tilt,
+    })));
+    for _ in 0..600 {
+        f.step();
+    }
+    let a = f.observation().attitude_command.unwrap();
+    assert_eq!(a.q_world_body, tilt);
+    let v2 = f.observation().mocap.unwrap().vel_world;
+    assert!(v2.y > v.y + 0.3, "{v:?} -> {v2:?}");
+    // The observation holds what the ground computer received: no later than the true state.
+    let o = f.observation();
+    assert!(o.mocap.unwrap().t <= o.t && o.imu.unwrap().t <= o.t);
+}
