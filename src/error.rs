@@ -163,6 +163,59 @@ pub fn value_at<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Valu
     cur
 }
 
+/// Set the value at dotted `path` to `v`, adding the key (and any table on the way) where it is
+/// absent; an array element must exist. A number takes the kind of the one it replaces (an
+/// integer field gets `v` rounded). The error says which part of the path is not there.
+pub fn set_value(table: &mut toml::Table, path: &str, v: toml::Value) -> Result<(), String> {
+    let segs = segments(path);
+    let mut root = toml::Value::Table(std::mem::take(table));
+    let r = set_in(&mut root, &segs, v, path);
+    if let toml::Value::Table(t) = root {
+        *table = t;
+    }
+    r
+}
+
+fn set_in(
+    cur: &mut toml::Value,
+    segs: &[Seg<'_>],
+    v: toml::Value,
+    path: &str,
+) -> Result<(), String> {
+    let Some((seg, rest)) = segs.split_first() else {
+        *cur = same_kind(cur, v);
+        return Ok(());
+    };
+    let next = match (seg, cur) {
+        (Seg::Key(k), toml::Value::Table(t)) => {
+            if rest.is_empty() && !t.contains_key(*k) {
+                t.insert(k.to_string(), v);
+                return Ok(());
+            }
+            t.entry(*k)
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        }
+        (Seg::Index(i), toml::Value::Array(a)) => {
+            let n = a.len();
+            a.get_mut(*i)
+                .ok_or_else(|| format!("`{path}`: index [{i}] past the {n} elements there"))?
+        }
+        (Seg::Key(k), _) => return Err(format!("`{path}`: `{k}` is under a value, not a table")),
+        (Seg::Index(i), _) => return Err(format!("`{path}`: [{i}] indexes what is not an array")),
+    };
+    set_in(next, rest, v, path)
+}
+
+fn same_kind(old: &toml::Value, v: toml::Value) -> toml::Value {
+    match (old, &v) {
+        (toml::Value::Integer(_), toml::Value::Float(f)) if f.fract() == 0.0 => {
+            toml::Value::Integer(*f as i64)
+        }
+        (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(*i as f64),
+        _ => v,
+    }
+}
+
 /// Set the number at dotted `path` (which must exist) to `v`; an integer field gets `v` rounded.
 pub fn set_number(table: &mut toml::Table, path: &str, v: f64) -> bool {
     let segs = segments(path);

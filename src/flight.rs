@@ -321,6 +321,21 @@ impl Flight {
             || (self.sc.stop_at_goal && self.monitor.reached_at.is_some())
     }
 
+    /// Whether the vehicle has crashed (the flight is then over).
+    pub fn crashed(&self) -> bool {
+        self.monitor.crash.is_some()
+    }
+
+    /// Whether the vehicle has reached the goal and held it.
+    pub fn reached_goal(&self) -> bool {
+        self.monitor.reached_at.is_some()
+    }
+
+    /// The mission's goal (m, world).
+    pub fn goal(&self) -> Vector3<f64> {
+        self.sc.mission.goal
+    }
+
     /// End the flight now (the outcome records the time).
     pub fn interrupt(&mut self) {
         if self.interrupted.is_none() {

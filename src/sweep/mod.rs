@@ -81,39 +81,95 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     let Some(mc) = &sc.monte_carlo else {
         return Ok(sc.clone());
     };
+    let pairs: Vec<(&str, toml::Value)> = mc
+        .vary
+        .iter()
+        .zip(values)
+        .map(|((path, _), v)| (path.as_str(), toml::Value::Float(*v)))
+        .collect();
+    let mut out = reparsed(sc, &pairs, |path, table, v| {
+        set_number(table, path, v.as_float().unwrap_or(f64::NAN))
+            .then_some(())
+            .ok_or_else(|| format!("monte_carlo.vary: cannot set `{path}`"))
+    })?;
+    out.detector = sc.detector.clone();
+    out.detector_onboard = sc.detector_onboard;
+    out.recovery = sc.recovery;
+    out.name = sc.name.clone();
+    Ok(out)
+}
+
+/// The scenario with the values at dotted paths replaced or added (`mission.cruise_speed_mps`,
+/// `obstacles[0].radius_m`, `recovery`; `vehicle.` paths go to the vehicle file), read again
+/// and validated as a file would be. As in a sweep, the stack keeps the nominal model of the
+/// unchanged vehicle file.
+pub fn scenario_with_overrides(
+    sc: &Scenario,
+    overrides: &[(&str, toml::Value)],
+) -> Result<Scenario, InputError> {
+    reparsed(sc, overrides, |path, table, v| {
+        crate::error::set_value(table, path, v.clone()).map_err(|e| format!("override {e}"))
+    })
+    .map_err(|mut e| {
+        // The text read again is not the file: place the error in the file, or on the
+        // override that set the field.
+        let (file_text, prefix) = match e.field.as_deref() {
+            Some(f) if e.file == sc.vehicle.path => (&sc.vehicle.text, format!("vehicle.{f}")),
+            Some(f) => (&sc.text, f.to_string()),
+            None => return e,
+        };
+        if overrides.iter().any(|(k, _)| *k == prefix) {
+            e.location = None;
+            e.message = format!("(set by an override) {}", e.message);
+        } else {
+            e.location = e.field.as_deref().and_then(|f| {
+                crate::error::locate(file_text, f)
+                    .map(|r| crate::error::line_col(file_text, r.start))
+            });
+        }
+        e
+    })
+}
+
+/// The scenario read again after `set` put each value into the scenario's table or, under
+/// `vehicle.`, the vehicle's.
+fn reparsed(
+    sc: &Scenario,
+    values: &[(&str, toml::Value)],
+    set: impl Fn(&str, &mut toml::Table, &toml::Value) -> Result<(), String>,
+) -> Result<Scenario, InputError> {
     let mut st: toml::Table =
         toml::from_str(&sc.text).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
     let mut vt: toml::Table = toml::from_str(&sc.vehicle.text)
         .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
-    for ((path, _), v) in mc.vary.iter().zip(values) {
-        let ok = match path.strip_prefix("vehicle.") {
-            Some(rest) => set_number(&mut vt, rest, *v),
-            None => set_number(&mut st, path, *v),
-        };
-        if !ok {
-            return Err(InputError::file(
-                &sc.path,
-                format!("monte_carlo.vary: cannot set `{path}`"),
-            ));
+    for (path, v) in values {
+        match path.strip_prefix("vehicle.") {
+            Some(rest) => set(rest, &mut vt, v),
+            None => set(path, &mut st, v),
         }
+        .map_err(|e| InputError::file(&sc.path, e))?;
     }
     let vtext =
         toml::to_string(&vt).map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
     let vehicle = parse_vehicle(&sc.vehicle.path, vtext)?;
     let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
     let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
-    out.detector = sc.detector.clone();
-    out.detector_onboard = sc.detector_onboard;
-    out.recovery = sc.recovery;
-    out.name = sc.name.clone();
-    // The stack keeps the nominal model of the unvaried vehicle file: a varied mass or motor is
-    // a model error it must cope with, as on a real vehicle.
+    // A varied mass or motor is a model error the stack must cope with, as on a real vehicle.
     out.nominal_airframe = Some(
         sc.nominal_airframe
             .clone()
             .unwrap_or_else(|| sc.vehicle.airframe()),
     );
     Ok(out)
+}
+
+/// The scenario drawn from its `[monte_carlo]` table with `seed` (the draw of a sweep's run of
+/// that seed); the scenario itself without one.
+pub fn scenario_for_seed(sc: &Scenario, seed: u64) -> Result<Scenario, InputError> {
+    match &sc.monte_carlo {
+        Some(mc) => scenario_with(sc, &sample_params(mc, seed)),
+        None => Ok(sc.clone()),
+    }
 }
 
 /// One finished run: its index, seed, parameter values and outcome (or why it could not run).

@@ -44,7 +44,7 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
     "response_angle_z",
 ];
 
-fn header(params: &[String]) -> Vec<String> {
+pub fn header(params: &[String]) -> Vec<String> {
     let mut h = vec!["index".to_string(), "seed".to_string()];
     h.extend(params.iter().cloned());
     h.extend(OUTCOME_COLUMNS.iter().map(|s| s.to_string()));

@@ -1,0 +1,144 @@
+"""fly-crash-recover from Python: fly a scenario, run a sweep, or step a flight yourself.
+
+    import fcr
+    out = fcr.run("scenarios/cf_pole_headon.toml", seed=2)     # the dict of `fcr run --json`
+    rows = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=200)  # runs.csv as a DataFrame
+    f = fcr.Flight("scenarios/cf_pole_headon.toml")
+    f.step(10)                                                  # one 100 Hz control period
+    f.observation()                                             # what the ground computer has
+
+A detector written in Python (``detector=``) is a callable ``f(t, accel, gyro)`` called for each
+IMU sample it sees (``accel`` in m/s² and ``gyro`` in rad/s are body-frame 3-tuples), or an
+object, or a class (made anew for each flight), with a method ``on_imu(t, accel, gyro)`` and
+optionally ``on_thrust_command(t, thrust_acc)`` and a ``name``. A true result is a detection,
+a number is also its statistic. It sees the samples of the scenario's ``detector_data`` (the
+100 Hz telemetry on the ground, or the 1 kHz IMU on board), its detections reach the recovery
+supervisor and are scored like the built-in ones. Overrides (``**overrides``) replace or add
+values of the scenario file by dotted path (``fcr.run(path, **{"mission.cruise_speed_mps":
+1.2})``, ``recovery=False``); ``vehicle.`` paths change the vehicle file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any, Callable
+
+from . import _fcr
+from ._fcr import OBS_LEN, ScenarioError
+
+__all__ = ["run", "sweep", "Flight", "ScenarioError", "OBS_FIELDS", "OBS_LEN"]
+
+#: The fields of `Flight.observation_vector` and of the Gymnasium observations, in order.
+OBS_FIELDS = (
+    "dx_goal", "dy_goal", "dz_goal",          # mocap position minus the goal (m)
+    "vx", "vy", "vz",                          # mocap velocity (m/s)
+    "qw", "qx", "qy", "qz",                    # mocap attitude, body to world
+    "ax", "ay", "az",                          # IMU telemetry specific force, body (m/s²)
+    "gx", "gy", "gz",                          # IMU telemetry body rate (rad/s)
+    "since_detection",                         # s since the first detection, -1 before it
+)
+assert len(OBS_FIELDS) == OBS_LEN
+
+
+def _path(p: str | os.PathLike) -> str:
+    return os.fspath(p)
+
+
+def run(path: str | os.PathLike, seed: int | None = None, detector: Any = None,
+        **overrides: Any) -> dict:
+    """Fly the scenario at ``path`` once; the outcome with the fields of ``fcr run --json``.
+
+    ``detector`` is a built-in name (``"paper"``, ``"consistency"``, ``"none"``), a Python
+    detector (see the module's help), or ``None`` for the scenario's own."""
+    return json.loads(_fcr.run_json(_path(path), seed, detector, overrides))
+
+
+def _value(s: str) -> Any:
+    if s == "":
+        return None
+    if s == "true":
+        return True
+    if s == "false":
+        return False
+    try:
+        return int(s)
+    except ValueError:
+        pass
+    try:
+        return float(s)
+    except ValueError:
+        return s
+
+
+def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
+          detector: Any = None, **overrides: Any):
+    """Run the sweep of the scenario's ``[monte_carlo]`` table (``runs`` of them, default the
+    table's) on ``jobs`` threads (0: one per core); the rows of ``runs.csv`` in run order: a
+    pandas DataFrame when pandas is installed, else a list of dicts. A Python detector (pass a
+    class for detectors with state) holds the GIL while it runs, so the runs then share one
+    core's worth of Python."""
+    columns, rows = _fcr.sweep_rows(_path(path), runs, jobs, detector, overrides)
+    records = [{c: _value(v) for c, v in zip(columns, row)} for row in rows]
+    try:
+        import pandas as pd
+    except ImportError:
+        return records
+    return pd.DataFrame.from_records(records, columns=columns)
+
+
+class Flight:
+    """One flight stepped from Python.
+
+    ``step(n)`` advances ``n`` physics ticks (1 kHz on the bundled vehicles; the ground
+    computer commands at ``control_hz``) without holding the GIL. ``observation()`` is what the
+    ground computer has received: mocap, IMU telemetry, the commands sent, the detections and
+    the recovery phase, as numpy arrays; ``true_state()`` is the simulated truth, named
+    ``true_*``. ``command_velocity`` / ``command_attitude`` take command from the built-in
+    stack (mission and recovery) until ``release()``.
+    """
+
+    def __init__(self, path: str | os.PathLike, seed: int | None = None, detector: Any = None,
+                 monte_carlo: bool = False, **overrides: Any):
+        self.path = _path(path)
+        self._core = _fcr.FlightCore(self.path, seed, detector, overrides, monte_carlo)
+
+    def step(self, n: int = 1) -> bool:
+        """Advance ``n`` ticks (fewer once the flight ends); whether it has ended."""
+        if n < 0:
+            raise ValueError(f"n: expected a number of ticks >= 0, got {n}")
+        return self._core.step(n)
+
+    def observation(self) -> dict:
+        return self._core.observation()
+
+    def observation_vector(self, first_detection: float | None = None):
+        """The observation as a vector of `OBS_FIELDS`."""
+        return self._core.observation_vector(first_detection)
+
+    def true_state(self) -> dict:
+        return self._core.true_state()
+
+    def detections(self) -> list[dict]:
+        return self._core.detections()
+
+    def command_velocity(self, velocity, yaw: float = 0.0) -> None:
+        self._core.command_velocity([float(v) for v in velocity], float(yaw))
+
+    def command_attitude(self, thrust_acc: float, attitude_wxyz) -> None:
+        self._core.command_attitude(float(thrust_acc), [float(q) for q in attitude_wxyz])
+
+    def release(self) -> None:
+        self._core.release()
+
+    def outcome(self) -> dict:
+        return json.loads(self._core.outcome_json())
+
+    finished = property(lambda self: self._core.finished)
+    crashed = property(lambda self: self._core.crashed)
+    reached_goal = property(lambda self: self._core.reached_goal)
+    t = property(lambda self: self._core.t)
+    dt = property(lambda self: self._core.dt)
+    goal = property(lambda self: self._core.goal)
+    control_hz = property(lambda self: self._core.control_hz)
+    physics_hz = property(lambda self: self._core.physics_hz)

@@ -1,0 +1,225 @@
+"""Gymnasium environments for collision recovery.
+
+`RecoveryEnv`: the agent is the recovery policy. Each episode is one flight of a scenario
+drawn from its ``[monte_carlo]`` table with the episode's seed (domain randomization is a
+scenario file); the built-in stack flies the mission until the first collision detection, and
+from then on the agent commands (``mode="recovery"``). With ``mode="full"`` the agent flies
+the whole flight from the start, in place of the mission.
+
+- Action: a world velocity target (m/s), each axis within ``max_speed``, sent by the ground
+  computer at its rate (100 Hz on the bundled vehicles: one step is ``ticks`` physics ticks,
+  10 at 1 kHz) and flown by the vehicle's own position and attitude loops.
+- Observation: what the ground computer sees (`fcr.OBS_FIELDS`): mocap position relative to
+  the goal, velocity and attitude, the latest IMU telemetry (specific force and body rate),
+  and the time since the first detection (-1 before it). No true state.
+- Reward per step: the metres gained towards the goal, minus 0.001; +10 when the vehicle
+  reaches the goal (and holds it, as the scenario's outcome counts it), -10 when it crashes
+  (a ground impact above the vehicle's crash speed, or lying tilted, or inverted too long).
+- Termination: crash or goal. Truncation: the scenario's ``duration_s`` flown.
+- ``info``: ``t`` (s), ``seed``, ``detections``, and at the end ``outcome`` (the dict of
+  ``fcr run --json``).
+
+`RecoveryVectorEnv`: N such flights stepped together in Rust (one call per step, rayon over
+the cores), with Gymnasium's next-step autoreset.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.vector.utils import batch_space
+
+from . import OBS_LEN, Flight, _fcr
+
+GOAL_REWARD = 10.0
+CRASH_REWARD = -10.0
+STEP_COST = 0.001
+# Redraws of a recovery episode whose flight never collided (a miss of the obstacle).
+MAX_DRAWS = 100
+
+
+# Bounds of the observation (see `fcr.OBS_FIELDS`): generous physical limits (m, m/s, the unit
+# quaternion, the IMU's ranges with room, s).
+_OBS_HIGH = np.array([1e3] * 3 + [1e2] * 3 + [1.0] * 4 + [1e3] * 3 + [1e2] * 3 + [1e6])
+_OBS_LOW = -_OBS_HIGH
+_OBS_LOW[-1] = -1.0
+
+
+def _spaces(max_speed: float):
+    obs = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float64)
+    act = spaces.Box(-max_speed, max_speed, shape=(3,), dtype=np.float64)
+    return obs, act
+
+
+def _reward(gain: float, crashed: bool, reached: bool) -> float:
+    return gain - STEP_COST + (CRASH_REWARD if crashed else 0.0) + (GOAL_REWARD if reached else 0.0)
+
+
+class RecoveryEnv(gym.Env):
+    """One flight per episode; see the module's help."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, scenario: str, mode: str = "recovery", max_speed: float = 1.0, **overrides: Any):
+        if mode not in ("recovery", "full"):
+            raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
+        if not max_speed > 0:
+            raise ValueError(f"max_speed: expected > 0 m/s, got {max_speed}")
+        self.scenario = str(scenario)
+        self.mode = mode
+        self.overrides = overrides
+        self.observation_space, self.action_space = _spaces(max_speed)
+        # Load once now: a bad file fails here, not at the first reset.
+        probe = Flight(self.scenario, **overrides)
+        self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
+        self._flight: Flight | None = None
+        self._first: float | None = None
+
+    def _obs(self) -> np.ndarray:
+        return np.asarray(self._flight.observation_vector(self._first), dtype=np.float64)
+
+    def _distance(self) -> float:
+        return float(np.linalg.norm(self._obs()[0:3]))
+
+    def _note_detection(self) -> None:
+        if self._first is None:
+            d = self._flight.detections()
+            if d:
+                self._first = d[0]["t"]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        for _ in range(MAX_DRAWS):
+            s = int(self.np_random.integers(0, 2**63 - 1))
+            self._flight = Flight(self.scenario, seed=s, monte_carlo=True, **self.overrides)
+            self._first = None
+            self._seed = s
+            if self.mode == "full":
+                break
+            # The built-in stack flies until the first detection.
+            while not self._flight.finished:
+                self._flight.step(self.ticks)
+                self._note_detection()
+                if self._first is not None:
+                    break
+            if self._first is not None and not self._flight.finished:
+                break
+        else:
+            raise RuntimeError(
+                f"{self.scenario}: no detected collision in {MAX_DRAWS} draws: "
+                "use mode='full' for a scenario without one"
+            )
+        return self._obs(), {"t": self._flight.t, "seed": self._seed, "detections": len(self._flight.detections())}
+
+    def step(self, action):
+        f = self._flight
+        if f is None:
+            raise RuntimeError("step() before reset()")
+        a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        before = self._distance()
+        f.command_velocity(a)
+        f.step(self.ticks)
+        self._note_detection()
+        crashed, reached = f.crashed, f.reached_goal
+        reward = _reward(before - self._distance(), crashed, reached)
+        terminated = crashed or reached
+        truncated = f.finished and not terminated
+        info = {"t": f.t, "seed": self._seed, "detections": len(f.detections())}
+        if terminated or truncated:
+            info["outcome"] = f.outcome()
+        return self._obs(), reward, terminated, truncated, info
+
+
+class RecoveryVectorEnv(gym.vector.VectorEnv):
+    """``num_envs`` recovery episodes stepped together in Rust; next-step autoreset."""
+
+    metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, scenario: str, num_envs: int, mode: str = "recovery", max_speed: float = 1.0):
+        if mode not in ("recovery", "full"):
+            raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
+        if num_envs < 1:
+            raise ValueError(f"num_envs: expected >= 1, got {num_envs}")
+        self.scenario = str(scenario)
+        self.mode = mode
+        self.num_envs = num_envs
+        self.single_observation_space, self.single_action_space = _spaces(max_speed)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        probe = Flight(self.scenario)
+        self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
+        self._batch = None
+        self._autoreset = np.zeros(num_envs, dtype=bool)
+        self._obs = np.zeros((num_envs, OBS_LEN))
+        self._seeds = np.zeros(num_envs, dtype=np.uint64)
+
+    def _draw(self) -> int:
+        return int(self.np_random.integers(0, 2**63 - 1))
+
+    def _ready(self, idx) -> None:
+        """Fly the built-in stack of the flights `idx` (only them) until their first detection,
+        redrawing those that end without one."""
+        nan = np.full((self.num_envs, 3), np.nan)
+        pending = np.zeros(self.num_envs, dtype=bool)
+        pending[list(idx)] = True
+        draws = 0
+        while pending.any():
+            obs, status = self._batch.step(nan, self.ticks, pending.tolist())
+            for i in np.flatnonzero(pending):
+                finished, _, _, detected = status[i]
+                if detected and not finished:
+                    pending[i] = False
+                elif finished:
+                    draws += 1
+                    if draws > MAX_DRAWS * self.num_envs:
+                        raise RuntimeError(f"{self.scenario}: flights end without a detected collision")
+                    s = self._draw()
+                    self._seeds[i] = s
+                    self._batch.reset(self.scenario, int(i), s)
+        self._obs = self._batch.step(nan, 0)[0]
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self.np_random, _ = gym.utils.seeding.np_random(seed)
+        seeds = [self._draw() for _ in range(self.num_envs)]
+        self._seeds = np.array(seeds, dtype=np.uint64)
+        self._batch = _fcr.FlightBatch(self.scenario, seeds)
+        self._autoreset[:] = False
+        if self.mode == "recovery":
+            self._ready(range(self.num_envs))
+        else:
+            self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
+        return self._obs.copy(), {"seed": self._seeds.copy()}
+
+    def step(self, actions):
+        a = np.clip(np.asarray(actions, dtype=np.float64), self.single_action_space.low, self.single_action_space.high)
+        reset_now = np.flatnonzero(self._autoreset)
+        for i in reset_now:
+            s = self._draw()
+            self._seeds[i] = s
+            self._batch.reset(self.scenario, int(i), s)
+        if len(reset_now) and self.mode == "recovery":
+            self._ready(reset_now)
+        elif len(reset_now):
+            self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
+        # A resetting flight ignores its action and stays at its first observation.
+        a[reset_now] = np.nan
+        before = np.linalg.norm(self._obs[:, 0:3], axis=1)
+        obs, status = self._batch.step(a, self.ticks, (~self._autoreset).tolist())
+        after = np.linalg.norm(obs[:, 0:3], axis=1)
+        rewards = np.zeros(self.num_envs)
+        terminated = np.zeros(self.num_envs, dtype=bool)
+        truncated = np.zeros(self.num_envs, dtype=bool)
+        for i, (finished, crashed, reached, _) in enumerate(status):
+            if self._autoreset[i]:
+                continue
+            rewards[i] = _reward(before[i] - after[i], crashed, reached)
+            terminated[i] = crashed or reached
+            truncated[i] = finished and not terminated[i]
+        self._autoreset = terminated | truncated
+        self._obs = obs
+        return obs.copy(), rewards, terminated, truncated, {"seed": self._seeds.copy()}

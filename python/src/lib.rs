@@ -1,0 +1,779 @@
+//! The Python module `fcr._fcr`: runs, sweeps and a stepping flight of the testbed, with
+//! detectors written in Python. The Rust work runs without the GIL; a Python detector takes
+//! it for each sample it sees. `python/fcr/__init__.py` is the public face.
+
+use std::collections::HashSet;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use fcr::flight::{ExternalCommand, Flight};
+use fcr::sweep::output::{fields, header};
+use fcr::sweep::{run_seed, scenario_for_seed, scenario_with, scenario_with_overrides};
+use fcr::{InputError, Scenario};
+use fcr_controllers::detector::{Detection, Detector, Test};
+use fcr_controllers::messages::{AttitudeTarget, ImuSample};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList, PyType};
+use rayon::prelude::*;
+
+create_exception!(
+    _fcr,
+    ScenarioError,
+    PyValueError,
+    "A scenario or vehicle file, or an override of it, is not valid: `file`, `line`, `column`, \
+     `field` and `message` say where and why."
+);
+
+fn scenario_error(py: Python<'_>, e: &InputError) -> PyErr {
+    let err = ScenarioError::new_err(e.to_string());
+    let v = err.value(py);
+    let (line, column) = e.location.unzip();
+    let _ = v.setattr("file", e.file.display().to_string());
+    let _ = v.setattr("line", line);
+    let _ = v.setattr("column", column);
+    let _ = v.setattr("field", e.field.clone());
+    let _ = v.setattr("message", e.message.clone());
+    err
+}
+
+/// A Python value as a TOML value (numbers, booleans, strings, lists of them).
+fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    if let Ok(b) = v.extract::<bool>() {
+        return Ok(toml::Value::Boolean(b));
+    }
+    if let Ok(i) = v.extract::<i64>() {
+        return Ok(toml::Value::Integer(i));
+    }
+    if let Ok(f) = v.extract::<f64>() {
+        return Ok(toml::Value::Float(f));
+    }
+    if let Ok(s) = v.extract::<String>() {
+        return Ok(toml::Value::String(s));
+    }
+    if let Ok(l) = v.cast::<PyList>() {
+        return l
+            .iter()
+            .map(|x| toml_value(key, &x))
+            .collect::<PyResult<Vec<_>>>()
+            .map(toml::Value::Array);
+    }
+    Err(ScenarioError::new_err(format!(
+        "override `{key}`: expected a number, a boolean, a string or a list of them, got {}",
+        v.get_type().name()?
+    )))
+}
+
+/// The scenario at `path` with the overrides (dotted path -> value) applied.
+fn load(
+    py: Python<'_>,
+    path: &std::path::Path,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Scenario> {
+    let sc = fcr::load_scenario(path).map_err(|e| scenario_error(py, &e))?;
+    let Some(o) = overrides.filter(|o| !o.is_empty()) else {
+        return Ok(sc);
+    };
+    let mut pairs = Vec::new();
+    for (k, v) in o.iter() {
+        let k: String = k.extract()?;
+        let v = toml_value(&k, &v)?;
+        pairs.push((k, v));
+    }
+    let pairs: Vec<(&str, toml::Value)> =
+        pairs.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+    scenario_with_overrides(&sc, &pairs).map_err(|e| scenario_error(py, &e))
+}
+
+/// Names of outside tests, kept for the life of the process (one per distinct name).
+fn intern(name: &str) -> &'static str {
+    static NAMES: OnceLock<Mutex<HashSet<&'static str>>> = OnceLock::new();
+    let mut set = NAMES.get_or_init(Default::default).lock().unwrap();
+    if let Some(n) = set.get(name) {
+        return n;
+    }
+    let n: &'static str = Box::leak(name.to_string().into_boxed_str());
+    set.insert(n);
+    n
+}
+
+/// The first error a Python detector raised in a flight (the flight goes on without it).
+type Raised = Arc<Mutex<Option<PyErr>>>;
+
+/// A detector written in Python: a callable `f(t, accel, gyro)` per IMU sample, or an object
+/// with `on_imu(t, accel, gyro)` (and optionally `on_thrust_command(t, thrust_acc)` and a
+/// `name`). A true result is a detection; a number is its statistic as well.
+struct PyDetector {
+    obj: Py<PyAny>,
+    method: bool,
+    thrust: bool,
+    name: &'static str,
+    raised: Raised,
+}
+
+impl PyDetector {
+    fn record(&self, e: PyErr) {
+        let mut r = self.raised.lock().unwrap();
+        if r.is_none() {
+            *r = Some(e);
+        }
+    }
+
+    fn failed(&self) -> bool {
+        self.raised.lock().unwrap().is_some()
+    }
+}
+
+impl Detector for PyDetector {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn on_thrust_command(&mut self, t: f64, thrust_acc: f64) {
+        if !self.thrust || self.failed() {
+            return;
+        }
+        Python::attach(|py| {
+            if let Err(e) = self
+                .obj
+                .call_method1(py, "on_thrust_command", (t, thrust_acc))
+            {
+                self.record(e);
+            }
+        });
+    }
+
+    fn on_imu(&mut self, s: &ImuSample) -> Option<Detection> {
+        if self.failed() {
+            return None;
+        }
+        let a = (s.accel_body.x, s.accel_body.y, s.accel_body.z);
+        let g = (s.gyro_body.x, s.gyro_body.y, s.gyro_body.z);
+        let r = Python::attach(|py| -> PyResult<Option<f64>> {
+            let out = if self.method {
+                self.obj.call_method1(py, "on_imu", (s.t, a, g))?
+            } else {
+                self.obj.call1(py, (s.t, a, g))?
+            };
+            let out = out.bind(py);
+            if out.is_none() {
+                return Ok(None);
+            }
+            if let Ok(b) = out.extract::<bool>() {
+                return Ok(b.then_some(f64::NAN));
+            }
+            if let Ok(x) = out.extract::<f64>() {
+                return Ok(Some(x));
+            }
+            Ok(out.is_truthy()?.then_some(f64::NAN))
+        });
+        match r {
+            Ok(Some(x)) => Some(Detection::of(s, Test::Named(self.name), x, f64::NAN)),
+            Ok(None) => None,
+            Err(e) => {
+                self.record(e);
+                None
+            }
+        }
+    }
+}
+
+/// The detector a flight uses: a built-in name, a Python callable or object (a class is made
+/// anew for each flight), or the scenario's own.
+enum DetectorChoice {
+    Scenario,
+    Named(String),
+    Python(Py<PyAny>),
+}
+
+impl DetectorChoice {
+    fn from_arg(d: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        Ok(match d {
+            None => Self::Scenario,
+            Some(d) if d.is_none() => Self::Scenario,
+            Some(d) => match d.extract::<String>() {
+                Ok(name) => Self::Named(name),
+                Err(_) => Self::Python(d.clone().unbind()),
+            },
+        })
+    }
+
+    /// The scenario with a built-in choice applied (validated).
+    fn apply(&self, sc: &mut Scenario) -> PyResult<()> {
+        if let Self::Named(n) = self {
+            fcr::config::override_detector(sc, Some(n), None)
+                .map_err(|m| PyValueError::new_err(format!("detector: {m}")))?;
+        }
+        Ok(())
+    }
+
+    /// A flight of `sc` with `seed` and this detector; the errors a Python detector raises go
+    /// to `raised`.
+    fn flight(
+        &self,
+        py: Python<'_>,
+        sc: &Scenario,
+        seed: u64,
+        raised: &Raised,
+    ) -> PyResult<Flight> {
+        let Self::Python(obj) = self else {
+            return Ok(Flight::new(sc, seed));
+        };
+        let obj = obj.bind(py);
+        let inst = if obj.is_instance_of::<PyType>() {
+            obj.call0()?
+        } else {
+            obj.clone()
+        };
+        let method = inst.hasattr("on_imu")?;
+        if !method && !inst.is_callable() {
+            return Err(PyValueError::new_err(
+                "detector: expected a built-in name, a callable f(t, accel, gyro), or an object with on_imu(t, accel, gyro)",
+            ));
+        }
+        let name = match inst.getattr("name") {
+            Ok(n) if n.extract::<String>().is_ok() => n.extract::<String>()?,
+            _ => inst
+                .getattr("__name__")
+                .or_else(|_| inst.get_type().getattr("__name__"))
+                .and_then(|n| n.extract::<String>())
+                .unwrap_or_else(|_| "python".into()),
+        };
+        let d = PyDetector {
+            thrust: method && inst.hasattr("on_thrust_command")?,
+            obj: inst.unbind(),
+            method,
+            name: intern(&name),
+            raised: raised.clone(),
+        };
+        let mut sc = sc.clone();
+        sc.detector = name;
+        Ok(Flight::with_detector(&sc, seed, Some(Box::new(d))))
+    }
+
+    fn is_python(&self) -> bool {
+        matches!(self, Self::Python(_))
+    }
+}
+
+fn take_raised(raised: &Raised) -> PyResult<()> {
+    match raised.lock().unwrap().take() {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+fn outcome_json(f: &Flight) -> String {
+    serde_json::to_string(&f.outcome()).expect("outcome serializes")
+}
+
+fn fly_to_end(f: &mut Flight) {
+    while !f.finished() {
+        f.step();
+    }
+}
+
+/// Fly `path` once; the outcome as JSON (the fields of `fcr run --json`).
+#[pyfunction]
+#[pyo3(signature = (path, seed=None, detector=None, overrides=None))]
+fn run_json(
+    py: Python<'_>,
+    path: PathBuf,
+    seed: Option<u64>,
+    detector: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<String> {
+    let mut sc = load(py, &path, overrides)?;
+    let choice = DetectorChoice::from_arg(detector)?;
+    choice.apply(&mut sc)?;
+    let seed = seed.unwrap_or(sc.seed);
+    let raised = Raised::default();
+    let mut f = choice.flight(py, &sc, seed, &raised)?;
+    let out = py.detach(move || {
+        fly_to_end(&mut f);
+        outcome_json(&f)
+    });
+    take_raised(&raised)?;
+    Ok(out)
+}
+
+/// Run the sweep of `path`'s `[monte_carlo]` table: (columns, rows) of `runs.csv`, in run
+/// order, as text.
+#[pyfunction]
+#[pyo3(signature = (path, runs=None, jobs=0, detector=None, overrides=None))]
+fn sweep_rows(
+    py: Python<'_>,
+    path: PathBuf,
+    runs: Option<u64>,
+    jobs: usize,
+    detector: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(Vec<String>, Vec<Vec<String>>)> {
+    let mut sc = load(py, &path, overrides)?;
+    let choice = DetectorChoice::from_arg(detector)?;
+    choice.apply(&mut sc)?;
+    let Some(mc) = sc.monte_carlo.clone() else {
+        return Err(ScenarioError::new_err(format!(
+            "{}: a sweep needs a [monte_carlo] table",
+            path.display()
+        )));
+    };
+    let n = runs.unwrap_or(mc.runs);
+    let params: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
+    let raised = Raised::default();
+    let one = |i: u64| -> fcr::sweep::RunResult {
+        let seed = run_seed(mc.base_seed, i);
+        let values = fcr::sweep::sample_params(&mc, seed);
+        let outcome = match scenario_with(&sc, &values) {
+            Err(e) => Err(e.to_string()),
+            Ok(s) => {
+                let f = if choice.is_python() {
+                    Python::attach(|py| choice.flight(py, &s, seed, &raised))
+                } else {
+                    Ok(Flight::new(&s, seed))
+                };
+                match f {
+                    Ok(mut f) => {
+                        fly_to_end(&mut f);
+                        Ok(f.outcome())
+                    }
+                    Err(e) => {
+                        let msg = e.to_string();
+                        let mut r = raised.lock().unwrap();
+                        if r.is_none() {
+                            *r = Some(e);
+                        }
+                        Err(msg)
+                    }
+                }
+            }
+        };
+        fcr::sweep::RunResult {
+            index: i,
+            seed,
+            params: values,
+            outcome,
+        }
+    };
+    let rows = py.detach(|| -> Result<Vec<Vec<String>>, String> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(jobs)
+            .build()
+            .map_err(|e| e.to_string())?;
+        Ok(pool.install(|| (0..n).into_par_iter().map(|i| fields(&one(i))).collect()))
+    });
+    take_raised(&raised)?;
+    let rows = rows.map_err(PyRuntimeError::new_err)?;
+    Ok((header(&params), rows))
+}
+
+fn vec3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, v.as_slice())
+}
+
+fn quat<'py>(py: Python<'py>, q: &UnitQuaternion<f64>) -> Bound<'py, PyArray1<f64>> {
+    PyArray1::from_slice(py, &[q.w, q.i, q.j, q.k])
+}
+
+fn unit_quat(wxyz: [f64; 4]) -> PyResult<UnitQuaternion<f64>> {
+    let q = Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
+    if !(q.norm() > 1e-9 && q.coords.iter().all(|x| x.is_finite())) {
+        return Err(PyValueError::new_err(format!(
+            "attitude: expected a finite non-zero quaternion (w, x, y, z), got {wxyz:?}"
+        )));
+    }
+    Ok(UnitQuaternion::from_quaternion(q))
+}
+
+/// Per flight of a batch: finished, crashed, reached the goal, detected.
+type Status = (bool, bool, bool, bool);
+
+/// Length of [`obs_vector`].
+const OBS_LEN: usize = 17;
+
+/// What the ground computer sees, as one vector: position relative to the goal (3), velocity
+/// (3) and attitude (w, x, y, z) from mocap, the latest IMU telemetry's specific force (3) and
+/// body rate (3), and the time since the first detection (s; -1 before it).
+fn obs_vector(f: &Flight, first_detection: Option<f64>) -> [f64; OBS_LEN] {
+    let o = f.observation();
+    let mut v = [0.0; OBS_LEN];
+    if let Some(m) = o.mocap {
+        let d = m.pos_world - f.goal();
+        v[0..3].copy_from_slice(d.as_slice());
+        v[3..6].copy_from_slice(m.vel_world.as_slice());
+        let q = m.q_world_body;
+        v[6..10].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+    }
+    if let Some(s) = o.imu {
+        v[10..13].copy_from_slice(s.accel_body.as_slice());
+        v[13..16].copy_from_slice(s.gyro_body.as_slice());
+    }
+    v[16] = first_detection.map_or(-1.0, |t0| o.t - t0);
+    v
+}
+
+/// A flight stepped from Python.
+#[pyclass(module = "fcr._fcr", unsendable)]
+struct FlightCore {
+    flight: Option<Flight>,
+    raised: Raised,
+    python_detector: bool,
+}
+
+impl FlightCore {
+    fn get(&self) -> &Flight {
+        self.flight
+            .as_ref()
+            .expect("a flight is always present outside a step")
+    }
+}
+
+#[pymethods]
+impl FlightCore {
+    /// A flight of `path` (with `overrides`); `monte_carlo=True` draws the scenario's
+    /// `[monte_carlo]` table with the seed first (a sweep run's draw).
+    #[new]
+    #[pyo3(signature = (path, seed=None, detector=None, overrides=None, monte_carlo=false))]
+    fn new(
+        py: Python<'_>,
+        path: PathBuf,
+        seed: Option<u64>,
+        detector: Option<&Bound<'_, PyAny>>,
+        overrides: Option<&Bound<'_, PyDict>>,
+        monte_carlo: bool,
+    ) -> PyResult<Self> {
+        let mut sc = load(py, &path, overrides)?;
+        let choice = DetectorChoice::from_arg(detector)?;
+        choice.apply(&mut sc)?;
+        let seed = seed.unwrap_or(sc.seed);
+        if monte_carlo {
+            sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
+        }
+        let raised = Raised::default();
+        let flight = choice.flight(py, &sc, seed, &raised)?;
+        Ok(Self {
+            flight: Some(flight),
+            raised,
+            python_detector: choice.is_python(),
+        })
+    }
+
+    /// Advance `n` physics ticks (fewer if the flight ends); returns whether it has ended.
+    #[pyo3(signature = (n=1))]
+    fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<bool> {
+        let mut f = self.flight.take().expect("flight present");
+        let f = if self.python_detector && n < 64 {
+            // A few ticks with a Python detector: cheaper without giving up the GIL.
+            for _ in 0..n {
+                f.step();
+            }
+            f
+        } else {
+            py.detach(move || {
+                for _ in 0..n {
+                    f.step();
+                }
+                f
+            })
+        };
+        let done = f.finished();
+        self.flight = Some(f);
+        take_raised(&self.raised)?;
+        Ok(done)
+    }
+
+    /// Whether the flight has ended.
+    #[getter]
+    fn finished(&self) -> bool {
+        self.get().finished()
+    }
+
+    /// Simulated time (s).
+    #[getter]
+    fn t(&self) -> f64 {
+        self.get().true_state().t
+    }
+
+    /// Physics step (s).
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.get().dt()
+    }
+
+    /// Whether the vehicle has crashed.
+    #[getter]
+    fn crashed(&self) -> bool {
+        self.get().crashed()
+    }
+
+    /// Whether the vehicle has reached the goal and held it.
+    #[getter]
+    fn reached_goal(&self) -> bool {
+        self.get().reached_goal()
+    }
+
+    /// The goal (m, world).
+    #[getter]
+    fn goal<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        vec3(py, &self.get().goal())
+    }
+
+    /// Ground-computer rate (Hz): how often a command can change.
+    #[getter]
+    fn control_hz(&self) -> f64 {
+        self.get().scenario().vehicle.stack.rates.offboard_hz
+    }
+
+    /// Physics rate (Hz).
+    #[getter]
+    fn physics_hz(&self) -> f64 {
+        self.get().scenario().physics_hz
+    }
+
+    /// The detections so far: a list of dicts (t, test, residual, poc).
+    fn detections<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let l = PyList::empty(py);
+        for d in self.get().detections() {
+            let x = PyDict::new(py);
+            x.set_item("t", d.t)?;
+            x.set_item("test", d.test)?;
+            x.set_item("residual", d.residual)?;
+            x.set_item("poc", d.poc.map(|p| vec3(py, &p)))?;
+            l.append(x)?;
+        }
+        Ok(l)
+    }
+
+    /// What the ground computer has received: mocap, IMU telemetry, the commands sent, the
+    /// detections and the supervisor's phase. No true state.
+    fn observation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let o = self.get().observation();
+        let d = PyDict::new(py);
+        d.set_item("t", o.t)?;
+        d.set_item("mocap_t", o.mocap.map(|m| m.t))?;
+        d.set_item("position", o.mocap.map(|m| vec3(py, &m.pos_world)))?;
+        d.set_item("velocity", o.mocap.map(|m| vec3(py, &m.vel_world)))?;
+        d.set_item("attitude_wxyz", o.mocap.map(|m| quat(py, &m.q_world_body)))?;
+        d.set_item("imu_t", o.imu.map(|s| s.t))?;
+        d.set_item("accel", o.imu.map(|s| vec3(py, &s.accel_body)))?;
+        d.set_item("gyro", o.imu.map(|s| vec3(py, &s.gyro_body)))?;
+        d.set_item(
+            "thrust_acc_command",
+            o.attitude_command.map(|a| a.thrust_acc),
+        )?;
+        d.set_item(
+            "attitude_command_wxyz",
+            o.attitude_command.map(|a| quat(py, &a.q_world_body)),
+        )?;
+        d.set_item(
+            "velocity_command",
+            o.velocity_command.map(|v| vec3(py, &v.vel_world)),
+        )?;
+        d.set_item("detections", o.detections)?;
+        d.set_item("phase", o.phase.name())?;
+        Ok(d)
+    }
+
+    /// The observation as one vector (see `fcr.OBS_FIELDS`); `first_detection` is the time of
+    /// the first detection, if any.
+    #[pyo3(signature = (first_detection=None))]
+    fn observation_vector<'py>(
+        &self,
+        py: Python<'py>,
+        first_detection: Option<f64>,
+    ) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &obs_vector(self.get(), first_detection))
+    }
+
+    /// The simulated true state (what no sensor reports): position, velocity, attitude,
+    /// body rate.
+    fn true_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = self.get().true_state();
+        let d = PyDict::new(py);
+        d.set_item("t", s.t)?;
+        d.set_item("true_position", vec3(py, &s.pos_world))?;
+        d.set_item("true_velocity", vec3(py, &s.vel_world))?;
+        d.set_item("true_attitude_wxyz", quat(py, &s.q_world_body))?;
+        d.set_item("true_body_rate", vec3(py, &s.omega_body))?;
+        Ok(d)
+    }
+
+    /// Command a world velocity (m/s) and heading (rad) from the next ground-computer step on.
+    #[pyo3(signature = (velocity, yaw=0.0))]
+    fn command_velocity(&mut self, velocity: [f64; 3], yaw: f64) -> PyResult<()> {
+        if !velocity.iter().chain([&yaw]).all(|x| x.is_finite()) {
+            return Err(PyValueError::new_err(format!(
+                "velocity: expected finite numbers, got {velocity:?}, yaw {yaw}"
+            )));
+        }
+        let f = self.flight.as_mut().expect("flight present");
+        f.command(Some(ExternalCommand::Velocity {
+            vel_world: Vector3::from(velocity),
+            yaw,
+        }));
+        Ok(())
+    }
+
+    /// Command an attitude (w, x, y, z, body to world) and collective thrust per unit mass
+    /// (m/s²) as they are (low-level vehicles).
+    fn command_attitude(&mut self, thrust_acc: f64, attitude_wxyz: [f64; 4]) -> PyResult<()> {
+        if !thrust_acc.is_finite() {
+            return Err(PyValueError::new_err(format!(
+                "thrust_acc: expected a finite number, got {thrust_acc}"
+            )));
+        }
+        let q = unit_quat(attitude_wxyz)?;
+        let f = self.flight.as_mut().expect("flight present");
+        f.command(Some(ExternalCommand::Attitude(AttitudeTarget {
+            thrust_acc,
+            q_world_body: q,
+        })));
+        Ok(())
+    }
+
+    /// Hand command back to the built-in stack.
+    fn release(&mut self) {
+        if let Some(f) = self.flight.as_mut() {
+            f.command(None);
+        }
+    }
+
+    /// The outcome so far, as JSON (final once finished).
+    fn outcome_json(&self) -> String {
+        outcome_json(self.get())
+    }
+}
+
+/// N flights stepped together in Rust (rayon), for vector environments: velocity commands
+/// in, observation vectors out, one call per control period.
+#[pyclass(module = "fcr._fcr", unsendable)]
+struct FlightBatch {
+    flights: Vec<Flight>,
+    first: Vec<Option<f64>>,
+}
+
+#[pymethods]
+impl FlightBatch {
+    /// `seeds` flights of `path`, each drawn from its `[monte_carlo]` table with its seed.
+    #[new]
+    #[pyo3(signature = (path, seeds, overrides=None))]
+    fn new(
+        py: Python<'_>,
+        path: PathBuf,
+        seeds: Vec<u64>,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let sc = load(py, &path, overrides)?;
+        let flights = seeds
+            .iter()
+            .map(|&s| {
+                scenario_for_seed(&sc, s)
+                    .map(|x| Flight::new(&x, s))
+                    .map_err(|e| scenario_error(py, &e))
+            })
+            .collect::<PyResult<Vec<_>>>()?;
+        Ok(Self {
+            first: vec![None; flights.len()],
+            flights,
+        })
+    }
+
+    /// Replace flight `i` by a new one drawn with `seed` (an episode's reset).
+    fn reset(&mut self, py: Python<'_>, path: PathBuf, i: usize, seed: u64) -> PyResult<()> {
+        let sc = load(py, &path, None)?;
+        let x = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
+        let slot = self
+            .flights
+            .get_mut(i)
+            .ok_or_else(|| PyValueError::new_err(format!("flight {i} of {}", self.first.len())))?;
+        *slot = Flight::new(&x, seed);
+        self.first[i] = None;
+        Ok(())
+    }
+
+    /// Step the flights `ticks` ticks (those with `active` false, if given, stay where they
+    /// are); `velocities` (N x 3, m/s) commands the flights whose row is finite, the others fly
+    /// their built-in stack. Returns the observation vectors (N x 17) and, per flight,
+    /// (finished, crashed, reached goal, detected).
+    #[pyo3(signature = (velocities, ticks, active=None))]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        velocities: PyReadonlyArray2<'py, f64>,
+        ticks: u64,
+        active: Option<Vec<bool>>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Status>)> {
+        let active = active.unwrap_or_else(|| vec![true; self.flights.len()]);
+        if active.len() != self.flights.len() {
+            return Err(PyValueError::new_err(format!(
+                "active: expected {} flags, got {}",
+                self.flights.len(),
+                active.len()
+            )));
+        }
+        let v = velocities.as_array();
+        if v.shape() != [self.flights.len(), 3] {
+            return Err(PyValueError::new_err(format!(
+                "velocities: expected shape ({}, 3), got {:?}",
+                self.flights.len(),
+                v.shape()
+            )));
+        }
+        let cmds: Vec<Option<Vector3<f64>>> = v
+            .rows()
+            .into_iter()
+            .map(|r| {
+                let x = Vector3::new(r[0], r[1], r[2]);
+                x.iter().all(|c| c.is_finite()).then_some(x)
+            })
+            .collect();
+        let flights = &mut self.flights;
+        let first = &mut self.first;
+        let out: Vec<([f64; OBS_LEN], Status)> = py.detach(|| {
+            flights
+                .par_iter_mut()
+                .zip(first.par_iter_mut())
+                .zip(cmds.par_iter().zip(active.par_iter()))
+                .map(|((f, t0), (c, &on))| {
+                    f.command(c.map(|vel_world| ExternalCommand::Velocity {
+                        vel_world,
+                        yaw: 0.0,
+                    }));
+                    for _ in 0..if on { ticks } else { 0 } {
+                        f.step();
+                        if t0.is_none() && !f.detections().is_empty() {
+                            *t0 = Some(f.detections()[0].t);
+                        }
+                    }
+                    (
+                        obs_vector(f, *t0),
+                        (f.finished(), f.crashed(), f.reached_goal(), t0.is_some()),
+                    )
+                })
+                .collect()
+        });
+        let rows: Vec<Vec<f64>> = out.iter().map(|(o, _)| o.to_vec()).collect();
+        let obs =
+            PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        Ok((obs, out.into_iter().map(|(_, s)| s).collect()))
+    }
+
+    /// Number of flights.
+    fn __len__(&self) -> usize {
+        self.flights.len()
+    }
+}
+
+#[pymodule]
+fn _fcr(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
+    m.add("OBS_LEN", OBS_LEN)?;
+    m.add_function(wrap_pyfunction!(run_json, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;
+    m.add_class::<FlightCore>()?;
+    m.add_class::<FlightBatch>()?;
+    Ok(())
+}

@@ -1,0 +1,187 @@
+"""The Python package against the `fcr` binary and the Rust detectors. Run from the workspace
+root (`pytest python/tests`), after `cargo build --release` and `pip install ./python`."""
+
+import json
+import math
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fcr
+
+ROOT = Path(__file__).resolve().parents[2]
+FCR = ROOT / "target" / "release" / "fcr"
+os.chdir(ROOT)
+
+
+def cli_run(path, seed, *extra):
+    out = subprocess.run([str(FCR), "run", path, "--seed", str(seed), "--json", *extra],
+                         check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+@pytest.mark.parametrize("path,seed", [
+    ("scenarios/cf_pole_headon.toml", 3),
+    ("scenarios/tello_wall_30.toml", 2),
+    ("scenarios/cf_pole_graze.toml", 5),
+])
+def test_run_is_the_cli_run(path, seed):
+    assert fcr.run(path, seed=seed) == cli_run(path, seed)
+
+
+def test_overrides_and_a_builtin_detector_are_those_of_the_cli():
+    assert fcr.run("scenarios/cf_pole_headon.toml", seed=1, detector="paper") == \
+        cli_run("scenarios/cf_pole_headon.toml", 1, "--detector", "paper")
+    slow = fcr.run("scenarios/cf_pole_headon.toml", seed=1, **{"mission.cruise_speed_mps": 0.5})
+    assert abs(slow["collisions"][0]["speed"] - 0.5) < 0.05
+
+
+class Paper:
+    """The paper's eq. (2) and (3) with the Crazyflie's parameters, as `PaperDetector`."""
+    name = "paper-py"
+    delta_xy, delta_z, t_sigma, refractory = 20.0, 5.0, 0.08, 0.2
+
+    def __init__(self):
+        self.cmds = []
+        self.last = None
+
+    def on_thrust_command(self, t, thrust_acc):
+        self.cmds.append((t, thrust_acc))
+
+    def on_imu(self, t, accel, gyro):
+        xy = math.hypot(accel[0], accel[1])
+        ts = next((v for tc, v in reversed(self.cmds) if tc <= t - self.t_sigma + 1e-9), None)
+        z = 0.0 if ts is None else accel[2] - ts
+        fired = xy if xy > self.delta_xy else (abs(z) if abs(z) > self.delta_z else None)
+        if fired is None:
+            return None
+        quiet = self.last is not None and t - self.last < self.refractory
+        self.last = t
+        return None if quiet else fired
+
+
+@pytest.mark.parametrize("path,seed", [
+    ("scenarios/cf_pole_headon.toml", 1),
+    ("scenarios/cf_pole_propeller.toml", 2),
+    ("scenarios/study_detection.toml", 4),
+])
+def test_a_python_detector_like_the_papers_detects_what_the_paper_detects(path, seed):
+    rust = fcr.run(path, seed=seed, detector="paper")
+    py = fcr.run(path, seed=seed, detector=Paper)
+    assert py["detector"] == "paper-py"
+    assert len(rust["detections"]) > 0
+    assert [(d["t"], round(d["residual"], 4)) for d in py["detections"]] == \
+        [(d["t"], round(d["residual"], 4)) for d in rust["detections"]]
+    # Same detections, same recovery: the same flight.
+    assert py["collisions"] == rust["collisions"] and py["survived"] == rust["survived"]
+
+
+def test_a_python_detector_error_is_raised():
+    def broken(t, accel, gyro):
+        raise ZeroDivisionError("inside the detector")
+    with pytest.raises(ZeroDivisionError, match="inside the detector"):
+        fcr.run("scenarios/cf_pole_headon.toml", detector=broken)
+
+
+def test_a_sweep_is_the_cli_sweep(tmp_path):
+    df = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=12, jobs=2)
+    subprocess.run([str(FCR), "sweep", "scenarios/sweep_cf_pole.toml", "--runs", "12",
+                    "--out", str(tmp_path / "sw")], check=True, capture_output=True)
+    import pandas as pd
+    cli = pd.read_csv(tmp_path / "sw" / "runs.csv").sort_values("index").reset_index(drop=True)
+    assert list(df.columns) == list(cli.columns)
+    assert (df["index"] == cli["index"]).all() and (df["seed"].astype("uint64") == cli["seed"].astype("uint64")).all()
+    assert (df["survived"] == cli["survived"]).all()
+    assert np.allclose(df["impact_speed_mps"].astype(float), cli["impact_speed_mps"], equal_nan=True)
+    # A sweep with a Python detector is scored like one with a built-in detector.
+    py = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=6, detector=Paper)
+    rust = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=6, detector="paper")
+    assert (py["detected"] == rust["detected"]).all()
+    assert np.allclose(py["latency_s"].astype(float), rust["latency_s"].astype(float), equal_nan=True)
+
+
+def test_bad_inputs_raise_with_file_line_and_field(tmp_path):
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.run(tmp_path / "absent.toml")
+    assert "absent.toml" in str(e.value) and e.value.file.endswith("absent.toml")
+    bad = tmp_path / "bad.toml"
+    text = (ROOT / "scenarios/cf_pole_headon.toml").read_text()
+    bad.write_text(text.replace("cruise_speed_mps = 1.0", "cruise_speed_mps = -1.0")
+                   .replace('"../vehicles/', f'"{ROOT}/vehicles/'))
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.run(bad)
+    line = next(i for i, l in enumerate(bad.read_text().splitlines(), 1) if "cruise_speed_mps" in l)
+    assert (e.value.line, e.value.field) == (line, "mission.cruise_speed_mps")
+    assert f"bad.toml:{line}:" in str(e.value)
+    # An override that breaks a field names the field, and the file's lines stay the file's.
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.run("scenarios/cf_pole_headon.toml", **{"mission.cruise_speed_mps": -2})
+    assert e.value.field == "mission.cruise_speed_mps" and "override" in str(e.value)
+    with pytest.raises(fcr.ScenarioError, match="obstacles"):
+        fcr.run("scenarios/cf_pole_headon.toml", **{"obstacles[5].radius_m": 0.1})
+    with pytest.raises(ValueError, match="detector"):
+        fcr.run("scenarios/cf_pole_headon.toml", detector="nonsense")
+
+
+def test_a_flight_steps_observes_and_takes_commands():
+    f = fcr.Flight("scenarios/cf_waypoints.toml", seed=1)
+    assert not f.step(10)
+    o = f.observation()
+    assert set(o) >= {"position", "velocity", "attitude_wxyz", "accel", "gyro", "phase"}
+    assert o["position"].shape == (3,) and o["mocap_t"] <= o["t"]
+    assert "true_position" in f.true_state() and "true_position" not in o
+    assert f.observation_vector().shape == (fcr.OBS_LEN,)
+    f.step(490)
+    f.command_velocity([0.0, -0.5, 0.0])
+    f.step(2000)
+    assert abs(f.observation()["velocity"][1] + 0.5) < 0.15
+    f.release()
+    with pytest.raises(ValueError):
+        f.command_velocity([math.nan, 0, 0])
+    with pytest.raises(ValueError):
+        f.command_attitude(9.8, [0, 0, 0, 0])
+    while not f.step(1000):
+        pass
+    assert f.outcome()["steps"] == f.outcome()["steps"] and f.finished
+
+
+def test_the_gym_env_passes_the_checker_and_resets_reproducibly():
+    gym = pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+    from fcr.gym import RecoveryEnv
+    env = RecoveryEnv("scenarios/envelope_cf_pole.toml")
+    check_env(env, skip_render_check=True)
+    a, _ = env.reset(seed=7)
+    b, _ = env.reset(seed=7)
+    assert np.array_equal(a, b)
+    assert a[-1] >= 0  # the agent takes over after the first detection
+    total, done = 0.0, False
+    while not done:
+        obs, r, term, trunc, info = env.step(np.zeros(3))
+        total += r
+        done = term or trunc
+    assert "outcome" in info and math.isfinite(total)
+
+
+def test_the_vector_env_steps_flights_together_with_autoreset():
+    pytest.importorskip("gymnasium")
+    from fcr.gym import RecoveryVectorEnv
+    env = RecoveryVectorEnv("scenarios/envelope_cf_pole.toml", num_envs=4)
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (4, fcr.OBS_LEN) and (obs[:, -1] >= 0).all()
+    obs2, _ = env.reset(seed=3)
+    assert np.array_equal(obs, obs2)
+    ended = np.zeros(4, dtype=bool)
+    for _ in range(3000):
+        obs, r, term, trunc, info = env.step(np.zeros((4, 3)))
+        assert obs.shape == (4, fcr.OBS_LEN) and r.shape == (4,)
+        ended |= term | trunc
+        if ended.all():
+            break
+    assert ended.all()
+    # The step after an episode's end starts the next one.
+    obs, r, term, trunc, _ = env.step(np.zeros((4, 3)))
+    assert np.isfinite(obs).all()
