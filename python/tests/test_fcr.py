@@ -13,7 +13,7 @@ import pytest
 import fcr
 
 ROOT = Path(__file__).resolve().parents[2]
-FCR = ROOT / "target" / "release" / "fcr"
+FCR = Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target")) / "release" / "fcr"
 os.chdir(ROOT)
 
 
