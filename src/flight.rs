@@ -136,7 +136,9 @@ pub struct Flight {
 impl Flight {
     /// A flight of `sc` with `seed`, with the scenario's own detector.
     pub fn new(sc: &Scenario, seed: u64) -> Self {
-        let detector = build_detector(&sc.detector, &sc.vehicle.detector);
+        // Checked when the vehicle file was read and the detector chosen.
+        let detector =
+            build_detector(&sc.detector, &sc.vehicle.detector).expect("validated detector table");
         let mut f = Self::with_detector(sc, seed, detector);
         f.detector_name.clone_from(&sc.detector);
         f

@@ -463,10 +463,14 @@ fn main() -> ExitCode {
                 Err(e) => return input_error(e),
             };
             let name = detector.unwrap_or_else(|| v.detector.default.clone());
+            if let Err(m) = fcr::config::check_detector_for(&name, &v.detector) {
+                eprintln!("error: --detector: {m}");
+                return ExitCode::from(EXIT_INPUT);
+            }
             let Some(report) = fcr::replay::replay(&rows, &v, &name, truth.as_deref()) else {
                 eprintln!(
                     "error: --detector: expected one of {}, got `{name}`",
-                    fcr_controllers::detector::DETECTOR_NAMES.join(", ")
+                    fcr_controllers::detector::names().join(", ")
                 );
                 return ExitCode::from(EXIT_INPUT);
             };

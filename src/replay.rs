@@ -72,7 +72,7 @@ pub fn replay(
     name: &str,
     truth: Option<&[f64]>,
 ) -> Option<ReplayReport> {
-    let mut det = build(name, &vehicle.detector)?;
+    let mut det = build(name, &vehicle.detector).ok().flatten()?;
     let epsilon = vehicle.params.epsilon();
     let has_pose = rows.iter().any(|r| r.pose.is_some());
     let takeoff = rows

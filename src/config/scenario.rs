@@ -438,7 +438,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .detector
         .clone()
         .unwrap_or_else(|| vehicle.detector.default.clone());
-    if let Err(msg) = check_detector_name(&detector) {
+    if let Err(msg) = check_detector_for(&detector, &vehicle.detector) {
         return Err(err("detector", msg));
     }
     let monte_carlo = match &t.monte_carlo {
@@ -502,7 +502,7 @@ pub fn override_detector(
     data: Option<&str>,
 ) -> Result<(), String> {
     if let Some(name) = detector {
-        check_detector_name(name).map_err(|m| format!("--detector: {m}"))?;
+        check_detector_for(name, &sc.vehicle.detector).map_err(|m| format!("--detector: {m}"))?;
         sc.detector = name.to_string();
     }
     match data {
@@ -518,14 +518,26 @@ pub fn override_detector(
     Ok(())
 }
 
+/// Check a detector name (`none` included) and that the vehicle's `[detector]` table has what
+/// that detector is built from.
+pub fn check_detector_for(
+    name: &str,
+    cfg: &fcr_controllers::detector::DetectorConfig,
+) -> Result<(), String> {
+    check_detector_name(name)?;
+    fcr_controllers::detector::build(name, cfg)
+        .map(|_| ())
+        .map_err(|e| format!("`{name}`: {}", e.message))
+}
+
 /// Check a detector name (`none` included).
 pub fn check_detector_name(name: &str) -> Result<(), String> {
-    if name == "none" || fcr_controllers::detector::DETECTOR_NAMES.contains(&name) {
+    if name == "none" || fcr_controllers::detector::names().contains(&name) {
         Ok(())
     } else {
         Err(format!(
             "expected one of {}, none; got `{name}`",
-            fcr_controllers::detector::DETECTOR_NAMES.join(", ")
+            fcr_controllers::detector::names().join(", ")
         ))
     }
 }

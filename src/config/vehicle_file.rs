@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fcr_controllers::StackConfig;
 use fcr_controllers::config::AirframeModel;
-use fcr_controllers::detector::{DETECTOR_NAMES, DetectorConfig};
+use fcr_controllers::detector::DetectorConfig;
 use fcr_controllers::recovery::RecoveryConfig;
 use fcr_sim::params::*;
 use nalgebra::Vector3;
@@ -113,16 +113,6 @@ impl Vehicle {
             }
         };
         let d = &self.detector;
-        if !DETECTOR_NAMES.contains(&d.default.as_str()) {
-            return Err(self.error(
-                "detector.default",
-                format!(
-                    "expected one of {}, got `{}`",
-                    DETECTOR_NAMES.join(", "),
-                    d.default
-                ),
-            ));
-        }
         let nonneg = |field: &str, v: f64| -> Result<(), InputError> {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
@@ -131,25 +121,8 @@ impl Vehicle {
             }
         };
         nonneg("detector.refractory_s", d.refractory_s)?;
-        pos("detector.paper.delta_xy_mps2", d.paper.delta_xy_mps2)?;
-        nonneg("detector.paper.delta_z_mps2", d.paper.delta_z_mps2)?;
-        nonneg("detector.paper.t_sigma_s", d.paper.t_sigma_s)?;
-        let c = &d.consistency;
-        nonneg("detector.consistency.t_sigma_s", c.t_sigma_s)?;
-        pos(
-            "detector.consistency.xy_with_rotation_mps2",
-            c.xy_with_rotation_mps2,
-        )?;
-        pos(
-            "detector.consistency.angular_accel_radps2",
-            c.angular_accel_radps2,
-        )?;
-        pos("detector.consistency.z_residual_mps2", c.z_residual_mps2)?;
-        pos("detector.consistency.xy_alone_mps2", c.xy_alone_mps2)?;
-        pos(
-            "detector.consistency.bias_time_constant_s",
-            c.bias_time_constant_s,
-        )?;
+        // Each detector checks its own table.
+        fcr_controllers::detector::validate(d).map_err(|(field, msg)| self.error(&field, msg))?;
         let r = &self.recovery;
         for (field, v) in [
             ("recovery.stable_tilt_rad", r.stable_tilt_rad),

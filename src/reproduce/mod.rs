@@ -329,28 +329,22 @@ fn run_study(
     })
 }
 
-/// The four detector configurations: (directory, label, detector, data path).
-pub const CONFIGS: [(&str, &str, &str, &str); 4] = [
-    (
-        "paper_100hz",
-        "paper, 100 Hz telemetry",
-        "paper",
-        "telemetry",
-    ),
-    ("paper_1khz", "paper, 1 kHz on board", "paper", "onboard"),
-    (
-        "consistency_100hz",
-        "consistency, 100 Hz telemetry",
-        "consistency",
-        "telemetry",
-    ),
-    (
-        "consistency_1khz",
-        "consistency, 1 kHz on board",
-        "consistency",
-        "onboard",
-    ),
-];
+/// The detector configurations of the studies, every registered detector on both data paths:
+/// (directory, label, detector, data path).
+pub fn configs() -> Vec<(String, String, &'static str, &'static str)> {
+    let paths = [
+        ("100hz", "100 Hz telemetry", "telemetry"),
+        ("1khz", "1 kHz on board", "onboard"),
+    ];
+    fcr_controllers::detector::names()
+        .into_iter()
+        .flat_map(|d| {
+            paths.iter().map(move |(dir, label, data)| {
+                (format!("{d}_{dir}"), format!("{d}, {label}"), d, *data)
+            })
+        })
+        .collect()
+}
 
 /// The yaw authority at the schedule's tilt breakpoints (10°, 30°, 60°) for the study of the
 /// paper's proposal.
@@ -397,12 +391,12 @@ pub struct Results {
 
 impl Results {
     /// The detection and false-positive studies of the configuration in directory `dir` of
-    /// [`CONFIGS`].
+    /// [`configs`].
     pub fn config(&self, dir: &str) -> (&Study, &Study) {
-        let i = CONFIGS
+        let i = configs()
             .iter()
             .position(|c| c.0 == dir)
-            .expect("a configuration of CONFIGS");
+            .expect("a configuration of configs()");
         (&self.detection[i], &self.false_positives[i])
     }
 }
@@ -413,7 +407,7 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
         .map_err(|e| format!("cannot create {}: {e}", o.out.display()))?;
     let mut detection = Vec::new();
     let mut false_positives = Vec::new();
-    for (dir, _, det, data) in CONFIGS {
+    for (dir, _, det, data) in configs() {
         detection.push(study(
             o,
             "study_detection.toml",
@@ -545,7 +539,7 @@ fn real_flights(o: &Options) -> Result<Vec<(String, String, crate::replay::Repla
             continue;
         }
         let rows = crate::flight_log::read(&path).map_err(|e| e.to_string())?;
-        for det in ["paper", "consistency"] {
+        for det in fcr_controllers::detector::names() {
             if let Some(r) = crate::replay::replay(&rows, &vehicle, det, Some(&[t_impact])) {
                 out.push((file.to_string(), det.to_string(), r));
             }

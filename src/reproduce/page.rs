@@ -5,7 +5,7 @@ use std::path::Path;
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-use super::{CONFIGS, Results, Study, by_speed};
+use super::{Results, Study, by_speed, configs};
 use crate::sweep::stats::{Rate, TABLE_I, factors, wilson};
 
 /// Width of the impact-speed bins (m/s).
@@ -216,7 +216,7 @@ fn detection_table(r: &Results) -> String {
     let mut md = String::from(
         "| detector, data path | collided runs | detection rate [95 % CI] | latency mean ± 95 % CI (ms) | median (ms) | p95 (ms) | false positives / min (collision-free) | POC error, median (cm) | POC direction error, median (°) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    for ((_, label, _, _), (d, f)) in CONFIGS
+    for ((_, label, _, _), (d, f)) in configs()
         .iter()
         .zip(r.detection.iter().zip(&r.false_positives))
     {
@@ -385,7 +385,7 @@ pub fn page(r: &Results) -> String {
         );
     }
     md.push_str("\n## False positives\n\nCollision-free Crazyflie flights (`study_false_positives.toml`): a 20 s zig-zag with 90-180° turns and climbs at 1.0-2.5 m/s and up to 4 m/s² of acceleration, steady wind up to 1 m/s and gusts up to 0.8 m/s; every detection is a false positive.\n\n| detector, data path | flight (min) | false positives | per minute | 95 % upper bound |\n|---|---|---|---|---|\n");
-    for ((_, label, _, _), f) in CONFIGS.iter().zip(&r.false_positives) {
+    for ((_, label, _, _), f) in configs().iter().zip(&r.false_positives) {
         let (k, m, rate, upper) = fp(f);
         let _ = writeln!(md, "| {label} | {m:.0} | {k} | {rate:.3} | {upper:.3} |");
     }

@@ -11,12 +11,23 @@
 //!   vibration altogether.
 //!
 //! Both group detections closer than the refractory period into one event.
+//!
+//! A detector is one file of this module and one line of [`REGISTRY`]: its name, and how it is
+//! built from its own table of the vehicle file, `[detector.NAME]` (parsed and checked there,
+//! so a bad value names its field).
 
-use std::collections::VecDeque;
+use std::collections::{BTreeMap, VecDeque};
 
 use serde::Deserialize;
+use serde::de::DeserializeOwned;
 
 use crate::messages::ImuSample;
+
+mod consistency;
+mod paper;
+
+pub use consistency::{ConsistencyDetector, ConsistencyParams};
+pub use paper::{PaperDetector, PaperParams};
 
 /// Which test fired.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,64 +127,92 @@ impl ThrustHistory {
             .map(|(_, v)| *v)
     }
 }
-
-/// Parameters of the paper's detector (eq. 2 and 3).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PaperParams {
-    /// Δ of eq. (2) (m/s²).
-    pub delta_xy_mps2: f64,
-    /// Δz of eq. (3) (m/s²); 0 disables the z test.
-    pub delta_z_mps2: f64,
-    /// t_σ of eq. (3) (s).
-    pub t_sigma_s: f64,
-}
-
-/// Parameters of the consistency detector.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ConsistencyParams {
-    /// Thrust-to-a_z delay (s).
-    pub t_sigma_s: f64,
-    /// |a_xy| that counts when the body rotates at the same time (m/s²).
-    pub xy_with_rotation_mps2: f64,
-    /// Angular acceleration that counts as a rotation onset (rad/s²).
-    pub angular_accel_radps2: f64,
-    /// Bias-tracked z residual that counts alone (m/s²).
-    pub z_residual_mps2: f64,
-    /// |a_xy| that counts alone (m/s²).
-    pub xy_alone_mps2: f64,
-    /// Time constant of the z bias tracker (s).
-    pub bias_time_constant_s: f64,
-    /// A test must hold on consecutive samples spanning this long (s): one sample at 100 Hz,
-    /// several at 1 kHz, where single vibration samples are 10 times as frequent.
-    #[serde(default)]
-    pub persistence_s: f64,
-    /// Yaw acceleration beyond the airframe's own yaw authority that counts, with
-    /// [`ConsistencyParams::yaw_rate_radps`], as an outside torque (rad/s²; absent: off).
-    #[serde(default)]
-    pub yaw_accel_radps2: Option<f64>,
-    /// Yaw rate that counts with it (rad/s).
-    #[serde(default)]
-    pub yaw_rate_radps: Option<f64>,
-}
-
-/// The `[detector]` table of a vehicle file.
+/// The `[detector]` table of a vehicle file: the default, the refractory period, and each
+/// detector's own table by name (`[detector.paper]`, ...), read by that detector.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct DetectorConfig {
-    /// Detector used when the scenario names none: `paper` or `consistency`.
+    /// Detector used when the scenario names none (a name of [`REGISTRY`]).
     pub default: String,
     /// Detections closer than this form one event (s).
     pub refractory_s: f64,
-    /// The paper's detector.
-    pub paper: PaperParams,
-    /// The consistency detector.
-    pub consistency: ConsistencyParams,
+    /// The detectors' tables, by name.
+    #[serde(flatten)]
+    pub tables: BTreeMap<String, toml::Value>,
 }
 
-/// The detector names `fcr` accepts.
-pub const DETECTOR_NAMES: [&str; 2] = ["paper", "consistency"];
+/// A bad parameter of a detector's table: the field (in the table; none for the table as a
+/// whole) and what is wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParamError {
+    /// The field in `[detector.NAME]`, when one is at fault.
+    pub field: Option<String>,
+    /// What is wrong and what was expected.
+    pub message: String,
+}
+
+impl ParamError {
+    /// An error about `field`.
+    pub fn field(field: &str, message: impl Into<String>) -> Self {
+        Self {
+            field: Some(field.to_string()),
+            message: message.into(),
+        }
+    }
+}
+
+/// A detector built from its table, or what is wrong with the table.
+pub type Built = Result<Box<dyn Detector + Send>, ParamError>;
+
+/// A detector the testbed knows by name.
+pub struct Registration {
+    /// Its name in scenario and vehicle files and on the command line.
+    pub name: &'static str,
+    /// Build it from its table of the vehicle file, with the refractory period (s).
+    pub build: fn(&toml::Value, f64) -> Built,
+}
+
+/// The built-in detectors. A new detector: a file in this module and a line here.
+pub const REGISTRY: &[Registration] = &[paper::REGISTRATION, consistency::REGISTRATION];
+
+/// The names of [`REGISTRY`].
+pub fn names() -> Vec<&'static str> {
+    REGISTRY.iter().map(|r| r.name).collect()
+}
+
+/// A detector's parameters from its table (unknown and missing fields are errors).
+pub fn params<T: DeserializeOwned>(table: &toml::Value) -> Result<T, ParamError> {
+    table
+        .clone()
+        .try_into()
+        .map_err(|e: toml::de::Error| ParamError {
+            field: None,
+            message: e.message().to_string(),
+        })
+}
+
+/// A finite value > 0, or the error about `field`.
+pub fn positive(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::field(
+            field,
+            format!("expected a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+/// A finite value >= 0, or the error about `field`.
+pub fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::field(
+            field,
+            format!("expected a finite number >= 0, got {v}"),
+        ))
+    }
+}
 
 /// A collision detector. Only [`Detector::on_imu`] is required: a detector that does not use
 /// the thrust commands, or has no statistics to plot, leaves the others as they are.
@@ -195,28 +234,61 @@ pub trait Detector {
         (f64::NAN, f64::NAN)
     }
 }
+/// Build the detector `name` from a vehicle's configuration: `Ok(None)` for a name no detector
+/// has (`none`), an error when its table is absent or bad.
+pub fn build(
+    name: &str,
+    cfg: &DetectorConfig,
+) -> Result<Option<Box<dyn Detector + Send>>, ParamError> {
+    let Some(r) = REGISTRY.iter().find(|r| r.name == name) else {
+        return Ok(None);
+    };
+    let table = cfg.tables.get(name).ok_or_else(|| ParamError {
+        field: None,
+        message: format!("the vehicle file has no [detector.{name}] table"),
+    })?;
+    (r.build)(table, cfg.refractory_s).map(Some)
+}
 
-/// Build the detector `name` from a vehicle's configuration.
-pub fn build(name: &str, cfg: &DetectorConfig) -> Option<Box<dyn Detector + Send>> {
-    match name {
-        "paper" => Some(Box::new(PaperDetector::new(cfg.paper, cfg.refractory_s))),
-        "consistency" => Some(Box::new(ConsistencyDetector::new(
-            cfg.consistency,
-            cfg.refractory_s,
-        ))),
-        _ => None,
+/// Check a vehicle's `[detector]` table: every detector table names a registered detector and
+/// builds, and the default is one of them. The error's field is the dotted path.
+pub fn validate(cfg: &DetectorConfig) -> Result<(), (String, String)> {
+    for (name, table) in &cfg.tables {
+        if !table.is_table() || !REGISTRY.iter().any(|r| r.name == name) {
+            return Err((
+                format!("detector.{name}"),
+                format!("expected a detector's table, one of {}", names().join(", ")),
+            ));
+        }
+        build(name, cfg).map_err(|e| {
+            let field = e.field.map_or(format!("detector.{name}"), |f| {
+                format!("detector.{name}.{f}")
+            });
+            (field, e.message)
+        })?;
     }
+    if !cfg.tables.contains_key(&cfg.default) {
+        return Err((
+            "detector.default".into(),
+            format!(
+                "expected one of the detectors with a table here ({}), got `{}`",
+                cfg.tables.keys().cloned().collect::<Vec<_>>().join(", "),
+                cfg.default
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Suppression of repeated detections within the refractory period.
 #[derive(Debug, Clone)]
-struct Refractory {
-    period: f64,
-    last: Option<f64>,
+pub(crate) struct Refractory {
+    pub(crate) period: f64,
+    pub(crate) last: Option<f64>,
 }
 
 impl Refractory {
-    fn admit(&mut self, d: Option<Detection>) -> Option<Detection> {
+    pub(crate) fn admit(&mut self, d: Option<Detection>) -> Option<Detection> {
         let d = d?;
         if self.last.is_some_and(|t| d.t - t < self.period) {
             self.last = Some(d.t);
@@ -226,173 +298,6 @@ impl Refractory {
         Some(d)
     }
 }
-
-/// The paper's detector, eq. (2) and eq. (3).
-#[derive(Debug, Clone)]
-pub struct PaperDetector {
-    p: PaperParams,
-    thrust: ThrustHistory,
-    refractory: Refractory,
-    last: Residuals,
-}
-
-impl PaperDetector {
-    /// A detector with the paper's parameters.
-    pub fn new(p: PaperParams, refractory_s: f64) -> Self {
-        Self {
-            p,
-            thrust: ThrustHistory::default(),
-            refractory: Refractory {
-                period: refractory_s,
-                last: None,
-            },
-            last: Residuals::default(),
-        }
-    }
-}
-
-impl Detector for PaperDetector {
-    fn on_thrust_command(&mut self, t: f64, thrust_acc: f64) {
-        self.thrust.push(t, thrust_acc);
-    }
-
-    fn on_imu(&mut self, s: &ImuSample) -> Option<Detection> {
-        let a = s.accel_body;
-        // Eq. (2).
-        let xy = a.x.hypot(a.y);
-        // Eq. (3): T_s = T_c(t - t_sigma).
-        let z = self
-            .thrust
-            .at(s.t - self.p.t_sigma_s)
-            .map_or(0.0, |ts| a.z - ts);
-        self.last = Residuals {
-            xy,
-            z,
-            angular_accel: 0.0,
-        };
-        let d = |test, residual, threshold| Detection::of(s, test, residual, threshold);
-        let fired = if xy > self.p.delta_xy_mps2 {
-            Some(d(Test::Xy, xy, self.p.delta_xy_mps2))
-        } else if self.p.delta_z_mps2 > 0.0 && z.abs() > self.p.delta_z_mps2 {
-            Some(d(Test::Z, z.abs(), self.p.delta_z_mps2))
-        } else {
-            None
-        };
-        self.refractory.admit(fired)
-    }
-
-    fn residuals(&self) -> Residuals {
-        self.last
-    }
-
-    fn thresholds(&self) -> (f64, f64) {
-        (self.p.delta_xy_mps2, self.p.delta_z_mps2)
-    }
-}
-
-/// The consistency detector (see the module docs).
-#[derive(Debug, Clone)]
-pub struct ConsistencyDetector {
-    p: ConsistencyParams,
-    thrust: ThrustHistory,
-    refractory: Refractory,
-    bias_z: f64,
-    streak: usize,
-    last_gyro: Option<(f64, nalgebra::Vector3<f64>)>,
-    last: Residuals,
-}
-
-impl ConsistencyDetector {
-    /// A detector with the given parameters.
-    pub fn new(p: ConsistencyParams, refractory_s: f64) -> Self {
-        Self {
-            p,
-            thrust: ThrustHistory::default(),
-            refractory: Refractory {
-                period: refractory_s,
-                last: None,
-            },
-            bias_z: 0.0,
-            streak: 0,
-            last_gyro: None,
-            last: Residuals::default(),
-        }
-    }
-}
-
-impl Detector for ConsistencyDetector {
-    fn on_thrust_command(&mut self, t: f64, thrust_acc: f64) {
-        self.thrust.push(t, thrust_acc);
-    }
-
-    fn on_imu(&mut self, s: &ImuSample) -> Option<Detection> {
-        let p = self.p;
-        let a = s.accel_body;
-        let xy = a.x.hypot(a.y);
-        let (angular_accel, yaw_accel, yaw_before, dt) = match self.last_gyro {
-            Some((t0, g0)) if s.t > t0 => (
-                (s.gyro_body - g0).norm() / (s.t - t0),
-                (s.gyro_body.z - g0.z).abs() / (s.t - t0),
-                g0.z.abs(),
-                s.t - t0,
-            ),
-            _ => (0.0, 0.0, f64::INFINITY, 0.0),
-        };
-        self.last_gyro = Some((s.t, s.gyro_body));
-        // Eq. (3) residual with the thrust map's bias tracked away.
-        let raw_z = self.thrust.at(s.t - p.t_sigma_s).map(|ts| a.z - ts);
-        // The bias starts at zero (the thrust map is taken as right) and follows the residual
-        // slowly while it is small, so an impact or a take-off does not teach it.
-        let z = raw_z.map_or(0.0, |r| r - self.bias_z);
-        if let Some(r) = raw_z
-            && z.abs() < 0.5 * p.z_residual_mps2
-            && dt > 0.0
-        {
-            self.bias_z += (r - self.bias_z) * (dt / p.bias_time_constant_s).min(1.0);
-        }
-        self.last = Residuals {
-            xy,
-            z,
-            angular_accel,
-        };
-        let d = |test, residual, threshold| Detection::of(s, test, residual, threshold);
-        let fired = if xy > p.xy_alone_mps2 {
-            Some(d(Test::XyHard, xy, p.xy_alone_mps2))
-        } else if xy > p.xy_with_rotation_mps2 && angular_accel > p.angular_accel_radps2 {
-            Some(d(Test::XyRotation, xy, p.xy_with_rotation_mps2))
-        } else if z.abs() > p.z_residual_mps2 {
-            Some(d(Test::Z, z.abs(), p.z_residual_mps2))
-        } else if let (Some(acc), Some(rate)) = (p.yaw_accel_radps2, p.yaw_rate_radps)
-            && yaw_accel > acc
-            && s.gyro_body.z.abs() > rate
-            && yaw_before <= rate
-        {
-            // The onset of a spin from steady yaw: a vehicle already spinning after a collision
-            // (the struck propeller's motor driving it back up adds its reaction) is not a new
-            // contact.
-            Some(d(Test::YawTorque, yaw_accel, acc))
-        } else {
-            None
-        };
-        self.streak = if fired.is_some() { self.streak + 1 } else { 0 };
-        let needed = if dt > 0.0 {
-            ((p.persistence_s / dt) - 1e-9).ceil().max(1.0) as usize
-        } else {
-            1
-        };
-        self.refractory
-            .admit(fired.filter(|_| self.streak >= needed))
-    }
-
-    fn residuals(&self) -> Residuals {
-        self.last
-    }
-
-    fn thresholds(&self) -> (f64, f64) {
-        (self.p.xy_with_rotation_mps2, self.p.z_residual_mps2)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -603,5 +508,52 @@ mod yaw_onset_tests {
         // Spinning at 5 rad/s after a collision, the yaw rate kicked again by 2 rad/s: no onset.
         let d = feed_yaw(|i| if i >= 150 { 7.0 } else { 5.0 });
         assert!(d.is_empty(), "{d:?}");
+    }
+}
+
+#[cfg(test)]
+mod registry_tests {
+    use super::*;
+
+    fn cfg(text: &str) -> DetectorConfig {
+        toml::from_str(text).unwrap()
+    }
+
+    const PAPER: &str = "[paper]\ndelta_xy_mps2 = 20.0\ndelta_z_mps2 = 5.0\nt_sigma_s = 0.08\n";
+
+    #[test]
+    fn each_detector_reads_and_checks_its_own_table() {
+        let ok = cfg(&format!("default = \"paper\"\nrefractory_s = 0.2\n{PAPER}"));
+        validate(&ok).unwrap();
+        assert!(build("paper", &ok).unwrap().is_some());
+        assert!(build("none", &ok).unwrap().is_none());
+        // A detector without its table cannot be built, and cannot be the default.
+        let Err(e) = build("consistency", &ok) else {
+            panic!("built without a table")
+        };
+        assert!(e.message.contains("[detector.consistency]"), "{e:?}");
+        let bad_default = cfg(&format!(
+            "default = \"consistency\"\nrefractory_s = 0.2\n{PAPER}"
+        ));
+        assert_eq!(validate(&bad_default).unwrap_err().0, "detector.default");
+        // A bad value names its field; an unknown table names itself.
+        let bad = cfg(&format!(
+            "default = \"paper\"\nrefractory_s = 0.2\n{}",
+            PAPER.replace("20.0", "-1.0")
+        ));
+        assert_eq!(
+            validate(&bad).unwrap_err().0,
+            "detector.paper.delta_xy_mps2"
+        );
+        let unknown = cfg(&format!(
+            "default = \"paper\"\nrefractory_s = 0.2\n{PAPER}[papr]\nx = 1\n"
+        ));
+        assert_eq!(validate(&unknown).unwrap_err().0, "detector.papr");
+        let field = cfg(&format!(
+            "default = \"paper\"\nrefractory_s = 0.2\n{PAPER}extra = 1.0\n"
+        ));
+        let (path, msg) = validate(&field).unwrap_err();
+        assert_eq!(path, "detector.paper");
+        assert!(msg.contains("extra"), "{msg}");
     }
 }
