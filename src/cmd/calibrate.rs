@@ -1,0 +1,47 @@
+//! `fcr calibrate`: compare the simulated IMU with real flight logs; writes a Markdown report.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::{EXIT_RUN, input_error};
+
+/// Compare the simulated IMU with real flight logs; writes a Markdown report.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Directory of the real flight logs.
+    #[arg(long, default_value = "../shared/flight-logs")]
+    pub logs: PathBuf,
+    /// Directory of the bundled scenarios.
+    #[arg(long, default_value = "scenarios")]
+    pub scenarios: PathBuf,
+    /// Report file.
+    #[arg(long, default_value = "results/calibration.md")]
+    pub out: PathBuf,
+}
+
+/// Run the command.
+pub fn main(args: Args) -> ExitCode {
+    let Args {
+        logs,
+        scenarios,
+        out,
+    } = args;
+    {
+        let sim = match fcr::calibration_report::simulate(&scenarios) {
+            Ok(s) => s,
+            Err(e) => return input_error(e),
+        };
+        let real = match fcr::calibration_report::real(&logs) {
+            Ok(r) => r,
+            Err(e) => return input_error(e),
+        };
+        let text = fcr::calibration_report::markdown(&sim, &real, &logs);
+        print!("{text}");
+        if let Err(e) = std::fs::write(&out, &text) {
+            eprintln!("error: cannot write {}: {e}", out.display());
+            return ExitCode::from(EXIT_RUN);
+        }
+        eprintln!("wrote {}", out.display());
+        ExitCode::SUCCESS
+    }
+}

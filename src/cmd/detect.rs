@@ -1,0 +1,67 @@
+//! `fcr detect`: replay a flight log through a collision detector and the point-of-collision estimator.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::{EXIT_INPUT, input_error};
+
+/// Replay a flight log through a collision detector and the point-of-collision estimator.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Flight-log CSV.
+    pub log: PathBuf,
+    /// Vehicle file (detector parameters, ε for the point of collision).
+    #[arg(long)]
+    pub vehicle: PathBuf,
+    /// Detector: `paper` or `consistency` (default: the vehicle's).
+    #[arg(long)]
+    pub detector: Option<String>,
+    /// True collision times (s), comma-separated, for detection rate, latency and false positives.
+    #[arg(long, value_delimiter = ',')]
+    pub truth: Option<Vec<f64>>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run the command.
+pub fn main(args: Args) -> ExitCode {
+    let Args {
+        log,
+        vehicle,
+        detector,
+        truth,
+        json,
+    } = args;
+    {
+        let v = match fcr::config::load_vehicle(&vehicle) {
+            Ok(v) => v,
+            Err(e) => return input_error(e),
+        };
+        let rows = match fcr::flight_log::read(&log) {
+            Ok(r) => r,
+            Err(e) => return input_error(e),
+        };
+        let name = detector.unwrap_or_else(|| v.detector.default.clone());
+        if let Err(m) = fcr::config::check_detector_for(&name, &v.detector) {
+            eprintln!("error: --detector: {m}");
+            return ExitCode::from(EXIT_INPUT);
+        }
+        let Some(report) = fcr::replay::replay(&rows, &v, &name, truth.as_deref()) else {
+            eprintln!(
+                "error: --detector: expected one of {}, got `{name}`",
+                fcr_controllers::detector::names().join(", ")
+            );
+            return ExitCode::from(EXIT_INPUT);
+        };
+        if json {
+            println!(
+                "{}",
+                serde_json::to_string(&report).expect("report serializes")
+            );
+        } else {
+            fcr::print::print_replay(&log, &report);
+        }
+        ExitCode::SUCCESS
+    }
+}

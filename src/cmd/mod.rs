@@ -1,0 +1,82 @@
+//! The commands of `fcr`, one module each, and what they share: exit codes, input errors,
+//! the `--detector` flags, Ctrl-C.
+
+use std::process::ExitCode;
+
+pub mod bench;
+pub mod calibrate;
+pub mod check;
+pub mod detect;
+pub mod merge;
+pub mod reconstruct;
+pub mod reproduce;
+pub mod run;
+pub mod sweep;
+
+/// Exit code for bad input.
+pub const EXIT_INPUT: u8 = 2;
+/// Exit code when a run cannot be carried out (an output cannot be opened).
+pub const EXIT_RUN: u8 = 1;
+
+/// `--detector` and `--detector-data` on a loaded scenario; a bad value is an input error.
+fn apply_detector(
+    sc: &mut fcr::Scenario,
+    detector: &Option<String>,
+    data: &Option<String>,
+) -> Result<(), ExitCode> {
+    fcr::config::override_detector(sc, detector.as_deref(), data.as_deref()).map_err(|msg| {
+        eprintln!("error: {msg}");
+        ExitCode::from(EXIT_INPUT)
+    })
+}
+
+fn input_error(e: fcr::InputError) -> ExitCode {
+    eprintln!("error: {e}");
+    ExitCode::from(EXIT_INPUT)
+}
+
+fn report_dir(out: &std::path::Path) -> ExitCode {
+    match fcr::sweep::finish_dir(out) {
+        Ok(s) => {
+            fcr::print::print_summary_line(&s);
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_RUN)
+        }
+    }
+}
+
+/// What the first Ctrl-C stops: 1 the run (`fcr run`), 2 the sweep (`fcr sweep`, `fcr
+/// reproduce`). A second Ctrl-C quits at once.
+static CTRL_C_STOPS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+fn on_ctrl_c(stops: u8) {
+    extern "C" fn on_sigint(_: libc::c_int) {
+        let flag = match CTRL_C_STOPS.load(std::sync::atomic::Ordering::SeqCst) {
+            1 => &fcr::closed_loop::INTERRUPT,
+            _ => &fcr::sweep::STOP,
+        };
+        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            // SAFETY: _exit is async-signal-safe.
+            unsafe { libc::_exit(130) };
+        }
+    }
+    CTRL_C_STOPS.store(stops, std::sync::atomic::Ordering::SeqCst);
+    // SAFETY: the handler only touches atomics and calls _exit, all async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_sigint as *const () as libc::sighandler_t);
+    }
+}
+
+/// First Ctrl-C: end the run at the next step and write everything.
+fn end_run_on_ctrl_c() {
+    on_ctrl_c(1);
+}
+
+/// First Ctrl-C: start no new run; the runs in flight finish and are written, and so are the
+/// reports. A second Ctrl-C ends the process at once (every finished row is already on disk).
+fn stop_sweep_on_ctrl_c() {
+    on_ctrl_c(2);
+}

@@ -1,0 +1,66 @@
+//! `fcr reproduce`: regenerate everything under results/ (seeded) and the results block of the README.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::{EXIT_RUN, stop_sweep_on_ctrl_c};
+
+/// Regenerate everything under results/ (seeded) and the results block of the README.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Output directory.
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Directory of the bundled scenarios.
+    #[arg(long, default_value = "scenarios")]
+    pub scenarios: PathBuf,
+    /// Directory of the real flight logs (skipped when absent).
+    #[arg(long, default_value = "../shared/flight-logs")]
+    pub logs: PathBuf,
+    /// A few runs per study: checks the pipeline in seconds; the numbers mean nothing.
+    #[arg(long)]
+    pub quick: bool,
+    /// Worker threads (default: one per core).
+    #[arg(long, default_value_t = 0)]
+    pub jobs: usize,
+    /// README whose results block is rewritten.
+    #[arg(long, default_value = "README.md")]
+    pub readme: PathBuf,
+    /// Leave the README alone.
+    #[arg(long)]
+    pub no_readme: bool,
+}
+
+/// Run the command.
+pub fn main(args: Args) -> ExitCode {
+    let Args {
+        out,
+        scenarios,
+        logs,
+        quick,
+        jobs,
+        readme,
+        no_readme,
+    } = args;
+    {
+        stop_sweep_on_ctrl_c();
+        let opts = fcr::reproduce::Options {
+            out,
+            scenarios,
+            logs,
+            quick,
+            jobs,
+            readme: (!no_readme).then_some(readme),
+        };
+        match fcr::reproduce::reproduce(&opts) {
+            Ok(page) => {
+                eprintln!("wrote {}", page.display());
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(EXIT_RUN)
+            }
+        }
+    }
+}
