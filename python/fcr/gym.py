@@ -6,9 +6,11 @@ scenario file); the built-in stack flies the mission until the first collision d
 from then on the agent commands (``mode="recovery"``). With ``mode="full"`` the agent flies
 the whole flight from the start, in place of the mission.
 
-- Action: a world velocity target (m/s), each axis within ``max_speed``, sent by the ground
-  computer at its rate (100 Hz on the bundled vehicles: one step is ``ticks`` physics ticks,
-  10 at 1 kHz) and flown by the vehicle's own position and attitude loops.
+- Action (``action="velocity"``, the default): a world velocity target (m/s), each axis within
+  ``max_speed``, sent by the ground computer at its rate (100 Hz on the bundled vehicles: one
+  step is ``ticks`` physics ticks, 10 at 1 kHz) and flown by the vehicle's own position and
+  attitude loops. ``action="attitude"`` (low-level vehicles): (collective thrust per unit mass
+  in 0..2 g, roll, pitch within ``max_tilt`` rad), heading held, sent as the attitude target.
 - Observation: what the ground computer sees (`fcr.OBS_FIELDS`): mocap position relative to
   the goal, velocity and attitude, the latest IMU telemetry (specific force and body rate),
   and the time since the first detection (-1 before it). No true state.
@@ -54,6 +56,15 @@ def _spaces(max_speed: float):
     return obs, act
 
 
+def _quat(roll: float, pitch: float, yaw: float):
+    """(w, x, y, z) of the rotation yaw about z, then pitch about y, then roll about x."""
+    cr, sr = np.cos(roll / 2), np.sin(roll / 2)
+    cp, sp = np.cos(pitch / 2), np.sin(pitch / 2)
+    cy, sy = np.cos(yaw / 2), np.sin(yaw / 2)
+    return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
 def _reward(gain: float, crashed: bool, reached: bool) -> float:
     return gain - STEP_COST + (CRASH_REWARD if crashed else 0.0) + (GOAL_REWARD if reached else 0.0)
 
@@ -63,15 +74,27 @@ class RecoveryEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, scenario: str, mode: str = "recovery", max_speed: float = 1.0, **overrides: Any):
+    def __init__(self, scenario: str, mode: str = "recovery", max_speed: float = 1.0,
+                 action: str = "velocity", max_tilt: float = 0.6, **overrides: Any):
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
+        if action not in ("velocity", "attitude"):
+            raise ValueError(f"action: expected 'velocity' or 'attitude', got {action!r}")
         if not max_speed > 0:
             raise ValueError(f"max_speed: expected > 0 m/s, got {max_speed}")
+        if not 0 < max_tilt < np.pi / 2:
+            raise ValueError(f"max_tilt: expected 0 < max_tilt < pi/2 rad, got {max_tilt}")
         self.scenario = str(scenario)
         self.mode = mode
+        self.action = action
         self.overrides = overrides
         self.observation_space, self.action_space = _spaces(max_speed)
+        if action == "attitude":
+            self.action_space = spaces.Box(
+                np.array([0.0, -max_tilt, -max_tilt]),
+                np.array([2 * 9.81, max_tilt, max_tilt]),
+                dtype=np.float64,
+            )
         # Load once now: a bad file fails here, not at the first reset.
         probe = Flight(self.scenario, **overrides)
         self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
@@ -112,6 +135,8 @@ class RecoveryEnv(gym.Env):
                 f"{self.scenario}: no detected collision in {MAX_DRAWS} draws: "
                 "use mode='full' for a scenario without one"
             )
+        q = self._obs()[6:10]
+        self._yaw = float(np.arctan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2)))
         return self._obs(), {"t": self._flight.t, "seed": self._seed, "detections": len(self._flight.detections())}
 
     def step(self, action):
@@ -120,7 +145,10 @@ class RecoveryEnv(gym.Env):
             raise RuntimeError("step() before reset()")
         a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
         before = self._distance()
-        f.command_velocity(a)
+        if self.action == "velocity":
+            f.command_velocity(a)
+        else:
+            f.command_attitude(a[0], _quat(a[1], a[2], self._yaw))
         f.step(self.ticks)
         self._note_detection()
         crashed, reached = f.crashed, f.reached_goal

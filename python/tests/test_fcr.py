@@ -166,6 +166,23 @@ def test_the_gym_env_passes_the_checker_and_resets_reproducibly():
     assert "outcome" in info and math.isfinite(total)
 
 
+def test_the_attitude_action_reaches_the_vehicle():
+    pytest.importorskip("gymnasium")
+    from gymnasium.utils.env_checker import check_env
+    from fcr.gym import RecoveryEnv
+    env = RecoveryEnv("scenarios/envelope_cf_pole.toml", action="attitude")
+    check_env(env, skip_render_check=True)
+    env.reset(seed=1)
+    # Level at hover thrust: the command sent is level, whatever the airframe does.
+    env.step(np.array([9.81, 0.0, 0.0]))
+    q = env._flight.observation()["attitude_command_wxyz"]
+    assert abs(q[1]) < 1e-9 and abs(q[2]) < 1e-9
+    env.step(np.array([9.81, 0.2, 0.0]))
+    q = env._flight.observation()["attitude_command_wxyz"]
+    tilt = math.acos(1 - 2 * (q[1] ** 2 + q[2] ** 2))
+    assert abs(tilt - 0.2) < 1e-9, tilt
+
+
 def test_the_vector_env_steps_flights_together_with_autoreset():
     pytest.importorskip("gymnasium")
     from fcr.gym import RecoveryVectorEnv
