@@ -259,6 +259,20 @@ impl DetectorChoice {
     }
 }
 
+/// The scenario at `path` with the overrides and a built-in detector choice applied, and the
+/// choice.
+fn prepare(
+    py: Python<'_>,
+    path: &std::path::Path,
+    detector: Option<&Bound<'_, PyAny>>,
+    overrides: Option<&Bound<'_, PyDict>>,
+) -> PyResult<(Scenario, DetectorChoice)> {
+    let mut sc = load(py, path, overrides)?;
+    let choice = DetectorChoice::from_arg(detector)?;
+    choice.apply(&mut sc)?;
+    Ok((sc, choice))
+}
+
 fn take_raised(raised: &Raised) -> PyResult<()> {
     match raised.lock().unwrap().take() {
         Some(e) => Err(e),
@@ -286,9 +300,7 @@ fn run_json(
     detector: Option<&Bound<'_, PyAny>>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
-    let mut sc = load(py, &path, overrides)?;
-    let choice = DetectorChoice::from_arg(detector)?;
-    choice.apply(&mut sc)?;
+    let (sc, choice) = prepare(py, &path, detector, overrides)?;
     let seed = seed.unwrap_or(sc.seed);
     let raised = Raised::default();
     let mut f = choice.flight(py, &sc, seed, &raised)?;
@@ -312,9 +324,7 @@ fn sweep_rows(
     detector: Option<&Bound<'_, PyAny>>,
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(Vec<String>, Vec<Vec<String>>)> {
-    let mut sc = load(py, &path, overrides)?;
-    let choice = DetectorChoice::from_arg(detector)?;
-    choice.apply(&mut sc)?;
+    let (sc, choice) = prepare(py, &path, detector, overrides)?;
     let Some(mc) = sc.monte_carlo.clone() else {
         return Err(ScenarioError::new_err(format!(
             "{}: a sweep needs a [monte_carlo] table",
@@ -445,9 +455,7 @@ impl FlightCore {
         overrides: Option<&Bound<'_, PyDict>>,
         monte_carlo: bool,
     ) -> PyResult<Self> {
-        let mut sc = load(py, &path, overrides)?;
-        let choice = DetectorChoice::from_arg(detector)?;
-        choice.apply(&mut sc)?;
+        let (mut sc, choice) = prepare(py, &path, detector, overrides)?;
         let seed = seed.unwrap_or(sc.seed);
         if monte_carlo {
             sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
