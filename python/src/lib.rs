@@ -635,6 +635,12 @@ impl FlightCore {
         }
         let q = unit_quat(attitude_wxyz)?;
         let f = self.flight.as_mut().expect("flight present");
+        if f.scenario().vehicle.params.interface == fcr_sim::params::Interface::Velocity {
+            return Err(PyValueError::new_err(format!(
+                "command_attitude: {} takes velocity commands only; use command_velocity",
+                f.scenario().vehicle.params.name
+            )));
+        }
         f.command(Some(ExternalCommand::Attitude(AttitudeTarget {
             thrust_acc,
             q_world_body: q,

@@ -143,6 +143,8 @@ def test_a_flight_steps_observes_and_takes_commands():
         f.command_velocity([math.nan, 0, 0])
     with pytest.raises(ValueError):
         f.command_attitude(9.8, [0, 0, 0, 0])
+    with pytest.raises(ValueError, match="velocity commands only"):
+        fcr.Flight("scenarios/tello_wall_0.toml").command_attitude(9.8, [1, 0, 0, 0])
     while not f.step(1000):
         pass
     assert f.outcome()["steps"] == f.outcome()["steps"] and f.finished
