@@ -90,6 +90,11 @@ pub fn write(path: &Path, rows: &[LogRow]) -> std::io::Result<()> {
     w.flush()
 }
 
+/// How many samples carry the same time as the sample before them (kept, in file order).
+pub fn repeated_times(rows: &[LogRow]) -> usize {
+    rows.windows(2).filter(|w| w[1].t == w[0].t).count()
+}
+
 /// Read a flight log. Errors name the line, the column and what was expected.
 pub fn read(path: &Path) -> Result<Vec<LogRow>, InputError> {
     read_with_pose_columns(path).map(|(rows, _)| rows)
@@ -190,12 +195,15 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
         for (i, name) in REQUIRED.iter().enumerate() {
             v[i] = value(req[i], name, *name == "thrust_acc")?;
         }
-        if v[0] <= last_t {
+        // A time equal to the previous one is kept, in file order: merged logs stamp two IMU
+        // messages within the same 0.1 ms, and both are samples (merging them would invent
+        // one, dropping one would lose it). A time that goes back is an error.
+        if v[0] < last_t {
             return Err(err(
                 line,
                 req[0] + 1,
                 "t",
-                format!("time must increase: {} after {last_t}", v[0]),
+                format!("time must not go back: {} after {last_t}", v[0]),
             ));
         }
         last_t = v[0];
@@ -375,8 +383,29 @@ mod tests {
         let text = "t,ax,ay,az,gx,gy,gz\n0.0,0,0,9.8,0,0,0\n";
         let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
         assert!(e.to_string().contains("thrust_acc"), "{e}");
-        let text = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.1,0,0,9.8,0,0,0,9.8\n0.1,0,0,9.8,0,0,0,9.8\n";
+        let text = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.1,0,0,9.8,0,0,0,9.8\n0.2,0,0,9.8,0,0,0,9.8\n0.15,0,0,9.8,0,0,0,9.8\n";
         let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
-        assert!(e.to_string().contains("time must increase"), "{e}");
+        assert!(e.to_string().contains("time must not go back"), "{e}");
+        assert_eq!((e.location, e.field.as_deref()), (Some((4, 1)), Some("t")));
+    }
+
+    #[test]
+    fn reads_what_real_exports_carry() {
+        // A byte-order mark, CRLF ends, a quoted number, a repeated time stamp and trailing
+        // empty lines: the rows of the plain file, in order, the repeated one kept.
+        let plain = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.1,0,1.5,9.8,0,0,0,9.8\n0.2,0,0,9.7,0,0,0,9.8\n0.2,0,0,9.6,0,0,0,9.8\n0.3,0,0,9.8,0,0,0,9.8\n";
+        let export = format!(
+            "\u{feff}{}\r\n\r\n\r\n",
+            plain
+                .trim_end()
+                .replace("0.1,0,1.5,", "0.1,0,\"1.5\",")
+                .replace('\n', "\r\n")
+        );
+        let a = read_from(Path::new("plain.csv"), plain.as_bytes()).unwrap();
+        let b = read_from(Path::new("export.csv"), export.as_bytes()).unwrap();
+        assert_eq!(a.len(), 4);
+        assert!(same(&a, &b));
+        assert_eq!(repeated_times(&b), 1);
+        assert_eq!(b[2].accel[2], 9.6);
     }
 }

@@ -71,8 +71,16 @@ pub fn print_summary(o: &Outcome) {
 }
 
 pub fn print_replay(log: &std::path::Path, report: &crate::replay::ReplayReport) {
+    let repeated = if report.repeated_times > 0 {
+        format!(
+            " ({} with the time of the sample before, kept in order)",
+            report.repeated_times
+        )
+    } else {
+        String::new()
+    };
     println!(
-        "{}: {} samples, {:.2} min armed, detector {}",
+        "{}: {} samples{repeated}, {:.2} min armed, detector {}",
         log.display(),
         report.samples,
         report.armed_minutes,

@@ -57,6 +57,8 @@ pub struct ReplayReport {
     pub detector: String,
     /// Rows replayed.
     pub samples: usize,
+    /// Rows with the time of the row before (kept, in order).
+    pub repeated_times: usize,
     /// Armed flight (minutes).
     pub armed_minutes: f64,
     /// Every detection.
@@ -115,6 +117,7 @@ pub fn replay(
     Some(ReplayReport {
         detector: name.to_string(),
         samples: rows.len(),
+        repeated_times: crate::flight_log::repeated_times(rows),
         armed_minutes: armed_s / 60.0,
         detections,
         truth,
