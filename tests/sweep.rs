@@ -262,3 +262,91 @@ fn unknown_paths_and_bad_shards_are_input_errors() {
     ]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+#[test]
+fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("sw");
+    let d = dir.to_str().unwrap();
+    let o = fcr(&["sweep", SCENARIO, "--runs", "4", "--out", d]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(dir.join("fingerprint.json").is_file() && !dir.join(".lock").exists());
+    // The scenario edited (cruise speed range 0.5-2.5 -> 0.5-1.0), then resumed: refused,
+    // naming what changed, and the rows stay as they were.
+    let edited = tmp.path().join("edited.toml");
+    let text = std::fs::read_to_string(SCENARIO).unwrap();
+    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
+    std::fs::write(
+        &edited,
+        text.replace("max = 2.5", "max = 1.0").replace(
+            "\"../vehicles/crazyflie2.toml\"",
+            &format!("{:?}", vehicle.display().to_string()),
+        ),
+    )
+    .unwrap();
+    assert_ne!(std::fs::read_to_string(&edited).unwrap(), text);
+    let before = sorted_rows(&dir);
+    let o = fcr(&[
+        "sweep",
+        edited.to_str().unwrap(),
+        "--runs",
+        "8",
+        "--out",
+        d,
+        "--resume",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("holds another sweep") && err.contains("varied") && err.contains("max: 1.0"),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&dir), before);
+    // The same sweep resumes.
+    let o = fcr(&["sweep", SCENARIO, "--runs", "8", "--out", d, "--resume"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(sorted_rows(&dir).len(), 9);
+    // Shards of different sweeps do not merge.
+    let other = tmp.path().join("other");
+    let o = fcr(&[
+        "sweep",
+        edited.to_str().unwrap(),
+        "--runs",
+        "4",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let o = fcr(&[
+        "merge",
+        d,
+        other.to_str().unwrap(),
+        "--out",
+        tmp.path().join("m").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("hold different sweeps"),
+        "{err}"
+    );
+    // A directory locked by a live process (this test's) is refused at once, naming it.
+    std::fs::write(
+        dir.join(".lock"),
+        format!("host {}\npid {}\n", hostname(), std::process::id()),
+    )
+    .unwrap();
+    let o = fcr(&["sweep", SCENARIO, "--runs", "12", "--out", d, "--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains(&format!("pid {}", std::process::id())),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&dir).len(), 9);
+}
+
+fn hostname() -> String {
+    String::from_utf8(Command::new("hostname").output().unwrap().stdout)
+        .unwrap()
+        .trim()
+        .to_string()
+}

@@ -6,6 +6,7 @@
 //! Rows are appended to `runs.csv` and flushed as runs finish; a killed sweep resumes from its
 //! directory without losing or repeating runs.
 
+pub mod dir;
 pub mod output;
 mod plots;
 pub mod stats;
@@ -389,13 +390,23 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let runs = opts.runs.unwrap_or(mc.runs);
     std::fs::create_dir_all(&opts.out)
         .map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
+    // One writer at a time, and only the sweep that made the directory.
+    let _lock = dir::DirLock::take(&opts.out)?;
+    if opts.resume || !opts.out.join("runs.csv").exists() {
+        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard))?;
+    }
     let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
     let mut file = RunsFile::open(&opts.out.join("runs.csv"), &names, opts.resume)?;
     let (k, n) = opts.shard;
-    let todo: Vec<u64> = (0..runs)
-        .filter(|i| i % n == k - 1 && !file.done.contains(i))
-        .collect();
-    let progress = Progress::new(todo.len() as u64);
+    // The runs to do are never listed: memory stays flat in the run count.
+    let in_shard = |i: u64| i % n == k - 1;
+    let shard_runs = if runs >= k { (runs - k) / n + 1 } else { 0 };
+    let done = std::mem::take(&mut file.done);
+    let already = done.iter().filter(|&&i| i < runs && in_shard(i)).count() as u64;
+    let todo = (0..runs)
+        .into_par_iter()
+        .filter(|&i| in_shard(i) && !done.contains(&i));
+    let progress = Progress::new(shard_runs - already);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
@@ -412,7 +423,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     std::thread::scope(|scope| {
         scope.spawn(|| {
             pool.install(|| {
-                todo.par_iter().for_each_with(tx, |tx, &i| {
+                todo.for_each_with(tx, |tx, i| {
                     if !stopped() {
                         let r = run_one(sc, i);
                         if let Some((sink, sel)) = &opts.rerun
@@ -443,7 +454,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     if let Some(e) = write_error {
         return Err(format!(
             "{e}; stopped: the {} run(s) written before are intact in {} (a half-written last line is dropped on resume); make room and continue with --resume",
-            file.done.len(),
+            done.len() + written,
             opts.out.join("runs.csv").display()
         ));
     }

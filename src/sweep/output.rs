@@ -122,7 +122,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
 /// An open `runs.csv`: the indices it holds, and a writer that appends and flushes each row.
 pub struct RunsFile {
     out: std::fs::File,
-    /// Indices already in the file.
+    /// Indices in the file when it was opened (a resumed sweep's).
     pub done: HashSet<u64>,
 }
 
@@ -189,7 +189,6 @@ impl RunsFile {
             .write_all(format!("{line}\n").as_bytes())
             .and_then(|_| self.out.flush())
             .map_err(|e| format!("writing runs.csv: {e}"))?;
-        self.done.insert(r.index);
         Ok(())
     }
 }
@@ -302,6 +301,11 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
 
 /// Merge the `runs.csv` of several directories into `out`, sorted by index.
 pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
+    if dirs.is_empty() {
+        return Err("nothing to merge".into());
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    super::dir::check_merge(dirs, out)?;
     let mut names: Option<Vec<String>> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
     for d in dirs {

@@ -1,0 +1,288 @@
+//! What a sweep directory records of what produced it, and who writes it.
+//!
+//! - `fingerprint.json`: the scenario and vehicle files (a hash of their text and their path),
+//!   the varied parameters with their distributions, the base seed, the detector and its data
+//!   path, recovery, the shard and the program version. `--resume` and `fcr merge` refuse a
+//!   directory whose fingerprint differs, naming what differs (the shard may differ in a merge:
+//!   that is what shards are for).
+//! - `.lock`: held while a sweep writes the directory (host, process id, start time). A second
+//!   writer is refused at once, naming the first; a lock whose process is gone (on this host)
+//!   is taken over with a warning.
+
+use std::collections::BTreeMap;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::config::Scenario;
+
+/// Name of the fingerprint file.
+pub const FINGERPRINT: &str = "fingerprint.json";
+/// Name of the lock file.
+pub const LOCK: &str = ".lock";
+
+/// 64-bit FNV-1a of a text: a stable hash (the same across builds and machines).
+fn fnv1a(text: &str) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in text.bytes() {
+        h ^= u64::from(b);
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The fingerprint of a sweep of `sc` (shard `k/n`), as ordered (key, value) pairs.
+pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String> {
+    let mut f = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        f.insert(k.to_string(), v);
+    };
+    // Where the files are, whatever directory the sweep was started from.
+    let real = |p: &Path| {
+        std::fs::canonicalize(p)
+            .unwrap_or_else(|_| p.to_path_buf())
+            .display()
+            .to_string()
+    };
+    put("scenario_file", real(&sc.path));
+    put("scenario_text_fnv1a", fnv1a(&sc.text));
+    put("vehicle_file", real(&sc.vehicle.path));
+    put("vehicle_text_fnv1a", fnv1a(&sc.vehicle.text));
+    if let Some(mc) = &sc.monte_carlo {
+        put("base_seed", mc.base_seed.to_string());
+        put(
+            "varied",
+            mc.vary
+                .iter()
+                .map(|(p, d)| format!("{p} = {d:?}"))
+                .collect::<Vec<_>>()
+                .join("; "),
+        );
+    }
+    put("detector", sc.detector.clone());
+    put(
+        "detector_data",
+        if sc.detector_onboard {
+            "onboard"
+        } else {
+            "telemetry"
+        }
+        .into(),
+    );
+    put("recovery", sc.recovery.to_string());
+    put("shard", format!("{}/{}", shard.0, shard.1));
+    put("program_version", env!("CARGO_PKG_VERSION").into());
+    f
+}
+
+fn read_fingerprint(dir: &Path) -> Result<Option<BTreeMap<String, String>>, String> {
+    let path = dir.join(FINGERPRINT);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = std::fs::read_to_string(&path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    serde_json::from_str(&text)
+        .map(Some)
+        .map_err(|e| format!("{}: not a sweep fingerprint: {e}", path.display()))
+}
+
+/// What differs between two fingerprints (keys in `ignore` aside), as `key: a vs b` lines.
+fn differences(
+    a: &BTreeMap<String, String>,
+    b: &BTreeMap<String, String>,
+    ignore: &[&str],
+) -> Vec<String> {
+    let keys: std::collections::BTreeSet<&String> = a.keys().chain(b.keys()).collect();
+    keys.into_iter()
+        .filter(|k| !ignore.contains(&k.as_str()))
+        .filter(|k| a.get(*k) != b.get(*k))
+        .map(|k| {
+            format!(
+                "{k}: {} vs {}",
+                a.get(k).map_or("(absent)", String::as_str),
+                b.get(k).map_or("(absent)", String::as_str)
+            )
+        })
+        .collect()
+}
+
+/// Record the fingerprint of this sweep in `dir`, or, when the directory has one (a resume),
+/// check that it is this sweep's.
+pub fn check_or_write_fingerprint(
+    dir: &Path,
+    want: &BTreeMap<String, String>,
+) -> Result<(), String> {
+    match read_fingerprint(dir)? {
+        Some(have) => {
+            let d = differences(&have, want, &[]);
+            if d.is_empty() {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{} holds another sweep; it differs in\n  {}\nresume it with what produced it, or choose another --out",
+                    dir.display(),
+                    d.join("\n  ")
+                ))
+            }
+        }
+        None => write_fingerprint(dir, want),
+    }
+}
+
+fn write_fingerprint(dir: &Path, f: &BTreeMap<String, String>) -> Result<(), String> {
+    let path = dir.join(FINGERPRINT);
+    let text = serde_json::to_string_pretty(f).expect("a map of strings serializes") + "\n";
+    std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Check that the directories to merge hold shards of one sweep (their fingerprints agree but
+/// for the shard) and write the common fingerprint to `out`. Directories without one (written
+/// before fingerprints) are taken as they are.
+pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
+    let mut first: Option<(PathBuf, BTreeMap<String, String>)> = None;
+    for d in dirs {
+        let Some(f) = read_fingerprint(d)? else {
+            continue;
+        };
+        match &first {
+            None => first = Some((d.to_path_buf(), f)),
+            Some((d0, f0)) => {
+                let diff = differences(f0, &f, &["shard"]);
+                if !diff.is_empty() {
+                    return Err(format!(
+                        "{} and {} hold different sweeps; they differ in\n  {}",
+                        d0.display(),
+                        d.display(),
+                        diff.join("\n  ")
+                    ));
+                }
+            }
+        }
+    }
+    if let Some((_, mut f)) = first {
+        f.insert("shard".into(), "merged".into());
+        write_fingerprint(out, &f)?;
+    }
+    Ok(())
+}
+
+/// The lock of a sweep directory, released when dropped.
+pub struct DirLock {
+    path: PathBuf,
+}
+
+fn hostname() -> String {
+    let mut buf = [0u8; 256];
+    // SAFETY: the buffer is valid for its length; gethostname writes at most that many bytes.
+    let r = unsafe { libc::gethostname(buf.as_mut_ptr().cast(), buf.len()) };
+    if r != 0 {
+        return "unknown-host".into();
+    }
+    let n = buf.iter().position(|&b| b == 0).unwrap_or(buf.len());
+    String::from_utf8_lossy(&buf[..n]).into_owned()
+}
+
+fn alive(pid: i32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists.
+    pid > 0
+        && (unsafe { libc::kill(pid, 0) } == 0
+            || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
+}
+
+impl DirLock {
+    /// Take the lock of `dir` for this process.
+    pub fn take(dir: &Path) -> Result<Self, String> {
+        let path = dir.join(LOCK);
+        let me = format!(
+            "host {}\npid {}\nsince unix time {}\n",
+            hostname(),
+            std::process::id(),
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs())
+        );
+        for _ in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&path)
+            {
+                Ok(mut f) => {
+                    f.write_all(me.as_bytes())
+                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                    return Ok(Self { path });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    let held = std::fs::read_to_string(&path).unwrap_or_default();
+                    let field = |k: &str| {
+                        held.lines()
+                            .find_map(|l| l.strip_prefix(k).map(|v| v.trim().to_string()))
+                    };
+                    let host = field("host ").unwrap_or_default();
+                    let pid: i32 = field("pid ").and_then(|p| p.parse().ok()).unwrap_or(0);
+                    if host == hostname() && !alive(pid) {
+                        eprintln!(
+                            "warning: {}: taking over the lock of process {pid}, which has ended",
+                            dir.display()
+                        );
+                        let _ = std::fs::remove_file(&path);
+                        continue;
+                    }
+                    return Err(format!(
+                        "{} is being written by another sweep ({}); wait for it, or choose another --out (if that sweep was killed on another host, delete {})",
+                        dir.display(),
+                        held.trim().replace('\n', ", "),
+                        path.display()
+                    ));
+                }
+                Err(e) => return Err(format!("cannot create {}: {e}", path.display())),
+            }
+        }
+        Err(format!("{}: cannot take the lock", path.display()))
+    }
+}
+
+impl Drop for DirLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_second_writer_is_refused_and_a_dead_ones_lock_taken_over() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = DirLock::take(dir.path()).unwrap();
+        let e = DirLock::take(dir.path()).err().unwrap();
+        assert!(e.contains(&format!("pid {}", std::process::id())), "{e}");
+        drop(a);
+        assert!(!dir.path().join(LOCK).exists());
+        // A lock left by a process that has ended (pid far above any live one).
+        std::fs::write(
+            dir.path().join(LOCK),
+            format!("host {}\npid 2000000000\n", hostname()),
+        )
+        .unwrap();
+        let b = DirLock::take(dir.path()).unwrap();
+        drop(b);
+    }
+
+    #[test]
+    fn fingerprints_name_what_differs() {
+        let a: BTreeMap<String, String> = [("x", "1"), ("shard", "1/2")]
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        let mut b = a.clone();
+        b.insert("shard".into(), "2/2".into());
+        assert!(differences(&a, &b, &["shard"]).is_empty());
+        b.insert("x".into(), "2".into());
+        assert_eq!(
+            differences(&a, &b, &["shard"]),
+            vec!["x: 1 vs 2".to_string()]
+        );
+    }
+}
