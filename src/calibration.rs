@@ -52,19 +52,12 @@ fn z(r: &LogRow) -> Option<f64> {
 /// Indices of steady flight: from 2 s after take-off while z > 0.3 m, until 50 ms before
 /// `first_impact` (if any).
 pub fn steady_window(rows: &[LogRow], first_impact: Option<f64>) -> Vec<usize> {
-    let Some(takeoff) = rows
-        .iter()
-        .find(|r| z(r).is_some_and(|z| z > 0.3))
-        .map(|r| r.t)
-    else {
+    let Some(takeoff) = crate::flight_log::takeoff_time(rows) else {
         return Vec::new();
     };
     let end = first_impact.map_or(f64::INFINITY, |t| t - 0.05);
     (0..rows.len())
-        .filter(|&i| {
-            let r = &rows[i];
-            r.t > takeoff + 2.0 && r.t < end && z(r).is_some_and(|z| z > 0.3)
-        })
+        .filter(|&i| rows[i].t < end && crate::flight_log::armed(&rows[i], Some(takeoff)))
         .collect()
 }
 

@@ -90,6 +90,27 @@ pub fn write(path: &Path, rows: &[LogRow]) -> std::io::Result<()> {
     w.flush()
 }
 
+/// Armed flight, where a detection is scored (a false positive or a hit): from this long after
+/// take-off (s)...
+pub const ARMED_AFTER_TAKEOFF_S: f64 = 2.0;
+/// ...while above this height (m); take-off is the first sample above it.
+pub const ARMED_MIN_HEIGHT_M: f64 = 0.3;
+
+/// The time of the first sample above [`ARMED_MIN_HEIGHT_M`] (mocap height).
+pub fn takeoff_time(rows: &[LogRow]) -> Option<f64> {
+    rows.iter()
+        .find(|r| r.pose.is_some_and(|p| p.pos[2] > ARMED_MIN_HEIGHT_M))
+        .map(|r| r.t)
+}
+
+/// Whether `r` is in armed flight, given the take-off time.
+pub fn armed(r: &LogRow, takeoff: Option<f64>) -> bool {
+    match (takeoff, r.pose) {
+        (Some(t0), Some(p)) => r.t > t0 + ARMED_AFTER_TAKEOFF_S && p.pos[2] > ARMED_MIN_HEIGHT_M,
+        _ => false,
+    }
+}
+
 /// How many samples carry the same time as the sample before them (kept, in file order).
 pub fn repeated_times(rows: &[LogRow]) -> usize {
     rows.windows(2).filter(|w| w[1].t == w[0].t).count()

@@ -15,8 +15,7 @@ use serde::Serialize;
 use crate::config::Vehicle;
 use crate::flight_log::LogRow;
 
-/// Window after a collision in which a detection counts for it (s).
-pub const DETECTION_WINDOW_S: f64 = 0.3;
+use crate::outcome::DETECTION_WINDOW_S;
 
 /// One detection of a replay.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -77,19 +76,8 @@ pub fn replay(
     let mut det = build(name, &vehicle.detector).ok().flatten()?;
     let epsilon = vehicle.params.epsilon();
     let has_pose = rows.iter().any(|r| r.pose.is_some());
-    let takeoff = rows
-        .iter()
-        .find(|r| r.pose.is_some_and(|p| p.pos[2] > 0.3))
-        .map(|r| r.t);
-    let armed_at = |r: &LogRow| -> bool {
-        if !has_pose {
-            return true;
-        }
-        match (takeoff, r.pose) {
-            (Some(t0), Some(p)) => r.t > t0 + 2.0 && p.pos[2] > 0.3,
-            _ => false,
-        }
-    };
+    let takeoff = crate::flight_log::takeoff_time(rows);
+    let armed_at = |r: &LogRow| !has_pose || crate::flight_log::armed(r, takeoff);
     let mut detections = Vec::new();
     let mut armed_s = 0.0;
     let mut last_t: Option<f64> = None;

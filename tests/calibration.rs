@@ -3,6 +3,7 @@
 //! `../shared/flight-logs`; without them the comparisons with them are skipped (and said so),
 //! and the published ranges still apply.
 
+use std::io::Write as _;
 use std::path::Path;
 
 use fcr::calibration_report::{Facts, real, simulate};
@@ -13,7 +14,8 @@ fn facts() -> (Facts, Vec<Facts>) {
     let real = if logs.is_dir() {
         real(logs).unwrap()
     } else {
-        eprintln!(
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED comparison with real flights: {} is absent",
             logs.display()
         );

@@ -2,6 +2,7 @@
 //! with GNU parallel (`tests/cluster.sh`): the merged sweep equals the unsharded one. Where the
 //! machine cannot run them the test says why and skips; under CI (`CI` set) a skip fails.
 
+use std::io::Write as _;
 use std::path::Path;
 use std::process::Command;
 
@@ -16,12 +17,15 @@ fn cluster(what: &str) {
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     if out.status.code() == Some(77) {
-        let why = stdout.lines().find(|l| l.starts_with("SKIP")).unwrap_or("SKIP");
+        let why = stdout
+            .lines()
+            .find(|l| l.starts_with("SKIP"))
+            .unwrap_or("SKIP");
         assert!(
             std::env::var_os("CI").is_none(),
             "{what}: must run in CI: {why}"
         );
-        eprintln!("SKIPPED {what} sharded sweep: {why}");
+        let _ = writeln!(std::io::stderr(), "SKIPPED {what} sharded sweep: {why}");
         return;
     }
     assert!(

@@ -1,5 +1,6 @@
 //! `fcr detect`: replaying flight logs through the detectors, simulated and real.
 
+use std::io::Write as _;
 use std::path::Path;
 use std::process::Command;
 
@@ -19,7 +20,11 @@ fn fcr(args: &[&str]) -> std::process::Output {
 fn default_crazyflie_detector_finds_both_real_impacts_without_false_positives() {
     let dir = Path::new("../shared/flight-logs");
     if !dir.is_dir() {
-        eprintln!("SKIPPED: the real flight logs are not at {}", dir.display());
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED: the real flight logs are not at {}",
+            dir.display()
+        );
         return;
     }
     let v = load_vehicle(Path::new("vehicles/crazyflie2.toml")).unwrap();

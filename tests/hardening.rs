@@ -52,10 +52,13 @@ fn extreme_but_valid_flights_complete() {
     );
     let o = fly(&p);
     assert_accounted("upside_down", &o);
+    // The stack turns it over before the ground: inverted thrust would have driven it down
+    // the 2 m within about half a second; it ends the 4 s still flying, above 1 m.
     assert!(
-        o.max_tilt_deg > 170.0,
-        "started upside down: {}",
-        o.max_tilt_deg
+        o.survived && o.final_position_m[2] > 1.0 && o.ground_contacts == 0,
+        "started upside down: {:?} at {:?}",
+        o.crash_reason,
+        o.final_position_m
     );
     // A 1 mm wall at 10 m/s: hit, not passed.
     let p = scenario(tmp.path(), "foil", &foil_body(10.0));
@@ -80,6 +83,18 @@ fn extreme_but_valid_flights_complete() {
     let p = scenario(tmp.path(), "forest", &forest);
     let o = fly(&p);
     assert_accounted("forest", &o);
+    // Every contact is with a pole of the forest, and the flight ends past the rows it
+    // reached or with a physical crash among them.
+    assert!(
+        o.collisions.iter().all(|c| c.obstacle.starts_with('p')),
+        "{:?}",
+        o.collisions
+    );
+    assert!(
+        o.final_position_m[0] > 1.0 || !o.survived,
+        "stuck at the forest's edge: {:?}",
+        o.final_position_m
+    );
 }
 
 /// Straight at a 1 mm wall at x = 3 from x = 2.5 with `speed` m/s.

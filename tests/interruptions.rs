@@ -3,6 +3,7 @@
 
 mod common;
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -202,7 +203,10 @@ fn sorted_lines(path: &Path) -> Vec<String> {
 fn a_full_disk_stops_a_sweep_with_a_clear_error_and_resume_completes_it() {
     let tmp = tempfile::tempdir().unwrap();
     let Some(fs) = Tmpfs::mount(&tmp.path().join("small"), 48) else {
-        eprintln!("SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk");
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk"
+        );
         return;
     };
     let out = fs.0.join("s");

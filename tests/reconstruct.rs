@@ -2,6 +2,7 @@
 
 mod common;
 
+use std::io::Write as _;
 use std::path::Path;
 
 use common::{fcr, scenario};
@@ -100,7 +101,8 @@ fn a_simulated_crash_is_rebuilt_from_its_own_log() {
 fn the_given_real_crashes_are_rebuilt_and_compared() {
     let logs = Path::new("../shared/flight-logs");
     if !logs.is_dir() {
-        eprintln!(
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED: the real flight logs are not at {}",
             logs.display()
         );

@@ -53,9 +53,15 @@ fn pole_and_wall_scenarios_record_the_collision_at_the_approach_speed() {
             "{name}: impact at {} m/s, approach {approach} m/s",
             c.speed
         );
-        // The first touch is a real one: the normal points from the obstacle at the vehicle.
+        // The first touch is a real one: the normal points from the obstacle at the vehicle,
+        // which came from its start.
         let n = nalgebra::Vector3::from(c.normal);
         assert!((n.norm() - 1.0).abs() < 1e-3, "{name}: normal {n:?}");
+        let towards_start = (sc.start.position - nalgebra::Vector3::from(c.point)).normalize();
+        assert!(
+            n.dot(&towards_start) > 0.5,
+            "{name}: normal {n:?} does not face the approach {towards_start:?}"
+        );
     }
 }
 

@@ -3,9 +3,10 @@
 //! controllers below it never change (the Crazyflie supervisor pattern).
 //!
 //! - Stabilize: hover where the collision happened, backed off from the point of collision,
-//!   until level and still (|roll|, |pitch| < `stable_tilt_rad`, |ω| < `stable_rate_radps`,
-//!   |v_z| < `stable_vz_mps` held for `stable_hold_s`). The on-board attitude gains are scheduled
-//!   on tilt meanwhile (see `OnboardStack`).
+//!   until level, still and clear of it (tilt from level < `stable_tilt_rad`, |ω| <
+//!   `stable_rate_radps`, |v_z| < `stable_vz_mps`, at least `backoff_m` from the point of
+//!   collision, held for `stable_hold_s`). The on-board attitude gains are scheduled on tilt
+//!   meanwhile (see `OnboardStack`).
 //! - Retreat (velocity-command vehicles, the paper's Tello): fly away from the point of
 //!   collision at `retreat_speed_mps` for `retreat_s`.
 //! - Replan: the artificial potential field of eq. (7)-(11) over the obstacles the points of

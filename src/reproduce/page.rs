@@ -463,7 +463,7 @@ pub fn page(r: &Results) -> String {
             "The real flight logs (`../shared/flight-logs`) are not present here: skipped.\n",
         );
     } else {
-        md.push_str("The real Crazyflie flights present (100 Hz telemetry) through `fcr detect`, scored against the impact times of `calibration_report::REAL_FLIGHTS` (the first sample of each impact's spike, read off the logs: a latency of 0 means the detector fires on that first sample, not that it beats the physics); armed flight is from 2 s after take-off while above 0.3 m.\n\n| flight | detector | detections | impact latency (ms) | false positives | armed flight (min) |\n|---|---|---|---|---|---|\n");
+        md.push_str(&format!("The real Crazyflie flights present (100 Hz telemetry) through `fcr detect`, scored against the impact times of `calibration_report::REAL_FLIGHTS` (the first sample of each impact's spike, read off the logs: a latency of 0 means the detector fires on that first sample, not that it beats the physics); armed flight is from {} s after take-off while above {} m.\n\n| flight | detector | detections | impact latency (ms) | false positives | armed flight (min) |\n|---|---|---|---|---|---|\n", crate::flight_log::ARMED_AFTER_TAKEOFF_S, crate::flight_log::ARMED_MIN_HEIGHT_M));
         for (file, det, rep) in &r.real {
             let t = rep.truth.as_ref();
             let _ = writeln!(

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests that drive `fcr` and the real `rerun` CLI.
 #![allow(dead_code)]
 
+use std::io::Write as _;
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -25,7 +26,7 @@ pub fn rerun_cli() -> Option<String> {
             if std::env::var("CI").is_ok_and(|v| v == "true") {
                 panic!("{msg}");
             }
-            eprintln!("SKIPPED: {msg}");
+            let _ = writeln!(std::io::stderr(), "SKIPPED: {msg}");
             None
         }
     }

@@ -41,8 +41,9 @@ pub struct ConsistencyParams {
     pub xy_alone_mps2: f64,
     /// Time constant of the z bias tracker (s).
     pub bias_time_constant_s: f64,
-    /// A test must hold on consecutive samples spanning this long (s): one sample at 100 Hz,
-    /// several at 1 kHz, where single vibration samples are 10 times as frequent.
+    /// Some test (any of them, not necessarily the same one) must fire on consecutive samples
+    /// spanning this long (s): one sample at 100 Hz, several at 1 kHz, where single vibration
+    /// samples are 10 times as frequent.
     #[serde(default)]
     pub persistence_s: f64,
     /// Yaw acceleration beyond the airframe's own yaw authority that counts, with
