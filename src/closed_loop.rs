@@ -59,6 +59,9 @@ pub struct TickView<'a> {
     pub imu: &'a [ImuReading],
     /// IMU telemetry samples the ground computer received in this tick.
     pub telemetry: &'a [ImuReading],
+    /// When the ground computer received them: the start of the tick (s), the time its
+    /// detector stamps them with.
+    pub received_at: f64,
     /// Collective thrust per unit mass of the ground computer's latest command (m/s²), at
     /// command time; `None` for velocity-command vehicles and before the first command.
     pub thrust_acc_command: Option<f64>,

@@ -652,6 +652,7 @@ impl Flight {
             contacts: self.world.contacts(),
             imu: &self.imu_batch,
             telemetry: &self.ground_batch,
+            received_at: self.k.saturating_sub(1) as f64 * self.dt,
             thrust_acc_command: self.thrust_acc_command,
             mocap: self.ground_mocap.as_ref(),
             detections: &self.detections[self.detections.len() - self.new_detections..],

@@ -305,7 +305,7 @@ pub fn ground_rows<'a>(v: &'a TickView<'_>) -> impl Iterator<Item = LogRow> + 'a
         vel: m.vel_world.into(),
     });
     v.telemetry.iter().map(move |s| LogRow {
-        t: v.state.t,
+        t: v.received_at,
         accel: s.accel_body.into(),
         gyro: s.gyro_body.into(),
         thrust_acc: v.thrust_acc_command.unwrap_or(f64::NAN),
