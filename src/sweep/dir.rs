@@ -1,6 +1,6 @@
 //! What a sweep directory records of what produced it, and who writes it.
 //!
-//! - `fingerprint.json`: the scenario and vehicle files (a hash of their text and their path),
+//! - `fingerprint.json`: the scenario and vehicle files (their names and a hash of their text),
 //!   the varied parameters with their distributions, the base seed, the detector and its data
 //!   path, recovery, the shard and the program version. `--resume` and `fcr merge` refuse a
 //!   directory whose fingerprint differs, naming what differs (the shard may differ in a merge:
@@ -36,16 +36,17 @@ pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String>
     let mut put = |k: &str, v: String| {
         f.insert(k.to_string(), v);
     };
-    // Where the files are, whatever directory the sweep was started from.
-    let real = |p: &Path| {
-        std::fs::canonicalize(p)
-            .unwrap_or_else(|_| p.to_path_buf())
-            .display()
-            .to_string()
+    // The files by name and content: the same sweep resumes from any directory and after the
+    // project moved; another file of the same name differs in its text.
+    let name = |p: &Path| {
+        p.file_name().map_or_else(
+            || p.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
     };
-    put("scenario_file", real(&sc.path));
+    put("scenario_file", name(&sc.path));
     put("scenario_text_fnv1a", fnv1a(&sc.text));
-    put("vehicle_file", real(&sc.vehicle.path));
+    put("vehicle_file", name(&sc.vehicle.path));
     put("vehicle_text_fnv1a", fnv1a(&sc.vehicle.text));
     if let Some(mc) = &sc.monte_carlo {
         put("base_seed", mc.base_seed.to_string());
