@@ -53,9 +53,10 @@ fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
 pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
     let p = &sc.vehicle.params;
     let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
-    // The bare world: rapier with the same colliders, the body pushed by a constant hover
-    // wrench and moving at the cruise speed towards the first mission point, so the broad phase
-    // has the same work as in flight. Worlds are rebuilt at the scenario's duration, as runs are.
+    // The bare world: the same rapier world (one body, no colliders: contacts are the compliant
+    // model's), the body pushed by a constant hover wrench and moving at the cruise speed
+    // towards the first mission point. Worlds are rebuilt at the scenario's duration, as runs
+    // are.
     let hover = Vector3::new(0.0, 0.0, p.body.mass_kg * fcr_sim::GRAVITY);
     let first = sc
         .mission

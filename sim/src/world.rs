@@ -1,8 +1,9 @@
 //! The rapier world: ground, obstacles and one vehicle, stepped at a fixed dt.
 //!
-//! rapier integrates the vehicle's rigid body (mass, full inertia, gyroscopic terms); the
-//! vehicle's colliders sit in the rapier world for queries but are excluded from rapier's own
-//! contact solver, because contact forces come from the compliant model of [`crate::contact`].
+//! rapier integrates the vehicle's rigid body (mass, full inertia, gyroscopic terms); the world
+//! holds no colliders: contacts are found and their forces computed by the compliant model of
+//! [`crate::contact`] against the obstacles' shapes, so rapier's broad and narrow phases would
+//! only add work to every step.
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rapier3d::glamx::{Mat3, Quat, Vec3};
@@ -188,23 +189,6 @@ impl World {
                 .can_sleep(false),
         );
         let parts = vehicle::build_parts(params);
-        let no_contacts =
-            InteractionGroups::new(Group::GROUP_1, Group::NONE, InteractionTestMode::And);
-        for part in &parts {
-            let prims: Vec<(Pose, SharedShape)> = part
-                .primitives
-                .iter()
-                .map(|p| (p.pose_body, p.shape.clone()))
-                .collect();
-            phys.colliders.insert_with_parent(
-                ColliderBuilder::new(SharedShape::compound(prims))
-                    .density(0.0)
-                    .collision_groups(no_contacts),
-                body,
-                &mut phys.bodies,
-            );
-        }
-
         let bounding_radius = vehicle::bounding_radius(params);
         let mut all = vec![ObstacleSpec {
             name: "ground".into(),
@@ -216,8 +200,6 @@ impl World {
             .iter()
             .map(|spec| {
                 let (shape, pose) = spec.shape_and_pose();
-                phys.colliders
-                    .insert(ColliderBuilder::new(shape.clone()).position(pose));
                 let aabb = match spec.kind {
                     ObstacleKind::Ground => None,
                     _ => Some(shape.compute_aabb(&pose)),
