@@ -3,12 +3,13 @@
 
 use std::time::Instant;
 
-use fcr_sim::World;
+use fcr_sim::{Lockstep, World};
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Serialize;
 
 use crate::closed_loop::{NoObserver, run};
 use crate::config::Scenario;
+use crate::flight::{Flight, Flights};
 use crate::viz::{RerunRecorder, RerunSink, VizOptions};
 
 /// Benchmark results.
@@ -36,6 +37,16 @@ pub struct BenchReport {
     pub rrd_run_ms: f64,
     /// `rrd_run_ms / headless_run_ms`.
     pub rrd_ratio: f64,
+    /// Worlds stepped together in the lockstep measurements (as a sweep worker does).
+    pub lockstep_worlds: usize,
+    /// Bare rapier step of one body among `lockstep_worlds` in one pipeline (µs per body).
+    pub lockstep_rapier_step_us: f64,
+    /// Full closed-loop step of one flight among `lockstep_worlds` in lockstep (µs per flight).
+    pub lockstep_full_step_us: f64,
+    /// `lockstep_full_step_us / lockstep_rapier_step_us`.
+    pub lockstep_ratio: f64,
+    /// `full_step_us / lockstep_full_step_us`: what the lockstep saves a sweep.
+    pub lockstep_speedup: f64,
 }
 
 /// Best wall time of `n` calls of `f` (s).
@@ -117,6 +128,62 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         }
     });
     let _ = std::fs::remove_file(&rrd);
+    // The same two measurements with `LOCKSTEP_FLIGHTS` worlds in one rapier pipeline.
+    let width = crate::sweep::LOCKSTEP_FLIGHTS;
+    let bare_lockstep = |n: u64| {
+        let t0 = Instant::now();
+        let mut done = 0;
+        while done < n {
+            let mut lockstep = Lockstep::new(sc.dt());
+            let mut worlds: Vec<World> = (0..width)
+                .map(|_| {
+                    let mut w = World::new(
+                        p,
+                        sc.ground,
+                        &sc.obstacles,
+                        sc.start.position,
+                        q0,
+                        vel,
+                        sc.dt(),
+                    );
+                    lockstep.join(&mut w);
+                    w
+                })
+                .collect();
+            for _ in 0..per_world.min(n.div_ceil(width as u64)) {
+                for w in &mut worlds {
+                    w.bare_apply(Some(&mut lockstep), &hover, &Vector3::zeros());
+                }
+                lockstep.step();
+                done += width as u64;
+            }
+        }
+        (t0.elapsed().as_secs_f64(), done)
+    };
+    bare_lockstep(min_steps / 10 + 1);
+    let (bare_l_s, bare_l_steps) = bare_lockstep(min_steps);
+    let full_lockstep = |n: u64| {
+        let t0 = Instant::now();
+        let mut done = 0;
+        let mut seed = sc.seed;
+        while done < n {
+            let mut flights = Flights::new();
+            for _ in 0..width {
+                flights.push(Flight::new(sc, seed));
+                seed += 1;
+            }
+            while flights.flights().iter().any(|f| !f.finished()) {
+                done += flights.flights().iter().filter(|f| !f.finished()).count() as u64;
+                flights.step();
+            }
+        }
+        (t0.elapsed().as_secs_f64(), done)
+    };
+    full_lockstep(1);
+    let (full_l_s, full_l_steps) = full_lockstep(min_steps);
+    let lockstep_rapier_step_us = bare_l_s / bare_l_steps as f64 * 1e6;
+    let lockstep_full_step_us = full_l_s / full_l_steps as f64 * 1e6;
+
     let rapier_step_us = bare_s / min_steps as f64 * 1e6;
     let full_step_us = full_s / full_steps as f64 * 1e6;
     let steps_per_second = 1e6 / full_step_us;
@@ -132,5 +199,10 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         headless_run_ms: headless * 1e3,
         rrd_run_ms: saved * 1e3,
         rrd_ratio: saved / headless,
+        lockstep_worlds: width,
+        lockstep_rapier_step_us,
+        lockstep_full_step_us,
+        lockstep_ratio: lockstep_full_step_us / lockstep_rapier_step_us,
+        lockstep_speedup: full_step_us / lockstep_full_step_us,
     }
 }

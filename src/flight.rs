@@ -13,7 +13,7 @@ use fcr_controllers::poc::estimate_poc;
 use fcr_controllers::rate::due;
 use fcr_controllers::recovery::Phase;
 use fcr_controllers::stack::{OffboardStack, OnboardStack};
-use fcr_sim::World;
+use fcr_sim::{Lockstep, World};
 use fcr_sim::delay::{DelayLine, ticks};
 use fcr_sim::internal::InternalController;
 use fcr_sim::motor::Motors;
@@ -86,6 +86,14 @@ pub struct Observation {
     pub detections: usize,
     /// The recovery supervisor's phase.
     pub phase: Phase,
+}
+
+/// What a tick carries across rapier's step.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    t: f64,
+    thrusts: [f64; 4],
+    before: Vector3<f64>,
 }
 
 /// One flight of a scenario with a seed.
@@ -370,17 +378,35 @@ impl Flight {
     }
 
     /// Advance one physics tick. Does nothing once [`Flight::finished`].
+    ///
+    /// # Panics
+    /// If the flight is in a [`Flights`] lockstep (step that instead).
     pub fn step(&mut self) {
+        if let Some(pending) = self.begin_tick(None) {
+            self.world.integrate();
+            self.end_tick(pending, None);
+        }
+    }
+
+    /// A tick up to rapier's step: the stages before physics, then the wrench applied to the
+    /// body (in `lockstep`'s pipeline when the world is in one). `None` once finished.
+    fn begin_tick(&mut self, lockstep: Option<&mut Lockstep>) -> Option<Pending> {
         if self.finished() {
-            return;
+            return None;
         }
         let t = self.k as f64 * self.dt;
         self.sensors();
         self.ground_computer(t);
         self.link(t);
         self.vehicle_loops(t);
-        let (before, on_ground) = self.motors_and_physics(t);
-        self.ground_truth(&before, on_ground);
+        Some(self.motors_and_apply(t, lockstep))
+    }
+
+    /// The rest of the tick once rapier has stepped the body.
+    fn end_tick(&mut self, pending: Pending, lockstep: Option<&Lockstep>) {
+        self.world.advance(lockstep);
+        let on_ground = self.after_physics(&pending);
+        self.ground_truth(&pending.before, on_ground);
     }
 
     /// Stage 1: Sensor samples that are due: the IMU to the flight computer (and every n-th down
@@ -577,9 +603,9 @@ impl Flight {
         }
     }
 
-    /// Stage 5: Motors, wind and physics; the struck propellers. Returns the position before the
-    /// step and whether the vehicle touches the ground.
-    fn motors_and_physics(&mut self, t: f64) -> (Vector3<f64>, bool) {
+    /// Stage 5: Motors, wind, and their wrench and the contacts' applied to the body; rapier
+    /// steps next.
+    fn motors_and_apply(&mut self, t: f64, lockstep: Option<&mut Lockstep>) -> Pending {
         let thrusts = self.motors.step(t + self.dt);
         let gust_std = self.sc.gust.0;
         if gust_std > 0.0 {
@@ -590,7 +616,15 @@ impl Flight {
             self.gust = self.gust * a + n * (gust_std * (1.0 - a * a).sqrt());
         }
         let before = self.world.state().pos_world;
-        self.world.step(&thrusts, &(self.sc.wind + self.gust));
+        self.world
+            .apply(lockstep, &thrusts, &(self.sc.wind + self.gust));
+        Pending { t, thrusts, before }
+    }
+
+    /// Stage 5 (continued), once the body has moved: struck rotors, and the sensors sense the
+    /// new state. Whether the vehicle touched the ground.
+    fn after_physics(&mut self, pending: &Pending) -> bool {
+        let Pending { t, thrusts, .. } = *pending;
         self.k += 1;
         let mut on_ground = false;
         for (part, obstacle) in &self.world.contact_wrench().touching {
@@ -609,7 +643,7 @@ impl Flight {
             thrusts.iter().sum::<f64>() / self.hover_total,
         );
         self.mocap.sense(self.k, &state);
-        (before, on_ground)
+        on_ground
     }
 
     /// Stage 6: Ground truth: crash and goal, tunnelling, recovery and Table I statistics.
@@ -735,5 +769,91 @@ fn mocap_msg(r: &MocapReading) -> MocapSample {
         pos_world: r.pos_world,
         vel_world: r.vel_world,
         q_world_body: r.q_world_body,
+    }
+}
+
+/// Flights stepped together, a tick at a time: their bodies are integrated by one rapier
+/// pipeline ([`Lockstep`]), which shares its fixed cost per step among them. Every flight flies
+/// as it would alone, bit for bit (tested); one stepped at another dt than the first flight's
+/// is stepped alone.
+pub struct Flights {
+    lockstep: Option<Lockstep>,
+    flights: Vec<Flight>,
+    pending: Vec<Option<Pending>>,
+}
+
+impl Default for Flights {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Flights {
+    /// No flights yet.
+    pub fn new() -> Self {
+        Self {
+            lockstep: None,
+            flights: Vec::new(),
+            pending: Vec::new(),
+        }
+    }
+
+    /// Add a flight (it has not been stepped by anyone else, or is stepped alone from now on).
+    pub fn push(&mut self, mut flight: Flight) {
+        let lockstep = self.lockstep.get_or_insert_with(|| Lockstep::new(flight.dt));
+        lockstep.join(&mut flight.world);
+        self.flights.push(flight);
+        self.pending.push(None);
+    }
+
+    /// The flights, in the order they were added (less those removed).
+    pub fn flights(&self) -> &[Flight] {
+        &self.flights
+    }
+
+    /// Flight `i`, to command or interrupt between ticks.
+    pub fn get_mut(&mut self, i: usize) -> Option<&mut Flight> {
+        self.flights.get_mut(i)
+    }
+
+    /// Number of flights.
+    pub fn len(&self) -> usize {
+        self.flights.len()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.flights.is_empty()
+    }
+
+    /// Advance every flight that is not finished one tick.
+    pub fn step(&mut self) {
+        let Some(lockstep) = self.lockstep.as_mut() else {
+            return;
+        };
+        for (f, p) in self.flights.iter_mut().zip(&mut self.pending) {
+            *p = f.begin_tick(Some(lockstep));
+            if p.is_some() && !f.world.in_lockstep() {
+                f.world.integrate();
+            }
+        }
+        lockstep.step();
+        for (f, p) in self.flights.iter_mut().zip(&mut self.pending) {
+            if let Some(p) = p.take() {
+                f.end_tick(p, Some(lockstep));
+            }
+        }
+    }
+
+    /// Take out flight `i` (the last one takes its place); it can be stepped alone again.
+    pub fn swap_remove(&mut self, i: usize) -> Flight {
+        let mut f = self.flights.swap_remove(i);
+        self.pending.swap_remove(i);
+        if f.world.in_lockstep()
+            && let Some(l) = self.lockstep.as_mut()
+        {
+            l.leave(&mut f.world);
+        }
+        f
     }
 }

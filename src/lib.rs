@@ -24,5 +24,5 @@ pub mod viz;
 pub use closed_loop::{NoObserver, Observer, TickView, run};
 pub use config::{Scenario, load_scenario};
 pub use error::InputError;
-pub use flight::{ExternalCommand, Flight, Observation};
+pub use flight::{ExternalCommand, Flight, Flights, Observation};
 pub use outcome::Outcome;

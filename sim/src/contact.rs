@@ -398,6 +398,18 @@ impl ContactModel {
     /// Compute the contact wrench at time `t` for the body state, and update the record.
     /// `reach` is the radius of a sphere about the center of mass that holds every part.
     pub fn compute(&mut self, t: f64, dt: f64, body: &BodyState, parts: &[Part], reach: f64) {
+        // Free flight: no live contact and the vehicle's bounding sphere far from every
+        // obstacle. Every pair would be skipped below, and no record would change.
+        let margin = self.prediction as f64;
+        if self.active.iter().flatten().all(Option::is_none)
+            && !self
+                .obstacles
+                .iter()
+                .any(|o| o.may_touch(&body.com, reach, margin))
+        {
+            self.wrench.clear();
+            return;
+        }
         let mut out = std::mem::take(&mut self.wrench);
         out.clear();
         // 1. Every touching point of every (part, obstacle) pair, from the contact manifolds.

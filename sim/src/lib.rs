@@ -28,7 +28,7 @@ pub mod vehicle;
 pub mod world;
 
 pub use params::VehicleParams;
-pub use world::{ObstacleKind, ObstacleSpec, World};
+pub use world::{Lockstep, ObstacleKind, ObstacleSpec, World};
 
 /// Standard gravity (m/s²).
 pub const GRAVITY: f64 = 9.81;

@@ -136,7 +136,9 @@ pub struct TrueState {
 
 /// The simulated world.
 pub struct World {
-    phys: PhysicsWorld,
+    /// rapier's pipeline and the vehicle's body, or `None` while the body is stepped in a
+    /// [`Lockstep`] with other worlds'.
+    own: Option<Box<PhysicsWorld>>,
     body: RigidBodyHandle,
     params: VehicleParams,
     parts: Vec<Part>,
@@ -166,10 +168,7 @@ impl World {
         vel: Vector3<f64>,
         dt: f64,
     ) -> Self {
-        let mut phys = PhysicsWorld::new();
-        phys.gravity = Vector::new(0.0, 0.0, -crate::GRAVITY as f32);
-        phys.integration_parameters.dt = dt as f32;
-        phys.integration_parameters.contact_recycling = false;
+        let mut phys = pipeline(dt);
 
         let inertia_body = vehicle::inertia_matrix(params);
         let m = inertia_body.cast::<f32>();
@@ -245,7 +244,7 @@ impl World {
             .try_inverse()
             .expect("validated inertia is invertible");
         let mut w = Self {
-            phys,
+            own: Some(Box::new(phys)),
             body,
             params: params.clone(),
             parts,
@@ -267,12 +266,38 @@ impl World {
                 alpha_body: Vector3::zeros(),
             },
         };
-        w.state = w.read_state(Vector3::zeros(), Vector3::zeros());
+        w.state = w.read_state(w.body(None), Vector3::zeros(), Vector3::zeros());
         w
     }
 
-    fn read_state(&self, accel_world: Vector3<f64>, alpha_body: Vector3<f64>) -> TrueState {
-        let rb = &self.phys.bodies[self.body];
+    /// The vehicle's rigid body: in the world's own pipeline, or in `lockstep`'s.
+    fn body<'a>(&'a self, lockstep: Option<&'a Lockstep>) -> &'a RigidBody {
+        match (&self.own, lockstep) {
+            (Some(own), _) => &own.bodies[self.body],
+            (None, Some(l)) => &l.phys.bodies[self.body],
+            (None, None) => panic!("{LOCKSTEP_MISUSE}"),
+        }
+    }
+
+    fn body_mut<'a>(&'a mut self, lockstep: Option<&'a mut Lockstep>) -> &'a mut RigidBody {
+        match (&mut self.own, lockstep) {
+            (Some(own), _) => &mut own.bodies[self.body],
+            (None, Some(l)) => &mut l.phys.bodies[self.body],
+            (None, None) => panic!("{LOCKSTEP_MISUSE}"),
+        }
+    }
+
+    /// Whether the world's body is stepped in a [`Lockstep`].
+    pub fn in_lockstep(&self) -> bool {
+        self.own.is_none()
+    }
+
+    fn read_state(
+        &self,
+        rb: &RigidBody,
+        accel_world: Vector3<f64>,
+        alpha_body: Vector3<f64>,
+    ) -> TrueState {
         let q: UnitQuaternion<f32> = (*rb.rotation()).into();
         let q = q.cast::<f64>();
         let omega_world = from_vec3(rb.angvel());
@@ -289,11 +314,37 @@ impl World {
 
     /// Advance one step with the delivered rotor thrusts (N) in a wind of `wind_world` (m/s).
     /// The contact wrench applied in the step is [`World::contact_wrench`] afterwards.
+    ///
+    /// # Panics
+    /// If the world is in a [`Lockstep`] (step that instead).
     pub fn step(&mut self, thrusts: &[f64; 4], wind_world: &Vector3<f64>) {
+        self.apply(None, thrusts, wind_world);
+        self.integrate();
+        self.advance(None);
+    }
+
+    /// rapier's step of the world's own pipeline, between [`World::apply`] and
+    /// [`World::advance`].
+    ///
+    /// # Panics
+    /// If the world is in a [`Lockstep`].
+    pub fn integrate(&mut self) {
+        self.own.as_mut().expect(LOCKSTEP_MISUSE).step();
+    }
+
+    /// The first half of a step: the contact model and the rotors' and air's wrench, applied to
+    /// the body (in `lockstep`'s pipeline when the world is in one). rapier then steps, and
+    /// [`World::advance`] reads the new state.
+    pub fn apply(
+        &mut self,
+        lockstep: Option<&mut Lockstep>,
+        thrusts: &[f64; 4],
+        wind_world: &Vector3<f64>,
+    ) {
         let s = self.state;
         let r = s.q_world_body.to_rotation_matrix();
         let inv_inertia_world = r.matrix() * self.inv_inertia_body * r.matrix().transpose();
-        let pose = *self.phys.bodies[self.body].position();
+        let pose = *self.body(lockstep.as_deref()).position();
         let body_state = crate::contact::BodyState {
             pose,
             com: s.pos_world,
@@ -329,23 +380,27 @@ impl World {
         let torque =
             s.q_world_body * (tau_rotor + gyro + Vector3::new(0.0, 0.0, blade_tz)) + contact.torque;
 
-        let rb = &mut self.phys.bodies[self.body];
+        let rb = self.body_mut(lockstep);
         rb.reset_forces(false);
         rb.reset_torques(false);
         rb.add_force(to_vec3(&force), true);
         rb.add_torque(to_vec3(&torque), true);
-        self.phys.step();
-        self.tick += 1;
+    }
 
-        let v_new = from_vec3(self.phys.bodies[self.body].linvel());
-        let w_new = from_vec3(self.phys.bodies[self.body].angvel());
+    /// The second half of a step, once rapier has stepped the body: the new true state.
+    pub fn advance(&mut self, lockstep: Option<&Lockstep>) {
+        let s = self.state;
+        self.tick += 1;
+        let rb = self.body(lockstep);
+        let v_new = from_vec3(rb.linvel());
+        let w_new = from_vec3(rb.angvel());
         let accel = (v_new - s.vel_world) / self.dt;
         let q_new = {
-            let q: UnitQuaternion<f32> = (*self.phys.bodies[self.body].rotation()).into();
+            let q: UnitQuaternion<f32> = (*rb.rotation()).into();
             q.cast::<f64>()
         };
         let alpha_body = q_new.inverse() * ((w_new - s.q_world_body * s.omega_body) / self.dt);
-        self.state = self.read_state(accel, alpha_body);
+        self.state = self.read_state(rb, accel, alpha_body);
     }
 
     /// Whether propeller strikes are modelled from blade spin (exposed rotors with a
@@ -416,13 +471,113 @@ impl World {
     }
 
     /// The bare rapier world, for benchmarking: step it with a constant body-frame wrench.
+    ///
+    /// # Panics
+    /// If the world is in a [`Lockstep`].
     pub fn bare_step(&mut self, force_body: &Vector3<f64>, torque_body: &Vector3<f64>) {
-        let rb = &mut self.phys.bodies[self.body];
+        self.bare_apply(None, force_body, torque_body);
+        self.integrate();
+    }
+
+    /// The bare world's wrench, applied for a step of `lockstep` (benchmarking).
+    pub fn bare_apply(
+        &mut self,
+        lockstep: Option<&mut Lockstep>,
+        force_body: &Vector3<f64>,
+        torque_body: &Vector3<f64>,
+    ) {
+        let rb = self.body_mut(lockstep);
         let q = *rb.rotation();
         rb.reset_forces(false);
         rb.reset_torques(false);
         rb.add_force(q * to_vec3(force_body), true);
         rb.add_torque(q * to_vec3(torque_body), true);
+    }
+}
+
+const LOCKSTEP_MISUSE: &str =
+    "the world's body is in a Lockstep: step it through the Lockstep (apply, step, advance)";
+
+/// rapier's pipeline as every world uses it: gravity, the step, no contact recycling (there
+/// are no colliders; contacts are the compliant model's).
+fn pipeline(dt: f64) -> PhysicsWorld {
+    let mut phys = PhysicsWorld::new();
+    phys.gravity = Vector::new(0.0, 0.0, -crate::GRAVITY as f32);
+    phys.integration_parameters.dt = dt as f32;
+    phys.integration_parameters.contact_recycling = false;
+    phys
+}
+
+/// Several worlds' bodies integrated by one rapier pipeline, stepped together.
+///
+/// rapier's step has a fixed cost (the island solver's set-up and buffers, the broad phase)
+/// that a world with one free body pays alone; here the worlds share it. The bodies do not
+/// interact (there are no colliders or joints), and rapier integrates each one as in a world of
+/// its own: a world's states are the same, bit for bit, in a lockstep or alone (tested). A step
+/// is [`World::apply`] for every world in it, [`Lockstep::step`], then [`World::advance`] for
+/// every one.
+pub struct Lockstep {
+    phys: PhysicsWorld,
+    dt: f64,
+}
+
+impl Lockstep {
+    /// An empty lockstep for worlds stepped at `dt` (s).
+    pub fn new(dt: f64) -> Self {
+        Self {
+            phys: pipeline(dt),
+            dt,
+        }
+    }
+
+    /// Step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Bodies in the lockstep.
+    pub fn len(&self) -> usize {
+        self.phys.bodies.len()
+    }
+
+    /// Whether no world is in the lockstep.
+    pub fn is_empty(&self) -> bool {
+        self.phys.bodies.is_empty()
+    }
+
+    /// Move `world`'s body into the lockstep; `false` (and the world stays alone) when it is
+    /// stepped at another dt or is in a lockstep already.
+    pub fn join(&mut self, world: &mut World) -> bool {
+        if world.dt.to_bits() != self.dt.to_bits() {
+            return false;
+        }
+        let Some(mut own) = world.own.take() else {
+            return false;
+        };
+        let rb = own
+            .remove_body(world.body)
+            .expect("a world's own pipeline holds its body");
+        world.body = self.phys.insert_body(rb);
+        true
+    }
+
+    /// Move `world`'s body out of the lockstep into a pipeline of its own again.
+    ///
+    /// # Panics
+    /// If the world is not in a lockstep.
+    pub fn leave(&mut self, world: &mut World) {
+        assert!(world.own.is_none(), "the world is not in a lockstep");
+        let rb = self
+            .phys
+            .remove_body(world.body)
+            .expect("the world's body is in this lockstep");
+        let mut own = pipeline(world.dt);
+        world.body = own.insert_body(rb);
+        world.own = Some(Box::new(own));
+    }
+
+    /// Integrate every body in the lockstep one step.
+    pub fn step(&mut self) {
         self.phys.step();
     }
 }

@@ -107,11 +107,13 @@ pub fn main(args: Args) -> ExitCode {
         stop_sweep_on_ctrl_c();
         let t0 = std::time::Instant::now();
         match fcr::sweep::sweep(&sc, &opts) {
-            Ok(n) => {
-                let secs = t0.elapsed().as_secs_f64();
+            Ok(done) => {
+                let secs = t0.elapsed().as_secs_f64().max(1e-9);
                 eprintln!(
-                    "{n} runs in {secs:.1} s ({:.1} runs/s)",
-                    n as f64 / secs.max(1e-9)
+                    "{} runs in {secs:.1} s ({:.1} runs/s, {:.2} M world-steps/s)",
+                    done.runs,
+                    done.runs as f64 / secs,
+                    done.world_steps as f64 / secs / 1e6
                 );
             }
             Err(e) => {

@@ -299,7 +299,8 @@ fn run_study(
             shard: (1, 1),
             rerun: None,
         },
-    )?;
+    )?
+    .runs;
     let seconds = t0.elapsed().as_secs_f64();
     if STOP.load(std::sync::atomic::Ordering::Relaxed) || (done as u64) < runs {
         return Err(format!(
@@ -380,9 +381,9 @@ pub struct Results {
     pub real: Vec<(String, String, crate::replay::ReplayReport)>,
     /// Performance.
     pub bench: crate::bench::BenchReport,
-    /// Sweep throughput: (runs, jobs, seconds) with one job and with all, then (runs in all,
+    /// Sweep throughput: (runs, jobs, seconds, world-steps) with one job and with all, then (runs in all,
     /// workers, seconds) of independent one-job sweeps side by side (the machine's ceiling).
-    pub throughput: Vec<(usize, usize, f64)>,
+    pub throughput: Vec<(usize, usize, f64, u64)>,
     /// What became of the viewer screenshots.
     pub screenshots: Vec<String>,
     /// Whether this was a quick run.
@@ -650,8 +651,9 @@ fn shoot(o: &Options, name: &str, ok: bool, rrd: &Path, raw: &Path) -> String {
     format!("{name}.png: retaken")
 }
 
-/// One sweep of `runs` runs with `jobs` threads into a scratch directory; its wall time (s).
-fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<f64, String> {
+/// One sweep of `runs` runs with `jobs` threads into a scratch directory; its wall time (s)
+/// and the world-steps it simulated.
+fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<(f64, u64), String> {
     let dir = std::env::temp_dir().join(format!("fcr-throughput-{}-{tag}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let t0 = Instant::now();
@@ -669,18 +671,19 @@ fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<f64, 
     let t = t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_dir_all(&dir);
     match r? {
-        done if (done as u64) < runs => Err(format!(
-            "interrupted while timing sweeps ({done} of {runs} runs)"
+        done if (done.runs as u64) < runs => Err(format!(
+            "interrupted while timing sweeps ({} of {runs} runs)",
+            done.runs
         )),
-        _ => Ok(t),
+        done => Ok((t, done.world_steps)),
     }
 }
 
 /// Sweep throughput: the same runs with one job and with every core, and the machine's own
 /// ceiling: as many independent one-job sweeps at once as there are workers, each of the same
-/// runs. Returns (runs, jobs, seconds) for the first two, (runs in all, workers, seconds of the
-/// slowest) for the last.
-fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64)>, String> {
+/// runs. Returns (runs, jobs, seconds, world-steps) for the first two, (runs in all, workers,
+/// seconds of the slowest, world-steps in all) for the last.
+fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64, u64)>, String> {
     let sc = load(o, "sweep_cf_pole.toml")?;
     let runs = if o.quick { 8 } else { 300 };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
@@ -699,12 +702,13 @@ fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64)>, String> {
         handles
             .into_iter()
             .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
-            .collect::<Result<Vec<f64>, String>>()
+            .collect::<Result<Vec<(f64, u64)>, String>>()
     })?;
-    let slowest = apart.iter().copied().fold(0.0, f64::max);
+    let slowest = apart.iter().map(|a| a.0).fold(0.0, f64::max);
+    let apart_steps = apart.iter().map(|a| a.1).sum();
     Ok(vec![
-        (runs as usize, 1, one),
-        (runs as usize, jobs, all),
-        (runs as usize * jobs, jobs, slowest),
+        (runs as usize, 1, one.0, one.1),
+        (runs as usize, jobs, all.0, all.1),
+        (runs as usize * jobs, jobs, slowest, apart_steps),
     ])
 }

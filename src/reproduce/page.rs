@@ -513,14 +513,16 @@ pub fn page(r: &Results) -> String {
         let ceiling = (apart.0 as f64 / apart.2) / (one.0 as f64 / one.2);
         let _ = writeln!(
             md,
-            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s), {speedup:.2}x | >= 1.8x on 2 cores | {} |\n| {} independent one-job sweeps of {} runs side by side | {:.1} s, {ceiling:.2}x the one-job throughput | | |",
+            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s), {speedup:.2}x | >= 1.8x on 2 cores | {} |\n| {} independent one-job sweeps of {} runs side by side | {:.1} s, {ceiling:.2}x the one-job throughput | | |",
             one.0,
             one.1,
             one.2,
             one.0 as f64 / one.2,
+            one.3 as f64 / one.2 / 1e6,
             all.1,
             all.2,
             all.0 as f64 / all.2,
+            all.3 as f64 / all.2 / 1e6,
             met(speedup >= 1.8),
             apart.1,
             one.0,

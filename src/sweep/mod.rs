@@ -29,6 +29,7 @@ use rayon::prelude::*;
 use crate::closed_loop::{NoObserver, run};
 use crate::config::{Dist, MonteCarlo, Scenario, parse_scenario_with_vehicle, parse_vehicle};
 use crate::error::{InputError, set_number};
+use crate::flight::{Flight, Flights};
 use crate::outcome::Outcome;
 
 /// The seed of run `i` of a sweep with `base` seed (SplitMix64 of both).
@@ -217,6 +218,61 @@ pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
     }
 }
 
+/// Flights each sweep worker keeps in lockstep. rapier's fixed cost per step is shared among
+/// them: a free body costs 1.7 us a step alone, 0.25 us among 32 and 0.22 us among 64 (on the
+/// reference machine); 32 keeps most of the gain and a worker's flights in a few MB of cache.
+pub const LOCKSTEP_FLIGHTS: usize = 32;
+
+/// Fly the runs `next_run` hands out, up to `width` at a time in one [`Flights`] lockstep,
+/// reporting each as it ends (an input error at once). Every run is the one [`run_one`] flies.
+pub fn run_lockstep(
+    sc: &Scenario,
+    mut next_run: impl FnMut() -> Option<u64>,
+    width: usize,
+    mut report: impl FnMut(RunResult),
+) {
+    let mut flights = Flights::new();
+    let mut meta: Vec<(u64, u64, Vec<f64>)> = Vec::new();
+    let mut more = true;
+    loop {
+        while more && flights.len() < width.max(1) {
+            let Some(i) = next_run() else {
+                more = false;
+                break;
+            };
+            let (seed, params) = draw(sc, i);
+            match scenario_with(sc, &params) {
+                Ok(s) => {
+                    flights.push(Flight::new(&s, seed));
+                    meta.push((i, seed, params));
+                }
+                Err(e) => report(RunResult {
+                    index: i,
+                    seed,
+                    params,
+                    outcome: Err(e.to_string()),
+                }),
+            }
+        }
+        if flights.is_empty() {
+            return;
+        }
+        flights.step();
+        for j in (0..flights.len()).rev() {
+            if flights.flights()[j].finished() {
+                let f = flights.swap_remove(j);
+                let (index, seed, params) = meta.swap_remove(j);
+                report(RunResult {
+                    index,
+                    seed,
+                    params,
+                    outcome: Ok(f.outcome()),
+                });
+            }
+        }
+    }
+}
+
 /// How to run a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
@@ -378,9 +434,18 @@ pub fn parse_shard(s: &str) -> Result<(u64, u64), String> {
 /// in flight finish and are written.
 pub static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
-/// Run (or resume) a sweep; returns the number of runs done in this call (fewer than asked
-/// when [`STOP`] was set).
-pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
+/// What a sweep did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Swept {
+    /// Runs written (this invocation).
+    pub runs: usize,
+    /// Physics steps those runs simulated: world-steps, one vehicle's world advanced one dt.
+    pub world_steps: u64,
+}
+
+/// Run (or resume) a sweep; returns the runs done in this call (fewer than asked when
+/// [`STOP`] was set) and the world-steps they simulated.
+pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
     let mc = sc.monte_carlo.as_ref().ok_or_else(|| {
         format!(
             "{}: the scenario has no [monte_carlo] table",
@@ -403,9 +468,18 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let shard_runs = if runs >= k { (runs - k) / n + 1 } else { 0 };
     let done = std::mem::take(&mut file.done);
     let already = done.iter().filter(|&&i| i < runs && in_shard(i)).count() as u64;
-    let todo = (0..runs)
-        .into_par_iter()
-        .filter(|&i| in_shard(i) && !done.contains(&i));
+    // The shard's runs in order, handed out one at a time to the workers.
+    let next = std::sync::atomic::AtomicU64::new(0);
+    let take = || loop {
+        let j = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let i = (k - 1).checked_add(j.checked_mul(n)?)?;
+        if i >= runs {
+            return None;
+        }
+        if !done.contains(&i) {
+            return Some(i);
+        }
+    };
     let progress = Progress::new(shard_runs - already);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
@@ -414,6 +488,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     let (tx, rx) = mpsc::channel::<RunResult>();
     let mut write_error = None;
     let mut written = 0;
+    let mut world_steps = 0;
     // A failed write (full disk, lost file) starts no new run.
     let abort = std::sync::atomic::AtomicBool::new(false);
     let stopped = || {
@@ -422,25 +497,28 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
     };
     std::thread::scope(|scope| {
         scope.spawn(|| {
-            pool.install(|| {
-                todo.for_each_with(tx, |tx, i| {
-                    if !stopped() {
-                        let r = run_one(sc, i);
-                        if let Some((sink, sel)) = &opts.rerun
-                            && sel.picks(&r)
-                            && let Err(e) = record(sc, &r, sink)
-                        {
-                            eprintln!("warning: Rerun recording of run {i}: {e}");
-                        }
-                        let _ = tx.send(r);
+            pool.broadcast(|_| {
+                let tx = tx.clone();
+                let next_run = || if stopped() { None } else { take() };
+                run_lockstep(sc, next_run, LOCKSTEP_FLIGHTS, |r| {
+                    if let Some((sink, sel)) = &opts.rerun
+                        && sel.picks(&r)
+                        && let Err(e) = record(sc, &r, sink)
+                    {
+                        eprintln!("warning: Rerun recording of run {}: {e}", r.index);
                     }
+                    let _ = tx.send(r);
                 });
             });
+            drop(tx);
         });
         for r in rx {
             if write_error.is_none() {
                 match file.append(&r) {
-                    Ok(()) => written += 1,
+                    Ok(()) => {
+                        written += 1;
+                        world_steps += r.outcome.as_ref().map_or(0, |o| o.steps);
+                    }
                     Err(e) => {
                         abort.store(true, std::sync::atomic::Ordering::Relaxed);
                         write_error = Some(e);
@@ -464,7 +542,10 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<usize, String> {
             eprintln!("warning: Rerun summary recording: {e}");
         }
     }
-    Ok(written)
+    Ok(Swept {
+        runs: written,
+        world_steps,
+    })
 }
 
 /// Progress on a terminal (indicatif) or as plain lines.
