@@ -1,0 +1,109 @@
+"""Sweep throughput against crazyflow, every figure from this one run on this machine.
+
+World-steps per second: one vehicle's world advanced one physics step. For fcr, a sweep of
+`scenarios/sweep_cf_pole.toml` (a Crazyflie flown at a pole: contacts, IMU and mocap noise, the
+radio link, the flight and recovery stack, 1 kHz) with `--jobs` workers, its world-steps summed
+from the rows it wrote (flight time x physics rate). For crazyflow 0.4.0, `Sim(n_worlds=64)` on the
+CPU stepped 1000 steps per call (500 Hz, its default; JAX uses every core; dynamics only: no
+sensors, no contact response). Each measurement is the best of `--repeat`, interleaved.
+
+    python python/benchmarks/throughput.py [--crazyflow PYTHON] [--fcr target/release/fcr]
+        [--before OLD_FCR] [--runs 1000] [--jobs 2]
+
+`--before` times another `fcr` binary on the same sweep (a before/after comparison).
+Needs only the standard library; crazyflow runs in its own interpreter.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+SCENARIO = "scenarios/sweep_cf_pole.toml"
+PHYSICS_HZ = 1000.0  # the scenario's physics rate (the default)
+
+CRAZYFLOW = r"""
+import json, sys, time
+import jax
+from crazyflow.sim import Sim
+n_worlds, steps, repeat = (int(a) for a in sys.argv[1:4])
+sim = Sim(n_worlds=n_worlds, device="cpu")
+sim.reset()
+sim.step(steps)  # compile
+jax.block_until_ready(sim.data.states.pos)
+best = float("inf")
+for _ in range(repeat):
+    t0 = time.perf_counter()
+    sim.step(steps)
+    jax.block_until_ready(sim.data.states.pos)
+    best = min(best, time.perf_counter() - t0)
+print(json.dumps({"world_steps_per_s": n_worlds * steps / best, "freq_hz": sim.freq}))
+"""
+
+
+def fcr_sweep(binary: str, runs: int, jobs: int) -> float:
+    """World-steps per second of one sweep."""
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "sweep")
+        t0 = time.perf_counter()
+        p = subprocess.run(
+            [binary, "sweep", SCENARIO, "--runs", str(runs), "--jobs", str(jobs), "--out", out],
+            capture_output=True,
+            text=True,
+        )
+        seconds = time.perf_counter() - t0
+        if p.returncode != 0:
+            sys.exit(f"{binary} sweep failed ({p.returncode}): {p.stderr.strip()[-500:]}")
+        with open(os.path.join(out, "runs.csv"), newline="") as f:
+            steps = sum(round(float(r["flight_time_s"]) * PHYSICS_HZ) for r in csv.DictReader(f))
+    return steps / seconds
+
+
+def crazyflow(python: str, repeat: int) -> dict:
+    p = subprocess.run(
+        [python, "-c", CRAZYFLOW, "64", "1000", str(repeat)], capture_output=True, text=True
+    )
+    if p.returncode != 0:
+        sys.exit(f"crazyflow failed ({p.returncode}): {p.stderr.strip()[-500:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fcr", default="target/release/fcr", help="the fcr binary")
+    ap.add_argument("--before", help="another fcr binary to time on the same sweep")
+    ap.add_argument("--crazyflow", metavar="PYTHON", help="an interpreter with crazyflow 0.4.0")
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    if not os.path.exists(a.fcr):
+        sys.exit(f"{a.fcr}: no such binary (cargo build --release)")
+    best = {"fcr": 0.0, "before": 0.0, "crazyflow": 0.0}
+    freq = None
+    for _ in range(a.repeat):
+        best["fcr"] = max(best["fcr"], fcr_sweep(a.fcr, a.runs, a.jobs))
+        if a.before:
+            best["before"] = max(best["before"], fcr_sweep(a.before, a.runs, a.jobs))
+        if a.crazyflow:
+            cf = crazyflow(a.crazyflow, 3)
+            best["crazyflow"] = max(best["crazyflow"], cf["world_steps_per_s"])
+            freq = cf["freq_hz"]
+    print(f"machine: {os.cpu_count()} cores; best of {a.repeat}, interleaved")
+    print(f"fcr sweep, {a.runs} runs of sweep_cf_pole, {a.jobs} jobs   {best['fcr'] / 1e6:6.2f} M world-steps/s")
+    if a.before:
+        print(f"the same with {a.before}   {best['before'] / 1e6:6.2f} M world-steps/s"
+              f"  (now {best['fcr'] / best['before']:.2f}x)")
+    if a.crazyflow:
+        print(f"crazyflow 0.4.0, 64 worlds, CPU, {freq} Hz   {best['crazyflow'] / 1e6:6.2f} M world-steps/s"
+              f"  (fcr / crazyflow {best['fcr'] / best['crazyflow']:.2f})")
+
+
+if __name__ == "__main__":
+    main()
