@@ -381,13 +381,17 @@ pub struct Results {
     pub real: Vec<(String, String, crate::replay::ReplayReport)>,
     /// Performance.
     pub bench: crate::bench::BenchReport,
-    /// Sweep throughput: (runs, jobs, seconds, world-steps) with one job and with all, then (runs in all,
-    /// workers, seconds) of independent one-job sweeps side by side (the machine's ceiling).
+    /// Sweep throughput: (runs, jobs, seconds, world-steps) with one job and with all, then
+    /// (runs in all, workers, seconds, world-steps) of independent one-job sweeps side by side
+    /// (the machine's ceiling).
     pub throughput: Vec<(usize, usize, f64, u64)>,
     /// What became of the viewer screenshots.
     pub screenshots: Vec<String>,
     /// Whether this was a quick run.
     pub quick: bool,
+    /// The varied parameters of the swept scenario files, by file name: the page describes
+    /// the studies from them.
+    pub vary: Vec<(String, Vec<(String, crate::config::Dist)>)>,
 }
 
 impl Results {
@@ -488,8 +492,26 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     let bench_sc = load(o, "cf_pole_headon.toml")?;
     let bench = crate::bench::bench(&bench_sc, if o.quick { 5_000 } else { 200_000 });
     let throughput = throughput(o)?;
+    let vary = [
+        "study_detection.toml",
+        "study_false_positives.toml",
+        "sweep_cf_pole.toml",
+        "envelope_cf_pole.toml",
+        "envelope_cf_wall.toml",
+        "envelope_tello_wall.toml",
+    ]
+    .iter()
+    .map(|f| {
+        let sc = load(o, f)?;
+        Ok((
+            f.to_string(),
+            sc.monte_carlo.map(|m| m.vary).unwrap_or_default(),
+        ))
+    })
+    .collect::<Result<Vec<_>, String>>()?;
 
     let results = Results {
+        vary,
         detection,
         false_positives,
         recovery,
