@@ -52,7 +52,7 @@ fn range(r: &Results, file: &str, path: &str, scale: f64) -> String {
     match bounds(r, file, path) {
         None => format!("(not varied in {file})"),
         Some((lo, hi)) if lo == -hi && hi > 0.0 => format!("±{}", n(hi)),
-        Some((lo, hi)) if lo == 0.0 => format!("up to {}", n(hi)),
+        Some((0.0, hi)) => format!("up to {}", n(hi)),
         Some((lo, hi)) if lo == hi => n(lo),
         Some((lo, hi)) => format!("{}-{}", n(lo), n(hi)),
     }
