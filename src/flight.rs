@@ -21,7 +21,7 @@ use fcr_sim::params::Interface;
 use fcr_sim::rng::{Stream, stream};
 use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
 use fcr_sim::vehicle::PartKind;
-use fcr_sim::world::TrueState;
+use fcr_sim::world::{BreakCause, TrueState};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -29,7 +29,7 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::closed_loop::{GroundDetection, TickView};
 use crate::config::Scenario;
 use crate::outcome::{
-    Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, TableITracker, collision, r6,
+    BrokenRotor, FaultOutcome, Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, TableITracker, collision, r6,
     repeat_collisions,
 };
 
@@ -139,6 +139,7 @@ pub struct Flight {
     k: u64,
     steps: u64,
     interrupted: Option<f64>,
+    motor_failed: bool,
 }
 
 impl Flight {
@@ -287,6 +288,7 @@ impl Flight {
             k: 0,
             steps: sc.steps(),
             interrupted: None,
+            motor_failed: false,
             world,
             sc: sc.clone(),
         }
@@ -606,6 +608,13 @@ impl Flight {
     /// Stage 5: Motors, wind, and their wrench and the contacts' applied to the body; rapier
     /// steps next.
     fn motors_and_apply(&mut self, t: f64, lockstep: Option<&mut Lockstep>) -> Pending {
+        if let Some(f) = self.sc.motor_failure
+            && !self.motor_failed
+            && t >= f.at_s - 1e-9
+        {
+            self.world.fail_rotor(f.rotor, f.thrust_fraction);
+            self.motor_failed = true;
+        }
         let thrusts = self.motors.step(t + self.dt);
         let gust_std = self.sc.gust.0;
         if gust_std > 0.0 {
@@ -751,6 +760,48 @@ impl Flight {
             final_phase: self.offboard.phase().name().to_string(),
             table_i: self.table_i.factors(),
             steps: self.k,
+            rotors_broken: world
+                .rotor_breaks()
+                .iter()
+                .map(|b| {
+                    let (cause, normal_speed_mps) = match b.cause {
+                        BreakCause::Strike { normal_speed, .. } => ("strike", Some(r6(normal_speed))),
+                        BreakCause::Failure => ("failure", None),
+                    };
+                    BrokenRotor {
+                        rotor: b.rotor + 1,
+                        t_s: r6(b.t),
+                        cause,
+                        normal_speed_mps,
+                        thrust_fraction: b.thrust_fraction,
+                    }
+                })
+                .collect(),
+            fault: self.rotor_fault().map(|f| {
+                let broke = world.rotor_breaks();
+                FaultOutcome {
+                    rotor: f.rotor + 1,
+                    t_s: r6(f.t),
+                    loss: r6(f.loss),
+                    correct: broke.iter().any(|b| b.rotor == f.rotor),
+                    latency_s: broke.first().map(|b| r6(f.t - b.t)),
+                }
+            }),
+            landing_speed_mps: world.rotor_breaks().first().and_then(|b| {
+                world
+                    .contacts()
+                    .iter()
+                    .find(|c| c.obstacle == 0 && c.t_start >= b.t)
+                    .map(|c| r6(c.normal_speed))
+            }),
+        }
+    }
+
+    /// The rotor the on-board fault detector declared faulty, once it has.
+    pub fn rotor_fault(&self) -> Option<fcr_controllers::fault::RotorFault> {
+        match &self.on_vehicle {
+            OnVehicle::LowLevel(o) => o.rotor_fault(),
+            OnVehicle::Velocity { .. } => None,
         }
     }
 }

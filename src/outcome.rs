@@ -93,6 +93,46 @@ pub struct Outcome {
     pub final_phase: String,
     /// The flight factors of the paper's Table I for the first collision (null without one).
     pub table_i: Option<TableI>,
+    /// Rotors broken by a strike or failed by the scenario, in order (omitted when none).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rotors_broken: Vec<BrokenRotor>,
+    /// The on-board rotor fault detection (omitted when it declared none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fault: Option<FaultOutcome>,
+    /// Normal speed of the first ground touch after the first break (m/s; omitted without a
+    /// break or a touch).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub landing_speed_mps: Option<f64>,
+}
+
+/// A rotor that lost its thrust for good.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BrokenRotor {
+    /// Rotor number, 1-4 in the vehicle file's order.
+    pub rotor: usize,
+    /// When (s).
+    pub t_s: f64,
+    /// `strike` (its propeller broke on an obstacle) or `failure` (the scenario's).
+    pub cause: &'static str,
+    /// The strike's normal speed at the contact point (m/s; strikes only).
+    pub normal_speed_mps: Option<f64>,
+    /// Fraction of its thrust it delivers from then on.
+    pub thrust_fraction: f64,
+}
+
+/// A rotor the on-board fault detector declared faulty.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultOutcome {
+    /// Rotor named, 1-4.
+    pub rotor: usize,
+    /// When, on the flight computer (s).
+    pub t_s: f64,
+    /// Fraction of its thrust found missing.
+    pub loss: f64,
+    /// Whether that rotor is one that broke (false: a false fault).
+    pub correct: bool,
+    /// From the first break to the detection (s; null for a false fault).
+    pub latency_s: Option<f64>,
 }
 
 /// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first

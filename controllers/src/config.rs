@@ -117,6 +117,9 @@ pub struct StackConfig {
     pub velocity: Option<VelocityCommandGains>,
     /// Gain schedule of the attitude loop on tilt (low-level vehicles; none: fixed gains).
     pub attitude_schedule: Option<AttitudeSchedule>,
+    /// Rotor fault detection on board (low-level vehicles; none: no fault detection).
+    #[serde(default)]
+    pub fault: Option<crate::fault::FaultConfig>,
 }
 
 /// Attitude gains scheduled on the current tilt: piecewise linear between breakpoints, held

@@ -10,6 +10,7 @@
 //! - [`estimator`]: on-board attitude estimate from the gyro, corrected by mocap attitude.
 //! - [`attitude`]: attitude P -> body-rate PID -> torque (500 Hz / 1 kHz, on board).
 //! - [`mixer`]: collective thrust and torques -> four rotor thrusts, with saturation handling.
+//! - [`fault`]: which rotor lost its thrust, from the gyro and the rotor commands (on board).
 //! - [`stack`]: the two stacks that wire these together, one for low-level vehicles
 //!   (rotor commands) and one for velocity-command vehicles such as the Tello.
 //!
@@ -20,6 +21,7 @@ pub mod attitude;
 pub mod config;
 pub mod detector;
 pub mod estimator;
+pub mod fault;
 pub mod messages;
 pub mod mission;
 pub mod mixer;

@@ -265,6 +265,7 @@ pub struct OnboardStack {
     yaw_authority: f64,
     last_rate_t: Option<f64>,
     telemetry: OnboardTelemetry,
+    fault: Option<crate::fault::FaultDetector>,
 }
 
 impl OnboardStack {
@@ -279,6 +280,9 @@ impl OnboardStack {
             schedule: cfg.attitude_schedule.clone(),
             rate: RateController::new(rates, airframe.inertia_diag),
             mixer: Mixer::new(&airframe),
+            fault: cfg
+                .fault
+                .map(|f| crate::fault::FaultDetector::new(f, &airframe)),
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
@@ -337,6 +341,9 @@ impl OnboardStack {
         );
         let thrust = target.thrust_acc * self.airframe.mass;
         let rotors = self.mixer.mix(thrust, &torque);
+        if let Some(f) = &mut self.fault {
+            f.update(t, &omega, &rotors.0);
+        }
         self.telemetry = OnboardTelemetry {
             rate_target: self.rate_target,
             torque,
@@ -354,6 +361,11 @@ impl OnboardStack {
     /// What the last steps computed.
     pub fn telemetry(&self) -> &OnboardTelemetry {
         &self.telemetry
+    }
+
+    /// The rotor the fault detector declared faulty, once it has.
+    pub fn rotor_fault(&self) -> Option<crate::fault::RotorFault> {
+        self.fault.as_ref().and_then(crate::fault::FaultDetector::fault)
     }
 }
 

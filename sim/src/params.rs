@@ -186,6 +186,30 @@ pub struct PropStrikeParams {
     pub duration_s: f64,
 }
 
+/// Propeller damage: a strike hard enough breaks a propeller for good.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DamageParams {
+    /// Whether strikes break propellers (off: a strike only costs `[prop_strike]` or the
+    /// blade's spin, as without this table).
+    pub enabled: bool,
+    /// A rotor whose first touch of an obstacle comes at this normal speed or faster breaks
+    /// (m/s, at the contact point).
+    pub break_normal_speed_mps: f64,
+    /// Fraction of its thrust a broken rotor still delivers, from the break on (0: blade gone).
+    pub broken_thrust_fraction: f64,
+}
+
+impl Default for DamageParams {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            break_normal_speed_mps: f64::INFINITY,
+            broken_thrust_fraction: 1.0,
+        }
+    }
+}
+
 /// Inertial measurement unit.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -339,6 +363,8 @@ pub struct VehicleParams {
     pub contact: ContactParams,
     /// Prop strike (exposed rotors).
     pub prop_strike: PropStrikeParams,
+    /// Propeller damage (off by default).
+    pub damage: DamageParams,
     /// IMU.
     pub imu: ImuParams,
     /// Motion capture.

@@ -11,7 +11,7 @@ use rapier3d::prelude::*;
 
 use crate::contact::{ContactModel, ContactObstacle, ContactRecord, ContactWrench};
 use crate::params::{Material, VehicleParams};
-use crate::vehicle::{self, Part, from_vec3, to_vec3};
+use crate::vehicle::{self, Part, PartKind, from_vec3, to_vec3};
 
 /// Shape and placement of an obstacle.
 #[derive(Debug, Clone, PartialEq)]
@@ -134,6 +134,33 @@ pub struct TrueState {
     pub alpha_body: Vector3<f64>,
 }
 
+/// Why a rotor lost its thrust for good.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BreakCause {
+    /// Its propeller struck an obstacle at this normal speed (m/s) and broke.
+    Strike {
+        /// Normal speed of the first touch at the contact point (m/s).
+        normal_speed: f64,
+        /// The obstacle (0 is the ground).
+        obstacle: usize,
+    },
+    /// The scenario failed the motor.
+    Failure,
+}
+
+/// A rotor broken in a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorBreak {
+    /// Rotor index (0-based, the vehicle file's order).
+    pub rotor: usize,
+    /// Start of the step in which it broke (s).
+    pub t: f64,
+    /// Fraction of its thrust it delivers from then on.
+    pub thrust_fraction: f64,
+    /// Why.
+    pub cause: BreakCause,
+}
+
 /// The simulated world.
 pub struct World {
     /// rapier's pipeline and the vehicle's body, or `None` while the body is stepped in a
@@ -151,6 +178,9 @@ pub struct World {
     tick: u64,
     state: TrueState,
     applied: [f64; 4],
+    health: [f64; 4],
+    breaks: Vec<RotorBreak>,
+    records_seen: usize,
 }
 
 /// How far ahead of a touch the contact geometry is computed (m).
@@ -256,6 +286,9 @@ impl World {
             dt,
             tick: 0,
             applied: [0.0; 4],
+            health: [1.0; 4],
+            breaks: Vec::new(),
+            records_seen: 0,
             state: TrueState {
                 t: 0.0,
                 pos_world: pos,
@@ -357,6 +390,9 @@ impl World {
         self.contacts.set_thrusts(thrusts);
         self.contacts
             .compute(s.t, self.dt, &body_state, &self.parts, self.bounding_radius);
+        if self.params.damage.enabled {
+            self.break_struck_rotors(s.t);
+        }
         let blade_tz = self.contacts.blade_recovery(self.dt);
         // The propellers' net spin, once a strike has slowed one, turns with the airframe:
         // the gyroscopic torque -ω × L on the body.
@@ -371,6 +407,10 @@ impl World {
             if let Some(b) = b {
                 *t *= b.thrust_factor();
             }
+        }
+        // A broken rotor delivers its fraction for good.
+        for b in &self.breaks {
+            thrusts[b.rotor] *= self.health[b.rotor];
         }
         self.applied = thrusts;
         let (f_rotor, tau_rotor) = vehicle::rotor_wrench(&self.params, &thrusts);
@@ -401,6 +441,59 @@ impl World {
         };
         let alpha_body = q_new.inverse() * ((w_new - s.q_world_body * s.omega_body) / self.dt);
         self.state = self.read_state(rb, accel, alpha_body);
+    }
+
+    /// Rotors whose propeller touched an obstacle for the first time in this step at the
+    /// vehicle file's breaking normal speed or faster break.
+    fn break_struck_rotors(&mut self, t: f64) {
+        let d = self.params.damage;
+        let records = self.contacts.records();
+        let struck: Vec<(usize, f64, usize)> = records[self.records_seen..]
+            .iter()
+            .filter_map(|r| match r.part {
+                PartKind::Rotor(i) if r.normal_speed >= d.break_normal_speed_mps => {
+                    Some((i, r.normal_speed, r.obstacle))
+                }
+                _ => None,
+            })
+            .collect();
+        self.records_seen = records.len();
+        for (rotor, normal_speed, obstacle) in struck {
+            self.break_rotor(
+                rotor,
+                t,
+                d.broken_thrust_fraction,
+                BreakCause::Strike {
+                    normal_speed,
+                    obstacle,
+                },
+            );
+        }
+    }
+
+    fn break_rotor(&mut self, rotor: usize, t: f64, fraction: f64, cause: BreakCause) {
+        if rotor >= 4 || self.breaks.iter().any(|b| b.rotor == rotor) {
+            return;
+        }
+        self.health[rotor] = fraction;
+        self.breaks.push(RotorBreak {
+            rotor,
+            t,
+            thrust_fraction: fraction,
+            cause,
+        });
+    }
+
+    /// Fail rotor `rotor` (0-based) from the next step on: it delivers `thrust_fraction` of
+    /// its thrust for good (a motor failure; nothing if it is broken already).
+    pub fn fail_rotor(&mut self, rotor: usize, thrust_fraction: f64) {
+        let t = self.tick as f64 * self.dt;
+        self.break_rotor(rotor, t, thrust_fraction, BreakCause::Failure);
+    }
+
+    /// The rotors broken so far, in the order they broke.
+    pub fn rotor_breaks(&self) -> &[RotorBreak] {
+        &self.breaks
     }
 
     /// Whether propeller strikes are modelled from blade spin (exposed rotors with a

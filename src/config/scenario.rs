@@ -38,6 +38,16 @@ struct ScenarioToml {
     #[serde(default = "default_true")]
     recovery: bool,
     monte_carlo: Option<MonteCarloToml>,
+    motor_failure: Option<MotorFailureToml>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MotorFailureToml {
+    rotor: i64,
+    at_s: f64,
+    #[serde(default)]
+    thrust_fraction: f64,
 }
 
 fn default_physics_hz() -> f64 {
@@ -183,6 +193,8 @@ pub struct Scenario {
     pub recovery: bool,
     /// The Monte Carlo sweep definition, if any.
     pub monte_carlo: Option<MonteCarlo>,
+    /// A motor that fails at a given time, without any collision.
+    pub motor_failure: Option<MotorFailure>,
     /// The scenario file's text (for sweeps, which vary it).
     pub text: String,
     /// The airframe the flight stack believes in, when it differs from the simulated vehicle
@@ -461,7 +473,39 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .as_ref()
         .map_or(Vector3::zeros(), |w| Vector3::from(w.velocity_mps));
     finite3("wind.velocity_mps", wind.as_slice())?;
+    let motor_failure = match &t.motor_failure {
+        None => None,
+        Some(f) => {
+            if !(1..=4).contains(&f.rotor) {
+                return Err(err(
+                    "motor_failure.rotor",
+                    format!(
+                        "expected a rotor number 1-4 (the vehicle file's order), got {}",
+                        f.rotor
+                    ),
+                ));
+            }
+            if !(f.at_s.is_finite() && f.at_s >= 0.0) {
+                return Err(err(
+                    "motor_failure.at_s",
+                    format!("expected a finite time >= 0 (s), got {}", f.at_s),
+                ));
+            }
+            if !(f.thrust_fraction.is_finite() && (0.0..=1.0).contains(&f.thrust_fraction)) {
+                return Err(err(
+                    "motor_failure.thrust_fraction",
+                    format!("expected a number in [0, 1], got {}", f.thrust_fraction),
+                ));
+            }
+            Some(MotorFailure {
+                rotor: (f.rotor - 1) as usize,
+                at_s: f.at_s,
+                thrust_fraction: f.thrust_fraction,
+            })
+        }
+    };
     Ok(Scenario {
+        motor_failure,
         path: path.to_path_buf(),
         name,
         description: t.description,
@@ -492,6 +536,17 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         text: text.to_string(),
         nominal_airframe: None,
     })
+}
+
+/// A scheduled motor failure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorFailure {
+    /// Rotor index (0-based; the file gives 1-4).
+    pub rotor: usize,
+    /// When (s).
+    pub at_s: f64,
+    /// Fraction of its thrust the rotor delivers from then on.
+    pub thrust_fraction: f64,
 }
 
 /// Override the scenario's detector (`detector`) and its data path (`data`: `telemetry` or

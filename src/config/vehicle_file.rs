@@ -27,6 +27,8 @@ struct VehicleToml {
     drag: DragParams,
     contact: ContactParams,
     prop_strike: PropStrikeParams,
+    #[serde(default)]
+    damage: Option<DamageParams>,
     imu: ImuParams,
     mocap: MocapParams,
     internal_controller: Option<InternalControllerParams>,
@@ -74,6 +76,7 @@ pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
         drag: t.drag,
         contact: t.contact,
         prop_strike: t.prop_strike,
+        damage: t.damage.unwrap_or_default(),
         imu: t.imu,
         mocap: t.mocap,
         interface: t.interface,

@@ -180,6 +180,17 @@ impl VehicleParams {
             true,
         )?;
         non_negative("prop_strike.duration_s", self.prop_strike.duration_s)?;
+        if self.damage.enabled {
+            positive(
+                "damage.break_normal_speed_mps",
+                self.damage.break_normal_speed_mps,
+            )?;
+        }
+        unit_interval(
+            "damage.broken_thrust_fraction",
+            self.damage.broken_thrust_fraction,
+            true,
+        )?;
         let imu = &self.imu;
         positive("imu.rate_hz", imu.rate_hz)?;
         non_negative("imu.latency_s", imu.latency_s)?;

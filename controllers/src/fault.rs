@@ -1,0 +1,238 @@
+//! Rotor fault detection on board: which rotor lost its thrust, from the gyro and the rotor
+//! commands only.
+//!
+//! The body torque the airframe feels follows from the gyro through Euler's equation,
+//! `τ = J ω̇ + ω × J ω`. The torque the rotors should deliver follows from the commands through
+//! the motors' first-order lag and the arm geometry: a thrust `T_i` at hub `(x_i, y_i)` gives the
+//! roll/pitch torque `T_i (y_i, -x_i)`. Their difference, averaged over a short window, is the
+//! residual torque `r`. A rotor that delivers `ΔT_i` less than it was asked leaves
+//! `r = -ΔT_i (y_i, -x_i)`: the residual points away from that rotor's arm, and its size over the
+//! arm and the commanded thrust is the fraction lost. Each rotor's direction is 90° from its
+//! neighbours', so the direction alone names the rotor; the yaw axis, where the propellers'
+//! drag torque and their spin-up reaction are poorly known, is not used.
+//!
+//! A collision also leaves a residual (the contact's torque), but for the contact's duration
+//! only, 10-40 ms on these airframes, and in the direction of the blow: a fault is declared
+//! when one rotor explains the residual (direction within `max_angle_deg`) with a loss of at
+//! least `min_loss` of its thrust for `persistence_s` without a break.
+
+use nalgebra::{Vector2, Vector3};
+use serde::Deserialize;
+
+use crate::config::AirframeModel;
+
+/// Parameters of the rotor fault detector (`[controller.fault]` of a vehicle file).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultConfig {
+    /// Window over which the residual torque is averaged (s).
+    pub window_s: f64,
+    /// Smallest fraction of a rotor's modelled thrust found missing that counts (0..1].
+    pub min_loss: f64,
+    /// Largest angle between the residual and the rotor's direction (degrees).
+    pub max_angle_deg: f64,
+    /// How long one rotor must explain the residual without a break (s).
+    pub persistence_s: f64,
+}
+
+/// A rotor declared faulty.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotorFault {
+    /// Rotor index (0-based, the vehicle file's order).
+    pub rotor: usize,
+    /// Time of the rate step that declared it (s).
+    pub t: f64,
+    /// Fraction of its modelled thrust found missing, averaged over the persistence.
+    pub loss: f64,
+}
+
+/// The detector's state.
+#[derive(Debug, Clone)]
+pub struct FaultDetector {
+    cfg: FaultConfig,
+    inertia: Vector3<f64>,
+    arms: [Vector2<f64>; 4],
+    tau: f64,
+    modelled: Option<[f64; 4]>,
+    last_t: Option<f64>,
+    /// (t, ω, rotor torque + gyroscopic term) of the last rate steps.
+    history: std::collections::VecDeque<(f64, Vector3<f64>, Vector2<f64>)>,
+    candidate: Option<(usize, f64, f64, u32)>,
+    fault: Option<RotorFault>,
+}
+
+impl FaultDetector {
+    /// A detector for `airframe` (the stack's nominal model).
+    pub fn new(cfg: FaultConfig, airframe: &AirframeModel) -> Self {
+        Self {
+            cfg,
+            inertia: airframe.inertia_diag,
+            arms: airframe
+                .rotor_pos_body
+                .map(|p| Vector2::new(p.y, -p.x)),
+            tau: airframe.motor_tau,
+            modelled: None,
+            last_t: None,
+            history: std::collections::VecDeque::new(),
+            candidate: None,
+            fault: None,
+        }
+    }
+
+    /// The rotor declared faulty, once one is.
+    pub fn fault(&self) -> Option<RotorFault> {
+        self.fault
+    }
+
+    /// One rate-loop step at `t`: the body rate the loop used and the rotor thrusts it
+    /// commanded (N).
+    pub fn update(&mut self, t: f64, omega: &Vector3<f64>, commands: &[f64; 4]) {
+        if self.fault.is_some() {
+            return;
+        }
+        let dt = self.last_t.map_or(0.0, |t0| t - t0);
+        self.last_t = Some(t);
+        // The thrusts the motors deliver by now, by their first-order lag.
+        let modelled = match self.modelled {
+            None => *commands,
+            Some(m) => {
+                let a = 1.0 - (-dt / self.tau).exp();
+                std::array::from_fn(|i| m[i] + a * (commands[i] - m[i]))
+            }
+        };
+        self.modelled = Some(modelled);
+        let rotor_torque: Vector2<f64> = (0..4).map(|i| self.arms[i] * modelled[i]).sum();
+        let j = self.inertia;
+        let jw = j.component_mul(omega);
+        let gyro = omega.cross(&jw);
+        // τ_rotors = J ω̇ + ω × Jω: keep the part that does not need ω̇.
+        let known = rotor_torque - Vector2::new(gyro.x, gyro.y);
+        self.history.push_back((t, *omega, known));
+        while self
+            .history
+            .front()
+            .is_some_and(|(t0, _, _)| t - t0 > self.cfg.window_s + 1e-9)
+        {
+            self.history.pop_front();
+        }
+        let (Some(first), Some(last)) = (self.history.front(), self.history.back()) else {
+            return;
+        };
+        let span = last.0 - first.0;
+        if span < 0.5 * self.cfg.window_s {
+            return;
+        }
+        let alpha = (last.1 - first.1) / span;
+        let n = self.history.len() as f64;
+        let mean_known: Vector2<f64> = self.history.iter().map(|h| h.2).sum::<Vector2<f64>>() / n;
+        // Residual: what the airframe felt less what the rotors should have given it.
+        let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
+        let r = felt - mean_known;
+        let cos_max = self.cfg.max_angle_deg.to_radians().cos();
+        let best = (0..4)
+            .filter_map(|i| {
+                let b = self.arms[i];
+                let b2 = b.norm_squared();
+                if b2 <= 0.0 || modelled[i] <= 0.0 {
+                    return None;
+                }
+                let lost = -r.dot(&b) / b2;
+                let cos = -r.dot(&b) / (r.norm() * b2.sqrt()).max(1e-300);
+                Some((i, lost / modelled[i], cos))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2));
+        match best {
+            Some((i, loss, cos)) if cos >= cos_max && loss >= self.cfg.min_loss => {
+                let (since, sum, k) = match self.candidate {
+                    Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
+                    _ => (t, loss, 1),
+                };
+                self.candidate = Some((i, since, sum, k));
+                if t - since >= self.cfg.persistence_s - 1e-9 {
+                    self.fault = Some(RotorFault {
+                        rotor: i,
+                        t,
+                        loss: sum / f64::from(k),
+                    });
+                }
+            }
+            _ => self.candidate = None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn airframe() -> AirframeModel {
+        let a = 0.0325;
+        AirframeModel {
+            mass: 0.027,
+            inertia_diag: Vector3::new(1.4e-5, 1.4e-5, 2.2e-5),
+            rotor_pos_body: [
+                Vector3::new(a, -a, 0.0),
+                Vector3::new(-a, -a, 0.0),
+                Vector3::new(-a, a, 0.0),
+                Vector3::new(a, a, 0.0),
+            ],
+            rotor_spin: [-1.0, 1.0, -1.0, 1.0],
+            yaw_moment_per_thrust: 0.006,
+            thrust_min: 0.0,
+            thrust_max: 0.142,
+            motor_tau: 0.072,
+        }
+    }
+
+    fn cfg() -> FaultConfig {
+        FaultConfig {
+            window_s: 0.01,
+            min_loss: 0.5,
+            max_angle_deg: 30.0,
+            persistence_s: 0.03,
+        }
+    }
+
+    /// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s
+    /// on, integrated exactly as the detector's model assumes.
+    fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
+        let af = airframe();
+        let mut d = FaultDetector::new(cfg(), &af);
+        let hover = af.mass * 9.81 / 4.0;
+        let mut omega = Vector3::zeros();
+        let dt = 0.002;
+        for k in 0..200 {
+            let t = k as f64 * dt;
+            let cmd = [hover; 4];
+            d.update(t, &omega, &cmd);
+            let mut delivered = cmd;
+            if let Some(i) = lost
+                && t >= 0.1
+            {
+                delivered[i] *= fraction;
+            }
+            let tau: Vector2<f64> = (0..4)
+                .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+                .sum();
+            omega.x += tau.x / af.inertia_diag.x * dt;
+            omega.y += tau.y / af.inertia_diag.y * dt;
+        }
+        d.fault()
+    }
+
+    #[test]
+    fn a_lost_rotor_is_named_within_the_window_and_the_persistence() {
+        for i in 0..4 {
+            let f = fly(Some(i), 0.0).expect("fault found");
+            assert_eq!(f.rotor, i);
+            assert!(f.t >= 0.1 && f.t <= 0.1 + 0.01 + 0.03 + 0.005, "at {}", f.t);
+            assert!((f.loss - 1.0).abs() < 0.15, "loss {}", f.loss);
+        }
+    }
+
+    #[test]
+    fn a_small_loss_and_no_loss_are_not_faults() {
+        assert_eq!(fly(None, 1.0), None);
+        assert_eq!(fly(Some(2), 0.7), None);
+    }
+}

@@ -1,0 +1,150 @@
+//! Propeller damage and motor failure against analytic cases, and the on-board fault detector
+//! on the motor-failure scenario.
+
+use std::path::Path;
+
+use fcr::config::load_vehicle;
+use fcr::{Flight, load_scenario};
+use fcr_sim::params::{Material, VehicleParams};
+use fcr_sim::world::BreakCause;
+use fcr_sim::{ObstacleKind, ObstacleSpec, World};
+use nalgebra::{UnitQuaternion, Vector3};
+
+const STEEL: Material = Material {
+    restitution: 1.0,
+    friction: 0.5,
+};
+
+/// The Crazyflie with damage on (a quarter of a broken rotor's thrust left) and without the
+/// blade-spin model, so that a rotor's applied thrust is its delivered thrust times its health.
+fn crazyflie_with_damage() -> VehicleParams {
+    let mut p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    p.rotors.prop_inertia_kgm2 = 0.0;
+    p.damage.enabled = true;
+    p.damage.broken_thrust_fraction = 0.25;
+    p
+}
+
+/// The vehicle at heading 45 deg (M1, front right, leads on +x) flying at `speed` along +x at a
+/// pole 5 mm ahead of M1's disk; every step's applied thrusts and the breaks.
+fn strike(p: &VehicleParams, speed: f64) -> (Vec<[f64; 4]>, World) {
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4);
+    let com = Vector3::new(0.0, 0.0, 1.0);
+    let hub = com + q * Vector3::from(p.rotors.positions_m[0]);
+    let r_pole = 0.03;
+    let pole = ObstacleSpec {
+        name: "pole".into(),
+        kind: ObstacleKind::Pole {
+            base: [hub.x + p.rotors.radius_m + r_pole + 0.005, 0.0],
+            radius: r_pole,
+            height: 2.0,
+        },
+        material: STEEL,
+    };
+    let mut w = World::new(p, STEEL, &[pole], com, q, Vector3::new(speed, 0.0, 0.0), 1e-3);
+    let hover = p.hover_thrust_per_rotor();
+    let applied = (0..60)
+        .map(|_| {
+            w.step(&[hover; 4], &Vector3::zeros());
+            w.applied_thrusts()
+        })
+        .collect();
+    (applied, w)
+}
+
+#[test]
+fn a_strike_at_the_breaking_speed_leaves_the_rotor_its_fraction_from_then_on() {
+    let p = crazyflie_with_damage();
+    let hover = p.hover_thrust_per_rotor();
+    let (applied, w) = strike(&p, 2.0);
+    let breaks = w.rotor_breaks();
+    assert_eq!(breaks.len(), 1, "{breaks:?}");
+    let b = breaks[0];
+    assert_eq!(b.rotor, 0, "M1 leads");
+    let BreakCause::Strike { normal_speed, .. } = b.cause else {
+        panic!("{:?}", b.cause)
+    };
+    assert!(
+        normal_speed >= p.damage.break_normal_speed_mps && normal_speed <= 2.0 + 1e-9,
+        "normal speed {normal_speed}"
+    );
+    // The break's step: its start time is b.t, step k ends at (k + 1) dt.
+    let k_break = (b.t / 1e-3).round() as usize;
+    for (k, a) in applied.iter().enumerate() {
+        let want0 = if k >= k_break { 0.25 * hover } else { hover };
+        assert_eq!(a[0], want0, "step {k}: M1 {}", a[0]);
+        assert_eq!(&a[1..], &[hover; 3], "step {k}");
+    }
+}
+
+#[test]
+fn a_strike_below_the_breaking_speed_breaks_nothing() {
+    let p = crazyflie_with_damage();
+    let hover = p.hover_thrust_per_rotor();
+    let (applied, w) = strike(&p, 1.0);
+    assert!(
+        w.contacts().iter().any(|c| c.obstacle == 1),
+        "the rotor touched the pole"
+    );
+    assert!(w.rotor_breaks().is_empty(), "{:?}", w.rotor_breaks());
+    assert!(applied.iter().all(|a| a == &[hover; 4]));
+    // With damage off, the same 2 m/s strike breaks nothing either.
+    let mut off = p.clone();
+    off.damage.enabled = false;
+    let (applied, w) = strike(&off, 2.0);
+    assert!(w.rotor_breaks().is_empty());
+    assert!(applied.iter().all(|a| a == &[hover; 4]));
+}
+
+#[test]
+fn a_failed_motor_delivers_its_fraction_from_the_next_step() {
+    let p = crazyflie_with_damage();
+    let hover = p.hover_thrust_per_rotor();
+    let mut w = World::new(
+        &p,
+        STEEL,
+        &[],
+        Vector3::new(0.0, 0.0, 1.0),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+        1e-3,
+    );
+    for _ in 0..5 {
+        w.step(&[hover; 4], &Vector3::zeros());
+    }
+    w.fail_rotor(2, 0.4);
+    w.step(&[hover; 4], &Vector3::zeros());
+    assert_eq!(w.applied_thrusts(), [hover, hover, 0.4 * hover, hover]);
+    let b = w.rotor_breaks()[0];
+    assert_eq!((b.rotor, b.cause), (2, BreakCause::Failure));
+    assert!((b.t - 0.005).abs() < 1e-12);
+    // Failing it again changes nothing.
+    w.fail_rotor(2, 0.0);
+    w.step(&[hover; 4], &Vector3::zeros());
+    assert_eq!(w.applied_thrusts()[2], 0.4 * hover);
+}
+
+#[test]
+fn the_fault_detector_names_the_failed_motor_within_100_ms() {
+    let sc = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
+    let failure = sc.motor_failure.expect("the scenario fails a motor");
+    for seed in 1..=5 {
+        let mut f = Flight::new(&sc, seed);
+        while !f.finished() {
+            f.step();
+        }
+        let o = f.outcome();
+        assert_eq!(o.rotors_broken.len(), 1, "seed {seed}");
+        assert_eq!(o.rotors_broken[0].rotor, failure.rotor + 1);
+        let fault = o.fault.as_ref().unwrap_or_else(|| panic!("seed {seed}: no fault"));
+        assert_eq!(fault.rotor, failure.rotor + 1, "seed {seed}: {fault:?}");
+        assert!(fault.correct);
+        let latency = fault.latency_s.unwrap();
+        assert!(
+            latency > 0.0 && latency <= 0.1,
+            "seed {seed}: latency {latency}"
+        );
+    }
+}
