@@ -73,6 +73,10 @@ pub struct TickView<'a> {
     pub detector: Option<(Residuals, (f64, f64))>,
     /// The recovery supervisor's phase.
     pub phase: Phase,
+    /// Rotors broken so far (propeller strikes and motor failures).
+    pub rotor_breaks: &'a [fcr_sim::world::RotorBreak],
+    /// The rotor the on-board fault detector declared, once it has.
+    pub rotor_fault: Option<fcr_controllers::fault::RotorFault>,
 }
 
 /// Receives every tick of a run (Rerun, flight logs, tests).

@@ -691,6 +691,8 @@ impl Flight {
             onboard,
             rotor_commands: self.motors.commands(),
             rotor_thrusts: self.world.applied_thrusts(),
+            rotor_breaks: self.world.rotor_breaks(),
+            rotor_fault: self.rotor_fault(),
             contact: self.world.contact_wrench(),
             contacts: self.world.contacts(),
             imu: &self.imu_batch,
@@ -785,6 +787,10 @@ impl Flight {
                     loss: r6(f.loss),
                     correct: broke.iter().any(|b| b.rotor == f.rotor),
                     latency_s: broke.first().map(|b| r6(f.t - b.t)),
+                    confirmed_s: match &self.on_vehicle {
+                        OnVehicle::LowLevel(o) => o.fault_confirmed().map(r6),
+                        OnVehicle::Velocity { .. } => None,
+                    },
                 }
             }),
             landing_speed_mps: world.rotor_breaks().first().and_then(|b| {

@@ -133,6 +133,9 @@ pub struct FaultOutcome {
     pub correct: bool,
     /// From the first break to the detection (s; null for a false fault).
     pub latency_s: Option<f64>,
+    /// When the fault held long enough to be confirmed (s; null: withdrawn, or the run ended
+    /// first). The flight computer responds from then on.
+    pub confirmed_s: Option<f64>,
 }
 
 /// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first

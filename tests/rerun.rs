@@ -95,6 +95,35 @@ fn saved_file_verifies_and_holds_the_scene() {
 }
 
 #[test]
+fn a_motor_failure_marks_the_broken_rotor_and_the_fault() {
+    let Some(cli) = rerun_cli() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("failure.rrd");
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_motor_failure.toml",
+        "--rerun",
+        file.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    verify(&cli, &file, true);
+    let got = entities(&cli, &file);
+    for e in ["/world/damage/M1", "/world/fault/M1", "/events"] {
+        assert!(got.contains(e), "missing entity {e}; file has {got:?}");
+    }
+    let print = Command::new(&cli)
+        .args(["rrd", "print", "-vvv"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&print.stdout);
+    assert!(
+        text.contains("ROTOR M1: motor failed") && text.contains("FAULT DETECTED: rotor M1"),
+        "the events name the failure and the fault"
+    );
+}
+
+#[test]
 fn a_ten_second_run_stays_under_ten_megabytes() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("hover.rrd");

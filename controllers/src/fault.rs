@@ -21,6 +21,14 @@ use serde::Deserialize;
 
 use crate::config::AirframeModel;
 
+/// Smallest modelled thrust of a rotor, as a fraction of its hover share, for it to be
+/// declared faulty.
+const MIN_ASKED: f64 = 0.5;
+
+/// Largest loss that names a rotor: a rotor cannot deliver less than nothing, and 30 % covers
+/// the model's errors in thrust and inertia. More is some other torque (a contact's).
+const MAX_LOSS: f64 = 1.3;
+
 /// Parameters of the rotor fault detector (`[controller.fault]` of a vehicle file).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -33,6 +41,17 @@ pub struct FaultConfig {
     pub max_angle_deg: f64,
     /// How long one rotor must explain the residual without a break (s).
     pub persistence_s: f64,
+    /// How long the named rotor must go on explaining the residual, from the start of its
+    /// persistence, before the flight computer responds (s): longer than a propeller can be
+    /// stalled by a touch and spin up again. A fault that stops before is withdrawn.
+    pub respond_after_s: f64,
+    /// Whether the flight computer responds to a fault: the lost rotor and yaw given up, the
+    /// other three hold the thrust axis, and the vehicle descends (false: detection only).
+    pub respond: bool,
+    /// Descent speed it asks for after a fault (m/s).
+    pub descent_mps: f64,
+    /// Gain of its vertical speed loop (1/s).
+    pub descent_gain_per_s: f64,
 }
 
 /// A rotor declared faulty.
@@ -52,6 +71,7 @@ pub struct FaultDetector {
     cfg: FaultConfig,
     inertia: Vector3<f64>,
     arms: [Vector2<f64>; 4],
+    hover: f64,
     tau: f64,
     modelled: Option<[f64; 4]>,
     last_t: Option<f64>,
@@ -59,6 +79,8 @@ pub struct FaultDetector {
     history: std::collections::VecDeque<(f64, Vector3<f64>, Vector2<f64>)>,
     candidate: Option<(usize, f64, f64, u32)>,
     fault: Option<RotorFault>,
+    confirmed: Option<f64>,
+    withdrawn: bool,
 }
 
 impl FaultDetector {
@@ -71,11 +93,14 @@ impl FaultDetector {
                 .rotor_pos_body
                 .map(|p| Vector2::new(p.y, -p.x)),
             tau: airframe.motor_tau,
+            hover: airframe.mass * crate::GRAVITY / 4.0,
             modelled: None,
             last_t: None,
             history: std::collections::VecDeque::new(),
             candidate: None,
             fault: None,
+            confirmed: None,
+            withdrawn: false,
         }
     }
 
@@ -84,10 +109,15 @@ impl FaultDetector {
         self.fault
     }
 
+    /// When the declared fault was confirmed (it held `respond_after_s`), once it is.
+    pub fn confirmed(&self) -> Option<f64> {
+        self.confirmed
+    }
+
     /// One rate-loop step at `t`: the body rate the loop used and the rotor thrusts it
     /// commanded (N).
     pub fn update(&mut self, t: f64, omega: &Vector3<f64>, commands: &[f64; 4]) {
-        if self.fault.is_some() {
+        if self.confirmed.is_some() || self.withdrawn {
             return;
         }
         let dt = self.last_t.map_or(0.0, |t0| t - t0);
@@ -133,7 +163,9 @@ impl FaultDetector {
             .filter_map(|i| {
                 let b = self.arms[i];
                 let b2 = b.norm_squared();
-                if b2 <= 0.0 || modelled[i] <= 0.0 {
+                // A rotor asked for little (idling on the ground, or in a hard manoeuvre) has
+                // little to lose: what is missing is then the ground's or the air's torque.
+                if b2 <= 0.0 || modelled[i] < MIN_ASKED * self.hover {
                     return None;
                 }
                 let lost = -r.dot(&b) / b2;
@@ -142,21 +174,35 @@ impl FaultDetector {
             })
             .max_by(|a, b| a.2.total_cmp(&b.2));
         match best {
-            Some((i, loss, cos)) if cos >= cos_max && loss >= self.cfg.min_loss => {
+            Some((i, loss, cos))
+                if cos >= cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS =>
+            {
                 let (since, sum, k) = match self.candidate {
                     Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
                     _ => (t, loss, 1),
                 };
+                if let Some(f) = self.fault
+                    && f.rotor != i
+                {
+                    self.withdrawn = true;
+                    return;
+                }
                 self.candidate = Some((i, since, sum, k));
-                if t - since >= self.cfg.persistence_s - 1e-9 {
+                if self.fault.is_none() && t - since >= self.cfg.persistence_s - 1e-9 {
                     self.fault = Some(RotorFault {
                         rotor: i,
                         t,
                         loss: sum / f64::from(k),
                     });
                 }
+                if self.fault.is_some() && t - since >= self.cfg.respond_after_s - 1e-9 {
+                    self.confirmed = Some(t);
+                }
             }
-            _ => self.candidate = None,
+            _ => {
+                self.candidate = None;
+                self.withdrawn = self.fault.is_some();
+            }
         }
     }
 }
@@ -190,6 +236,10 @@ mod tests {
             min_loss: 0.5,
             max_angle_deg: 30.0,
             persistence_s: 0.03,
+            respond_after_s: 0.1,
+            respond: false,
+            descent_mps: 0.3,
+            descent_gain_per_s: 5.0,
         }
     }
 

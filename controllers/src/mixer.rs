@@ -1,6 +1,6 @@
 //! Mixer: collective thrust and body torques -> four rotor thrusts, with saturation handling.
 
-use nalgebra::{Matrix4, Vector3, Vector4};
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 
 use crate::config::AirframeModel;
 use crate::messages::RotorCommand;
@@ -15,6 +15,8 @@ use crate::messages::RotorCommand;
 #[derive(Debug, Clone)]
 pub struct Mixer {
     inv: Matrix4<f64>,
+    /// With rotor i lost: the inverse of the thrust, roll and pitch rows over the other three.
+    inv_without: [Option<Matrix3<f64>>; 4],
     t_min: f64,
     t_max: f64,
 }
@@ -27,8 +29,13 @@ impl Mixer {
         let inv = m
             .try_inverse()
             .expect("rotor layout must span thrust, roll, pitch, yaw");
+        let inv_without = std::array::from_fn(|lost| {
+            let cols: Vec<usize> = (0..4).filter(|&i| i != lost).collect();
+            Matrix3::from_fn(|r, c| m[(r, cols[c])]).try_inverse()
+        });
         Self {
             inv,
+            inv_without,
             t_min: a.thrust_min,
             t_max: a.thrust_max,
         }
@@ -85,6 +92,30 @@ impl Mixer {
             } else {
                 t[i].clamp(self.t_min, self.t_max)
             };
+        }
+        RotorCommand(out)
+    }
+}
+
+impl Mixer {
+    /// Rotor thrusts with rotor `lost` gone: the other three give the collective thrust (N) and
+    /// the roll and pitch torques (N m); yaw is given up (a quadrotor cannot hold it on three
+    /// rotors). Each thrust is clamped to the motor range; the lost rotor is asked for nothing.
+    /// At hover the rotor opposite the lost one is asked for nothing too: the two neighbours
+    /// carry the vehicle, and their drag torques, unbalanced, spin it about its thrust axis.
+    pub fn mix_without(&self, lost: usize, thrust: f64, torque: &Vector3<f64>) -> RotorCommand {
+        let Some(inv) = self.inv_without.get(lost).copied().flatten() else {
+            return self.mix(thrust, torque);
+        };
+        let clean = |x: f64| if x.is_finite() { x } else { 0.0 };
+        let t = inv * Vector3::new(clean(thrust), clean(torque.x), clean(torque.y));
+        let mut out = [self.t_min; 4];
+        let mut k = 0;
+        for (i, o) in out.iter_mut().enumerate() {
+            if i != lost {
+                *o = t[k].clamp(self.t_min, self.t_max);
+                k += 1;
+            }
         }
         RotorCommand(out)
     }
@@ -166,6 +197,36 @@ mod tests {
                 t.0.iter().all(|&x| (0.0..=0.15).contains(&x)),
                 "{f} {tau:?}: {t:?}"
             );
+        }
+    }
+
+    #[test]
+    fn without_a_rotor_the_neighbours_carry_the_hover_and_the_opposite_idles() {
+        let a = airframe();
+        let m = Mixer::new(&a);
+        let w = a.mass * 9.81;
+        for lost in 0..4 {
+            let t = m.mix_without(lost, w, &Vector3::zeros()).0;
+            let opposite = (lost + 2) % 4;
+            assert_eq!(t[lost], a.thrust_min);
+            assert!(t[opposite].abs() < 1e-12, "{t:?}");
+            for n in [(lost + 1) % 4, (lost + 3) % 4] {
+                assert!((t[n] - w / 2.0).abs() < 1e-12, "{t:?}");
+            }
+            // A roll/pitch demand within range is met exactly by the three: one that tips the
+            // airframe towards the lost rotor (the opposite one then pushes).
+            let r = a.rotor_pos_body[lost];
+            let tau = Vector3::new(-r.y, r.x, 0.0) * 2e-3;
+            let t = m.mix_without(lost, 0.8 * w, &tau).0;
+            let alloc = allocation_matrix(&a);
+            let got = alloc * nalgebra::Vector4::from(t);
+            let others = (0..4).filter(|&i| i != lost);
+            assert!(
+                others.clone().all(|i| t[i] > a.thrust_min && t[i] < a.thrust_max),
+                "{t:?} within range"
+            );
+            assert!((got[0] - 0.8 * w).abs() < 1e-12);
+            assert!((got[1] - tau.x).abs() < 1e-12 && (got[2] - tau.y).abs() < 1e-12);
         }
     }
 }

@@ -266,6 +266,11 @@ pub struct OnboardStack {
     last_rate_t: Option<f64>,
     telemetry: OnboardTelemetry,
     fault: Option<crate::fault::FaultDetector>,
+    fault_cfg: Option<crate::fault::FaultConfig>,
+    /// The rotor given up after a fault, while the flight computer responds to it.
+    lost: Option<usize>,
+    /// Height and vertical velocity of the latest mocap pose (m, m/s, world).
+    vz: Option<(f64, f64)>,
 }
 
 impl OnboardStack {
@@ -283,6 +288,9 @@ impl OnboardStack {
             fault: cfg
                 .fault
                 .map(|f| crate::fault::FaultDetector::new(f, &airframe)),
+            fault_cfg: cfg.fault,
+            lost: None,
+            vz: None,
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
@@ -299,6 +307,7 @@ impl OnboardStack {
 
     /// A mocap pose arrives over the link (external pose for the estimator).
     pub fn on_mocap(&mut self, m: &MocapSample) {
+        self.vz = Some((m.pos_world.z, m.vel_world.z));
         self.estimator.on_mocap(m);
     }
 
@@ -333,16 +342,63 @@ impl OnboardStack {
         // Yaw authority below 1 shrinks the yaw-rate error the loop sees, so its integrator
         // winds no more than the output it is allowed.
         let mut rate_target = self.rate_target;
-        rate_target.z = omega.z + self.yaw_authority * (rate_target.z - omega.z);
+        // After a fault yaw is given up: the loop does not act on the yaw rate.
+        let yaw_authority = if self.lost.is_some() {
+            0.0
+        } else {
+            self.yaw_authority
+        };
+        rate_target.z = omega.z + yaw_authority * (rate_target.z - omega.z);
         let torque = lead_for_spin(
             &self.rate.update(&rate_target, &omega, dt),
             omega.z,
             self.airframe.motor_tau,
         );
-        let thrust = target.thrust_acc * self.airframe.mass;
-        let rotors = self.mixer.mix(thrust, &torque);
+        let (thrust, rotors) = match (self.lost, self.fault_cfg) {
+            (Some(lost), Some(cfg)) => {
+                // Descend at the configured speed on the three rotors left, the collective
+                // tilted with the thrust axis.
+                let (z, vz) = self.vz.unwrap_or((1.0, 0.0));
+                let acc = crate::GRAVITY + cfg.descent_gain_per_s * (-cfg.descent_mps - vz);
+                // Down (within a body height of the ground, no longer sinking): motors off.
+                let down = z < GROUND_CUT_M && vz.abs() < 0.1;
+                let cos_tilt = self
+                    .estimator
+                    .attitude()
+                    .map_or(1.0, |q| (q * Vector3::z()).z);
+                // Upright enough, the descent loop; tilted, all the thrust two rotors have, as
+                // long as some of it holds the vehicle up; upside down, none (it would push the
+                // vehicle down).
+                let thrust = if down {
+                    0.0
+                } else if cos_tilt > 0.5 {
+                    self.airframe.mass * acc.max(0.0) / cos_tilt
+                } else if cos_tilt > 0.0 {
+                    2.0 * self.airframe.thrust_max
+                } else {
+                    0.0
+                };
+                let rotors = if down {
+                    RotorCommand([self.airframe.thrust_min; 4])
+                } else {
+                    self.mixer.mix_without(lost, thrust, &torque)
+                };
+                (thrust, rotors)
+            }
+            _ => {
+                let thrust = target.thrust_acc * self.airframe.mass;
+                (thrust, self.mixer.mix(thrust, &torque))
+            }
+        };
         if let Some(f) = &mut self.fault {
             f.update(t, &omega, &rotors.0);
+            if self.lost.is_none()
+                && self.fault_cfg.is_some_and(|c| c.respond)
+                && f.confirmed().is_some()
+                && let Some(fault) = f.fault()
+            {
+                self.lost = Some(fault.rotor);
+            }
         }
         self.telemetry = OnboardTelemetry {
             rate_target: self.rate_target,
@@ -367,7 +423,17 @@ impl OnboardStack {
     pub fn rotor_fault(&self) -> Option<crate::fault::RotorFault> {
         self.fault.as_ref().and_then(crate::fault::FaultDetector::fault)
     }
+
+    /// When the declared fault was confirmed and the response began (`None`: not, or
+    /// withdrawn).
+    pub fn fault_confirmed(&self) -> Option<f64> {
+        self.fault.as_ref().and_then(crate::fault::FaultDetector::confirmed)
+    }
 }
+
+/// After a rotor fault, the motors stop once the vehicle is this close to the ground and no
+/// longer sinking (m): about the Crazyflie's height with its feet.
+const GROUND_CUT_M: f64 = 0.05;
 
 /// The roll/pitch torque led by the turn the airframe makes while the motors respond.
 ///

@@ -333,6 +333,7 @@ fn sweep_rows(
     };
     let n = runs.unwrap_or(mc.runs);
     let params: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
+    let damage = fcr::sweep::output::damage_columns(&sc);
     let raised = Raised::default();
     let one = |i: u64| -> fcr::sweep::RunResult {
         let seed = run_seed(mc.base_seed, i);
@@ -373,11 +374,11 @@ fn sweep_rows(
             .num_threads(jobs)
             .build()
             .map_err(|e| e.to_string())?;
-        Ok(pool.install(|| (0..n).into_par_iter().map(|i| fields(&one(i))).collect()))
+        Ok(pool.install(|| (0..n).into_par_iter().map(|i| fields(&one(i), damage)).collect()))
     });
     take_raised(&raised)?;
     let rows = rows.map_err(PyRuntimeError::new_err)?;
-    Ok((header(&params), rows))
+    Ok((header(&params, damage), rows))
 }
 
 fn vec3<'py>(py: Python<'py>, v: &Vector3<f64>) -> Bound<'py, PyArray1<f64>> {

@@ -39,6 +39,16 @@ struct ScenarioToml {
     recovery: bool,
     monte_carlo: Option<MonteCarloToml>,
     motor_failure: Option<MotorFailureToml>,
+    damage: Option<DamageToml>,
+}
+
+/// A scenario's `[damage]`: the vehicle file's propeller damage, field by field.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DamageToml {
+    enabled: Option<bool>,
+    break_normal_speed_mps: Option<f64>,
+    broken_thrust_fraction: Option<f64>,
 }
 
 #[derive(Deserialize)]
@@ -289,10 +299,19 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             ),
         ));
     }
-    let vehicle = match given_vehicle {
+    let mut vehicle = match given_vehicle {
         Some(v) => v,
         None => load_vehicle(&vehicle_path)?,
     };
+    if let Some(d) = &t.damage {
+        let v = &mut vehicle.params.damage;
+        v.enabled = d.enabled.unwrap_or(v.enabled);
+        v.break_normal_speed_mps = d.break_normal_speed_mps.unwrap_or(v.break_normal_speed_mps);
+        v.broken_thrust_fraction = d.broken_thrust_fraction.unwrap_or(v.broken_thrust_fraction);
+        if let Err(e) = vehicle.params.validate() {
+            return Err(err(&e.field, e.message));
+        }
+    }
 
     finite_pos("duration_s", t.duration_s)?;
     if t.duration_s > 86_400.0 {

@@ -351,6 +351,16 @@ pub fn configs() -> Vec<(String, String, &'static str, &'static str)> {
 /// paper's proposal.
 pub const YAW_AUTHORITY: [f64; 3] = [1.0, 0.3, 0.0];
 
+/// The broken-propeller studies.
+pub struct Damage {
+    /// `envelope_cf_pole_damage.toml` (the same runs as the pole envelope, damage on).
+    pub envelope: Study,
+    /// `cf_motor_failure.toml`: M1 fails in hover at 1 m.
+    pub motor_failure: Study,
+    /// The vehicle's parameters (damage on).
+    pub params: fcr_sim::VehicleParams,
+}
+
 /// Everything the results page reports.
 pub struct Results {
     /// Detection studies, per configuration.
@@ -367,6 +377,9 @@ pub struct Results {
     pub previous: Study,
     /// The envelope studies: (vehicle, obstacle, detector data path, study).
     pub envelope: Vec<(String, String, String, Study)>,
+    /// Broken propellers: the Crazyflie's pole envelope with damage on, and motor failures in
+    /// hover.
+    pub damage: Damage,
     /// The real crashes present, rebuilt: (flight, report of seed 1, comparisons of seeds
     /// 1 to [`RECONSTRUCTION_SEEDS`]).
     pub reconstruction: Vec<(
@@ -442,6 +455,19 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     let yaw = yaw_authority_study(o, "pole_yaw_authority", YAW_AUTHORITY)?;
     let previous = previous_crash_model_study(o, "pole_recovery_previous_crash_model")?;
     let envelope = envelope_studies(o)?;
+    eprintln!("broken propellers");
+    let damage = Damage {
+        envelope: study(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole",
+            None,
+            Some("onboard"),
+            40,
+        )?,
+        motor_failure: study(o, "cf_motor_failure.toml", "damage/motor_failure", None, None, 10)?,
+        params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
+    };
 
     eprintln!("tello: the three wall orientations");
     let mut tello = Vec::new();
@@ -511,6 +537,7 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     .collect::<Result<Vec<_>, String>>()?;
 
     let results = Results {
+        damage,
         vary,
         detection,
         false_positives,

@@ -461,7 +461,12 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
         dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard))?;
     }
     let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
-    let mut file = RunsFile::open(&opts.out.join("runs.csv"), &names, opts.resume)?;
+    let mut file = RunsFile::open(
+        &opts.out.join("runs.csv"),
+        &names,
+        output::damage_columns(sc),
+        opts.resume,
+    )?;
     let (k, n) = opts.shard;
     // The runs to do are never listed: memory stays flat in the run count.
     let in_shard = |i: u64| i % n == k - 1;

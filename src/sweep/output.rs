@@ -44,10 +44,33 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
     "response_angle_z",
 ];
 
-pub fn header(params: &[String]) -> Vec<String> {
+/// Columns a sweep with propeller damage or a motor failure adds at the end: the broken rotors,
+/// the first break's time and normal speed (strikes), the rotor the fault detector named,
+/// whether it is one that broke, its latency from the first break, and the normal speed of the
+/// first ground touch after that break. Sweeps without either keep the columns they had.
+pub const DAMAGE_COLUMNS: [&str; 7] = [
+    "rotors_broken",
+    "break_s",
+    "break_normal_speed_mps",
+    "fault_rotor",
+    "fault_correct",
+    "fault_latency_s",
+    "landing_speed_mps",
+];
+
+/// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
+pub fn damage_columns(sc: &crate::config::Scenario) -> bool {
+    sc.vehicle.params.damage.enabled || sc.motor_failure.is_some()
+}
+
+/// The `runs.csv` header of a sweep with these parameter columns (and the damage columns).
+pub fn header(params: &[String], damage: bool) -> Vec<String> {
     let mut h = vec!["index".to_string(), "seed".to_string()];
     h.extend(params.iter().cloned());
     h.extend(OUTCOME_COLUMNS.iter().map(|s| s.to_string()));
+    if damage {
+        h.extend(DAMAGE_COLUMNS.iter().map(|s| s.to_string()));
+    }
     h
 }
 
@@ -59,8 +82,8 @@ fn opt(x: Option<f64>) -> String {
     x.map_or(String::new(), num)
 }
 
-/// The CSV fields of a run.
-pub fn fields(r: &RunResult) -> Vec<String> {
+/// The CSV fields of a run (with the damage columns).
+pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
     let mut f = vec![r.index.to_string(), r.seed.to_string()];
     f.extend(r.params.iter().map(|&p| num(p)));
     match &r.outcome {
@@ -68,7 +91,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
             f.push(e.replace(['\n', ','], " "));
             f.extend(std::iter::repeat_n(
                 String::new(),
-                OUTCOME_COLUMNS.len() - 1,
+                OUTCOME_COLUMNS.len() - 1 + if damage { DAMAGE_COLUMNS.len() } else { 0 },
             ));
         }
         Ok(o) => {
@@ -114,6 +137,16 @@ pub fn fields(r: &RunResult) -> Vec<String> {
                     f.push(if table { num(x) } else { String::new() });
                 }
             }
+            if damage {
+                let first = o.rotors_broken.first();
+                f.push(o.rotors_broken.len().to_string());
+                f.push(opt(first.map(|b| b.t_s)));
+                f.push(opt(first.and_then(|b| b.normal_speed_mps)));
+                f.push(o.fault.as_ref().map_or(String::new(), |x| x.rotor.to_string()));
+                f.push(o.fault.as_ref().map_or(String::new(), |x| x.correct.to_string()));
+                f.push(opt(o.fault.as_ref().and_then(|x| x.latency_s)));
+                f.push(opt(o.landing_speed_mps));
+            }
         }
     }
     f
@@ -122,6 +155,7 @@ pub fn fields(r: &RunResult) -> Vec<String> {
 /// An open `runs.csv`: the indices it holds, and a writer that appends and flushes each row.
 pub struct RunsFile {
     out: std::fs::File,
+    damage: bool,
     /// Indices in the file when it was opened (a resumed sweep's).
     pub done: HashSet<u64>,
 }
@@ -130,8 +164,8 @@ impl RunsFile {
     /// Open `path` for a sweep with these parameter columns. A new file gets the header; an
     /// existing one needs `resume`, must have the same header, and loses a partly written last
     /// row (a sweep killed mid-write).
-    pub fn open(path: &Path, params: &[String], resume: bool) -> Result<Self, String> {
-        let want = header(params).join(",");
+    pub fn open(path: &Path, params: &[String], damage: bool, resume: bool) -> Result<Self, String> {
+        let want = header(params, damage).join(",");
         let mut done = HashSet::new();
         if path.exists() {
             if !resume {
@@ -179,12 +213,12 @@ impl RunsFile {
             .append(true)
             .open(path)
             .map_err(|e| format!("cannot append to {}: {e}", path.display()))?;
-        Ok(Self { out, done })
+        Ok(Self { out, damage, done })
     }
 
     /// Append one run and flush it to the file.
     pub fn append(&mut self, r: &RunResult) -> Result<(), String> {
-        let line = fields(r).join(",");
+        let line = fields(r, self.damage).join(",");
         self.out
             .write_all(format!("{line}\n").as_bytes())
             .and_then(|_| self.out.flush())
@@ -263,6 +297,15 @@ impl std::ops::Index<&str> for Row {
     }
 }
 
+/// Whether a `runs.csv` header ends with the damage columns.
+fn has_damage_columns(h: &[String]) -> bool {
+    h.len() >= DAMAGE_COLUMNS.len()
+        && h[h.len() - DAMAGE_COLUMNS.len()..]
+            .iter()
+            .zip(DAMAGE_COLUMNS)
+            .all(|(a, b)| a == b)
+}
+
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
@@ -277,7 +320,11 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
     if h.len() < 2 + OUTCOME_COLUMNS.len() || h[0] != "index" || h[1] != "seed" {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
-    let params = h[2..h.len() - OUTCOME_COLUMNS.len()].to_vec();
+    let tail = OUTCOME_COLUMNS.len() + if has_damage_columns(&h) { DAMAGE_COLUMNS.len() } else { 0 };
+    if h.len() < 2 + tail {
+        return Err(format!("{}: not a runs.csv of this tool", path.display()));
+    }
+    let params = h[2..h.len() - tail].to_vec();
     let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
     let columns = std::sync::Arc::new(h.clone());
     for rec in rdr.records() {
@@ -332,7 +379,11 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     }
     let names = names.ok_or("nothing to merge")?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let h = header(&names);
+    let damage = all
+        .values()
+        .next()
+        .is_some_and(|r| r.get(DAMAGE_COLUMNS[0]).is_some());
+    let h = header(&names, damage);
     let mut text = h.join(",") + "\n";
     for r in all.values() {
         text.push_str(&h.iter().map(|c| &r[c]).collect::<Vec<_>>().join(","));

@@ -120,6 +120,8 @@ pub struct RerunRecorder {
     visuals: Visuals,
     trajectory: Vec<[f32; 3]>,
     contacts_logged: usize,
+    breaks_logged: usize,
+    fault_logged: bool,
     detections_logged: usize,
     phase: Option<fcr_controllers::recovery::Phase>,
     rho0: f64,
@@ -236,6 +238,8 @@ impl RerunRecorder {
             visuals: Visuals::default(),
             trajectory: Vec::new(),
             contacts_logged: 0,
+            breaks_logged: 0,
+            fault_logged: false,
             detections_logged: 0,
             phase: None,
             rho0: sc.vehicle.recovery.rho0_m,
@@ -388,6 +392,64 @@ impl RerunRecorder {
                 &rerun::TextLog::new(format!(
                     "t={:.3} s DETECTION ({}): {:.1} > {:.1}",
                     d.t, d.test, d.residual, d.threshold
+                ))
+                .with_level(rerun::TextLogLevel::WARN),
+            )?;
+        }
+
+        // Broken rotors and the fault detector's verdict, marked at the rotor's hub.
+        let hub_world = |rotor: usize| {
+            let h = self.rotor_hubs.get(rotor).copied().unwrap_or([0.0; 3]);
+            let p = s.pos_world
+                + s.q_world_body * Vector3::new(f64::from(h[0]), f64::from(h[1]), f64::from(h[2]));
+            f3(&p)
+        };
+        for b in v.rotor_breaks.iter().skip(self.breaks_logged) {
+            self.rec.set_duration_secs("sim_time", b.t);
+            let why = match b.cause {
+                fcr_sim::world::BreakCause::Strike { normal_speed, .. } => {
+                    format!("propeller broke on a strike at {normal_speed:.2} m/s")
+                }
+                fcr_sim::world::BreakCause::Failure => "motor failed".to_string(),
+            };
+            self.rec.log(
+                format!("world/damage/M{}", b.rotor + 1),
+                &rerun::Points3D::new([hub_world(b.rotor)])
+                    .with_radii([0.01])
+                    .with_colors([[0u8, 0, 0]])
+                    .with_labels([format!("M{} broken", b.rotor + 1)]),
+            )?;
+            self.rec.log(
+                "events",
+                &rerun::TextLog::new(format!(
+                    "t={:.3} s ROTOR M{}: {why}, {:.0} % of its thrust left",
+                    b.t,
+                    b.rotor + 1,
+                    100.0 * b.thrust_fraction
+                ))
+                .with_level(rerun::TextLogLevel::ERROR),
+            )?;
+        }
+        self.breaks_logged = v.rotor_breaks.len();
+        if let Some(f) = v.rotor_fault
+            && !self.fault_logged
+        {
+            self.fault_logged = true;
+            self.rec.set_duration_secs("sim_time", f.t);
+            self.rec.log(
+                format!("world/fault/M{}", f.rotor + 1),
+                &rerun::Points3D::new([hub_world(f.rotor)])
+                    .with_radii([0.012])
+                    .with_colors([[255u8, 140, 0]])
+                    .with_labels([format!("fault M{}", f.rotor + 1)]),
+            )?;
+            self.rec.log(
+                "events",
+                &rerun::TextLog::new(format!(
+                    "t={:.3} s FAULT DETECTED: rotor M{}, {:.0} % of its thrust missing",
+                    f.t,
+                    f.rotor + 1,
+                    100.0 * f.loss
                 ))
                 .with_level(rerun::TextLogLevel::WARN),
             )?;
