@@ -350,3 +350,64 @@ fn hostname() -> String {
         .trim()
         .to_string()
 }
+
+#[test]
+fn damage_sweeps_carry_the_damage_columns_and_merge() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (all, s1, s2, merged) = (
+        tmp.path().join("all"),
+        tmp.path().join("s1"),
+        tmp.path().join("s2"),
+        tmp.path().join("merged"),
+    );
+    let run = |dir: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "sweep",
+            "scenarios/cf_motor_failure.toml",
+            "--runs",
+            "6",
+            "--out",
+            dir.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = fcr(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&all, &[]);
+    run(&s1, &["--shard", "1/2"]);
+    run(&s2, &["--shard", "2/2"]);
+    let rows = sorted_rows(&all);
+    let header: Vec<&str> = rows[0].split(',').collect();
+    assert_eq!(
+        &header[header.len() - 7..],
+        &fcr::sweep::output::DAMAGE_COLUMNS[..],
+        "{header:?}"
+    );
+    assert_eq!(header[2], "start.yaw_deg", "the parameter column is read as one");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for r in &rows[1..] {
+        let f: Vec<&str> = r.split(',').collect();
+        assert_eq!(f.len(), header.len());
+        assert_eq!(f[col("rotors_broken")], "1", "{r}");
+        assert_eq!(f[col("fault_rotor")], "1", "{r}");
+        assert_eq!(f[col("fault_correct")], "true", "{r}");
+        assert!(f[col("landing_speed_mps")].parse::<f64>().unwrap() > 0.0);
+    }
+    let (params, read) = fcr::sweep::read_runs(&all.join("runs.csv")).unwrap();
+    assert_eq!(params, vec!["start.yaw_deg".to_string()]);
+    assert_eq!(read.len(), 6);
+    let o = fcr(&[
+        "merge",
+        "--out",
+        merged.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(sorted_rows(&merged), rows);
+    // A sweep without damage keeps the columns it had.
+    let plain = tmp.path().join("plain");
+    sweep(&plain, &[]);
+    let h = sorted_rows(&plain)[0].clone();
+    assert!(!h.contains("rotors_broken") && h.ends_with("response_angle_z"), "{h}");
+}
