@@ -885,21 +885,54 @@ impl Flights {
 
     /// Advance every flight that is not finished one tick.
     pub fn step(&mut self) {
+        self.step_where(|_| true);
+    }
+
+    /// Advance the flights `i` with `selected(i)` that are not finished one tick; the others
+    /// stay where they are.
+    pub fn step_where(&mut self, selected: impl Fn(usize) -> bool) {
         let Some(lockstep) = self.lockstep.as_mut() else {
             return;
         };
-        for (f, p) in self.flights.iter_mut().zip(&mut self.pending) {
+        for (i, (f, p)) in self.flights.iter_mut().zip(&mut self.pending).enumerate() {
+            if !selected(i) {
+                lockstep.park(&mut f.world);
+                continue;
+            }
             *p = f.begin_tick(Some(lockstep));
+            if p.is_none() {
+                // Finished: its body stays where the flight ended.
+                lockstep.park(&mut f.world);
+            }
             if p.is_some() && !f.world.in_lockstep() {
                 f.world.integrate();
             }
         }
         lockstep.step();
         for (f, p) in self.flights.iter_mut().zip(&mut self.pending) {
+            lockstep.unpark(&mut f.world);
             if let Some(p) = p.take() {
                 f.end_tick(p, Some(lockstep));
             }
         }
+    }
+
+    /// Put `flight` in the place of flight `i` (an episode's reset); returns the one it
+    /// replaces, which can be stepped alone again.
+    ///
+    /// # Panics
+    /// If there is no flight `i`.
+    pub fn replace(&mut self, i: usize, mut flight: Flight) -> Flight {
+        let lockstep = self.lockstep.get_or_insert_with(|| Lockstep::new(flight.dt));
+        let mut old = std::mem::replace(&mut self.flights[i], {
+            lockstep.join(&mut flight.world);
+            flight
+        });
+        self.pending[i] = None;
+        if old.world.in_lockstep() {
+            lockstep.leave(&mut old.world);
+        }
+        old
     }
 
     /// Take out flight `i` (the last one takes its place); it can be stepped alone again.

@@ -92,3 +92,37 @@ fn flights_in_lockstep_match_flights_alone_bit_for_bit() {
     assert!(!f.world().in_lockstep());
     f.step();
 }
+
+#[test]
+fn flights_left_out_of_a_tick_stay_where_they_are() {
+    // Flights stepped only on some ticks (a vector environment's inactive slots) fly as they
+    // would alone, stepped on the same ticks: the bodies of those left out do not move.
+    let sc = load_scenario(Path::new("scenarios/cf_pole_headon.toml")).unwrap();
+    let mut flights = Flights::new();
+    let mut alone: Vec<Flight> = (1..=3).map(|s| Flight::new(&sc, s)).collect();
+    for s in 1..=3 {
+        flights.push(Flight::new(&sc, s));
+    }
+    for tick in 0..3000u64 {
+        let on = |i: usize| !(tick / 7 + i as u64).is_multiple_of(3);
+        flights.step_where(on);
+        for (i, f) in alone.iter_mut().enumerate() {
+            if on(i) {
+                f.step();
+            }
+            assert_eq!(
+                bits(flights.flights()[i].true_state()),
+                bits(f.true_state()),
+                "flight {i} at tick {tick}"
+            );
+        }
+    }
+    // A replaced flight flies as a fresh one alone.
+    flights.replace(1, Flight::new(&sc, 9));
+    let mut fresh = Flight::new(&sc, 9);
+    for _ in 0..500 {
+        flights.step();
+        fresh.step();
+    }
+    assert_eq!(bits(flights.flights()[1].true_state()), bits(fresh.true_state()));
+}

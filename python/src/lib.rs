@@ -402,6 +402,9 @@ fn unit_quat(wxyz: [f64; 4]) -> PyResult<UnitQuaternion<f64>> {
 /// Per flight of a batch: finished, crashed, reached the goal, detected.
 type Status = (bool, bool, bool, bool);
 
+/// A flight's observation vector, status and first detection time after a batch step.
+type Stepped = ([f64; OBS_LEN], Status, Option<f64>);
+
 /// Length of [`obs_vector`].
 const OBS_LEN: usize = 17;
 
@@ -662,12 +665,21 @@ impl FlightCore {
     }
 }
 
-/// N flights stepped together in Rust (rayon), for vector environments: velocity commands
-/// in, observation vectors out, one call per control period.
+/// N flights stepped together in Rust, for vector environments: velocity commands in,
+/// observation vectors out, one call per control period. The flights are split into one group
+/// per worker thread, and each group is stepped in lockstep (one rapier pipeline for its
+/// flights, [`fcr::Flights`]); flight `i` is slot `i / G` of group `i % G`.
 #[pyclass(module = "fcr._fcr", unsendable)]
 struct FlightBatch {
-    flights: Vec<Flight>,
+    groups: Vec<fcr::Flights>,
     first: Vec<Option<f64>>,
+}
+
+impl FlightBatch {
+    fn slot(&self, i: usize) -> (usize, usize) {
+        let g = self.groups.len().max(1);
+        (i % g, i / g)
+    }
 }
 
 #[pymethods]
@@ -690,9 +702,15 @@ impl FlightBatch {
                     .map_err(|e| scenario_error(py, &e))
             })
             .collect::<PyResult<Vec<_>>>()?;
+        let n = flights.len();
+        let g = rayon::current_num_threads().clamp(1, n.max(1));
+        let mut groups: Vec<fcr::Flights> = (0..g).map(|_| fcr::Flights::new()).collect();
+        for (i, f) in flights.into_iter().enumerate() {
+            groups[i % g].push(f);
+        }
         Ok(Self {
-            first: vec![None; flights.len()],
-            flights,
+            first: vec![None; n],
+            groups,
         })
     }
 
@@ -700,11 +718,14 @@ impl FlightBatch {
     fn reset(&mut self, py: Python<'_>, path: PathBuf, i: usize, seed: u64) -> PyResult<()> {
         let sc = load(py, &path, None)?;
         let x = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
-        let slot = self
-            .flights
-            .get_mut(i)
-            .ok_or_else(|| PyValueError::new_err(format!("flight {i} of {}", self.first.len())))?;
-        *slot = Flight::new(&x, seed);
+        if i >= self.first.len() {
+            return Err(PyValueError::new_err(format!(
+                "flight {i} of {}",
+                self.first.len()
+            )));
+        }
+        let (g, k) = self.slot(i);
+        self.groups[g].replace(k, Flight::new(&x, seed));
         self.first[i] = None;
         Ok(())
     }
@@ -721,19 +742,18 @@ impl FlightBatch {
         ticks: u64,
         active: Option<Vec<bool>>,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Status>)> {
-        let active = active.unwrap_or_else(|| vec![true; self.flights.len()]);
-        if active.len() != self.flights.len() {
+        let n = self.first.len();
+        let active = active.unwrap_or_else(|| vec![true; n]);
+        if active.len() != n {
             return Err(PyValueError::new_err(format!(
-                "active: expected {} flags, got {}",
-                self.flights.len(),
+                "active: expected {n} flags, got {}",
                 active.len()
             )));
         }
         let v = velocities.as_array();
-        if v.shape() != [self.flights.len(), 3] {
+        if v.shape() != [n, 3] {
             return Err(PyValueError::new_err(format!(
-                "velocities: expected shape ({}, 3), got {:?}",
-                self.flights.len(),
+                "velocities: expected shape ({n}, 3), got {:?}",
                 v.shape()
             )));
         }
@@ -745,31 +765,53 @@ impl FlightBatch {
                 x.iter().all(|c| c.is_finite()).then_some(x)
             })
             .collect();
-        let flights = &mut self.flights;
-        let first = &mut self.first;
-        let out: Vec<([f64; OBS_LEN], Status)> = py.detach(|| {
-            flights
+        let g = self.groups.len().max(1);
+        let first = &self.first;
+        let per_group: Vec<Vec<Stepped>> = py.detach(|| {
+            self.groups
                 .par_iter_mut()
-                .zip(first.par_iter_mut())
-                .zip(cmds.par_iter().zip(active.par_iter()))
-                .map(|((f, t0), (c, &on))| {
-                    f.command(c.map(|vel_world| ExternalCommand::Velocity {
-                        vel_world,
-                        yaw: 0.0,
-                    }));
-                    for _ in 0..if on { ticks } else { 0 } {
-                        f.step();
-                        if t0.is_none() && !f.detections().is_empty() {
-                            *t0 = Some(f.detections()[0].t);
+                .enumerate()
+                .map(|(gi, group)| {
+                    // Flight i of the batch is slot k of group i % g with i = k g + gi.
+                    let index = |k: usize| k * g + gi;
+                    let mut t0: Vec<Option<f64>> =
+                        (0..group.len()).map(|k| first[index(k)]).collect();
+                    for k in 0..group.len() {
+                        let f = group.get_mut(k).expect("slot in range");
+                        f.command(cmds[index(k)].map(|vel_world| ExternalCommand::Velocity {
+                            vel_world,
+                            yaw: 0.0,
+                        }));
+                    }
+                    for _ in 0..ticks {
+                        group.step_where(|k| active[index(k)]);
+                        for (k, f) in group.flights().iter().enumerate() {
+                            if t0[k].is_none() && !f.detections().is_empty() {
+                                t0[k] = Some(f.detections()[0].t);
+                            }
                         }
                     }
-                    (
-                        obs_vector(f, *t0),
-                        (f.finished(), f.crashed(), f.reached_goal(), t0.is_some()),
-                    )
+                    group
+                        .flights()
+                        .iter()
+                        .enumerate()
+                        .map(|(k, f)| {
+                            (
+                                obs_vector(f, t0[k]),
+                                (f.finished(), f.crashed(), f.reached_goal(), t0[k].is_some()),
+                                t0[k],
+                            )
+                        })
+                        .collect()
                 })
                 .collect()
         });
+        let mut out: Vec<([f64; OBS_LEN], Status)> = Vec::with_capacity(n);
+        for i in 0..n {
+            let (obs, status, t0) = per_group[i % g][i / g];
+            self.first[i] = t0;
+            out.push((obs, status));
+        }
         let rows: Vec<Vec<f64>> = out.iter().map(|(o, _)| o.to_vec()).collect();
         let obs =
             PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -778,7 +820,7 @@ impl FlightBatch {
 
     /// Number of flights.
     fn __len__(&self) -> usize {
-        self.flights.len()
+        self.first.len()
     }
 }
 

@@ -204,3 +204,26 @@ def test_the_vector_env_steps_flights_together_with_autoreset():
     # The step after an episode's end starts the next one.
     obs, r, term, trunc, _ = env.step(np.zeros((4, 3)))
     assert np.isfinite(obs).all()
+
+
+def test_the_batch_flies_each_flight_as_it_flies_alone():
+    # The batch steps its flights in lockstep groups; each must be the flight alone, bit for bit.
+    from fcr import _fcr
+    path = "scenarios/envelope_cf_pole.toml"
+    seeds = [11, 12, 13, 14, 15]
+    batch = _fcr.FlightBatch(path, seeds)
+    alone = [fcr.Flight(path, seed=s, monte_carlo=True) for s in seeds]
+    nan = np.full((len(seeds), 3), np.nan)
+    firsts = [None] * len(seeds)
+    for period in range(120):
+        active = [period % 3 != i % 3 for i in range(len(seeds))]
+        obs, status = batch.step(nan, 10, active)
+        for i, f in enumerate(alone):
+            if active[i]:
+                f.step(10)
+            d = f.detections()
+            if firsts[i] is None and d:
+                firsts[i] = d[0]["t"]
+            want = np.asarray(f.observation_vector(firsts[i]), dtype=np.float64)
+            assert np.array_equal(obs[i], want), (period, i)
+            assert status[i][0] == f.finished

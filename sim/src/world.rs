@@ -181,6 +181,8 @@ pub struct World {
     health: [f64; 4],
     breaks: Vec<RotorBreak>,
     records_seen: usize,
+    /// The body, while a lockstep has it parked.
+    parked: Option<RigidBody>,
 }
 
 /// How far ahead of a touch the contact geometry is computed (m).
@@ -289,6 +291,7 @@ impl World {
             health: [1.0; 4],
             breaks: Vec::new(),
             records_seen: 0,
+            parked: None,
             state: TrueState {
                 t: 0.0,
                 pos_world: pos,
@@ -660,6 +663,7 @@ impl Lockstep {
     /// If the world is not in a lockstep.
     pub fn leave(&mut self, world: &mut World) {
         assert!(world.own.is_none(), "the world is not in a lockstep");
+        self.unpark(world);
         let rb = self
             .phys
             .remove_body(world.body)
@@ -667,6 +671,22 @@ impl Lockstep {
         let mut own = pipeline(world.dt);
         world.body = own.insert_body(rb);
         world.own = Some(Box::new(own));
+    }
+
+    /// Take `world`'s body out of the pipeline until [`Lockstep::unpark`]: it does not move
+    /// in the steps between (a world that does not step this time). Nothing if it is parked or
+    /// not in a lockstep.
+    pub fn park(&mut self, world: &mut World) {
+        if world.own.is_none() && world.parked.is_none() {
+            world.parked = self.phys.remove_body(world.body);
+        }
+    }
+
+    /// Put a parked body back, as it was.
+    pub fn unpark(&mut self, world: &mut World) {
+        if let Some(rb) = world.parked.take() {
+            world.body = self.phys.insert_body(rb);
+        }
     }
 
     /// Integrate every body in the lockstep one step.

@@ -88,14 +88,45 @@ fn pole_sweep_with_vehicle(
     dir: &str,
     edit: impl FnOnce(&mut toml::Table) -> Result<(), String>,
 ) -> Result<Study, String> {
-    let file = "sweep_cf_pole.toml";
+    study_with_vehicle(
+        o,
+        "sweep_cf_pole.toml",
+        dir,
+        (Some("consistency"), Some("onboard")),
+        40,
+        edit,
+    )
+}
+
+/// Sweep `file` (with the detector overrides) with its vehicle file edited by `edit`.
+fn study_with_vehicle(
+    o: &Options,
+    file: &str,
+    dir: &str,
+    (detector, data): (Option<&str>, Option<&str>),
+    quick_runs: u64,
+    edit: impl FnOnce(&mut toml::Table) -> Result<(), String>,
+) -> Result<Study, String> {
     let mut sc = load(o, file)?;
-    override_detector(&mut sc, Some("consistency"), Some("onboard"))?;
+    override_detector(&mut sc, detector, data)?;
     let mut t: toml::Table = toml::from_str(&sc.vehicle.text).map_err(|e| e.to_string())?;
     edit(&mut t)?;
     let text = toml::to_string(&t).map_err(|e| e.to_string())?;
+    let damage = sc.vehicle.params.damage;
     sc.vehicle = crate::config::parse_vehicle(&sc.vehicle.path, text).map_err(|e| e.to_string())?;
-    run_study(o, sc, file, dir, 40)
+    // The scenario's own `[damage]` stays.
+    sc.vehicle.params.damage = damage;
+    run_study(o, sc, file, dir, quick_runs)
+}
+
+/// The vehicle file with the flight computer's response to a rotor fault off (detection only).
+fn no_fault_response(t: &mut toml::Table) -> Result<(), String> {
+    t.get_mut("controller")
+        .and_then(|c| c.get_mut("fault"))
+        .and_then(|f| f.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault]")?
+        .insert("respond".into(), toml::Value::Boolean(false));
+    Ok(())
 }
 
 /// The pole sweep with a yaw authority row in the attitude schedule: the paper's proposal to
@@ -357,6 +388,10 @@ pub struct Damage {
     pub envelope: Study,
     /// `cf_motor_failure.toml`: M1 fails in hover at 1 m.
     pub motor_failure: Study,
+    /// The envelope with damage, the fault detected but not responded to.
+    pub envelope_no_response: Study,
+    /// The motor failures, the fault detected but not responded to.
+    pub motor_failure_no_response: Study,
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
 }
@@ -466,6 +501,22 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
             40,
         )?,
         motor_failure: study(o, "cf_motor_failure.toml", "damage/motor_failure", None, None, 10)?,
+        envelope_no_response: study_with_vehicle(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole_no_response",
+            (None, Some("onboard")),
+            40,
+            no_fault_response,
+        )?,
+        motor_failure_no_response: study_with_vehicle(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure_no_response",
+            (None, None),
+            10,
+            no_fault_response,
+        )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
     };
 

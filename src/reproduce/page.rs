@@ -1002,7 +1002,7 @@ fn damage_section(r: &Results) -> String {
         .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == "onboard")
         .map(|e| &e.3);
     let mut md = format!(
-        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole comes at {} m/s normal speed or faster breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; the flight computer then gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held 0.15 s the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
         p.damage.break_normal_speed_mps,
         100.0 * p.damage.broken_thrust_fraction
     );
@@ -1065,17 +1065,38 @@ fn damage_section(r: &Results) -> String {
     let lat: Vec<f64> = mf.iter().filter_map(|x| x.num("fault_latency_s")).collect();
     let lat_max = lat.iter().copied().fold(f64::NAN, f64::max);
     let land: Vec<f64> = mf.iter().filter_map(|x| x.num("landing_speed_mps")).collect();
-    let (_, landed, _) = damage_figures(r);
+    let (_, landed, broken_landed) = damage_figures(r);
+    let limit_rows = |rows: &[crate::sweep::output::Row], broken_only: bool| {
+        let rows: Vec<_> = rows
+            .iter()
+            .filter(|x| !broken_only || x.num("rotors_broken").is_some_and(|n| n > 0.0))
+            .collect();
+        let k = rows
+            .iter()
+            .filter(|x| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit))
+            .count();
+        wilson(k, rows.len())
+    };
+    let broken_landed_without = limit_rows(&d.envelope_no_response.rows, true);
+    let land_without: Vec<f64> = d
+        .motor_failure_no_response
+        .rows
+        .iter()
+        .filter_map(|x| x.num("landing_speed_mps"))
+        .collect();
     let _ = write!(
         md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs.\n\nMotor failure in hover (`cf_motor_failure.toml`: M1 stops at 1 s at 1 m, {} runs with the airframe yawed at random): the fault named right in {named}, {} ms after the failure at the median and {} ms at most; landing speed {} m/s at the median ({} to {}); {} landed below {limit} m/s.\n\nThis is out of the Crazyflie's reach, and the cause is the motors. When M1 stops, the rotor opposite it (M3) must stop too: with M1 gone, M3 is the only rotor that tips the airframe about the M2-M4 diagonal, and only one way, towards M1. M3 spins down with the motors' 72 ms time constant; meanwhile it tips the airframe towards M1 with about 0.066 N x 0.046 m x 0.072 s = 2.2e-4 N m s of angular impulse, 13 rad/s on the 16.6e-6 kg m² axis, and nothing can take that rate back (M1 and M3 at zero leave no torque about that axis). The airframe turns over within about 0.2 s, whatever the controller does. A quadrotor that keeps flying on three rotors (Mueller and D'Andrea 2014) spins fast about its thrust axis, so that the one-sided torque turns with it; here the two rotors left at full thrust (2 x 0.142 N against 0.265 N of weight) spin it up at about 58 rad/s², past the 34.9 rad/s gyro range in 0.6 s, and the fall from 1 m lasts 0.45 s. The flight computer therefore only slows the fall: full thrust while the thrust axis points up, none while it points down.\n",
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Of the runs that broke a propeller, {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`).\n\nMotor failure in hover (`cf_motor_failure.toml`: M1 stops at 1 s at 1 m, {} runs with the airframe yawed at random): the fault named right in {named}, {} ms after the failure at the median and {} ms at most; landing speed {} m/s at the median ({} to {}; {} m/s without the response, and 4.43 m/s is the free fall from 1 m); {} landed below {limit} m/s.\n\nThis is out of the Crazyflie's reach, and the cause is the motors. When M1 stops, the rotor opposite it (M3) must stop too: with M1 gone, M3 is the only rotor that tips the airframe about the M2-M4 diagonal, and only one way, towards M1. M3 spins down with the motors' 72 ms time constant; meanwhile it tips the airframe towards M1 with about 0.066 N x 0.046 m x 0.072 s = 2.2e-4 N m s of angular impulse, 13 rad/s on the 16.6e-6 kg m² axis, and nothing can take that rate back (M1 and M3 at zero leave no torque about that axis). The airframe turns over within about 0.2 s, whatever the controller does. A quadrotor that keeps flying on three rotors (Mueller and D'Andrea 2014) spins fast about its thrust axis, so that the one-sided torque turns with it; here the two rotors left at full thrust (2 x 0.142 N against 0.265 N of weight) spin it up at about 58 rad/s², past the 34.9 rad/s gyro range in 0.6 s, and the fall from 1 m lasts 0.45 s. The response comes 0.15 s after the failure, when the airframe has turned over already: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to.\n",
         on_rows.len(),
+        pct(&broken_landed),
+        pct(&broken_landed_without),
         mf.len(),
         fmt(1e3 * median(lat.clone()), 0),
         fmt(1e3 * lat_max, 0),
         fmt(median(land.clone()), 2),
         fmt(land.iter().copied().fold(f64::NAN, f64::min), 2),
         fmt(land.iter().copied().fold(f64::NAN, f64::max), 2),
+        fmt(median(land_without), 2),
         pct(&landed),
     );
     md
