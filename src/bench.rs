@@ -80,19 +80,22 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         .unwrap_or_else(Vector3::zeros);
     let vel = sc.start.velocity + dir * sc.mission.cruise_speed;
     let per_world = sc.steps().max(1);
+    let bare_world = || {
+        World::new(
+            p,
+            sc.ground,
+            &sc.obstacles,
+            sc.start.position,
+            q0,
+            vel,
+            sc.dt(),
+        )
+    };
     let bare = |n: u64| {
         let t0 = Instant::now();
         let mut done = 0;
         while done < n {
-            let mut w = World::new(
-                p,
-                sc.ground,
-                &sc.obstacles,
-                sc.start.position,
-                q0,
-                vel,
-                sc.dt(),
-            );
+            let mut w = bare_world();
             for _ in 0..per_world.min(n - done) {
                 w.bare_step(&hover, &Vector3::zeros());
             }
@@ -137,15 +140,7 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
             let mut lockstep = Lockstep::new(sc.dt());
             let mut worlds: Vec<World> = (0..width)
                 .map(|_| {
-                    let mut w = World::new(
-                        p,
-                        sc.ground,
-                        &sc.obstacles,
-                        sc.start.position,
-                        q0,
-                        vel,
-                        sc.dt(),
-                    );
+                    let mut w = bare_world();
                     lockstep.join(&mut w);
                     w
                 })
