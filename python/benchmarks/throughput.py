@@ -10,7 +10,8 @@ sensors, no contact response). Each measurement is the best of `--repeat`, inter
     python python/benchmarks/throughput.py [--crazyflow PYTHON] [--fcr target/release/fcr]
         [--before OLD_FCR] [--runs 1000] [--jobs 2]
 
-`--before` times another `fcr` binary on the same sweep (a before/after comparison).
+`--before` times another `fcr` binary on the same sweep (a before/after comparison), reading the
+scenario and vehicle files of `--before-dir` (its own checkout) when given.
 Needs only the standard library; crazyflow runs in its own interpreter.
 """
 
@@ -47,8 +48,8 @@ print(json.dumps({"world_steps_per_s": n_worlds * steps / best, "freq_hz": sim.f
 """
 
 
-def fcr_sweep(binary: str, runs: int, jobs: int) -> float:
-    """World-steps per second of one sweep."""
+def fcr_sweep(binary: str, runs: int, jobs: int, cwd: str | None = None) -> float:
+    """World-steps per second of one sweep (run in `cwd`: a checkout whose files it reads)."""
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "sweep")
         t0 = time.perf_counter()
@@ -56,6 +57,7 @@ def fcr_sweep(binary: str, runs: int, jobs: int) -> float:
             [binary, "sweep", SCENARIO, "--runs", str(runs), "--jobs", str(jobs), "--out", out],
             capture_output=True,
             text=True,
+            cwd=cwd,
         )
         seconds = time.perf_counter() - t0
         if p.returncode != 0:
@@ -78,11 +80,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fcr", default="target/release/fcr", help="the fcr binary")
     ap.add_argument("--before", help="another fcr binary to time on the same sweep")
+    ap.add_argument("--before-dir", help="the checkout the --before binary reads its files from (default: here)")
     ap.add_argument("--crazyflow", metavar="PYTHON", help="an interpreter with crazyflow 0.4.0")
     ap.add_argument("--runs", type=int, default=1000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
+    a.fcr = os.path.abspath(a.fcr)
     if not os.path.exists(a.fcr):
         sys.exit(f"{a.fcr}: no such binary (cargo build --release)")
     best = {"fcr": 0.0, "before": 0.0, "crazyflow": 0.0}
@@ -90,7 +94,7 @@ def main() -> None:
     for _ in range(a.repeat):
         best["fcr"] = max(best["fcr"], fcr_sweep(a.fcr, a.runs, a.jobs))
         if a.before:
-            best["before"] = max(best["before"], fcr_sweep(a.before, a.runs, a.jobs))
+            best["before"] = max(best["before"], fcr_sweep(os.path.abspath(a.before), a.runs, a.jobs, a.before_dir))
         if a.crazyflow:
             cf = crazyflow(a.crazyflow, 3)
             best["crazyflow"] = max(best["crazyflow"], cf["world_steps_per_s"])
