@@ -392,9 +392,17 @@ impl OnboardStack {
         };
         if let Some(f) = &mut self.fault {
             f.update(t, &omega, &rotors.0);
+            // The response takes over once the fault is confirmed and the thrust axis points
+            // up within 60 deg: three rotors cannot turn a vehicle back that is past that,
+            // and the nominal loop, still trying with four, does better meanwhile.
+            let upright = self
+                .estimator
+                .attitude()
+                .is_some_and(|q| (q * Vector3::z()).z > 0.5);
             if self.lost.is_none()
                 && self.fault_cfg.is_some_and(|c| c.respond)
                 && f.confirmed().is_some()
+                && upright
                 && let Some(fault) = f.fault()
             {
                 self.lost = Some(fault.rotor);
