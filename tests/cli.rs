@@ -324,3 +324,39 @@ fn bad_detector_flags_are_input_errors() {
         assert!(err.contains("expected"), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn bad_motor_failure_and_damage_fields_name_their_line() {
+    let s = Scratch::new();
+    let p = s.write(
+        "bad.toml",
+        &format!("{SCENARIO}\n[motor_failure]\nrotor = 5\nat_s = 1.0\n"),
+    );
+    assert_input_error(
+        &p,
+        &["bad.toml:18:9", "field `motor_failure.rotor`", "1-4", "5"],
+    );
+    let p = s.write(
+        "bad.toml",
+        &format!("{SCENARIO}\n[motor_failure]\nrotor = 2\nat_s = -1.0\n"),
+    );
+    assert_input_error(&p, &["bad.toml:19:8", "field `motor_failure.at_s`", ">= 0"]);
+    let p = s.write(
+        "bad.toml",
+        &format!("{SCENARIO}\n[damage]\nenabled = true\nbroken_thrust_fraction = 1.5\n"),
+    );
+    assert_input_error(
+        &p,
+        &["bad.toml:19:26", "field `damage.broken_thrust_fraction`", "[0, 1]", "1.5"],
+    );
+    s.edit_vehicle(
+        "break_normal_speed_mps = 1.5",
+        "break_normal_speed_mps = 0.0",
+    );
+    s.edit_vehicle("enabled = false", "enabled = true");
+    let p = s.write("bad.toml", SCENARIO);
+    assert_input_error(
+        &p,
+        &["cf.toml:", "field `damage.break_normal_speed_mps`", "> 0"],
+    );
+}
