@@ -793,6 +793,7 @@ impl Flight {
                     },
                 }
             }),
+            faults_withdrawn: self.faults_withdrawn(),
             landing_speed_mps: world.rotor_breaks().first().and_then(|b| {
                 world
                     .contacts()
@@ -804,10 +805,21 @@ impl Flight {
     }
 
     /// The rotor the on-board fault detector declared faulty, once it has.
+    /// (The declaration pending or confirmed, else the last one withdrawn.)
     pub fn rotor_fault(&self) -> Option<fcr_controllers::fault::RotorFault> {
         match &self.on_vehicle {
-            OnVehicle::LowLevel(o) => o.rotor_fault(),
+            OnVehicle::LowLevel(o) => o
+                .rotor_fault()
+                .or_else(|| o.faults_withdrawn().last().copied()),
             OnVehicle::Velocity { .. } => None,
+        }
+    }
+
+    /// Fault declarations withdrawn before they were confirmed.
+    pub fn faults_withdrawn(&self) -> usize {
+        match &self.on_vehicle {
+            OnVehicle::LowLevel(o) => o.faults_withdrawn().len(),
+            OnVehicle::Velocity { .. } => 0,
         }
     }
 }

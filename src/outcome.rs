@@ -96,13 +96,21 @@ pub struct Outcome {
     /// Rotors broken by a strike or failed by the scenario, in order (omitted when none).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub rotors_broken: Vec<BrokenRotor>,
-    /// The on-board rotor fault detection (omitted when it declared none).
+    /// The on-board rotor fault detection: the declaration pending or confirmed at the end,
+    /// else the last one withdrawn (omitted when it declared none).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fault: Option<FaultOutcome>,
+    /// Fault declarations withdrawn before they were confirmed (omitted when none).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub faults_withdrawn: usize,
     /// Normal speed of the first ground touch after the first break (m/s; omitted without a
     /// break or a touch).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub landing_speed_mps: Option<f64>,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 /// A rotor that lost its thrust for good.

@@ -80,7 +80,7 @@ pub struct FaultDetector {
     candidate: Option<(usize, f64, f64, u32)>,
     fault: Option<RotorFault>,
     confirmed: Option<f64>,
-    withdrawn: bool,
+    withdrawn: Vec<RotorFault>,
 }
 
 impl FaultDetector {
@@ -100,13 +100,26 @@ impl FaultDetector {
             candidate: None,
             fault: None,
             confirmed: None,
-            withdrawn: false,
+            withdrawn: Vec::new(),
         }
     }
 
-    /// The rotor declared faulty, once one is.
+    /// The rotor declared faulty now (pending confirmation, or confirmed).
     pub fn fault(&self) -> Option<RotorFault> {
         self.fault
+    }
+
+    /// Declarations that stopped before they were confirmed, in order.
+    pub fn withdrawn(&self) -> &[RotorFault] {
+        &self.withdrawn
+    }
+
+    /// Withdraw the pending declaration: detection starts over.
+    fn withdraw(&mut self) {
+        if let Some(f) = self.fault.take() {
+            self.withdrawn.push(f);
+        }
+        self.candidate = None;
     }
 
     /// When the declared fault was confirmed (it held `respond_after_s`), once it is.
@@ -117,7 +130,7 @@ impl FaultDetector {
     /// One rate-loop step at `t`: the body rate the loop used and the rotor thrusts it
     /// commanded (N).
     pub fn update(&mut self, t: f64, omega: &Vector3<f64>, commands: &[f64; 4]) {
-        if self.confirmed.is_some() || self.withdrawn {
+        if self.confirmed.is_some() {
             return;
         }
         let dt = self.last_t.map_or(0.0, |t0| t - t0);
@@ -181,12 +194,13 @@ impl FaultDetector {
                     Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
                     _ => (t, loss, 1),
                 };
-                if let Some(f) = self.fault
-                    && f.rotor != i
-                {
-                    self.withdrawn = true;
-                    return;
-                }
+                let (since, sum, k) = match self.fault {
+                    Some(f) if f.rotor != i => {
+                        self.withdraw();
+                        (t, loss, 1)
+                    }
+                    _ => (since, sum, k),
+                };
                 self.candidate = Some((i, since, sum, k));
                 if self.fault.is_none() && t - since >= self.cfg.persistence_s - 1e-9 {
                     self.fault = Some(RotorFault {
@@ -199,10 +213,7 @@ impl FaultDetector {
                     self.confirmed = Some(t);
                 }
             }
-            _ => {
-                self.candidate = None;
-                self.withdrawn = self.fault.is_some();
-            }
+            _ => self.withdraw(),
         }
     }
 }

@@ -432,6 +432,13 @@ impl OnboardStack {
         self.fault.as_ref().and_then(crate::fault::FaultDetector::fault)
     }
 
+    /// Fault declarations withdrawn before confirmation.
+    pub fn faults_withdrawn(&self) -> &[crate::fault::RotorFault] {
+        self.fault
+            .as_ref()
+            .map_or(&[], crate::fault::FaultDetector::withdrawn)
+    }
+
     /// When the declared fault was confirmed and the response began (`None`: not, or
     /// withdrawn).
     pub fn fault_confirmed(&self) -> Option<f64> {

@@ -121,7 +121,7 @@ pub struct RerunRecorder {
     trajectory: Vec<[f32; 3]>,
     contacts_logged: usize,
     breaks_logged: usize,
-    fault_logged: bool,
+    fault_logged: Option<f64>,
     detections_logged: usize,
     phase: Option<fcr_controllers::recovery::Phase>,
     rho0: f64,
@@ -239,7 +239,7 @@ impl RerunRecorder {
             trajectory: Vec::new(),
             contacts_logged: 0,
             breaks_logged: 0,
-            fault_logged: false,
+            fault_logged: None,
             detections_logged: 0,
             phase: None,
             rho0: sc.vehicle.recovery.rho0_m,
@@ -432,9 +432,9 @@ impl RerunRecorder {
         }
         self.breaks_logged = v.rotor_breaks.len();
         if let Some(f) = v.rotor_fault
-            && !self.fault_logged
+            && self.fault_logged != Some(f.t)
         {
-            self.fault_logged = true;
+            self.fault_logged = Some(f.t);
             self.rec.set_duration_secs("sim_time", f.t);
             self.rec.log(
                 format!("world/fault/M{}", f.rotor + 1),
