@@ -73,6 +73,9 @@ pub struct FaultDetector {
     arms: [Vector2<f64>; 4],
     hover: f64,
     tau: f64,
+    /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
+    lag: (f64, f64),
+    cos_max: f64,
     modelled: Option<[f64; 4]>,
     last_t: Option<f64>,
     /// (t, ω, rotor torque + gyroscopic term) of the last rate steps.
@@ -93,6 +96,8 @@ impl FaultDetector {
                 .rotor_pos_body
                 .map(|p| Vector2::new(p.y, -p.x)),
             tau: airframe.motor_tau,
+            lag: (f64::NAN, 0.0),
+            cos_max: cfg.max_angle_deg.to_radians().cos(),
             hover: airframe.mass * crate::GRAVITY / 4.0,
             modelled: None,
             last_t: None,
@@ -139,7 +144,10 @@ impl FaultDetector {
         let modelled = match self.modelled {
             None => *commands,
             Some(m) => {
-                let a = 1.0 - (-dt / self.tau).exp();
+                if dt.to_bits() != self.lag.0.to_bits() {
+                    self.lag = (dt, 1.0 - (-dt / self.tau).exp());
+                }
+                let a = self.lag.1;
                 std::array::from_fn(|i| m[i] + a * (commands[i] - m[i]))
             }
         };
@@ -171,7 +179,7 @@ impl FaultDetector {
         // Residual: what the airframe felt less what the rotors should have given it.
         let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
         let r = felt - mean_known;
-        let cos_max = self.cfg.max_angle_deg.to_radians().cos();
+        let cos_max = self.cos_max;
         let best = (0..4)
             .filter_map(|i| {
                 let b = self.arms[i];
