@@ -786,9 +786,18 @@ impl Flight {
                     t_s: r6(f.t),
                     loss: r6(f.loss),
                     correct: broke.iter().any(|b| b.rotor == f.rotor),
-                    latency_s: broke.first().map(|b| r6(f.t - b.t)),
+                    // From the named rotor's own break (none for a false fault).
+                    latency_s: broke
+                        .iter()
+                        .find(|b| b.rotor == f.rotor)
+                        .map(|b| r6(f.t - b.t))
+                        .filter(|l| *l >= 0.0),
                     confirmed_s: match &self.on_vehicle {
                         OnVehicle::LowLevel(o) => o.fault_confirmed().map(r6),
+                        OnVehicle::Velocity { .. } => None,
+                    },
+                    response_s: match &self.on_vehicle {
+                        OnVehicle::LowLevel(o) => o.fault_response_began().map(r6),
                         OnVehicle::Velocity { .. } => None,
                     },
                 }
@@ -805,12 +814,11 @@ impl Flight {
     }
 
     /// The rotor the on-board fault detector declared faulty, once it has.
-    /// (The declaration pending or confirmed, else the last one withdrawn.)
+    /// (The declaration pending or confirmed; withdrawn ones are not faults, see
+    /// [`Flight::faults_withdrawn`].)
     pub fn rotor_fault(&self) -> Option<fcr_controllers::fault::RotorFault> {
         match &self.on_vehicle {
-            OnVehicle::LowLevel(o) => o
-                .rotor_fault()
-                .or_else(|| o.faults_withdrawn().last().copied()),
+            OnVehicle::LowLevel(o) => o.rotor_fault(),
             OnVehicle::Velocity { .. } => None,
         }
     }

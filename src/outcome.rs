@@ -96,8 +96,8 @@ pub struct Outcome {
     /// Rotors broken by a strike or failed by the scenario, in order (omitted when none).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub rotors_broken: Vec<BrokenRotor>,
-    /// The on-board rotor fault detection: the declaration pending or confirmed at the end,
-    /// else the last one withdrawn (omitted when it declared none).
+    /// The on-board rotor fault detection: the declaration pending or confirmed at the end
+    /// (omitted when there is none; withdrawn declarations are counted apart).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fault: Option<FaultOutcome>,
     /// Fault declarations withdrawn before they were confirmed (omitted when none).
@@ -139,11 +139,13 @@ pub struct FaultOutcome {
     pub loss: f64,
     /// Whether that rotor is one that broke (false: a false fault).
     pub correct: bool,
-    /// From the first break to the detection (s; null for a false fault).
+    /// From the named rotor's break to the detection (s; null for a false fault).
     pub latency_s: Option<f64>,
-    /// When the fault held long enough to be confirmed (s; null: withdrawn, or the run ended
-    /// first). The flight computer responds from then on.
+    /// When the fault held long enough to be confirmed (s; null: the run ended first).
     pub confirmed_s: Option<f64>,
+    /// When the flight computer's response began: after the confirmation, once the thrust
+    /// axis pointed within 60 deg of up (s; null: not yet, or `respond = false`).
+    pub response_s: Option<f64>,
 }
 
 /// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first

@@ -271,6 +271,8 @@ pub struct OnboardStack {
     lost: Option<usize>,
     /// Height and vertical velocity of the latest mocap pose (m, m/s, world).
     vz: Option<(f64, f64)>,
+    /// When the response to a fault began.
+    responded_at: Option<f64>,
 }
 
 impl OnboardStack {
@@ -291,6 +293,7 @@ impl OnboardStack {
             fault_cfg: cfg.fault,
             lost: None,
             vz: None,
+            responded_at: None,
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
@@ -406,6 +409,7 @@ impl OnboardStack {
                 && let Some(fault) = f.fault()
             {
                 self.lost = Some(fault.rotor);
+                self.responded_at = Some(t);
             }
         }
         self.telemetry = OnboardTelemetry {
@@ -439,8 +443,12 @@ impl OnboardStack {
             .map_or(&[], crate::fault::FaultDetector::withdrawn)
     }
 
-    /// When the declared fault was confirmed and the response began (`None`: not, or
-    /// withdrawn).
+    /// When the response to a fault began (after its confirmation, once upright).
+    pub fn fault_response_began(&self) -> Option<f64> {
+        self.responded_at
+    }
+
+    /// When the declared fault was confirmed (`None`: not yet).
     pub fn fault_confirmed(&self) -> Option<f64> {
         self.fault.as_ref().and_then(crate::fault::FaultDetector::confirmed)
     }

@@ -308,6 +308,9 @@ impl World {
 
     /// The vehicle's rigid body: in the world's own pipeline, or in `lockstep`'s.
     fn body<'a>(&'a self, lockstep: Option<&'a Lockstep>) -> &'a RigidBody {
+        if let Some(rb) = &self.parked {
+            return rb;
+        }
         match (&self.own, lockstep) {
             (Some(own), _) => &own.bodies[self.body],
             (None, Some(l)) => &l.phys.bodies[self.body],
@@ -316,6 +319,10 @@ impl World {
     }
 
     fn body_mut<'a>(&'a mut self, lockstep: Option<&'a mut Lockstep>) -> &'a mut RigidBody {
+        assert!(
+            self.parked.is_none(),
+            "the world's body is parked: unpark it before stepping the world"
+        );
         match (&mut self.own, lockstep) {
             (Some(own), _) => &mut own.bodies[self.body],
             (None, Some(l)) => &mut l.phys.bodies[self.body],

@@ -297,6 +297,19 @@ impl std::ops::Index<&str> for Row {
     }
 }
 
+/// Whether the `runs.csv` at `path` carries the damage columns.
+fn runs_have_damage_columns(path: &Path) -> Result<bool, String> {
+    let mut rdr =
+        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let h: Vec<String> = rdr
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(String::from)
+        .collect();
+    Ok(has_damage_columns(&h))
+}
+
 /// Whether a `runs.csv` header ends with the damage columns.
 fn has_damage_columns(h: &[String]) -> bool {
     h.len() >= DAMAGE_COLUMNS.len()
@@ -354,9 +367,24 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     super::dir::check_merge(dirs, out)?;
     let mut names: Option<Vec<String>> = None;
+    let mut damage: Option<bool> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
     for d in dirs {
-        let (n, rows) = read_runs(&d.join("runs.csv"))?;
+        let path = d.join("runs.csv");
+        let (n, rows) = read_runs(&path)?;
+        let has = runs_have_damage_columns(&path)?;
+        match damage {
+            None => damage = Some(has),
+            Some(first) if first != has => {
+                return Err(format!(
+                    "{}: {} the damage columns and the first directory's {}",
+                    path.display(),
+                    if has { "has" } else { "lacks" },
+                    if first { "has them" } else { "does not" }
+                ));
+            }
+            _ => {}
+        }
         match &names {
             None => names = Some(n),
             Some(m) if *m != n => {
@@ -379,11 +407,7 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     }
     let names = names.ok_or("nothing to merge")?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
-    let damage = all
-        .values()
-        .next()
-        .is_some_and(|r| r.get(DAMAGE_COLUMNS[0]).is_some());
-    let h = header(&names, damage);
+    let h = header(&names, damage.unwrap_or(false));
     let mut text = h.join(",") + "\n";
     for r in all.values() {
         text.push_str(&h.iter().map(|c| &r[c]).collect::<Vec<_>>().join(","));
