@@ -13,7 +13,6 @@ use fcr_controllers::poc::estimate_poc;
 use fcr_controllers::rate::due;
 use fcr_controllers::recovery::Phase;
 use fcr_controllers::stack::{OffboardStack, OnboardStack};
-use fcr_sim::{Lockstep, World};
 use fcr_sim::delay::{DelayLine, ticks};
 use fcr_sim::internal::InternalController;
 use fcr_sim::motor::Motors;
@@ -22,6 +21,7 @@ use fcr_sim::rng::{Stream, stream};
 use fcr_sim::sensors::{Imu, ImuReading, Mocap, MocapReading};
 use fcr_sim::vehicle::PartKind;
 use fcr_sim::world::{BreakCause, TrueState};
+use fcr_sim::{Lockstep, World};
 use nalgebra::{UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -29,8 +29,8 @@ use rand_distr::{Distribution, StandardNormal};
 use crate::closed_loop::{GroundDetection, TickView};
 use crate::config::Scenario;
 use crate::outcome::{
-    BrokenRotor, FaultOutcome, Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, TableITracker, collision, r6,
-    repeat_collisions,
+    BrokenRotor, FaultOutcome, Monitor, Outcome, RECOVERY_LIMIT_S, RecoveryTracker, TableITracker,
+    collision, r6, repeat_collisions,
 };
 
 /// Spacing of the points at which a step's path is tested against the obstacles (m).
@@ -767,7 +767,9 @@ impl Flight {
                 .iter()
                 .map(|b| {
                     let (cause, normal_speed_mps) = match b.cause {
-                        BreakCause::Strike { normal_speed, .. } => ("strike", Some(r6(normal_speed))),
+                        BreakCause::Strike { normal_speed, .. } => {
+                            ("strike", Some(r6(normal_speed)))
+                        }
                         BreakCause::Failure => ("failure", None),
                     };
                     BrokenRotor {
@@ -877,7 +879,9 @@ impl Flights {
 
     /// Add a flight (it has not been stepped by anyone else, or is stepped alone from now on).
     pub fn push(&mut self, mut flight: Flight) {
-        let lockstep = self.lockstep.get_or_insert_with(|| Lockstep::new(flight.dt));
+        let lockstep = self
+            .lockstep
+            .get_or_insert_with(|| Lockstep::new(flight.dt));
         lockstep.join(&mut flight.world);
         self.flights.push(flight);
         self.pending.push(None);
@@ -943,7 +947,9 @@ impl Flights {
     /// # Panics
     /// If there is no flight `i`.
     pub fn replace(&mut self, i: usize, mut flight: Flight) -> Flight {
-        let lockstep = self.lockstep.get_or_insert_with(|| Lockstep::new(flight.dt));
+        let lockstep = self
+            .lockstep
+            .get_or_insert_with(|| Lockstep::new(flight.dt));
         let mut old = std::mem::replace(&mut self.flights[i], {
             lockstep.join(&mut flight.world);
             flight

@@ -347,7 +347,12 @@ fn bad_motor_failure_and_damage_fields_name_their_line() {
     );
     assert_input_error(
         &p,
-        &["bad.toml:19:26", "field `damage.broken_thrust_fraction`", "[0, 1]", "1.5"],
+        &[
+            "bad.toml:19:26",
+            "field `damage.broken_thrust_fraction`",
+            "[0, 1]",
+            "1.5",
+        ],
     );
     s.edit_vehicle(
         "break_normal_speed_mps = 1.5",

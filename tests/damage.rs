@@ -43,7 +43,15 @@ fn strike(p: &VehicleParams, speed: f64) -> (Vec<[f64; 4]>, World) {
         },
         material: STEEL,
     };
-    let mut w = World::new(p, STEEL, &[pole], com, q, Vector3::new(speed, 0.0, 0.0), 1e-3);
+    let mut w = World::new(
+        p,
+        STEEL,
+        &[pole],
+        com,
+        q,
+        Vector3::new(speed, 0.0, 0.0),
+        1e-3,
+    );
     let hover = p.hover_thrust_per_rotor();
     let applied = (0..60)
         .map(|_| {
@@ -138,7 +146,10 @@ fn the_fault_detector_names_the_failed_motor_within_100_ms() {
         let o = f.outcome();
         assert_eq!(o.rotors_broken.len(), 1, "seed {seed}");
         assert_eq!(o.rotors_broken[0].rotor, failure.rotor + 1);
-        let fault = o.fault.as_ref().unwrap_or_else(|| panic!("seed {seed}: no fault"));
+        let fault = o
+            .fault
+            .as_ref()
+            .unwrap_or_else(|| panic!("seed {seed}: no fault"));
         assert_eq!(fault.rotor, failure.rotor + 1, "seed {seed}: {fault:?}");
         assert!(fault.correct);
         let latency = fault.latency_s.unwrap();

@@ -60,9 +60,11 @@ fn flights_in_lockstep_match_flights_alone_bit_for_bit() {
     for (sc, seed) in &cases {
         flights.push(Flight::new(sc, *seed));
     }
-    assert!(flights.flights()[..cases.len() - 1]
-        .iter()
-        .all(|f| f.world().in_lockstep()));
+    assert!(
+        flights.flights()[..cases.len() - 1]
+            .iter()
+            .all(|f| f.world().in_lockstep())
+    );
     assert!(!flights.flights()[cases.len() - 1].world().in_lockstep());
     let mut states = vec![Vec::new(); cases.len()];
     while flights.flights().iter().any(|f| !f.finished()) {
@@ -75,9 +77,17 @@ fn flights_in_lockstep_match_flights_alone_bit_for_bit() {
     }
     for (i, ((sc, seed), (want_states, want_outcome))) in cases.iter().zip(&expected).enumerate() {
         let got = &states[i];
-        assert_eq!(got.len(), want_states.len(), "{} seed {seed}: ticks", sc.name);
+        assert_eq!(
+            got.len(),
+            want_states.len(),
+            "{} seed {seed}: ticks",
+            sc.name
+        );
         if let Some(k) = (0..got.len()).find(|&k| got[k] != want_states[k]) {
-            panic!("{} seed {seed}: the true state differs first at tick {k}", sc.name);
+            panic!(
+                "{} seed {seed}: the true state differs first at tick {k}",
+                sc.name
+            );
         }
         let f = &flights.flights()[i];
         assert_eq!(
@@ -124,5 +134,8 @@ fn flights_left_out_of_a_tick_stay_where_they_are() {
         flights.step();
         fresh.step();
     }
-    assert_eq!(bits(flights.flights()[1].true_state()), bits(fresh.true_state()));
+    assert_eq!(
+        bits(flights.flights()[1].true_state()),
+        bits(fresh.true_state())
+    );
 }

@@ -383,7 +383,10 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
         &fcr::sweep::output::DAMAGE_COLUMNS[..],
         "{header:?}"
     );
-    assert_eq!(header[2], "start.yaw_deg", "the parameter column is read as one");
+    assert_eq!(
+        header[2], "start.yaw_deg",
+        "the parameter column is read as one"
+    );
     let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     for r in &rows[1..] {
         let f: Vec<&str> = r.split(',').collect();
@@ -409,5 +412,8 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
     let plain = tmp.path().join("plain");
     sweep(&plain, &[]);
     let h = sorted_rows(&plain)[0].clone();
-    assert!(!h.contains("rotors_broken") && h.ends_with("response_angle_z"), "{h}");
+    assert!(
+        !h.contains("rotors_broken") && h.ends_with("response_angle_z"),
+        "{h}"
+    );
 }

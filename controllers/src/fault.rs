@@ -92,9 +92,7 @@ impl FaultDetector {
         Self {
             cfg,
             inertia: airframe.inertia_diag,
-            arms: airframe
-                .rotor_pos_body
-                .map(|p| Vector2::new(p.y, -p.x)),
+            arms: airframe.rotor_pos_body.map(|p| Vector2::new(p.y, -p.x)),
             tau: airframe.motor_tau,
             lag: (f64::NAN, 0.0),
             cos_max: cfg.max_angle_deg.to_radians().cos(),
@@ -281,7 +279,9 @@ mod tests {
                 delivered[i] *= fraction;
             }
             let tau: Vector2<f64> = (0..4)
-                .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+                .map(|i| {
+                    Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i]
+                })
                 .sum();
             omega.x += tau.x / af.inertia_diag.x * dt;
             omega.y += tau.y / af.inertia_diag.y * dt;

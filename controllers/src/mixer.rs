@@ -222,7 +222,9 @@ mod tests {
             let got = alloc * nalgebra::Vector4::from(t);
             let others = (0..4).filter(|&i| i != lost);
             assert!(
-                others.clone().all(|i| t[i] > a.thrust_min && t[i] < a.thrust_max),
+                others
+                    .clone()
+                    .all(|i| t[i] > a.thrust_min && t[i] < a.thrust_max),
                 "{t:?} within range"
             );
             assert!((got[0] - 0.8 * w).abs() < 1e-12);

@@ -433,7 +433,9 @@ impl OnboardStack {
 
     /// The rotor the fault detector declared faulty, once it has.
     pub fn rotor_fault(&self) -> Option<crate::fault::RotorFault> {
-        self.fault.as_ref().and_then(crate::fault::FaultDetector::fault)
+        self.fault
+            .as_ref()
+            .and_then(crate::fault::FaultDetector::fault)
     }
 
     /// Fault declarations withdrawn before confirmation.
@@ -450,7 +452,9 @@ impl OnboardStack {
 
     /// When the declared fault was confirmed (`None`: not yet).
     pub fn fault_confirmed(&self) -> Option<f64> {
-        self.fault.as_ref().and_then(crate::fault::FaultDetector::confirmed)
+        self.fault
+            .as_ref()
+            .and_then(crate::fault::FaultDetector::confirmed)
     }
 }
 

@@ -374,7 +374,12 @@ fn sweep_rows(
             .num_threads(jobs)
             .build()
             .map_err(|e| e.to_string())?;
-        Ok(pool.install(|| (0..n).into_par_iter().map(|i| fields(&one(i), damage)).collect()))
+        Ok(pool.install(|| {
+            (0..n)
+                .into_par_iter()
+                .map(|i| fields(&one(i), damage))
+                .collect()
+        }))
     });
     take_raised(&raised)?;
     let rows = rows.map_err(PyRuntimeError::new_err)?;

@@ -49,10 +49,7 @@ pub fn main(args: Args) -> ExitCode {
             println!("headless run      {:8.1} ms", r.headless_run_ms);
             println!("run saved to .rrd {:8.1} ms", r.rrd_run_ms);
             println!("ratio rrd/headless{:8.3}", r.rrd_ratio);
-            println!(
-                "{} worlds in lockstep, per world:",
-                r.lockstep_worlds
-            );
+            println!("{} worlds in lockstep, per world:", r.lockstep_worlds);
             println!("  bare rapier step{:8.3} µs", r.lockstep_rapier_step_us);
             println!("  full closed loop{:8.3} µs", r.lockstep_full_step_us);
             println!("  ratio full/bare {:8.3}", r.lockstep_ratio);

@@ -500,7 +500,14 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
             Some("onboard"),
             40,
         )?,
-        motor_failure: study(o, "cf_motor_failure.toml", "damage/motor_failure", None, None, 10)?,
+        motor_failure: study(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure",
+            None,
+            None,
+            10,
+        )?,
         envelope_no_response: study_with_vehicle(
             o,
             "envelope_cf_pole_damage.toml",

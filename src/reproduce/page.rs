@@ -957,7 +957,11 @@ fn fmt(x: f64, digits: usize) -> String {
 /// The median of `v` (NaN when empty).
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
-    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v[v.len() / 2]
+    }
 }
 
 /// What the broken-propeller studies measured: (breaks named right within 100 ms, of breaks;
@@ -977,9 +981,7 @@ fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
         .count();
     let landed = |rows: &[&crate::sweep::output::Row]| {
         rows.iter()
-            .filter(|x| {
-                x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit)
-            })
+            .filter(|x| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit))
             .count()
     };
     let failures: Vec<_> = r.damage.motor_failure.rows.iter().collect();
@@ -1006,9 +1008,8 @@ fn damage_section(r: &Results) -> String {
         p.damage.break_normal_speed_mps,
         100.0 * p.damage.broken_thrust_fraction
     );
-    let bin = |x: &crate::sweep::output::Row| {
-        x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64)
-    };
+    let bin =
+        |x: &crate::sweep::output::Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
     let on_rows = &d.envelope.rows;
     let hi = on_rows.iter().filter_map(bin).max().unwrap_or(0);
     for b in 0..=hi {
@@ -1020,7 +1021,10 @@ fn damage_section(r: &Results) -> String {
             .map(|s| s.rows.iter().filter(|x| bin(x) == Some(b)).collect())
             .unwrap_or_default();
         let surv = |v: &[&crate::sweep::output::Row]| {
-            pct(&wilson(v.iter().filter(|x| x.flag("survived")).count(), v.len()))
+            pct(&wilson(
+                v.iter().filter(|x| x.flag("survived")).count(),
+                v.len(),
+            ))
         };
         let broken: Vec<_> = on
             .iter()
@@ -1032,8 +1036,18 @@ fn damage_section(r: &Results) -> String {
             .iter()
             .filter(|x| x.num("fault_latency_s").is_some_and(|l| l <= 0.1))
             .count();
-        let lat = median(right.iter().filter_map(|x| x.num("fault_latency_s")).collect());
-        let land = median(broken.iter().filter_map(|x| x.num("landing_speed_mps")).collect());
+        let lat = median(
+            right
+                .iter()
+                .filter_map(|x| x.num("fault_latency_s"))
+                .collect(),
+        );
+        let land = median(
+            broken
+                .iter()
+                .filter_map(|x| x.num("landing_speed_mps"))
+                .collect(),
+        );
         let f = |x: f64, scale: f64| {
             if x.is_nan() {
                 "-".to_string()
@@ -1047,13 +1061,29 @@ fn damage_section(r: &Results) -> String {
             b as f64 * 0.5,
             b as f64 * 0.5 + 0.5,
             on.len(),
-            if off_b.is_empty() { "-".into() } else { surv(&off_b) },
+            if off_b.is_empty() {
+                "-".into()
+            } else {
+                surv(&off_b)
+            },
             surv(&on),
             pct(&wilson(broken.len(), on.len())),
-            if broken.is_empty() { "-".into() } else { pct(&wilson(right.len(), broken.len())) },
-            if right.is_empty() { "-".into() } else { pct(&wilson(fast, right.len())) },
+            if broken.is_empty() {
+                "-".into()
+            } else {
+                pct(&wilson(right.len(), broken.len()))
+            },
+            if right.is_empty() {
+                "-".into()
+            } else {
+                pct(&wilson(fast, right.len()))
+            },
             f(lat, 1e3),
-            if land.is_nan() { "-".into() } else { format!("{land:.2}") },
+            if land.is_nan() {
+                "-".into()
+            } else {
+                format!("{land:.2}")
+            },
         );
     }
     let false_faults = on_rows
@@ -1064,7 +1094,10 @@ fn damage_section(r: &Results) -> String {
     let named = mf.iter().filter(|x| x.flag("fault_correct")).count();
     let lat: Vec<f64> = mf.iter().filter_map(|x| x.num("fault_latency_s")).collect();
     let lat_max = lat.iter().copied().fold(f64::NAN, f64::max);
-    let land: Vec<f64> = mf.iter().filter_map(|x| x.num("landing_speed_mps")).collect();
+    let land: Vec<f64> = mf
+        .iter()
+        .filter_map(|x| x.num("landing_speed_mps"))
+        .collect();
     let (_, landed, broken_landed) = damage_figures(r);
     let limit_rows = |rows: &[crate::sweep::output::Row], broken_only: bool| {
         let rows: Vec<_> = rows

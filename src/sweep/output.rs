@@ -142,8 +142,16 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                 f.push(o.rotors_broken.len().to_string());
                 f.push(opt(first.map(|b| b.t_s)));
                 f.push(opt(first.and_then(|b| b.normal_speed_mps)));
-                f.push(o.fault.as_ref().map_or(String::new(), |x| x.rotor.to_string()));
-                f.push(o.fault.as_ref().map_or(String::new(), |x| x.correct.to_string()));
+                f.push(
+                    o.fault
+                        .as_ref()
+                        .map_or(String::new(), |x| x.rotor.to_string()),
+                );
+                f.push(
+                    o.fault
+                        .as_ref()
+                        .map_or(String::new(), |x| x.correct.to_string()),
+                );
                 f.push(opt(o.fault.as_ref().and_then(|x| x.latency_s)));
                 f.push(opt(o.landing_speed_mps));
             }
@@ -164,7 +172,12 @@ impl RunsFile {
     /// Open `path` for a sweep with these parameter columns. A new file gets the header; an
     /// existing one needs `resume`, must have the same header, and loses a partly written last
     /// row (a sweep killed mid-write).
-    pub fn open(path: &Path, params: &[String], damage: bool, resume: bool) -> Result<Self, String> {
+    pub fn open(
+        path: &Path,
+        params: &[String],
+        damage: bool,
+        resume: bool,
+    ) -> Result<Self, String> {
         let want = header(params, damage).join(",");
         let mut done = HashSet::new();
         if path.exists() {
@@ -333,7 +346,12 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
     if h.len() < 2 + OUTCOME_COLUMNS.len() || h[0] != "index" || h[1] != "seed" {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
-    let tail = OUTCOME_COLUMNS.len() + if has_damage_columns(&h) { DAMAGE_COLUMNS.len() } else { 0 };
+    let tail = OUTCOME_COLUMNS.len()
+        + if has_damage_columns(&h) {
+            DAMAGE_COLUMNS.len()
+        } else {
+            0
+        };
     if h.len() < 2 + tail {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
