@@ -374,7 +374,7 @@ impl OnboardStack {
                 // vehicle down).
                 let thrust = if down {
                     0.0
-                } else if cos_tilt > 0.5 {
+                } else if cos_tilt > UPRIGHT_COS {
                     self.airframe.mass * acc.max(0.0) / cos_tilt
                 } else if cos_tilt > 0.0 {
                     2.0 * self.airframe.thrust_max
@@ -401,7 +401,7 @@ impl OnboardStack {
             let upright = self
                 .estimator
                 .attitude()
-                .is_some_and(|q| (q * Vector3::z()).z > 0.5);
+                .is_some_and(|q| (q * Vector3::z()).z > UPRIGHT_COS);
             if self.lost.is_none()
                 && self.fault_cfg.is_some_and(|c| c.respond)
                 && f.confirmed().is_some()
@@ -457,6 +457,10 @@ impl OnboardStack {
             .and_then(crate::fault::FaultDetector::confirmed)
     }
 }
+
+/// After a rotor fault, the response takes over, and its descent loop flies, only with the
+/// thrust axis within 60 deg of up (its cosine).
+pub const UPRIGHT_COS: f64 = 0.5;
 
 /// After a rotor fault, the motors stop once the vehicle is this close to the ground and no
 /// longer sinking (m): about the Crazyflie's height with its feet.

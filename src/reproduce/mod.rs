@@ -394,6 +394,8 @@ pub struct Damage {
     pub motor_failure_no_response: Study,
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
+    /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
+    pub failure: Scenario,
 }
 
 /// Everything the results page reports.
@@ -525,6 +527,7 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
             no_fault_response,
         )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
+        failure: load(o, "cf_motor_failure.toml")?,
     };
 
     eprintln!("tello: the three wall orientations");

@@ -7,6 +7,9 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 use super::{Results, Study, by_speed, configs};
 
+mod damage;
+use damage::{damage_figures, damage_section};
+
 /// The studies' scenario files, whose ranges the page quotes.
 const SD: &str = "study_detection.toml";
 const FP: &str = "study_false_positives.toml";
@@ -306,9 +309,9 @@ fn detection_table(r: &Results) -> String {
 }
 
 /// Median of a numeric column over the rows that have it (NaN when none).
-fn median_of(rows: &[crate::sweep::output::Row], col: &str) -> f64 {
+fn median_of<'a>(rows: impl IntoIterator<Item = &'a crate::sweep::output::Row>, col: &str) -> f64 {
     let mut v: Vec<f64> = rows
-        .iter()
+        .into_iter()
         .filter_map(|r| r.get(col)?.parse::<f64>().ok())
         .collect();
     if v.is_empty() {
@@ -942,195 +945,5 @@ fn reconstruction_spread(r: &Results) -> String {
     md.push_str(&format!("\nWhere the model and reality part. The yaw blow comes from the propeller as much as from the pole's push: a blade spinning at about 1750 rad/s meets the pole at 40 m/s whatever the airframe does, so friction pushes the airframe sideways at the hub until the strike has taken the propeller's spin (on the line of a hub through the center of mass the push alone gives no yaw; on a hub line off it, the push and the blade add). The roll and pitch blow comes from the height of the contact above the center of mass, from the thrust the stopped propeller no longer gives, and from the spinning propellers' gyroscopic torque once one of them is stopped. The |a_xy| peak is set by the compliant layer, one stiffness for every part, calibrated on the published spread of real peaks, 21-70 m/s² (`calibration.md`), which the real crashes here span ({}) at similar speeds. How far the pole went into the propeller disk before it met the motor, where between the candidate lines the pole stood, or the blade's phase at the touch, are not in a log. The crash is chaotic: whether the spin brings a second propeller onto the pole within 100 ms, which the real flights did not show, changes from seed to seed, and with it the time to the |a_xy| peak. The touch times of the real flights are the first sample of the spike (a hand label), so the real touch lies up to one sample (10 ms) before the label.\n",
         peaks.join(", ")
     ));
-    md
-}
-
-/// `x` with `digits` decimals, `-` for NaN.
-fn fmt(x: f64, digits: usize) -> String {
-    if x.is_nan() {
-        "-".into()
-    } else {
-        format!("{x:.digits$}")
-    }
-}
-
-/// The median of `v` (NaN when empty).
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        f64::NAN
-    } else {
-        v[v.len() / 2]
-    }
-}
-
-/// What the broken-propeller studies measured: (breaks named right within 100 ms, of breaks;
-/// motor failures landed below the crash speed; broken-by-impact runs landed below it).
-fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
-    let limit = r.damage.params.crash.ground_speed_mps;
-    let broken: Vec<_> = r
-        .damage
-        .envelope
-        .rows
-        .iter()
-        .filter(|x| x.num("rotors_broken").is_some_and(|n| n > 0.0))
-        .collect();
-    let named = broken
-        .iter()
-        .filter(|x| x.flag("fault_correct") && x.num("fault_latency_s").is_some_and(|l| l <= 0.1))
-        .count();
-    let landed = |rows: &[&crate::sweep::output::Row]| {
-        rows.iter()
-            .filter(|x| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit))
-            .count()
-    };
-    let failures: Vec<_> = r.damage.motor_failure.rows.iter().collect();
-    (
-        wilson(named, broken.len()),
-        wilson(landed(&failures), failures.len()),
-        wilson(landed(&broken), broken.len()),
-    )
-}
-
-/// Broken propellers: the pole envelope with damage off and on, by impact speed, and motor
-/// failures in hover.
-fn damage_section(r: &Results) -> String {
-    let d = &r.damage;
-    let p = &d.params;
-    let limit = p.crash.ground_speed_mps;
-    let off = r
-        .envelope
-        .iter()
-        .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == "onboard")
-        .map(|e| &e.3);
-    let mut md = format!(
-        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held 0.15 s and the thrust axis points within 60° of up, the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
-        p.damage.break_normal_speed_mps,
-        100.0 * p.damage.broken_thrust_fraction
-    );
-    let bin =
-        |x: &crate::sweep::output::Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
-    let on_rows = &d.envelope.rows;
-    let hi = on_rows.iter().filter_map(bin).max().unwrap_or(0);
-    for b in 0..=hi {
-        let on: Vec<_> = on_rows.iter().filter(|x| bin(x) == Some(b)).collect();
-        if on.is_empty() {
-            continue;
-        }
-        let off_b: Vec<_> = off
-            .map(|s| s.rows.iter().filter(|x| bin(x) == Some(b)).collect())
-            .unwrap_or_default();
-        let surv = |v: &[&crate::sweep::output::Row]| {
-            pct(&wilson(
-                v.iter().filter(|x| x.flag("survived")).count(),
-                v.len(),
-            ))
-        };
-        let broken: Vec<_> = on
-            .iter()
-            .copied()
-            .filter(|x| x.num("rotors_broken").is_some_and(|n| n > 0.0))
-            .collect();
-        let right: Vec<_> = broken.iter().filter(|x| x.flag("fault_correct")).collect();
-        let fast = right
-            .iter()
-            .filter(|x| x.num("fault_latency_s").is_some_and(|l| l <= 0.1))
-            .count();
-        let lat = median(
-            right
-                .iter()
-                .filter_map(|x| x.num("fault_latency_s"))
-                .collect(),
-        );
-        let land = median(
-            broken
-                .iter()
-                .filter_map(|x| x.num("landing_speed_mps"))
-                .collect(),
-        );
-        let f = |x: f64, scale: f64| {
-            if x.is_nan() {
-                "-".to_string()
-            } else {
-                format!("{:.0}", x * scale)
-            }
-        };
-        let _ = writeln!(
-            md,
-            "| {:.1}-{:.1} | {} | {} | {} | {} | {} | {} | {} | {} |",
-            b as f64 * 0.5,
-            b as f64 * 0.5 + 0.5,
-            on.len(),
-            if off_b.is_empty() {
-                "-".into()
-            } else {
-                surv(&off_b)
-            },
-            surv(&on),
-            pct(&wilson(broken.len(), on.len())),
-            if broken.is_empty() {
-                "-".into()
-            } else {
-                pct(&wilson(right.len(), broken.len()))
-            },
-            if right.is_empty() {
-                "-".into()
-            } else {
-                pct(&wilson(fast, right.len()))
-            },
-            f(lat, 1e3),
-            if land.is_nan() {
-                "-".into()
-            } else {
-                format!("{land:.2}")
-            },
-        );
-    }
-    let false_faults = on_rows
-        .iter()
-        .filter(|x| x.get("fault_correct") == Some("false"))
-        .count();
-    let mf = &d.motor_failure.rows;
-    let named = mf.iter().filter(|x| x.flag("fault_correct")).count();
-    let lat: Vec<f64> = mf.iter().filter_map(|x| x.num("fault_latency_s")).collect();
-    let lat_max = lat.iter().copied().fold(f64::NAN, f64::max);
-    let land: Vec<f64> = mf
-        .iter()
-        .filter_map(|x| x.num("landing_speed_mps"))
-        .collect();
-    let (_, landed, broken_landed) = damage_figures(r);
-    let limit_rows = |rows: &[crate::sweep::output::Row], broken_only: bool| {
-        let rows: Vec<_> = rows
-            .iter()
-            .filter(|x| !broken_only || x.num("rotors_broken").is_some_and(|n| n > 0.0))
-            .collect();
-        let k = rows
-            .iter()
-            .filter(|x| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit))
-            .count();
-        wilson(k, rows.len())
-    };
-    let broken_landed_without = limit_rows(&d.envelope_no_response.rows, true);
-    let land_without: Vec<f64> = d
-        .motor_failure_no_response
-        .rows
-        .iter()
-        .filter_map(|x| x.num("landing_speed_mps"))
-        .collect();
-    let _ = write!(
-        md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Of the runs that broke a propeller, {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`).\n\nMotor failure in hover (`cf_motor_failure.toml`: M1 stops at 1 s at 1 m, {} runs with the airframe yawed at random): the fault named right in {named}, {} ms after the failure at the median and {} ms at most; landing speed {} m/s at the median ({} to {}; {} m/s without the response, and 4.43 m/s is the free fall from 1 m); {} landed below {limit} m/s.\n\nThis is out of the Crazyflie's reach, and the cause is the motors. When M1 stops, the rotor opposite it (M3) must stop too: with M1 gone, M3 is the only rotor that tips the airframe about the M2-M4 diagonal, and only one way, towards M1. M3 spins down with the motors' 72 ms time constant; meanwhile it tips the airframe towards M1 with about 0.066 N x 0.046 m x 0.072 s = 2.2e-4 N m s of angular impulse, 13 rad/s on the 16.6e-6 kg m² axis, and nothing can take that rate back (M1 and M3 at zero leave no torque about that axis). The airframe turns over within about 0.2 s, whatever the controller does. A quadrotor that keeps flying on three rotors (Mueller and D'Andrea 2014) spins fast about its thrust axis, so that the one-sided torque turns with it; here the two rotors left at full thrust (2 x 0.142 N against 0.265 N of weight) spin it up at about 58 rad/s², past the 34.9 rad/s gyro range in 0.6 s, and the fall from 1 m lasts 0.45 s. The response is confirmed 0.15 s after the failure, when the airframe has turned over already, and takes over when it comes upright again: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to.\n",
-        on_rows.len(),
-        pct(&broken_landed),
-        pct(&broken_landed_without),
-        mf.len(),
-        fmt(1e3 * median(lat.clone()), 0),
-        fmt(1e3 * lat_max, 0),
-        fmt(median(land.clone()), 2),
-        fmt(land.iter().copied().fold(f64::NAN, f64::min), 2),
-        fmt(land.iter().copied().fold(f64::NAN, f64::max), 2),
-        fmt(median(land_without), 2),
-        pct(&landed),
-    );
     md
 }

@@ -310,8 +310,8 @@ impl std::ops::Index<&str> for Row {
     }
 }
 
-/// Whether the `runs.csv` at `path` carries the damage columns.
-fn runs_have_damage_columns(path: &Path) -> Result<bool, String> {
+/// A reader of the `runs.csv` at `path`, and its header.
+fn open_runs(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), String> {
     let mut rdr =
         csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let h: Vec<String> = rdr
@@ -320,7 +320,12 @@ fn runs_have_damage_columns(path: &Path) -> Result<bool, String> {
         .iter()
         .map(String::from)
         .collect();
-    Ok(has_damage_columns(&h))
+    Ok((rdr, h))
+}
+
+/// Whether the `runs.csv` at `path` carries the damage columns.
+fn runs_have_damage_columns(path: &Path) -> Result<bool, String> {
+    Ok(has_damage_columns(&open_runs(path)?.1))
 }
 
 /// Whether a `runs.csv` header ends with the damage columns.
@@ -335,24 +340,14 @@ fn has_damage_columns(h: &[String]) -> bool {
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
-    let mut rdr =
-        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let h: Vec<String> = rdr
-        .headers()
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    if h.len() < 2 + OUTCOME_COLUMNS.len() || h[0] != "index" || h[1] != "seed" {
-        return Err(format!("{}: not a runs.csv of this tool", path.display()));
-    }
-    let tail = OUTCOME_COLUMNS.len()
-        + if has_damage_columns(&h) {
-            DAMAGE_COLUMNS.len()
-        } else {
-            0
-        };
-    if h.len() < 2 + tail {
+    let (mut rdr, h) = open_runs(path)?;
+    let damage = if has_damage_columns(&h) {
+        DAMAGE_COLUMNS.len()
+    } else {
+        0
+    };
+    let tail = OUTCOME_COLUMNS.len() + damage;
+    if h.len() < 2 + tail || h[0] != "index" || h[1] != "seed" {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
     let params = h[2..h.len() - tail].to_vec();

@@ -1,0 +1,203 @@
+//! The results page's broken-propeller section and goals.
+
+use std::fmt::Write as _;
+
+use super::{median_of, pct};
+use crate::reproduce::Results;
+use crate::sweep::output::Row;
+use crate::sweep::stats::{Rate, wilson};
+
+/// A fault named within this long of its rotor's break counts for the goal (s).
+const NAMED_WITHIN_S: f64 = 0.1;
+
+/// `x` with `digits` decimals, `-` for NaN.
+fn fmt(x: f64, digits: usize) -> String {
+    if x.is_nan() {
+        "-".into()
+    } else {
+        format!("{x:.digits$}")
+    }
+}
+
+fn broke(x: &Row) -> bool {
+    x.num("rotors_broken").is_some_and(|n| n > 0.0)
+}
+
+fn named_fast(x: &Row) -> bool {
+    x.flag("fault_correct")
+        && x.num("fault_latency_s")
+            .is_some_and(|l| l <= NAMED_WITHIN_S)
+}
+
+/// Runs that survived and first touched the ground after the break under `limit` (m/s).
+fn landed<'a>(rows: impl IntoIterator<Item = &'a Row>, limit: f64) -> Rate {
+    let (mut k, mut n) = (0, 0);
+    for x in rows {
+        n += 1;
+        k += usize::from(
+            x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit),
+        );
+    }
+    wilson(k, n)
+}
+
+/// What the broken-propeller studies measured: (breaks named right within 100 ms, of breaks;
+/// motor failures landed below the crash speed; broken-by-impact runs landed below it).
+pub(super) fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
+    let limit = r.damage.params.crash.ground_speed_mps;
+    let broken: Vec<&Row> = r.damage.envelope.rows.iter().filter(|x| broke(x)).collect();
+    (
+        wilson(
+            broken.iter().filter(|x| named_fast(x)).count(),
+            broken.len(),
+        ),
+        landed(&r.damage.motor_failure.rows, limit),
+        landed(broken.iter().copied(), limit),
+    )
+}
+
+/// Rate as a table cell, `-` without trials.
+fn cell(x: Rate) -> String {
+    if x.n == 0 { "-".into() } else { pct(&x) }
+}
+
+/// Broken propellers: the pole envelope with damage off and on, by impact speed, and motor
+/// failures in hover.
+pub(super) fn damage_section(r: &Results) -> String {
+    let d = &r.damage;
+    let p = &d.params;
+    let limit = p.crash.ground_speed_mps;
+    let fault = d.failure.vehicle.stack.fault;
+    let (confirm_s, max_tilt) = (
+        fault.map_or(f64::NAN, |f| f.respond_after_s),
+        fcr_controllers::stack::UPRIGHT_COS.acos().to_degrees(),
+    );
+    let off = r
+        .envelope
+        .iter()
+        .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == "onboard")
+        .map(|e| &e.3);
+    let mut md = format!(
+        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s and the thrust axis points within {max_tilt:.0}° of up, the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        p.damage.break_normal_speed_mps,
+        100.0 * p.damage.broken_thrust_fraction
+    );
+    let bin = |x: &Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
+    let on_rows = &d.envelope.rows;
+    let survival = |v: &[&Row]| wilson(v.iter().filter(|x| x.flag("survived")).count(), v.len());
+    for b in 0..=on_rows.iter().filter_map(bin).max().unwrap_or(0) {
+        let on: Vec<&Row> = on_rows.iter().filter(|x| bin(x) == Some(b)).collect();
+        if on.is_empty() {
+            continue;
+        }
+        let off_b: Vec<&Row> = off
+            .map(|s| s.rows.iter().filter(|x| bin(x) == Some(b)).collect())
+            .unwrap_or_default();
+        let broken: Vec<&Row> = on.iter().copied().filter(|x| broke(x)).collect();
+        let right: Vec<&Row> = broken
+            .iter()
+            .copied()
+            .filter(|x| x.flag("fault_correct"))
+            .collect();
+        let fast = right.iter().filter(|x| named_fast(x)).count();
+        let _ = writeln!(
+            md,
+            "| {:.1}-{:.1} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            b as f64 * 0.5,
+            b as f64 * 0.5 + 0.5,
+            on.len(),
+            cell(survival(&off_b)),
+            cell(survival(&on)),
+            cell(wilson(broken.len(), on.len())),
+            cell(wilson(right.len(), broken.len())),
+            cell(wilson(fast, right.len())),
+            fmt(1e3 * median_of(right.iter().copied(), "fault_latency_s"), 0),
+            fmt(median_of(broken.iter().copied(), "landing_speed_mps"), 2),
+        );
+    }
+    let false_faults = on_rows
+        .iter()
+        .filter(|x| x.get("fault_correct") == Some("false"))
+        .count();
+    let (_, failures_landed, broken_landed) = damage_figures(r);
+    let broken_landed_without = landed(
+        d.envelope_no_response.rows.iter().filter(|x| broke(x)),
+        limit,
+    );
+    let _ = write!(
+        md,
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Of the runs that broke a propeller, {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`).\n",
+        on_rows.len(),
+        pct(&broken_landed),
+        pct(&broken_landed_without),
+    );
+    md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
+    md
+}
+
+/// The motor failures in hover, and why the Crazyflie cannot land from one: every number from
+/// the scenario and the vehicle file.
+fn failure_paragraph(r: &Results, landed: Rate, confirm_s: f64) -> String {
+    let d = &r.damage;
+    let sc = &d.failure;
+    let p = &sc.vehicle.params;
+    let mf = &d.motor_failure.rows;
+    let Some(f) = sc.motor_failure else {
+        return String::new();
+    };
+    let g = fcr_sim::GRAVITY;
+    let h = sc.start.position.z;
+    let name = |i: usize| format!("M{}", i % 4 + 1);
+    let (lost, opposite) = (f.rotor, (f.rotor + 2) % 4);
+    let hub = p.rotors.positions_m[opposite];
+    let arm = hub[0].hypot(hub[1]);
+    let j = fcr_sim::vehicle::inertia_matrix(p);
+    let inertia = [j[(0, 0)], j[(1, 1)], j[(2, 2)]];
+    let hover = p.hover_thrust_per_rotor();
+    let impulse = hover * arm * p.motor.tau_s;
+    let weight = p.body.mass_kg * g;
+    let spin_accel = p.motor.yaw_moment_per_thrust_m * 2.0 * p.motor.thrust_max_n / inertia[2];
+    let lat: Vec<f64> = mf.iter().filter_map(|x| x.num("fault_latency_s")).collect();
+    let land: Vec<f64> = mf
+        .iter()
+        .filter_map(|x| x.num("landing_speed_mps"))
+        .collect();
+    format!(
+        "\nMotor failure in hover (`cf_motor_failure.toml`: {} stops at {} s at {h} m, {} runs with the airframe yawed at random): the fault named right in {}, {} ms after the failure at the median and {} ms at most; landing speed {} m/s at the median ({} to {}; {} m/s without the response, and {:.2} m/s is the free fall from {h} m); {} landed below {} m/s.\n\nThis is out of the Crazyflie's reach, and the cause is the motors. When {} stops, the rotor opposite it ({}) must stop too: with {} gone, {} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {}. {} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis, and nothing can take that rate back ({} and {} at zero leave no torque about that axis): the airframe turns over, whatever the controller does. A quadrotor that keeps flying on three rotors (Mueller and D'Andrea 2014) spins fast about its thrust axis, so that the one-sided torque turns with it; here the two rotors left at full thrust (2 x {} N against {weight:.3} N of weight) spin it up at about {spin_accel:.0} rad/s², past the {} rad/s gyro range in {:.1} s, and the fall from {h} m lasts {:.2} s. The response is confirmed {confirm_s} s after the failure, when the airframe has turned over already, and takes over when it comes upright again: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to.\n",
+        name(lost),
+        f.at_s,
+        mf.len(),
+        mf.iter().filter(|x| x.flag("fault_correct")).count(),
+        fmt(1e3 * median_of(mf, "fault_latency_s"), 0),
+        fmt(1e3 * lat.iter().copied().fold(f64::NAN, f64::max), 0),
+        fmt(median_of(mf, "landing_speed_mps"), 2),
+        fmt(land.iter().copied().fold(f64::NAN, f64::min), 2),
+        fmt(land.iter().copied().fold(f64::NAN, f64::max), 2),
+        fmt(
+            median_of(&d.motor_failure_no_response.rows, "landing_speed_mps"),
+            2
+        ),
+        (2.0 * g * h).sqrt(),
+        pct(&landed),
+        p.crash.ground_speed_mps,
+        name(lost),
+        name(opposite),
+        name(lost),
+        name(opposite),
+        name(lost + 1),
+        name(lost + 3),
+        name(lost),
+        name(opposite),
+        1e3 * p.motor.tau_s,
+        name(lost),
+        p.motor.tau_s,
+        impulse / inertia[0],
+        inertia[0],
+        name(lost),
+        name(opposite),
+        p.motor.thrust_max_n,
+        p.imu.gyro_range_radps,
+        p.imu.gyro_range_radps / spin_accel,
+        (2.0 * h / g).sqrt(),
+    )
+}
