@@ -60,6 +60,52 @@ struct MotorFailureToml {
     thrust_fraction: f64,
 }
 
+impl DamageToml {
+    /// Set the fields it gives on the vehicle file's damage.
+    fn apply(&self, v: &mut fcr_sim::params::DamageParams) {
+        v.enabled = self.enabled.unwrap_or(v.enabled);
+        v.break_normal_speed_mps = self
+            .break_normal_speed_mps
+            .unwrap_or(v.break_normal_speed_mps);
+        v.broken_thrust_fraction = self
+            .broken_thrust_fraction
+            .unwrap_or(v.broken_thrust_fraction);
+    }
+}
+
+/// A checked `[motor_failure]`.
+fn motor_failure(
+    err: &impl Fn(&str, String) -> InputError,
+    f: &MotorFailureToml,
+) -> Result<MotorFailure, InputError> {
+    if !(1..=4).contains(&f.rotor) {
+        return Err(err(
+            "motor_failure.rotor",
+            format!(
+                "expected a rotor number 1-4 (the vehicle file's order), got {}",
+                f.rotor
+            ),
+        ));
+    }
+    if !(f.at_s.is_finite() && f.at_s >= 0.0) {
+        return Err(err(
+            "motor_failure.at_s",
+            format!("expected a finite time >= 0 (s), got {}", f.at_s),
+        ));
+    }
+    if !(f.thrust_fraction.is_finite() && (0.0..=1.0).contains(&f.thrust_fraction)) {
+        return Err(err(
+            "motor_failure.thrust_fraction",
+            format!("expected a number in [0, 1], got {}", f.thrust_fraction),
+        ));
+    }
+    Ok(MotorFailure {
+        rotor: (f.rotor - 1) as usize,
+        at_s: f.at_s,
+        thrust_fraction: f.thrust_fraction,
+    })
+}
+
 fn default_physics_hz() -> f64 {
     1000.0
 }
@@ -304,10 +350,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         None => load_vehicle(&vehicle_path)?,
     };
     if let Some(d) = &t.damage {
-        let v = &mut vehicle.params.damage;
-        v.enabled = d.enabled.unwrap_or(v.enabled);
-        v.break_normal_speed_mps = d.break_normal_speed_mps.unwrap_or(v.break_normal_speed_mps);
-        v.broken_thrust_fraction = d.broken_thrust_fraction.unwrap_or(v.broken_thrust_fraction);
+        d.apply(&mut vehicle.params.damage);
         if let Err(e) = vehicle.params.validate() {
             return Err(err(&e.field, e.message));
         }
@@ -492,37 +535,11 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .as_ref()
         .map_or(Vector3::zeros(), |w| Vector3::from(w.velocity_mps));
     finite3("wind.velocity_mps", wind.as_slice())?;
-    let motor_failure = match &t.motor_failure {
-        None => None,
-        Some(f) => {
-            if !(1..=4).contains(&f.rotor) {
-                return Err(err(
-                    "motor_failure.rotor",
-                    format!(
-                        "expected a rotor number 1-4 (the vehicle file's order), got {}",
-                        f.rotor
-                    ),
-                ));
-            }
-            if !(f.at_s.is_finite() && f.at_s >= 0.0) {
-                return Err(err(
-                    "motor_failure.at_s",
-                    format!("expected a finite time >= 0 (s), got {}", f.at_s),
-                ));
-            }
-            if !(f.thrust_fraction.is_finite() && (0.0..=1.0).contains(&f.thrust_fraction)) {
-                return Err(err(
-                    "motor_failure.thrust_fraction",
-                    format!("expected a number in [0, 1], got {}", f.thrust_fraction),
-                ));
-            }
-            Some(MotorFailure {
-                rotor: (f.rotor - 1) as usize,
-                at_s: f.at_s,
-                thrust_fraction: f.thrust_fraction,
-            })
-        }
-    };
+    let motor_failure = t
+        .motor_failure
+        .as_ref()
+        .map(|f| motor_failure(&err, f))
+        .transpose()?;
     Ok(Scenario {
         motor_failure,
         path: path.to_path_buf(),
