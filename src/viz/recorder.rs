@@ -46,6 +46,31 @@ impl Series {
 }
 
 /// Send buffered scalar columns and clear the buffer.
+/// A marker at a rotor's hub and its line in the events.
+struct RotorMark {
+    entity: String,
+    at: [f32; 3],
+    radius: f32,
+    color: [u8; 3],
+    label: String,
+    event: String,
+    level: &'static str,
+}
+
+fn mark_rotor(rec: &RecordingStream, m: &RotorMark) -> rerun::RecordingStreamResult<()> {
+    rec.log(
+        m.entity.as_str(),
+        &rerun::Points3D::new([m.at])
+            .with_radii([m.radius])
+            .with_colors([m.color])
+            .with_labels([m.label.as_str()]),
+    )?;
+    rec.log(
+        "events",
+        &rerun::TextLog::new(m.event.as_str()).with_level(m.level),
+    )
+}
+
 fn send_scalars(rec: &RecordingStream, series: &mut Series) -> rerun::RecordingStreamResult<()> {
     if series.t.is_empty() {
         return Ok(());
@@ -412,22 +437,22 @@ impl RerunRecorder {
                 }
                 fcr_sim::world::BreakCause::Failure => "motor failed".to_string(),
             };
-            self.rec.log(
-                format!("world/damage/M{}", b.rotor + 1),
-                &rerun::Points3D::new([hub_world(b.rotor)])
-                    .with_radii([0.01])
-                    .with_colors([[0u8, 0, 0]])
-                    .with_labels([format!("M{} broken", b.rotor + 1)]),
-            )?;
-            self.rec.log(
-                "events",
-                &rerun::TextLog::new(format!(
-                    "t={:.3} s ROTOR M{}: {why}, {:.0} % of its thrust left",
-                    b.t,
-                    b.rotor + 1,
-                    100.0 * b.thrust_fraction
-                ))
-                .with_level(rerun::TextLogLevel::ERROR),
+            mark_rotor(
+                &self.rec,
+                &RotorMark {
+                    entity: format!("world/damage/M{}", b.rotor + 1),
+                    at: hub_world(b.rotor),
+                    radius: 0.01,
+                    color: [0, 0, 0],
+                    label: format!("M{} broken", b.rotor + 1),
+                    event: format!(
+                        "t={:.3} s ROTOR M{}: {why}, {:.0} % of its thrust left",
+                        b.t,
+                        b.rotor + 1,
+                        100.0 * b.thrust_fraction
+                    ),
+                    level: rerun::TextLogLevel::ERROR,
+                },
             )?;
         }
         self.breaks_logged = v.rotor_breaks.len();
@@ -436,22 +461,22 @@ impl RerunRecorder {
         {
             self.fault_logged = Some(f.t);
             self.rec.set_duration_secs("sim_time", f.t);
-            self.rec.log(
-                format!("world/fault/M{}", f.rotor + 1),
-                &rerun::Points3D::new([hub_world(f.rotor)])
-                    .with_radii([0.012])
-                    .with_colors([[255u8, 140, 0]])
-                    .with_labels([format!("fault M{}", f.rotor + 1)]),
-            )?;
-            self.rec.log(
-                "events",
-                &rerun::TextLog::new(format!(
-                    "t={:.3} s FAULT DETECTED: rotor M{}, {:.0} % of its thrust missing",
-                    f.t,
-                    f.rotor + 1,
-                    100.0 * f.loss
-                ))
-                .with_level(rerun::TextLogLevel::WARN),
+            mark_rotor(
+                &self.rec,
+                &RotorMark {
+                    entity: format!("world/fault/M{}", f.rotor + 1),
+                    at: hub_world(f.rotor),
+                    radius: 0.012,
+                    color: [255, 140, 0],
+                    label: format!("fault M{}", f.rotor + 1),
+                    event: format!(
+                        "t={:.3} s FAULT DETECTED: rotor M{}, {:.0} % of its thrust missing",
+                        f.t,
+                        f.rotor + 1,
+                        100.0 * f.loss
+                    ),
+                    level: rerun::TextLogLevel::WARN,
+                },
             )?;
         }
 
