@@ -365,3 +365,51 @@ fn bad_motor_failure_and_damage_fields_name_their_line() {
         &["cf.toml:", "field `damage.break_normal_speed_mps`", "> 0"],
     );
 }
+
+#[test]
+fn bad_fault_detector_fields_name_their_line() {
+    for (from, to, expect) in [
+        (
+            "window_s = 0.01",
+            "window_s = 0.001",
+            "at least one rate-loop step",
+        ),
+        ("window_s = 0.01", "window_s = 1e9", "at most 1 s"),
+        ("min_loss = 0.7", "min_loss = 0.0", "0 < min_loss <= 1"),
+        (
+            "max_angle_deg = 30.0",
+            "max_angle_deg = 120.0",
+            "0 < angle <= 90",
+        ),
+        ("persistence_s = 0.06", "persistence_s = -0.06", ">= 0"),
+        ("respond_after_s = 0.15", "respond_after_s = nan", ">= 0"),
+        (
+            "descent_gain_per_s = 5.0",
+            "descent_gain_per_s = 0.0",
+            "gain > 0",
+        ),
+    ] {
+        let s = Scratch::new();
+        s.edit_vehicle(from, to);
+        let field = format!(
+            "field `controller.fault.{}`",
+            from.split(' ').next().unwrap()
+        );
+        let p = s.write("ok.toml", SCENARIO);
+        assert_input_error(&p, &["cf.toml:", &field, expect]);
+    }
+}
+
+#[test]
+fn a_velocity_command_vehicle_refuses_a_fault_detector() {
+    let path = std::path::Path::new("vehicles/tello.toml");
+    let text = std::fs::read_to_string(path).unwrap()
+        + "\n[controller.fault]\nwindow_s = 0.01\nmin_loss = 0.7\nmax_angle_deg = 30.0\npersistence_s = 0.06\nrespond_after_s = 0.15\nrespond = true\ndescent_mps = 0.3\ndescent_gain_per_s = 5.0\n";
+    let e = fcr::config::parse_vehicle(path, text)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("controller.fault") && e.contains("velocity-command"),
+        "{e}"
+    );
+}

@@ -213,6 +213,11 @@ impl Vehicle {
                         self.error(&format!("controller.attitude_schedule.{field}"), msg)
                     })?;
                 }
+                if let Some(f) = &s.fault {
+                    f.validate(s.rates.rate_hz).map_err(|(field, msg)| {
+                        self.error(&format!("controller.fault.{field}"), msg)
+                    })?;
+                }
                 let e = s.estimator.unwrap();
                 if !(0.0..=1.0).contains(&e.mocap_attitude_gain) {
                     return Err(self.error(
@@ -222,6 +227,12 @@ impl Vehicle {
                 }
             }
             Interface::Velocity => {
+                if s.fault.is_some() {
+                    return Err(self.error(
+                        "controller.fault",
+                        "rotor fault detection runs in the on-board rate loop of a low-level vehicle; a velocity-command vehicle has none (remove [controller.fault])",
+                    ));
+                }
                 if s.velocity.is_none() {
                     return Err(self.error(
                         "controller",
