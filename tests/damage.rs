@@ -159,3 +159,56 @@ fn the_fault_detector_names_the_failed_motor_within_100_ms() {
         );
     }
 }
+
+/// The cause the results page gives for the hover failure's crash: with M1 failed and M3, its
+/// opposite, spinning down with the motors' lag, M3 alone tips the airframe about the M2-M4
+/// diagonal with the angular impulse T_hover L tau (1 - e^(-t/tau)) / I, 13 rad/s in the end. M2
+/// and M4 give half of M3's thrust each, so that the yaw torques cancel and nothing turns the
+/// rate about other axes.
+#[test]
+fn the_rotor_opposite_a_failed_one_tips_the_airframe_by_its_spin_down_impulse() {
+    let mut p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    p.rotors.prop_inertia_kgm2 = 0.0;
+    let hover = p.hover_thrust_per_rotor();
+    let dt = 1e-3;
+    let tau = p.motor.tau_s;
+    let mut w = World::new(
+        &p,
+        STEEL,
+        &[],
+        Vector3::new(0.0, 0.0, 2.0),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+        dt,
+    );
+    w.fail_rotor(0, 0.0);
+    let alpha = 1.0 - (-dt / tau).exp();
+    let mut t3 = hover;
+    let steps = 300;
+    for _ in 0..steps {
+        w.step(&[hover, 0.5 * t3, t3, 0.5 * t3], &Vector3::zeros());
+        t3 -= alpha * t3;
+    }
+    let hub = Vector3::from(p.rotors.positions_m[2]);
+    let arm = hub.xy().norm();
+    // The M2-M4 diagonal, the axis M3 pushes about.
+    let axis = Vector3::new(hub.y, -hub.x, 0.0).normalize();
+    let j = fcr_sim::vehicle::inertia_matrix(&p);
+    let inertia = axis.dot(&(j * axis));
+    let t = steps as f64 * dt;
+    let expected = hover * arm * tau * (1.0 - (-t / tau).exp()) / inertia;
+    let omega = w.state().omega_body;
+    assert!(
+        (omega.dot(&axis) - expected).abs() < 0.02 * expected,
+        "rate about the M2-M4 diagonal {} rad/s, expected {expected} rad/s (omega {omega:?})",
+        omega.dot(&axis)
+    );
+    assert!(expected > 12.0, "{expected} rad/s");
+    // Nothing about the other axes.
+    assert!(
+        (omega - axis * omega.dot(&axis)).norm() < 0.01 * expected,
+        "{omega:?}"
+    );
+}

@@ -129,6 +129,36 @@ fn no_fault_response(t: &mut toml::Table) -> Result<(), String> {
     Ok(())
 }
 
+/// The window (in rate-loop steps) of the fault detector that names a fault at once.
+pub const AT_ONCE_WINDOW_STEPS: f64 = 2.0;
+
+/// The vehicle file with a fault detector that names a fault as soon as it can and responds at
+/// once: a window of [`AT_ONCE_WINDOW_STEPS`] rate-loop steps, no persistence, no
+/// confirmation. What the response could do if detection cost nothing.
+fn fault_named_at_once(t: &mut toml::Table) -> Result<(), String> {
+    let c = t
+        .get_mut("controller")
+        .and_then(|c| c.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller]")?;
+    let rate_hz = c
+        .get("rates")
+        .and_then(|r| r.get("rate_hz"))
+        .and_then(toml::Value::as_float)
+        .ok_or("the Crazyflie vehicle file has no controller.rates.rate_hz")?;
+    let f = c
+        .get_mut("fault")
+        .and_then(|f| f.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault]")?;
+    for (k, v) in [
+        ("window_s", AT_ONCE_WINDOW_STEPS / rate_hz),
+        ("persistence_s", 0.0),
+        ("respond_after_s", 0.0),
+    ] {
+        f.insert(k.into(), toml::Value::Float(v));
+    }
+    Ok(())
+}
+
 /// The pole sweep with a yaw authority row in the attitude schedule: the paper's proposal to
 /// ignore yaw during the initial recovery.
 fn yaw_authority_study(o: &Options, dir: &str, authority: [f64; 3]) -> Result<Study, String> {
@@ -392,6 +422,9 @@ pub struct Damage {
     pub envelope_no_response: Study,
     /// The motor failures, the fault detected but not responded to.
     pub motor_failure_no_response: Study,
+    /// The motor failures with the fault named, and answered, at once
+    /// ([`fault_named_at_once`]).
+    pub motor_failure_at_once: Study,
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
     /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
@@ -525,6 +558,14 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
             (None, None),
             10,
             no_fault_response,
+        )?,
+        motor_failure_at_once: study_with_vehicle(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure_at_once",
+            (None, None),
+            10,
+            fault_named_at_once,
         )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
         failure: load(o, "cf_motor_failure.toml")?,

@@ -19,8 +19,19 @@ fn fmt(x: f64, digits: usize) -> String {
     }
 }
 
+/// Propellers a run broke.
+fn broken_count(x: &Row) -> usize {
+    x.num("rotors_broken").map_or(0, |n| n as usize)
+}
+
 fn broke(x: &Row) -> bool {
-    x.num("rotors_broken").is_some_and(|n| n > 0.0)
+    broken_count(x) > 0
+}
+
+/// The goals' runs: one propeller broken, so that "the right rotor" is one rotor and three are
+/// left to fly on.
+fn broke_one(x: &Row) -> bool {
+    broken_count(x) == 1
 }
 
 fn named_fast(x: &Row) -> bool {
@@ -41,11 +52,18 @@ fn landed<'a>(rows: impl IntoIterator<Item = &'a Row>, limit: f64) -> Rate {
     wilson(k, n)
 }
 
-/// What the broken-propeller studies measured: (breaks named right within 100 ms, of breaks;
-/// motor failures landed below the crash speed; broken-by-impact runs landed below it).
+/// What the broken-propeller studies measured for the goals: (breaks named right within
+/// 100 ms, of the runs that broke one propeller; motor failures landed below the crash speed;
+/// runs that broke one propeller in the impact landed below it).
 pub(super) fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
     let limit = r.damage.params.crash.ground_speed_mps;
-    let broken: Vec<&Row> = r.damage.envelope.rows.iter().filter(|x| broke(x)).collect();
+    let broken: Vec<&Row> = r
+        .damage
+        .envelope
+        .rows
+        .iter()
+        .filter(|x| broke_one(x))
+        .collect();
     (
         wilson(
             broken.iter().filter(|x| named_fast(x)).count(),
@@ -119,15 +137,35 @@ pub(super) fn damage_section(r: &Results) -> String {
         .iter()
         .filter(|x| x.get("fault_correct") == Some("false"))
         .count();
-    let (_, failures_landed, broken_landed) = damage_figures(r);
-    let broken_landed_without = landed(
-        d.envelope_no_response.rows.iter().filter(|x| broke(x)),
-        limit,
+    let (named_one, failures_landed, one_landed) = damage_figures(r);
+    let without = &d.envelope_no_response.rows;
+    let broken_landed = landed(on_rows.iter().filter(|x| broke(x)), limit);
+    let broken_landed_without = landed(without.iter().filter(|x| broke(x)), limit);
+    let one_landed_without = landed(without.iter().filter(|x| broke_one(x)), limit);
+    let one: Vec<&Row> = on_rows.iter().filter(|x| broke_one(x)).collect();
+    let one_right = wilson(
+        one.iter().filter(|x| x.flag("fault_correct")).count(),
+        one.len(),
     );
+    let per_count: Vec<String> = (1..=4)
+        .map(|k| {
+            let v: Vec<&Row> = on_rows.iter().filter(|x| broken_count(x) == k).collect();
+            format!(
+                "{k} in {} ({} survived)",
+                v.len(),
+                v.iter().filter(|x| x.flag("survived")).count()
+            )
+        })
+        .collect();
     let _ = write!(
         md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Of the runs that broke a propeller, {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`).\n",
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Propellers broken per run: {}. The goals count the runs that broke one propeller: there the right rotor is one rotor, and three are left to fly on. Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
         on_rows.len(),
+        per_count.join(", "),
+        pct(&one_right),
+        pct(&named_one),
+        pct(&one_landed),
+        pct(&one_landed_without),
         pct(&broken_landed),
         pct(&broken_landed_without),
     );
@@ -137,7 +175,7 @@ pub(super) fn damage_section(r: &Results) -> String {
 
 /// The motor failures in hover, and why the Crazyflie cannot land from one: every number from
 /// the scenario and the vehicle file.
-fn failure_paragraph(r: &Results, landed: Rate, confirm_s: f64) -> String {
+fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let d = &r.damage;
     let sc = &d.failure;
     let p = &sc.vehicle.params;
@@ -147,6 +185,7 @@ fn failure_paragraph(r: &Results, landed: Rate, confirm_s: f64) -> String {
     };
     let g = fcr_sim::GRAVITY;
     let h = sc.start.position.z;
+    let limit = p.crash.ground_speed_mps;
     let name = |i: usize| format!("M{}", i % 4 + 1);
     let (lost, opposite) = (f.rotor, (f.rotor + 2) % 4);
     let hub = p.rotors.positions_m[opposite];
@@ -157,47 +196,61 @@ fn failure_paragraph(r: &Results, landed: Rate, confirm_s: f64) -> String {
     let impulse = hover * arm * p.motor.tau_s;
     let weight = p.body.mass_kg * g;
     let spin_accel = p.motor.yaw_moment_per_thrust_m * 2.0 * p.motor.thrust_max_n / inertia[2];
-    let lat: Vec<f64> = mf.iter().filter_map(|x| x.num("fault_latency_s")).collect();
-    let land: Vec<f64> = mf
+    // The spin r couples the tilt rates at c r (Euler's equations); growing at spin_accel, it
+    // has turned them by c spin_accel t^2 / 2 = pi / 2 after this long.
+    let coupling = (inertia[2] - inertia[0]) / inertia[0];
+    let quarter_turn_s = (std::f64::consts::PI / (coupling * spin_accel)).sqrt();
+    let margin = 2.0 * p.motor.thrust_max_n / weight - 1.0;
+    // Median, smallest and largest of a column.
+    let spread = |rows: &[Row], col: &str| {
+        let v: Vec<f64> = rows.iter().filter_map(|x| x.num(col)).collect();
+        (
+            fmt(median_of(rows, col), 2),
+            fmt(v.iter().copied().fold(f64::NAN, f64::min), 2),
+            fmt(v.iter().copied().fold(f64::NAN, f64::max), 2),
+        )
+    };
+    let lat_max = mf
         .iter()
-        .filter_map(|x| x.num("landing_speed_mps"))
-        .collect();
-    format!(
-        "\nMotor failure in hover (`cf_motor_failure.toml`: {} stops at {} s at {h} m, {} runs with the airframe yawed at random): the fault named right in {}, {} ms after the failure at the median and {} ms at most; landing speed {} m/s at the median ({} to {}; {} m/s without the response, and {:.2} m/s is the free fall from {h} m); {} landed below {} m/s.\n\nThis is out of the Crazyflie's reach, and the cause is the motors. When {} stops, the rotor opposite it ({}) must stop too: with {} gone, {} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {}. {} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis, and nothing can take that rate back ({} and {} at zero leave no torque about that axis): the airframe turns over, whatever the controller does. A quadrotor that keeps flying on three rotors (Mueller and D'Andrea 2014) spins fast about its thrust axis, so that the one-sided torque turns with it; here the two rotors left at full thrust (2 x {} N against {weight:.3} N of weight) spin it up at about {spin_accel:.0} rad/s², past the {} rad/s gyro range in {:.1} s, and the fall from {h} m lasts {:.2} s. The response is confirmed {confirm_s} s after the failure, when the airframe has turned over already, and takes over when it comes upright again: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to.\n",
+        .filter_map(|x| x.num("fault_latency_s"))
+        .fold(f64::NAN, f64::max);
+    let (land, land_min, land_max) = spread(mf, "landing_speed_mps");
+    let once = &d.motor_failure_at_once.rows;
+    let (once_land, once_min, once_max) = spread(once, "landing_speed_mps");
+    let mut md = format!(
+        "\nMotor failure in hover (`cf_motor_failure.toml`: {} stops at {} s at {h} m, {} runs with the airframe yawed at random): the fault named right in {}, {} ms after the failure at the median and {} ms at most; landing speed {land} m/s at the median ({land_min} to {land_max}; {} m/s without the response, and {:.2} m/s is the free fall from {h} m); {} landed below {limit} m/s. With the fault named and answered at once (`damage/motor_failure_at_once`: the detector's window {} rate-loop steps, no persistence, no confirmation), it is named {} ms after the failure, and the landing speed is {once_land} m/s at the median ({once_min} to {once_max}); {} landed below {limit} m/s.\n",
         name(lost),
         f.at_s,
         mf.len(),
         mf.iter().filter(|x| x.flag("fault_correct")).count(),
         fmt(1e3 * median_of(mf, "fault_latency_s"), 0),
-        fmt(1e3 * lat.iter().copied().fold(f64::NAN, f64::max), 0),
-        fmt(median_of(mf, "landing_speed_mps"), 2),
-        fmt(land.iter().copied().fold(f64::NAN, f64::min), 2),
-        fmt(land.iter().copied().fold(f64::NAN, f64::max), 2),
+        fmt(1e3 * lat_max, 0),
         fmt(
             median_of(&d.motor_failure_no_response.rows, "landing_speed_mps"),
             2
         ),
         (2.0 * g * h).sqrt(),
-        pct(&landed),
-        p.crash.ground_speed_mps,
-        name(lost),
-        name(opposite),
-        name(lost),
-        name(opposite),
+        pct(&landed_rate),
+        crate::reproduce::AT_ONCE_WINDOW_STEPS,
+        fmt(1e3 * median_of(once, "fault_latency_s"), 0),
+        pct(&landed(once, limit)),
+    );
+    let _ = write!(
+        md,
+        "\nThis is out of the Crazyflie's reach, and the cause is the motors. When {lost_n} stops, the rotor opposite it ({opp_n}) must stop too: with {lost_n} gone, {opp_n} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {lost_n}. {opp_n} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {lost_n} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis. No rotor left can take that rate back ({lost_n} and {opp_n} at zero leave no torque about that axis). Only the airframe's spin about its thrust axis can, by turning the rate onto the other diagonal, where the two rotors left damp it: a quadrotor flies on three rotors that way (Mueller and D'Andrea 2014). Here those two rotors at full thrust (2 x {} N against {weight:.3} N of weight) spin the airframe up at {spin_accel:.0} rad/s² at most; the spin turns the tilt rate at {coupling:.2} of itself ((I_z - I) / I), so a quarter turn takes {quarter_turn_s:.2} s, and the fall from {h} m lasts {:.2} s. By then the airframe has tipped far over and sinks fast, with {:.0} % of the weight to spare to brake with; the spin also leaves the {} rad/s gyro range after {:.1} s. The response is confirmed {confirm_s} s after the failure, when the airframe has turned over already, and takes over when it comes upright again: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to, and with the fault named at once.\n",
         name(lost + 1),
         name(lost + 3),
-        name(lost),
-        name(opposite),
         1e3 * p.motor.tau_s,
-        name(lost),
         p.motor.tau_s,
         impulse / inertia[0],
         inertia[0],
-        name(lost),
-        name(opposite),
         p.motor.thrust_max_n,
+        (2.0 * h / g).sqrt(),
+        100.0 * margin,
         p.imu.gyro_range_radps,
         p.imu.gyro_range_radps / spin_accel,
-        (2.0 * h / g).sqrt(),
-    )
+        lost_n = name(lost),
+        opp_n = name(opposite),
+    );
+    md
 }
