@@ -364,6 +364,22 @@ fn bad_motor_failure_and_damage_fields_name_their_line() {
         &p,
         &["cf.toml:", "field `damage.break_normal_speed_mps`", "> 0"],
     );
+    // Damage switched on for a vehicle file without a [damage] table: no breaking speed.
+    let tello = std::fs::canonicalize("vehicles/tello.toml").unwrap();
+    let text = SCENARIO.replacen(
+        "vehicle = \"vehicles/cf.toml\"",
+        &format!("vehicle = {:?}", tello.display().to_string()),
+        1,
+    );
+    let p = s.write("tello.toml", &format!("{text}\n[damage]\nenabled = true\n"));
+    assert_input_error(
+        &p,
+        &[
+            "tello.toml",
+            "field `damage.break_normal_speed_mps`",
+            "no breaking speed is given",
+        ],
+    );
 }
 
 #[test]

@@ -196,7 +196,8 @@ pub struct DamageParams {
     /// A rotor whose first touch of an obstacle comes at this normal speed or faster breaks
     /// (m/s, at the contact point).
     pub break_normal_speed_mps: f64,
-    /// Fraction of its thrust a broken rotor still delivers, from the break on (0: blade gone).
+    /// Fraction of its thrust a broken rotor still delivers, from the break on (0, the
+    /// default: blade gone).
     pub broken_thrust_fraction: f64,
 }
 
@@ -205,7 +206,7 @@ impl Default for DamageParams {
         Self {
             enabled: false,
             break_normal_speed_mps: f64::INFINITY,
-            broken_thrust_fraction: 1.0,
+            broken_thrust_fraction: 0.0,
         }
     }
 }

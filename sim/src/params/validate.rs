@@ -180,6 +180,12 @@ impl VehicleParams {
             true,
         )?;
         non_negative("prop_strike.duration_s", self.prop_strike.duration_s)?;
+        if self.damage.enabled && self.damage.break_normal_speed_mps == f64::INFINITY {
+            return Err(ParamError::new(
+                "damage.break_normal_speed_mps",
+                "damage is enabled but no breaking speed is given: set break_normal_speed_mps (m/s at the contact point, > 0) in the vehicle file's [damage] or the scenario's [damage]",
+            ));
+        }
         if self.damage.enabled {
             positive(
                 "damage.break_normal_speed_mps",
