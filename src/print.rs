@@ -129,8 +129,15 @@ pub fn print_summary_line(s: &crate::sweep::Summary) {
     println!("runs        {} ({} could not fly)", s.runs, s.errors);
     println!("survival    {}", pct(&s.survival));
     println!("goal        {}", pct(&s.goal_reached));
-    println!("detection   {} of collided", pct(&s.detection));
-    println!("recovery    {} of collided", pct(&s.recovery));
+    let of_collided = |r: &crate::sweep::stats_rate::Rate| {
+        if r.n == 0 {
+            "- (no run collided)".to_string()
+        } else {
+            format!("{} of collided", pct(r))
+        }
+    };
+    println!("detection   {}", of_collided(&s.detection));
+    println!("recovery    {}", of_collided(&s.recovery));
     if let Some(l) = &s.latency_s {
         println!(
             "latency     mean {:.4} ± {:.4} s, median {:.4} s, p95 {:.4} s",

@@ -417,3 +417,46 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
         "{h}"
     );
 }
+
+#[test]
+fn a_whole_number_is_varied_only_over_whole_values() {
+    let tmp = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string("scenarios/cf_motor_failure.toml")
+        .unwrap()
+        .replace(
+            "../vehicles/",
+            &format!("{}/vehicles/", std::env::current_dir().unwrap().display()),
+        )
+        .replace("runs = 100", "runs = 4");
+    let sweep = |vary: &str| {
+        let p = tmp.path().join("mf.toml");
+        std::fs::write(&p, format!("{base}{vary}\n")).unwrap();
+        let out = tmp.path().join("o");
+        let _ = std::fs::remove_dir_all(&out);
+        (
+            fcr(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]),
+            out,
+        )
+    };
+    // A continuous draw of the rotor number would be rounded behind the user's back.
+    let (o, _) = sweep(r#""motor_failure.rotor" = { dist = "uniform", min = 1.0, max = 4.0 }"#);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("mf.toml:") && err.contains("motor_failure.rotor") && err.contains("choice"),
+        "{err}"
+    );
+    // A choice of whole values: each run fails the rotor its row names.
+    let (o, out) = sweep(r#""motor_failure.rotor" = { dist = "choice", values = [2, 3] }"#);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut rd = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let h = rd.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (varied, broken) = (col("motor_failure.rotor"), col("fault_rotor"));
+    for r in rd.records() {
+        let r = r.unwrap();
+        let rotor: f64 = r[varied].parse().unwrap();
+        assert!(rotor == 2.0 || rotor == 3.0, "{rotor}");
+        assert_eq!(r[broken].parse::<f64>().unwrap(), rotor, "{r:?}");
+    }
+}

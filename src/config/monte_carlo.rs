@@ -86,8 +86,9 @@ pub(super) fn monte_carlo(
             Some(rest) => (&vehicle_table, rest),
             None => (&scenario_table, path.as_str()),
         };
-        match crate::error::value_at(table, inner) {
-            Some(toml::Value::Float(_)) | Some(toml::Value::Integer(_)) => {}
+        let integer = match crate::error::value_at(table, inner) {
+            Some(toml::Value::Float(_)) => false,
+            Some(toml::Value::Integer(_)) => true,
             Some(_) => return Err(err(field, format!("`{path}` is not a number in its file"))),
             None => {
                 return Err(err(
@@ -97,7 +98,7 @@ pub(super) fn monte_carlo(
                     ),
                 ));
             }
-        }
+        };
         let need = |v: Option<f64>, name: &str| -> Result<f64, InputError> {
             match v {
                 Some(x) if x.is_finite() => Ok(x),
@@ -161,6 +162,16 @@ pub(super) fn monte_carlo(
                 ));
             }
         };
+        // A whole number in its file (a rotor, a count) takes whole values only: a continuous
+        // draw would be rounded behind the user's back, and runs.csv would record the draw.
+        if integer && !matches!(&dist, Dist::Choice(v) if v.iter().all(|x| x.fract() == 0.0)) {
+            return Err(err(
+                field,
+                format!(
+                    "`{path}` is a whole number in its file: vary it with dist = \"choice\" and whole `values` (for example values = [1, 2, 3, 4]), or write it as a decimal (1.0) if it is a real number"
+                ),
+            ));
+        }
         vary.push((path.clone(), dist));
     }
     Ok(MonteCarlo {
