@@ -21,11 +21,13 @@ pub struct BenchReport {
     pub physics_hz: f64,
     /// Steps timed for each measurement.
     pub steps: u64,
-    /// Bare rapier step of the scenario's world, body pushed by a constant wrench (µs).
+    /// Bare rapier step of the scenario's world, body pushed by a constant wrench (µs, the
+    /// median of the rounds).
     pub rapier_step_us: f64,
-    /// Full closed-loop step: sensors, stack, link, motors, contact model, rapier, monitor (µs).
+    /// Full closed-loop step: sensors, stack, link, motors, contact model, rapier, monitor (µs,
+    /// the median of the rounds).
     pub full_step_us: f64,
-    /// `full_step_us / rapier_step_us`.
+    /// Full over bare step: the median of the [`ROUNDS`] alternating rounds' ratios.
     pub ratio: f64,
     /// Full closed-loop steps per second of wall time.
     pub steps_per_second: f64,
@@ -43,7 +45,7 @@ pub struct BenchReport {
     pub lockstep_rapier_step_us: f64,
     /// Full closed-loop step of one flight among `lockstep_worlds` in lockstep (µs per flight).
     pub lockstep_full_step_us: f64,
-    /// `lockstep_full_step_us / lockstep_rapier_step_us`.
+    /// Full over bare lockstep step: the median of the rounds' ratios.
     pub lockstep_ratio: f64,
     /// `full_step_us / lockstep_full_step_us`: what the lockstep saves a sweep.
     pub lockstep_speedup: f64,
@@ -60,7 +62,40 @@ fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-/// Time `min_steps` or more steps of each kind, repeating whole runs for the full loop.
+/// Rounds the bare and the full measurements alternate in: the machine's speed drifts over a
+/// run of seconds (other load, clocks), and a ratio of two timings taken one after the other
+/// carries that drift; taken in alternating rounds, the median of the rounds' ratios does not.
+pub const ROUNDS: usize = 7;
+
+/// Median of `v` (NaN when empty).
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Per-step times of `bare` and `full` (each returns seconds and steps done) measured in
+/// [`ROUNDS`] alternating rounds: the median of each, and the median of the rounds' ratios.
+fn interleaved(
+    mut bare: impl FnMut() -> (f64, u64),
+    mut full: impl FnMut() -> (f64, u64),
+) -> (f64, f64, f64) {
+    let per_step = |(s, n): (f64, u64)| s / n.max(1) as f64;
+    let (mut b, mut f, mut r) = (Vec::new(), Vec::new(), Vec::new());
+    for _ in 0..ROUNDS {
+        let tb = per_step(bare());
+        let tf = per_step(full());
+        b.push(tb);
+        f.push(tf);
+        r.push(tf / tb);
+    }
+    (median(b), median(f), median(r))
+}
+
+/// Time `min_steps` or more steps of each kind, repeating whole runs for the full loop, in
+/// alternating rounds ([`ROUNDS`]).
 pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
     let p = &sc.vehicle.params;
     let q0 = UnitQuaternion::from_euler_angles(0.0, 0.0, sc.start.yaw);
@@ -101,10 +136,9 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
             }
             done += per_world.min(n - done);
         }
-        t0.elapsed().as_secs_f64()
+        (t0.elapsed().as_secs_f64(), done)
     };
-    bare(min_steps / 10 + 1);
-    let bare_s = bare(min_steps);
+    let round_steps = (min_steps / ROUNDS as u64).max(1);
 
     let full = |n: u64| {
         let t0 = Instant::now();
@@ -116,8 +150,10 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         }
         (t0.elapsed().as_secs_f64(), done)
     };
+    bare(round_steps / 10 + 1);
     full(1);
-    let (full_s, full_steps) = full(min_steps);
+    let (rapier_step_s, full_step_s, ratio) =
+        interleaved(|| bare(round_steps), || full(round_steps));
     let headless = best_of(5, || {
         run(sc, sc.seed, &mut NoObserver);
     });
@@ -155,8 +191,6 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         }
         (t0.elapsed().as_secs_f64(), done)
     };
-    bare_lockstep(min_steps / 10 + 1);
-    let (bare_l_s, bare_l_steps) = bare_lockstep(min_steps);
     let full_lockstep = |n: u64| {
         let t0 = Instant::now();
         let mut done = 0;
@@ -174,13 +208,15 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         }
         (t0.elapsed().as_secs_f64(), done)
     };
+    bare_lockstep(round_steps / 10 + 1);
     full_lockstep(1);
-    let (full_l_s, full_l_steps) = full_lockstep(min_steps);
-    let lockstep_rapier_step_us = bare_l_s / bare_l_steps as f64 * 1e6;
-    let lockstep_full_step_us = full_l_s / full_l_steps as f64 * 1e6;
+    let (bare_l_s, full_l_s, lockstep_ratio) =
+        interleaved(|| bare_lockstep(round_steps), || full_lockstep(round_steps));
+    let lockstep_rapier_step_us = bare_l_s * 1e6;
+    let lockstep_full_step_us = full_l_s * 1e6;
 
-    let rapier_step_us = bare_s / min_steps as f64 * 1e6;
-    let full_step_us = full_s / full_steps as f64 * 1e6;
+    let rapier_step_us = rapier_step_s * 1e6;
+    let full_step_us = full_step_s * 1e6;
     let steps_per_second = 1e6 / full_step_us;
     BenchReport {
         scenario: sc.name.clone(),
@@ -188,7 +224,7 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         steps: min_steps,
         rapier_step_us,
         full_step_us,
-        ratio: full_step_us / rapier_step_us,
+        ratio,
         steps_per_second,
         real_time_factor: steps_per_second / sc.physics_hz,
         headless_run_ms: headless * 1e3,
@@ -197,7 +233,7 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         lockstep_worlds: width,
         lockstep_rapier_step_us,
         lockstep_full_step_us,
-        lockstep_ratio: lockstep_full_step_us / lockstep_rapier_step_us,
+        lockstep_ratio,
         lockstep_speedup: full_step_us / lockstep_full_step_us,
     }
 }

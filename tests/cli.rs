@@ -429,3 +429,23 @@ fn a_velocity_command_vehicle_refuses_a_fault_detector() {
         "{e}"
     );
 }
+
+#[test]
+fn bench_reports_every_figure_as_a_positive_number() {
+    let o = fcr(&["bench", "--steps", "3000", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for k in [
+        "rapier_step_us",
+        "full_step_us",
+        "ratio",
+        "lockstep_rapier_step_us",
+        "lockstep_full_step_us",
+        "lockstep_ratio",
+        "headless_run_ms",
+        "rrd_run_ms",
+    ] {
+        let v = r[k].as_f64().unwrap_or(f64::NAN);
+        assert!(v.is_finite() && v > 0.0, "{k}: {v}");
+    }
+}

@@ -12,7 +12,7 @@ use super::input_error;
 pub struct Args {
     /// Scenario file (default: scenarios/cf_pole_headon.toml).
     pub scenario: Option<PathBuf>,
-    /// Steps to time for each measurement.
+    /// Steps to time for each measurement (over all its rounds).
     #[arg(long, default_value_t = 200_000)]
     pub steps: u64,
     /// Print one JSON object on stdout.
