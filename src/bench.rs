@@ -201,9 +201,14 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
                 flights.push(Flight::new(sc, seed));
                 seed += 1;
             }
+            let before = done;
             while flights.flights().iter().any(|f| !f.finished()) {
                 done += flights.flights().iter().filter(|f| !f.finished()).count() as u64;
                 flights.step();
+            }
+            // A scenario too short for one step still counts one, as the solo loop does.
+            if done == before {
+                done += width as u64;
             }
         }
         (t0.elapsed().as_secs_f64(), done)

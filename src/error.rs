@@ -236,8 +236,15 @@ pub fn set_number(table: &mut toml::Table, path: &str, v: f64) -> bool {
             *x = toml::Value::Float(v);
             true
         }
+        // A number written without a decimal point takes the value as drawn: a whole value
+        // stays an integer, any other becomes a float (a real quantity such as a speed may be
+        // written `1`; an integer field such as a rotor is varied over whole values only).
         Some(x @ toml::Value::Integer(_)) => {
-            *x = toml::Value::Integer(v.round() as i64);
+            *x = if v.fract() == 0.0 && v.abs() < 9.0e15 {
+                toml::Value::Integer(v as i64)
+            } else {
+                toml::Value::Float(v)
+            };
             true
         }
         _ => false,

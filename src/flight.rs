@@ -663,6 +663,13 @@ impl Flight {
         self.state = *self.world.state();
         let state = &self.state;
         self.monitor.update(state, self.world.contacts(), on_ground);
+        if self.monitor.crash.is_none() && !self.world.wrench_finite() {
+            self.monitor.crash = Some((
+                "diverged: a non-finite force or torque on the body (wind, drag or contact overflowed)"
+                    .into(),
+                state.t,
+            ));
+        }
         if self.monitor.crash.is_none() {
             // Tunnelling: the center of mass went through an obstacle (the contact model
             // should never let it; when it does, the run is not physical any more).

@@ -42,6 +42,13 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    // A closed stdout (`fcr run ... | head`) ends the process quietly, as it does for other
+    // command-line tools, instead of a panic on the next print; every file is written before
+    // the results are printed.
+    // SAFETY: restoring the default disposition of SIGPIPE at start-up, before any thread.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     match Cli::parse().command {
         Command::Run(a) => cmd::run::main(a),
         Command::Check(a) => cmd::check::main(a),

@@ -399,7 +399,9 @@ pub fn collision(rec: &ContactRecord, obstacle: &str) -> Collision {
 /// Speed, angular rate or position beyond which a run is declared diverged.
 const DIVERGED_SPEED: f64 = 100.0;
 const DIVERGED_RATE: f64 = 500.0;
-const DIVERGED_POSITION: f64 = 1e4;
+/// Twice the extent a scenario may give (`MAX_EXTENT_M`): beyond, rapier's f32 positions are
+/// too coarse for the flight to mean anything.
+const DIVERGED_POSITION: f64 = 2.0 * crate::config::MAX_EXTENT_M;
 /// How long a vehicle may lie tilted on the ground before it counts as tipped over (s).
 const TIPPED_HOLD_S: f64 = 0.2;
 

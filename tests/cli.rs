@@ -449,3 +449,81 @@ fn bench_reports_every_figure_as_a_positive_number() {
         assert!(v.is_finite() && v > 0.0, "{k}: {v}");
     }
 }
+
+#[test]
+fn hostile_numbers_in_sweep_tables_and_missions_are_input_errors() {
+    let s = Scratch::new();
+    let mc = |vary: &str| {
+        format!(
+            "{SCENARIO}\n[monte_carlo]\nruns = 4\nbase_seed = 1\n\n[monte_carlo.vary]\n{vary}\n"
+        )
+    };
+    for (vary, expect) in [
+        (
+            r#""mission.cruise_speed_mps" = { dist = "normal", mean = 1.0, std = 0.1, min = nan }"#,
+            "bounds must be numbers",
+        ),
+        (
+            r#""mission.cruise_speed_mps" = { dist = "uniform", min = -1e308, max = 1e308 }"#,
+            "too wide",
+        ),
+        (
+            r#""seed" = { dist = "choice", values = [1, 2] }"#,
+            "cannot be varied",
+        ),
+        (
+            r#""monte_carlo.base_seed" = { dist = "choice", values = [1, 2] }"#,
+            "cannot be varied",
+        ),
+    ] {
+        let p = s.write("mc.toml", &mc(vary));
+        assert_input_error(&p, &["mc.toml:", "monte_carlo.vary", expect]);
+    }
+    let p = s.write(
+        "yaw.toml",
+        &SCENARIO.replace(
+            "cruise_speed_mps = 1.0",
+            "cruise_speed_mps = 1.0\nyaw_deg = nan",
+        ),
+    );
+    assert_input_error(&p, &["yaw.toml:", "mission.yaw_deg", "finite"]);
+    // Far from the origin rapier's f32 positions are too coarse to fly: refused.
+    let p = s.write(
+        "far.toml",
+        &SCENARIO.replace(
+            "position_m = [0.0, 0.0, 1.0]",
+            "position_m = [2000.0, 0.0, 1.0]",
+        ),
+    );
+    assert_input_error(&p, &["far.toml:", "start.position_m[0]", "1000 m"]);
+}
+
+#[test]
+fn an_overflowing_wind_ends_the_run_as_diverged_instead_of_freezing_the_vehicle() {
+    let s = Scratch::new();
+    let p = s.write(
+        "gust.toml",
+        &format!("{SCENARIO}\n[wind]\nvelocity_mps = [0.0, 0.0, 0.0]\ngust_std_mps = 1e100\n"),
+    );
+    let o = fcr(&["run", p.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(out["survived"], false, "{out}");
+    assert!(
+        out["crash_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("non-finite force")),
+        "{out}"
+    );
+}
+
+#[test]
+fn bench_finishes_on_a_scenario_shorter_than_one_step() {
+    let s = Scratch::new();
+    let p = s.write(
+        "short.toml",
+        &SCENARIO.replace("duration_s = 2.0", "duration_s = 0.0004"),
+    );
+    let o = fcr(&["bench", p.to_str().unwrap(), "--steps", "1000", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

@@ -296,7 +296,7 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
         "--resume",
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success());
+    assert_eq!(o.status.code(), Some(2), "bad input: {err}");
     assert!(
         err.contains("holds another sweep") && err.contains("varied") && err.contains("max: 1.0"),
         "{err}"
@@ -338,8 +338,34 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
     let o = fcr(&["sweep", SCENARIO, "--runs", "12", "--out", d, "--resume"]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        !o.status.success() && err.contains(&format!("pid {}", std::process::id())),
+        o.status.code() == Some(2) && err.contains(&format!("pid {}", std::process::id())),
         "{err}"
+    );
+    assert_eq!(sorted_rows(&dir).len(), 9);
+    std::fs::remove_file(dir.join(".lock")).unwrap();
+    // A sweep started again on a directory that holds one, without --resume, and an --out that
+    // is a file: bad input too.
+    let o = fcr(&["sweep", SCENARIO, "--runs", "8", "--out", d]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("--resume"),
+        "{err}"
+    );
+    let file = tmp.path().join("a-file");
+    std::fs::write(&file, "x").unwrap();
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "2",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
     );
     assert_eq!(sorted_rows(&dir).len(), 9);
 }

@@ -178,6 +178,8 @@ pub struct World {
     tick: u64,
     state: TrueState,
     applied: [f64; 4],
+    /// Whether every wrench applied so far was finite (rapier drops a non-finite one).
+    wrench_finite: bool,
     health: [f64; 4],
     breaks: Vec<RotorBreak>,
     records_seen: usize,
@@ -288,6 +290,7 @@ impl World {
             dt,
             tick: 0,
             applied: [0.0; 4],
+            wrench_finite: true,
             health: [1.0; 4],
             breaks: Vec::new(),
             records_seen: 0,
@@ -430,11 +433,16 @@ impl World {
         let torque =
             s.q_world_body * (tau_rotor + gyro + Vector3::new(0.0, 0.0, blade_tz)) + contact.torque;
 
+        // rapier works in f32: a wrench beyond its range is as lost as a NaN.
+        let (force, torque) = (to_vec3(&force), to_vec3(&torque));
+        if !(force.is_finite() && torque.is_finite()) {
+            self.wrench_finite = false;
+        }
         let rb = self.body_mut(lockstep);
         rb.reset_forces(false);
         rb.reset_torques(false);
-        rb.add_force(to_vec3(&force), true);
-        rb.add_torque(to_vec3(&torque), true);
+        rb.add_force(force, true);
+        rb.add_torque(torque, true);
     }
 
     /// The second half of a step, once rapier has stepped the body: the new true state.
@@ -516,6 +524,13 @@ impl World {
     /// propellers lost.
     pub fn applied_thrusts(&self) -> [f64; 4] {
         self.applied
+    }
+
+    /// Whether every force and torque applied to the body so far was finite: a wind, a drag or
+    /// a contact that overflows gives an infinite or NaN wrench, which rapier does not apply,
+    /// so that the body would go on as if nothing pushed it.
+    pub fn wrench_finite(&self) -> bool {
+        self.wrench_finite
     }
 
     /// The propellers' spin states (`None` where blade strikes are not modelled).

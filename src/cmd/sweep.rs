@@ -118,7 +118,10 @@ pub fn main(args: Args) -> ExitCode {
             }
             Err(e) => {
                 eprintln!("error: {e}");
-                return ExitCode::from(EXIT_RUN);
+                return ExitCode::from(match e {
+                    fcr::sweep::SweepError::Setup(_) => EXIT_INPUT,
+                    fcr::sweep::SweepError::Run(_) => EXIT_RUN,
+                });
             }
         }
         let code = report_dir(&out);

@@ -8,8 +8,8 @@ mod vehicle_file;
 
 pub use monte_carlo::{Dist, MonteCarlo};
 pub use scenario::{
-    Scenario, Start, check_detector_for, check_detector_name, load_scenario, override_detector,
-    parse_scenario, parse_scenario_with_vehicle,
+    MAX_EXTENT_M, Scenario, Start, check_detector_for, check_detector_name, load_scenario,
+    override_detector, parse_scenario, parse_scenario_with_vehicle,
 };
 pub use vehicle_file::{Vehicle, load_vehicle, parse_vehicle};
 

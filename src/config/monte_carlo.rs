@@ -63,6 +63,9 @@ pub struct MonteCarlo {
     pub vary: Vec<(String, Dist)>,
 }
 
+/// Integer fields of a scenario file that `[monte_carlo.vary]` may name.
+const INTEGER_PATHS: [&str; 1] = ["motor_failure.rotor"];
+
 pub(super) fn monte_carlo(
     err: &impl Fn(&str, String) -> InputError,
     mc: &MonteCarloToml,
@@ -82,13 +85,20 @@ pub(super) fn monte_carlo(
     let mut vary = Vec::new();
     for (path, d) in &mc.vary {
         let field = "monte_carlo.vary";
+        if path == "seed" || path.starts_with("monte_carlo") {
+            return Err(err(
+                field,
+                format!(
+                    "`{path}` cannot be varied: each run's seed comes from `monte_carlo.base_seed` and the run's index"
+                ),
+            ));
+        }
         let (table, inner) = match path.strip_prefix("vehicle.") {
             Some(rest) => (&vehicle_table, rest),
             None => (&scenario_table, path.as_str()),
         };
-        let integer = match crate::error::value_at(table, inner) {
-            Some(toml::Value::Float(_)) => false,
-            Some(toml::Value::Integer(_)) => true,
+        match crate::error::value_at(table, inner) {
+            Some(toml::Value::Float(_) | toml::Value::Integer(_)) => {}
             Some(_) => return Err(err(field, format!("`{path}` is not a number in its file"))),
             None => {
                 return Err(err(
@@ -98,7 +108,7 @@ pub(super) fn monte_carlo(
                     ),
                 ));
             }
-        };
+        }
         let need = |v: Option<f64>, name: &str| -> Result<f64, InputError> {
             match v {
                 Some(x) if x.is_finite() => Ok(x),
@@ -120,6 +130,12 @@ pub(super) fn monte_carlo(
                         format!("`{path}`: max {max} is below min {min}"),
                     ));
                 }
+                if !(max - min).is_finite() {
+                    return Err(err(
+                        field,
+                        format!("`{path}`: the range {min} to {max} is too wide to draw from"),
+                    ));
+                }
                 Dist::Uniform { min, max }
             }
             "normal" => {
@@ -131,6 +147,14 @@ pub(super) fn monte_carlo(
                     d.min.unwrap_or(f64::NEG_INFINITY),
                     d.max.unwrap_or(f64::INFINITY),
                 );
+                if min.is_nan() || max.is_nan() {
+                    return Err(err(
+                        field,
+                        format!(
+                            "`{path}`: the normal distribution's bounds must be numbers (or left out)"
+                        ),
+                    ));
+                }
                 if max < min {
                     return Err(err(
                         field,
@@ -162,13 +186,14 @@ pub(super) fn monte_carlo(
                 ));
             }
         };
-        // A whole number in its file (a rotor, a count) takes whole values only: a continuous
-        // draw would be rounded behind the user's back, and runs.csv would record the draw.
-        if integer && !matches!(&dist, Dist::Choice(v) if v.iter().all(|x| x.fract() == 0.0)) {
+        // The scenario's one integer field that can be varied takes whole values only.
+        if INTEGER_PATHS.contains(&path.as_str())
+            && !matches!(&dist, Dist::Choice(v) if v.iter().all(|x| x.fract() == 0.0))
+        {
             return Err(err(
                 field,
                 format!(
-                    "`{path}` is a whole number in its file: vary it with dist = \"choice\" and whole `values` (for example values = [1, 2, 3, 4]), or write it as a decimal (1.0) if it is a real number"
+                    "`{path}` is a rotor number: vary it with dist = \"choice\" and whole `values` (for example values = [1, 2, 3, 4])"
                 ),
             ));
         }

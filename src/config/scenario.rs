@@ -303,9 +303,12 @@ fn nearest_divisors(physics_hz: f64, rate: f64) -> String {
         .join(" or ")
 }
 
-/// Coordinates and sizes beyond this many metres from the origin are refused (the flight
-/// arena of a quadrotor testbed; also keeps distances far from overflow).
-pub const MAX_EXTENT_M: f64 = 1.0e4;
+/// Coordinates and sizes beyond this many metres from the origin are refused. rapier holds
+/// positions in f32, whose spacing grows with the distance from the origin: 6e-5 m at 1 km,
+/// so that there a body moving slower than 3 cm/s at 1 kHz moves in whole spacings or not at
+/// all, and at 8 km a hovering vehicle did not move. 1 km keeps that spacing far below the
+/// millimetre-scale contact compressions and the mocap's noise.
+pub const MAX_EXTENT_M: f64 = 1.0e3;
 
 /// Parse and validate scenario TOML `text` that came from `path`.
 pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
@@ -399,6 +402,9 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
                 format!("expected -180 <= angle <= 180 degrees, got {v}"),
             ));
         }
+    }
+    if t.mission.yaw_deg.is_some_and(|y| !y.is_finite()) {
+        return Err(err("mission.yaw_deg", "expected a finite number".into()));
     }
     if !t.start.yaw_deg.is_finite() {
         return Err(err("start.yaw_deg", "expected a finite number".into()));

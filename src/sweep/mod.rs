@@ -443,22 +443,48 @@ pub struct Swept {
     pub world_steps: u64,
 }
 
+/// Why a sweep ended with an error.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SweepError {
+    /// It could not start: the scenario, `--out` or what `--out` holds cannot be used (bad
+    /// input: no `[monte_carlo]`, `--out` a file, another sweep's directory, a second writer,
+    /// a `runs.csv` it cannot read).
+    Setup(String),
+    /// It started and could not go on (a failed write).
+    Run(String),
+}
+
+impl std::fmt::Display for SweepError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SweepError::Setup(m) | SweepError::Run(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<SweepError> for String {
+    fn from(e: SweepError) -> String {
+        e.to_string()
+    }
+}
+
 /// Run (or resume) a sweep; returns the runs done in this call (fewer than asked when
 /// [`STOP`] was set) and the world-steps they simulated.
-pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
+pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     let mc = sc.monte_carlo.as_ref().ok_or_else(|| {
-        format!(
+        SweepError::Setup(format!(
             "{}: the scenario has no [monte_carlo] table",
             sc.path.display()
-        )
+        ))
     })?;
     let runs = opts.runs.unwrap_or(mc.runs);
     std::fs::create_dir_all(&opts.out)
-        .map_err(|e| format!("cannot create {}: {e}", opts.out.display()))?;
+        .map_err(|e| SweepError::Setup(format!("cannot create {}: {e}", opts.out.display())))?;
     // One writer at a time, and only the sweep that made the directory.
-    let _lock = dir::DirLock::take(&opts.out)?;
+    let _lock = dir::DirLock::take(&opts.out).map_err(SweepError::Setup)?;
     if opts.resume || !opts.out.join("runs.csv").exists() {
-        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard))?;
+        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard))
+            .map_err(SweepError::Setup)?;
     }
     let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
     let mut file = RunsFile::open(
@@ -466,7 +492,8 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
         &names,
         output::damage_columns(sc),
         opts.resume,
-    )?;
+    )
+    .map_err(SweepError::Setup)?;
     let (k, n) = opts.shard;
     // The runs to do are never listed: memory stays flat in the run count.
     let in_shard = |i: u64| i % n == k - 1;
@@ -489,7 +516,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.jobs)
         .build()
-        .map_err(|e| format!("cannot start {} worker threads: {e}", opts.jobs))?;
+        .map_err(|e| SweepError::Run(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
     let (tx, rx) = mpsc::channel::<RunResult>();
     let mut write_error = None;
     let mut written = 0;
@@ -535,14 +562,14 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, String> {
     });
     progress.finish();
     if let Some(e) = write_error {
-        return Err(format!(
+        return Err(SweepError::Run(format!(
             "{e}; stopped: the {} run(s) written before are intact in {} (a half-written last line is dropped on resume); make room and continue with --resume",
             done.len() + written,
             opts.out.join("runs.csv").display()
-        ));
+        )));
     }
     if let Some((sink, _)) = &opts.rerun {
-        let (_, rows) = read_runs(&opts.out.join("runs.csv"))?;
+        let (_, rows) = read_runs(&opts.out.join("runs.csv")).map_err(SweepError::Run)?;
         if let Err(e) = record_summary(sc, sink, &rows) {
             eprintln!("warning: Rerun summary recording: {e}");
         }
