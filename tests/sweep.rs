@@ -136,6 +136,26 @@ fn merged_shards_equal_the_unsharded_sweep() {
             std::fs::read_to_string(tmp.path().join("all2/summary.json")).unwrap()
         }
     );
+    let merge = |dirs: &[&Path], out: &Path| {
+        let mut a = vec!["merge".to_string()];
+        a.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
+        a.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
+        fcr(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    // One shard alone merges, and says what is missing.
+    let o = merge(&[&s1], &tmp.path().join("half"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && err.contains("missing 2/2"), "{err}");
+    // The output is not one of the inputs: that would replace its rows.
+    let o = merge(&[&s1, &s2], &s2);
+    assert!(!o.status.success());
+    assert_eq!(sorted_rows(&s1).len() + sorted_rows(&s2).len(), 26);
+    // Shards of different splits do not merge.
+    let s3 = tmp.path().join("s3");
+    sweep(&s3, &["--shard", "1/3"]);
+    let o = merge(&[&s1, &s3], &tmp.path().join("mixed"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("different splits"), "{err}");
 }
 
 /// `fcr sweep` of 60 runs into `dir`.

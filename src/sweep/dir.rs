@@ -140,11 +140,39 @@ fn write_fingerprint(dir: &Path, f: &BTreeMap<String, String>) -> Result<(), Str
 /// for the shard) and write the common fingerprint to `out`. Directories without one (written
 /// before fingerprints) are taken as they are.
 pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
+    // Writing into one of the inputs would replace its rows with the merge.
+    if let Ok(o) = out.canonicalize()
+        && let Some(d) = dirs.iter().find(|d| d.canonicalize().is_ok_and(|c| c == o))
+    {
+        return Err(format!(
+            "--out {} is one of the directories to merge: choose another",
+            d.display()
+        ));
+    }
     let mut first: Option<(PathBuf, BTreeMap<String, String>)> = None;
+    // Shards seen, and the split they come from (k of n).
+    let mut split: Option<(PathBuf, u64)> = None;
+    let mut shards = std::collections::BTreeSet::new();
     for d in dirs {
         let Some(f) = read_fingerprint(d)? else {
             continue;
         };
+        if let Some((k, n)) = f.get("shard").and_then(|s| {
+            let (k, n) = s.split_once('/')?;
+            Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?))
+        }) {
+            match &split {
+                Some((d0, n0)) if *n0 != n => {
+                    return Err(format!(
+                        "{} holds a shard of {n0} and {} one of {n}: shards of different splits of a sweep do not merge",
+                        d0.display(),
+                        d.display()
+                    ));
+                }
+                _ => split = Some((d.to_path_buf(), n)),
+            }
+            shards.insert(k);
+        }
         match &first {
             None => first = Some((d.to_path_buf(), f)),
             Some((d0, f0)) => {
@@ -158,6 +186,19 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
                     ));
                 }
             }
+        }
+    }
+    if let Some((_, n)) = split {
+        let missing: Vec<String> = (1..=n)
+            .filter(|k| !shards.contains(k))
+            .map(|k| format!("{k}/{n}"))
+            .collect();
+        if !missing.is_empty() {
+            eprintln!(
+                "warning: merging {} of {n} shards; missing {}: the summary covers only the runs present",
+                n as usize - missing.len(),
+                missing.join(", ")
+            );
         }
     }
     if let Some((_, mut f)) = first {
