@@ -343,6 +343,14 @@ fn bad_motor_failure_and_damage_fields_name_their_line() {
     assert_input_error(&p, &["bad.toml:19:8", "field `motor_failure.at_s`", ">= 0"]);
     let p = s.write(
         "bad.toml",
+        &format!("{SCENARIO}\n[motor_failure]\nrotor = 2\nat_s = 3.0\n"),
+    );
+    assert_input_error(
+        &p,
+        &["bad.toml:19:8", "field `motor_failure.at_s`", "run's end"],
+    );
+    let p = s.write(
+        "bad.toml",
         &format!("{SCENARIO}\n[damage]\nenabled = true\nbroken_thrust_fraction = 1.5\n"),
     );
     assert_input_error(

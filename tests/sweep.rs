@@ -155,7 +155,10 @@ fn merged_shards_equal_the_unsharded_sweep() {
     sweep(&s3, &["--shard", "1/3"]);
     let o = merge(&[&s1, &s3], &tmp.path().join("mixed"));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("different splits"), "{err}");
+    assert!(
+        !o.status.success() && err.contains("different splits"),
+        "{err}"
+    );
 }
 
 /// `fcr sweep` of 60 runs into `dir`.
@@ -272,6 +275,17 @@ fn unknown_paths_and_bad_shards_are_input_errors() {
         err.contains("start.yaw_degs") && err.contains("monte_carlo.vary"),
         "{err}"
     );
+    for n in ["0", "200000000"] {
+        let o = fcr(&[
+            "sweep",
+            SCENARIO,
+            "--runs",
+            n,
+            "--out",
+            tmp.path().join("r").to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "--runs {n}");
+    }
     let o = fcr(&[
         "sweep",
         SCENARIO,

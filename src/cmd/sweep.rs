@@ -73,6 +73,12 @@ pub fn main(args: Args) -> ExitCode {
                 return ExitCode::from(EXIT_INPUT);
             }
         };
+        if let Some(n) = runs
+            && !(1..=100_000_000).contains(&n)
+        {
+            eprintln!("error: --runs: expected 1 to 100000000 runs, got {n}");
+            return ExitCode::from(EXIT_INPUT);
+        }
         if sc.monte_carlo.is_none() {
             eprintln!(
                 "error: {}: the scenario has no [monte_carlo] table",

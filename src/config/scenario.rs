@@ -546,6 +546,17 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .as_ref()
         .map(|f| motor_failure(&err, f))
         .transpose()?;
+    if let Some(f) = motor_failure
+        && f.at_s >= t.duration_s
+    {
+        return Err(err(
+            "motor_failure.at_s",
+            format!(
+                "the motor would fail at {} s, at or after the run's end (duration_s = {} s)",
+                f.at_s, t.duration_s
+            ),
+        ));
+    }
     Ok(Scenario {
         motor_failure,
         path: path.to_path_buf(),
