@@ -4,7 +4,8 @@
 //! `t` (s), `ax ay az` (m/s², body specific force, +9.81 on z at rest), `gx gy gz` (rad/s),
 //! `thrust_acc` (commanded collective thrust per unit mass, m/s², at command time, not delayed;
 //! `nan` when the vehicle takes no thrust command), optional `x y z qw qx qy qz vx vy vz`
-//! (mocap pose and velocity, world frame; `nan` where no pose was available).
+//! (mocap pose and velocity, world frame; `nan` where no pose was available, and a zero
+//! quaternion counts as none too).
 //!
 //! A simulated log has one row per IMU telemetry sample as the ground computer receives it:
 //! `t` is the time of receipt, as in a log recorded on the ground.
@@ -40,6 +41,9 @@ pub struct LogRow {
     /// Mocap pose, if the row has one.
     pub pose: Option<LogPose>,
 }
+
+/// Longest log read (s, 11.6 days): beyond, the times are not seconds (nanosecond stamps, say).
+const MAX_SPAN_S: f64 = 1e6;
 
 const REQUIRED: [&str; 8] = ["t", "ax", "ay", "az", "gx", "gy", "gz", "thrust_acc"];
 const POSE: [&str; 10] = ["x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz"];
@@ -167,6 +171,7 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
     let pose: Option<Vec<usize>> = POSE.iter().map(|n| find(n)).collect();
     let mut rows = Vec::new();
     let mut last_t = f64::NEG_INFINITY;
+    let mut first_t: Option<f64> = None;
     for rec in rdr.records() {
         let rec = rec.map_err(|e| {
             let line = e.position().map_or(0, |p| p.line());
@@ -227,6 +232,19 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
                 format!("time must not go back: {} after {last_t}", v[0]),
             ));
         }
+        let first = *first_t.get_or_insert(v[0]);
+        if v[0] - first > MAX_SPAN_S {
+            return Err(err(
+                line,
+                req[0] + 1,
+                "t",
+                format!(
+                    "time {:e} is {:.3e} s after the first sample's: expected a log of at most {MAX_SPAN_S:e} s (are the times in seconds?)",
+                    v[0],
+                    v[0] - first
+                ),
+            ));
+        }
         last_t = v[0];
         let pose = match &pose {
             None => None,
@@ -235,7 +253,9 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
                 for (k, (&c, name)) in cols.iter().zip(POSE).enumerate() {
                     p[k] = value(c, name, true)?;
                 }
-                if p.iter().any(|x| x.is_nan()) {
+                // Some exporters write a zero quaternion for a lost pose: no attitude, no pose.
+                let q_norm = p[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+                if p.iter().any(|x| x.is_nan()) || q_norm < 1e-6 {
                     None
                 } else {
                     Some(LogPose {

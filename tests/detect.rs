@@ -152,6 +152,69 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         err.contains("bad.csv:3:3") && err.contains("field `ay`"),
         "{err}"
     );
+    let detect = |log: &std::path::Path, extra: &[&str]| {
+        let mut a = vec![
+            "detect",
+            log.to_str().unwrap(),
+            "--vehicle",
+            "vehicles/crazyflie2.toml",
+        ];
+        a.extend_from_slice(extra);
+        fcr(&a)
+    };
+    // `none` is no detector to replay with, and an impact time must be a time.
+    let o = detect(&log, &["--detector", "none"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("needs a detector"),
+        "{err}"
+    );
+    let o = detect(&log, &["--truth", "nan"]);
+    assert_eq!(o.status.code(), Some(2));
+    // Times that are not seconds (a nanosecond stamp) are refused at their line.
+    let ns = dir.path().join("ns.csv");
+    std::fs::write(
+        &ns,
+        "t,ax,ay,az,gx,gy,gz,thrust_acc\n1.7e18,0,0,9.8,0,0,0,9.8\n1.70000000001e18,0,0,9.8,0,0,0,9.8\n",
+    )
+    .unwrap();
+    let o = detect(&ns, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("ns.csv:3:1") && err.contains("seconds"),
+        "{err}"
+    );
+    // A zero quaternion (a lost pose, as some exporters write it) is no pose: no NaN point of
+    // collision from it.
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let cols: Vec<&str> = header.split(',').collect();
+    let q: Vec<usize> = ["qw", "qx", "qy", "qz"]
+        .iter()
+        .map(|n| cols.iter().position(|c| c == n).unwrap())
+        .collect();
+    let zeroed: String = std::iter::once(header.to_string())
+        .chain(lines.map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            for &i in &q {
+                f[i] = "0".into();
+            }
+            f.join(",")
+        }))
+        .map(|l| l + "\n")
+        .collect();
+    let zq = dir.path().join("zq.csv");
+    std::fs::write(&zq, zeroed).unwrap();
+    let o = detect(&zq, &["--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    for d in v["detections"].as_array().unwrap() {
+        assert!(
+            d["poc"].is_null(),
+            "a point of collision without an attitude: {d}"
+        );
+    }
 }
 
 #[test]

@@ -43,6 +43,21 @@ pub fn main(args: Args) -> ExitCode {
             Err(e) => return input_error(e),
         };
         let name = detector.unwrap_or_else(|| v.detector.default.clone());
+        // Replaying a log needs a detector: `none`, valid for a flight, is not one here.
+        if !fcr_controllers::detector::names().contains(&name.as_str()) {
+            eprintln!(
+                "error: --detector: a replay needs a detector: expected one of {}, got `{name}`",
+                fcr_controllers::detector::names().join(", ")
+            );
+            return ExitCode::from(EXIT_INPUT);
+        }
+        if let Some(t) = truth
+            .as_ref()
+            .and_then(|v| v.iter().find(|t| !t.is_finite()))
+        {
+            eprintln!("error: --truth: expected finite impact times (s), got {t}");
+            return ExitCode::from(EXIT_INPUT);
+        }
         if let Err(m) = fcr::config::check_detector_for(&name, &v.detector) {
             eprintln!("error: --detector: {m}");
             return ExitCode::from(EXIT_INPUT);
