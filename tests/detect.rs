@@ -209,7 +209,12 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
     let o = detect(&zq, &["--json"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    for d in v["detections"].as_array().unwrap() {
+    let dets = v["detections"].as_array().unwrap();
+    assert!(
+        !dets.is_empty(),
+        "the impact is still detected from the IMU: {v}"
+    );
+    for d in dets {
         assert!(
             d["poc"].is_null(),
             "a point of collision without an attitude: {d}"
