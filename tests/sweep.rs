@@ -520,3 +520,31 @@ fn a_whole_number_is_varied_only_over_whole_values() {
         assert_eq!(r[broken].parse::<f64>().unwrap(), rotor, "{r:?}");
     }
 }
+
+#[test]
+fn a_run_refused_for_its_drawn_values_names_the_line_the_user_wrote() {
+    let tmp = tempfile::tempdir().unwrap();
+    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
+    let text = format!(
+        "vehicle = {:?}\nduration_s = 1.0\n\n[start]\nposition_m = [0.0, 0.0, 1.0]\n\n[mission]\ngoal_m = [3.0, 0.0, 1.0]\ncruise_speed_mps = 1.0\n\n[monte_carlo]\nruns = 8\nbase_seed = 7\n\n[monte_carlo.vary]\n\"start.position_m[2]\" = {{ dist = \"uniform\", min = -1.0, max = -0.5 }}\n",
+        vehicle.display().to_string()
+    );
+    let p = tmp.path().join("mc.toml");
+    std::fs::write(&p, text).unwrap();
+    let out = tmp.path().join("o");
+    let o = fcr(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut rd = csv::Reader::from_path(out.join("runs.csv")).unwrap();
+    let h = rd.headers().unwrap().clone();
+    let e = h.iter().position(|c| c == "error").unwrap();
+    let mut n = 0;
+    for r in rd.records() {
+        let err = r.unwrap()[e].to_string();
+        assert!(
+            err.contains("mc.toml:5:") && err.contains("below the ground"),
+            "{err}"
+        );
+        n += 1;
+    }
+    assert_eq!(n, 8);
+}

@@ -153,9 +153,10 @@ fn reparsed(
     }
     let vtext =
         toml::to_string(&vt).map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
-    let vehicle = parse_vehicle(&sc.vehicle.path, vtext)?;
+    let vehicle = parse_vehicle(&sc.vehicle.path, vtext).map_err(|e| relocate(e, sc))?;
     let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
-    let mut out = parse_scenario_with_vehicle(&sc.path, &stext, vehicle)?;
+    let mut out =
+        parse_scenario_with_vehicle(&sc.path, &stext, vehicle).map_err(|e| relocate(e, sc))?;
     // A varied mass or motor is a model error the stack must cope with, as on a real vehicle.
     out.nominal_airframe = Some(
         sc.nominal_airframe
@@ -163,6 +164,26 @@ fn reparsed(
             .unwrap_or_else(|| sc.vehicle.airframe()),
     );
     Ok(out)
+}
+
+/// An error found in the rewritten text of a varied scenario or vehicle file, located in the
+/// file the user wrote: its line is the field's there (none when the field is not written in
+/// it, or the error names no field).
+fn relocate(e: InputError, sc: &Scenario) -> InputError {
+    let text = if e.file == sc.path {
+        &sc.text
+    } else if e.file == sc.vehicle.path {
+        &sc.vehicle.text
+    } else {
+        return e;
+    };
+    match &e.field {
+        Some(field) => InputError::field(&e.file, text, field, e.message.clone()),
+        None => InputError {
+            location: None,
+            ..e
+        },
+    }
 }
 
 /// The scenario drawn from its `[monte_carlo]` table with `seed` (the draw of a sweep's run of
