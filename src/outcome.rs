@@ -397,7 +397,7 @@ pub fn collision(rec: &ContactRecord, obstacle: &str) -> Collision {
 }
 
 /// Speed, angular rate or position beyond which a run is declared diverged.
-const DIVERGED_SPEED: f64 = 100.0;
+pub const DIVERGED_SPEED: f64 = 100.0;
 const DIVERGED_RATE: f64 = 500.0;
 /// Twice the extent a scenario may give (`MAX_EXTENT_M`): beyond, rapier's f32 positions are
 /// too coarse for the flight to mean anything.

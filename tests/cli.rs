@@ -504,14 +504,31 @@ fn hostile_numbers_in_sweep_tables_and_missions_are_input_errors() {
         ),
     );
     assert_input_error(&p, &["far.toml:", "start.position_m[0]", "1000 m"]);
-}
-
-#[test]
-fn an_overflowing_wind_ends_the_run_as_diverged_instead_of_freezing_the_vehicle() {
-    let s = Scratch::new();
+    let p = s.write(
+        "fast.toml",
+        &SCENARIO.replace(
+            "position_m = [0.0, 0.0, 1.0]",
+            "position_m = [0.0, 0.0, 1.0]\nvelocity_mps = [9000.0, 0.0, 0.0]",
+        ),
+    );
+    assert_input_error(&p, &["fast.toml:", "start.velocity_mps", "diverged"]);
     let p = s.write(
         "gust.toml",
         &format!("{SCENARIO}\n[wind]\nvelocity_mps = [0.0, 0.0, 0.0]\ngust_std_mps = 1e100\n"),
+    );
+    assert_input_error(&p, &["gust.toml:", "wind.gust_std_mps", "100 m/s"]);
+}
+
+#[test]
+fn an_overflowing_drag_ends_the_run_as_diverged_instead_of_freezing_the_vehicle() {
+    let s = Scratch::new();
+    s.edit_vehicle(
+        "quadratic_n_per_mps2 = [5.0e-3, 5.0e-3, 1.0e-2]",
+        "quadratic_n_per_mps2 = [1e300, 1e300, 1e300]",
+    );
+    let p = s.write(
+        "drag.toml",
+        &format!("{SCENARIO}\n[wind]\nvelocity_mps = [5.0, 0.0, 0.0]\n"),
     );
     let o = fcr(&["run", p.to_str().unwrap(), "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -174,6 +174,7 @@ fn bad_input_is_refused_with_exit_2() {
         ("-1", "0.03", "--impact"),
         ("0.8", "0", "--radius"),
         ("0.8", "-0.02", "--radius"),
+        ("0.8", "1e9", "--radius"),
     ] {
         let o = reconstruct(&log, t, r, &out, &[]);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -390,7 +390,22 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
 
     finite3("start.position_m", &t.start.position_m)?;
     if let Some(v) = &t.start.velocity_mps {
-        finite3("start.velocity_mps", v)?;
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(err(
+                &format!("start.velocity_mps[{i}]"),
+                format!("expected a finite speed (m/s), got {}", v[i]),
+            ));
+        }
+        let speed = Vector3::from(*v).norm();
+        if speed >= crate::outcome::DIVERGED_SPEED {
+            return Err(err(
+                "start.velocity_mps",
+                format!(
+                    "a start speed of {speed} m/s: expected below {} m/s, where a run counts as diverged",
+                    crate::outcome::DIVERGED_SPEED
+                ),
+            ));
+        }
     }
     for (field, v) in [
         ("start.roll_deg", t.start.roll_deg),
@@ -529,10 +544,12 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .wind
         .as_ref()
         .map_or((0.0, 1.0), |w| (w.gust_std_mps, w.gust_time_constant_s));
-    if !(gust_std.is_finite() && gust_std >= 0.0) {
+    // Air faster than a run may fly before it counts as diverged is no test of a quadrotor.
+    let max_air = crate::outcome::DIVERGED_SPEED;
+    if !(gust_std.is_finite() && (0.0..max_air).contains(&gust_std)) {
         return Err(err(
             "wind.gust_std_mps",
-            format!("expected a finite number >= 0, got {gust_std}"),
+            format!("expected 0 <= std < {max_air} m/s, got {gust_std}"),
         ));
     }
     finite_pos("wind.gust_time_constant_s", gust_tau)?;
@@ -540,7 +557,15 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         .wind
         .as_ref()
         .map_or(Vector3::zeros(), |w| Vector3::from(w.velocity_mps));
-    finite3("wind.velocity_mps", wind.as_slice())?;
+    if let Some(i) = wind
+        .iter()
+        .position(|x| !(x.is_finite() && x.abs() < max_air))
+    {
+        return Err(err(
+            &format!("wind.velocity_mps[{i}]"),
+            format!("expected a wind speed below {max_air} m/s, got {}", wind[i]),
+        ));
+    }
     let motor_failure = t
         .motor_failure
         .as_ref()

@@ -128,10 +128,11 @@ pub fn read_inputs(req: &Request) -> Result<(Vec<LogRow>, crate::config::Vehicle
         field: Some(field.into()),
         message,
     };
-    if !(req.radius.is_finite() && req.radius > 0.0) {
+    // A pole is a pole: up to 1 m (wider, the rebuilt approach starts inside it).
+    if !(req.radius.is_finite() && req.radius > 0.0 && req.radius <= 1.0) {
         return Err(option(
             "--radius",
-            format!("expected a pole radius > 0 m, got {}", req.radius),
+            format!("expected a pole radius > 0 and <= 1 m, got {}", req.radius),
         ));
     }
     let vehicle = crate::config::load_vehicle(&req.vehicle)?;
