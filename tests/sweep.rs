@@ -548,3 +548,30 @@ fn a_run_refused_for_its_drawn_values_names_the_line_the_user_wrote() {
     }
     assert_eq!(n, 8);
 }
+
+#[test]
+fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    sweep(&a, &[]);
+    let p = a.join("runs.csv");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let h: Vec<&str> = lines[0].split(',').collect();
+    let col = h.iter().position(|c| *c == "survived").unwrap();
+    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+    f[col] = "maybe".into();
+    lines[1] = f.join(",");
+    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    let o = fcr(&[
+        "merge",
+        a.to_str().unwrap(),
+        "--out",
+        tmp.path().join("m").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("`survived`") && err.contains("maybe"),
+        "{err}"
+    );
+}

@@ -337,6 +337,15 @@ fn has_damage_columns(h: &[String]) -> bool {
             .all(|(a, b)| a == b)
 }
 
+/// Columns of `runs.csv` that hold true or false (or nothing, for a run that could not fly).
+const FLAG_COLUMNS: [&str; 5] = [
+    "survived",
+    "reached_goal",
+    "collided",
+    "detected",
+    "recovered",
+];
+
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
@@ -359,6 +368,17 @@ pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
         let i: u64 = row["index"]
             .parse()
             .map_err(|_| format!("{}: bad index `{}`", path.display(), &row["index"]))?;
+        // The yes/no columns the summary counts: anything else is not this tool's row.
+        for col in FLAG_COLUMNS {
+            if let Some(v) = row.get(col)
+                && !matches!(v, "" | "true" | "false")
+            {
+                return Err(format!(
+                    "{}: run {i}: column `{col}` holds `{v}`: expected true, false or nothing",
+                    path.display()
+                ));
+            }
+        }
         if let Some(old) = rows.get(&i)
             && old != &row
         {
