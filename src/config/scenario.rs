@@ -343,8 +343,13 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         return Err(err(
             "vehicle",
             format!(
-                "vehicle file `{}` not found (the path is relative to the scenario file)",
-                vehicle_path.display()
+                "vehicle file `{}` {} (the path is relative to the scenario file)",
+                vehicle_path.display(),
+                if vehicle_path.exists() {
+                    "is not a regular file"
+                } else {
+                    "not found"
+                }
             ),
         ));
     }
