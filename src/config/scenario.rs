@@ -490,8 +490,10 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         for o in &obstacles {
             let d = o.signed_distance(&p);
             if d < clearance {
-                let where_ = if d < 0.0 {
+                let where_ = if d < -5e-4 {
                     "inside".to_string()
+                } else if d < 5e-4 {
+                    "on the surface of".to_string()
                 } else {
                     format!("{d:.3} m from")
                 };
