@@ -552,3 +552,19 @@ fn bench_finishes_on_a_scenario_shorter_than_one_step() {
     let o = fcr(&["bench", p.to_str().unwrap(), "--steps", "1000", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
 }
+
+#[test]
+fn a_name_clashing_with_a_default_name_points_at_the_written_one() {
+    let s = Scratch::new();
+    let text = SCENARIO.replace("type = \"pole\"\n", "type = \"pole\"\nname = \"pole1\"\n")
+        + "\n[[obstacles]]\ntype = \"pole\"\nbase_m = [1.0, 1.0]\nradius_m = 0.03\nheight_m = 2.0\n";
+    let p = s.write("dup.toml", &text);
+    assert_input_error(
+        &p,
+        &[
+            "dup.toml:13:",
+            "obstacles[0].name",
+            "default name of obstacles[1]",
+        ],
+    );
+}

@@ -19,7 +19,7 @@ pub(super) enum ObstacleType {
 pub(super) struct ObstacleToml {
     #[serde(rename = "type")]
     kind: ObstacleType,
-    name: Option<String>,
+    pub(super) name: Option<String>,
     base_m: Option<[f64; 2]>,
     radius_m: Option<f64>,
     height_m: Option<f64>,

@@ -464,10 +464,17 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         obstacles.push(obstacle(&err, i, o)?);
     }
     for (i, a) in obstacles.iter().enumerate() {
-        if obstacles[..i].iter().any(|b| b.name == a.name) {
+        if let Some(j) = obstacles[..i].iter().position(|b| b.name == a.name) {
+            // Point at a name that is written: an obstacle without one takes its default
+            // (`pole1`, ...), which may clash with an earlier obstacle's own.
+            let (k, also) = if t.obstacles[i].name.is_some() {
+                (i, String::new())
+            } else {
+                (j, format!(", the default name of obstacles[{i}]"))
+            };
             return Err(err(
-                &format!("obstacles[{i}].name"),
-                format!("the name `{}` is used twice", a.name),
+                &format!("obstacles[{k}].name"),
+                format!("the name `{}` is used twice{also}", a.name),
             ));
         }
     }
