@@ -11,7 +11,7 @@ A detector written in Python (``detector=``) is a callable ``f(t, accel, gyro)``
 IMU sample it sees (``accel`` in m/s² and ``gyro`` in rad/s are body-frame 3-tuples), or an
 object, or a class (made anew for each flight), with a method ``on_imu(t, accel, gyro)`` and
 optionally ``on_thrust_command(t, thrust_acc)`` and a ``name``. A true result is a detection,
-a number is also its statistic. It sees the samples of the scenario's ``detector_data`` (the
+a number is also its statistic (0 and NaN are no detection). It sees the samples of the scenario's ``detector_data`` (the
 100 Hz telemetry on the ground, or the 1 kHz IMU on board), its detections reach the recovery
 supervisor and are scored like the built-in ones. Overrides (``**overrides``) replace or add
 values of the scenario file by dotted path (``fcr.run(path, **{"mission.cruise_speed_mps":

@@ -100,6 +100,7 @@ class RecoveryEnv(gym.Env):
         self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
         self._flight: Flight | None = None
         self._first: float | None = None
+        self._ended = False
 
     def _obs(self) -> np.ndarray:
         return np.asarray(self._flight.observation_vector(self._first), dtype=np.float64)
@@ -120,6 +121,7 @@ class RecoveryEnv(gym.Env):
             self._flight = Flight(self.scenario, seed=s, monte_carlo=True, **self.overrides)
             self._first = None
             self._seed = s
+            self._ended = False
             if self.mode == "full":
                 break
             # The built-in stack flies until the first detection.
@@ -143,6 +145,8 @@ class RecoveryEnv(gym.Env):
         f = self._flight
         if f is None:
             raise RuntimeError("step() before reset()")
+        if self._ended:
+            raise RuntimeError("step() after the episode ended: call reset()")
         a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
         before = self._distance()
         if self.action == "velocity":
@@ -158,6 +162,7 @@ class RecoveryEnv(gym.Env):
         info = {"t": f.t, "seed": self._seed, "detections": len(f.detections())}
         if terminated or truncated:
             info["outcome"] = f.outcome()
+            self._ended = True
         return self._obs(), reward, terminated, truncated, info
 
 
@@ -224,7 +229,16 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         return self._obs.copy(), {"seed": self._seeds.copy()}
 
     def step(self, actions):
-        a = np.clip(np.asarray(actions, dtype=np.float64), self.single_action_space.low, self.single_action_space.high)
+        if self._batch is None:
+            raise RuntimeError("step() before reset()")
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != (self.num_envs, 3):
+            raise ValueError(f"actions: expected shape ({self.num_envs}, 3), got {a.shape}")
+        if not np.isfinite(a).all():
+            # A non-finite row would hand that flight to its built-in stack without a word.
+            bad = sorted({int(i) for i in np.argwhere(~np.isfinite(a))[:, 0]})
+            raise ValueError(f"actions: non-finite values in the rows of envs {bad}")
+        a = np.clip(a, self.single_action_space.low, self.single_action_space.high)
         reset_now = np.flatnonzero(self._autoreset)
         for i in reset_now:
             s = self._draw()

@@ -13,15 +13,16 @@ use fcr::{InputError, Scenario};
 use fcr_controllers::detector::{Detection, Detector, Test};
 use fcr_controllers::messages::{AttitudeTarget, ImuSample};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyType};
 use rayon::prelude::*;
 
+// Named by its importable module, so that it pickles (a multiprocessing worker's error).
 create_exception!(
-    _fcr,
+    fcr._fcr,
     ScenarioError,
     PyValueError,
     "A scenario or vehicle file, or an override of it, is not valid: `file`, `line`, `column`, \
@@ -103,9 +104,13 @@ fn intern(name: &str) -> &'static str {
 /// The first error a Python detector raised in a flight (the flight goes on without it).
 type Raised = Arc<Mutex<Option<PyErr>>>;
 
+/// Ticks stepped between two looks at Ctrl-C (100 s of flight at 1 kHz).
+const STEP_CHUNK: u64 = 100_000;
+
 /// A detector written in Python: a callable `f(t, accel, gyro)` per IMU sample, or an object
 /// with `on_imu(t, accel, gyro)` (and optionally `on_thrust_command(t, thrust_acc)` and a
-/// `name`). A true result is a detection; a number is its statistic as well.
+/// `name`). A true result is a detection; a number (other than 0 or NaN) is its statistic as
+/// well.
 struct PyDetector {
     obj: Py<PyAny>,
     method: bool,
@@ -165,8 +170,10 @@ impl Detector for PyDetector {
             if let Ok(b) = out.extract::<bool>() {
                 return Ok(b.then_some(f64::NAN));
             }
+            // A number is a detection when it is true in Python's sense (not 0) and a number
+            // at all (not NaN): its statistic.
             if let Ok(x) = out.extract::<f64>() {
-                return Ok(Some(x));
+                return Ok((x != 0.0 && !x.is_nan()).then_some(x));
             }
             Ok(out.is_truthy()?.then_some(f64::NAN))
         });
@@ -482,20 +489,34 @@ impl FlightCore {
     #[pyo3(signature = (n=1))]
     fn step(&mut self, py: Python<'_>, n: u64) -> PyResult<bool> {
         let mut f = self.flight.take().expect("flight present");
-        let f = if self.python_detector && n < 64 {
-            // A few ticks with a Python detector: cheaper without giving up the GIL.
-            for _ in 0..n {
-                f.step();
-            }
-            f
-        } else {
-            py.detach(move || {
-                for _ in 0..n {
+        let mut left = n;
+        // In chunks, so that Ctrl-C and a detector's error are seen between them; never past
+        // the flight's end.
+        while left > 0 && !f.finished() && !self.raised.lock().unwrap().is_some() {
+            let k = left.min(STEP_CHUNK);
+            left -= k;
+            let (raised, watch) = (self.raised.clone(), self.python_detector);
+            let ticks = move |mut f: Flight| {
+                for _ in 0..k {
+                    // A detector that raised stops the steps at once: its error is the answer.
+                    if f.finished() || (watch && raised.lock().unwrap().is_some()) {
+                        break;
+                    }
                     f.step();
                 }
                 f
-            })
-        };
+            };
+            f = if self.python_detector && k < 64 {
+                // A few ticks with a Python detector: cheaper without giving up the GIL.
+                ticks(f)
+            } else {
+                py.detach(move || ticks(f))
+            };
+            if let Err(e) = py.check_signals() {
+                self.flight = Some(f);
+                return Err(e);
+            }
+        }
         let done = f.finished();
         self.flight = Some(f);
         take_raised(&self.raised)?;
@@ -789,6 +810,15 @@ impl FlightBatch {
                         }));
                     }
                     for _ in 0..ticks {
+                        // Nothing left to fly in this group: the rest of the ticks are no-ops.
+                        if group
+                            .flights()
+                            .iter()
+                            .enumerate()
+                            .all(|(k, f)| f.finished() || !active[index(k)])
+                        {
+                            break;
+                        }
                         group.step_where(|k| active[index(k)]);
                         for (k, f) in group.flights().iter().enumerate() {
                             if t0[k].is_none() && !f.detections().is_empty() {
@@ -817,9 +847,11 @@ impl FlightBatch {
             self.first[i] = t0;
             out.push((obs, status));
         }
-        let rows: Vec<Vec<f64>> = out.iter().map(|(o, _)| o.to_vec()).collect();
-        let obs =
-            PyArray2::from_vec2(py, &rows).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let flat: Vec<f64> = out.iter().flat_map(|(o, _)| o.iter().copied()).collect();
+        // (N, 17) even for N = 0.
+        let obs = PyArray1::from_vec(py, flat)
+            .reshape([n, OBS_LEN])
+            .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         Ok((obs, out.into_iter().map(|(_, s)| s).collect()))
     }
 

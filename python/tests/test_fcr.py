@@ -85,6 +85,15 @@ def test_a_python_detector_error_is_raised():
     with pytest.raises(ZeroDivisionError, match="inside the detector"):
         fcr.run("scenarios/cf_pole_headon.toml", detector=broken)
 
+    # In a long step the error stops the flight where it was raised.
+    def late(t, accel, gyro):
+        if t > 0.5:
+            raise ZeroDivisionError("late")
+    f = fcr.Flight("scenarios/cf_pole_headon.toml", detector=late)
+    with pytest.raises(ZeroDivisionError, match="late"):
+        f.step(100_000)
+    assert 0.5 < f.t < 0.6 and not f.finished
+
 
 def test_a_sweep_is_the_cli_sweep(tmp_path):
     df = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=12, jobs=2)
@@ -227,3 +236,43 @@ def test_the_batch_flies_each_flight_as_it_flies_alone():
             want = np.asarray(f.observation_vector(firsts[i]), dtype=np.float64)
             assert np.array_equal(obs[i], want), (period, i)
             assert status[i][0] == f.finished
+
+
+def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
+    import pickle
+    from fcr.gym import RecoveryEnv, RecoveryVectorEnv
+    # A ScenarioError survives pickling (a multiprocessing or AsyncVectorEnv worker's error).
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.run("scenarios/cf_hover.toml", duration_s=-1.0)
+    e2 = pickle.loads(pickle.dumps(e.value))
+    assert type(e2) is fcr.ScenarioError and e2.field == "duration_s"
+    # The vehicle file is not an override.
+    with pytest.raises(fcr.ScenarioError, match="cannot be overridden"):
+        fcr.run("scenarios/cf_hover.toml", vehicle="../vehicles/tello.toml")
+    # Stepping past the end returns at once.
+    f = fcr.Flight("scenarios/cf_hover.toml")
+    assert f.step(2**63) and f.finished
+    t = f.t
+    assert f.step(2**63) and f.t == t
+    # A detector's 0 or NaN is no detection.
+    for r in (0, 0.0, float("nan")):
+        assert fcr.run("scenarios/cf_hover.toml", detector=lambda t, a, g, r=r: r)["detections"] == []
+    # The vector env refuses a non-finite action instead of flying that env's own stack.
+    env = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step(np.zeros((2, 3)))
+    env.reset(seed=1)
+    with pytest.raises(ValueError, match="non-finite"):
+        env.step(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0]]))
+    # The single env refuses a step after its episode ended.
+    one = RecoveryEnv("scenarios/sweep_cf_pole.toml")
+    one.reset(seed=3)
+    done = False
+    while not done:
+        _, _, term, trunc, _ = one.step(np.zeros(3))
+        done = term or trunc
+    with pytest.raises(RuntimeError, match="ended"):
+        one.step(np.zeros(3))
+    # An empty batch has observations of the documented width.
+    b = fcr._fcr.FlightBatch("scenarios/cf_hover.toml", [])
+    assert b.step(np.zeros((0, 3)), 1)[0].shape == (0, fcr.OBS_LEN)

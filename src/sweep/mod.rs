@@ -109,6 +109,15 @@ pub fn scenario_with_overrides(
     sc: &Scenario,
     overrides: &[(&str, toml::Value)],
 ) -> Result<Scenario, InputError> {
+    // The vehicle file is read with the scenario; another one is another scenario.
+    if overrides.iter().any(|(k, _)| *k == "vehicle") {
+        return Err(InputError::field(
+            &sc.path,
+            &sc.text,
+            "vehicle",
+            "the vehicle file cannot be overridden: write a scenario file that names the other vehicle, or override the vehicle's fields with `vehicle.` keys",
+        ));
+    }
     reparsed(sc, overrides, |path, table, v| {
         crate::error::set_value(table, path, v.clone()).map_err(|e| format!("override {e}"))
     })
