@@ -123,7 +123,7 @@ pub struct Flight {
     last_velocity_command: Option<VelocityTarget>,
     last_telemetry: Option<ImuSample>,
     ground_mocap: Option<MocapSample>,
-    detector: Option<Box<dyn Detector + Send>>,
+    detector: Option<Box<dyn Detector + Send + Sync>>,
     detector_name: String,
     epsilon: f64,
     detections: Vec<GroundDetection>,
@@ -162,7 +162,7 @@ impl Flight {
     pub fn with_detector(
         sc: &Scenario,
         seed: u64,
-        detector: Option<Box<dyn Detector + Send>>,
+        detector: Option<Box<dyn Detector + Send + Sync>>,
     ) -> Self {
         let dt = sc.dt();
         let v = &sc.vehicle;

@@ -442,7 +442,7 @@ fn obs_vector(f: &Flight, first_detection: Option<f64>) -> [f64; OBS_LEN] {
 }
 
 /// A flight stepped from Python.
-#[pyclass(module = "fcr._fcr", unsendable)]
+#[pyclass(module = "fcr._fcr")]
 struct FlightCore {
     flight: Option<Flight>,
     raised: Raised,
@@ -695,7 +695,7 @@ impl FlightCore {
 /// observation vectors out, one call per control period. The flights are split into one group
 /// per worker thread, and each group is stepped in lockstep (one rapier pipeline for its
 /// flights, [`fcr::Flights`]); flight `i` is slot `i / G` of group `i % G`.
-#[pyclass(module = "fcr._fcr", unsendable)]
+#[pyclass(module = "fcr._fcr")]
 struct FlightBatch {
     groups: Vec<fcr::Flights>,
     first: Vec<Option<f64>>,

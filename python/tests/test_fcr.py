@@ -276,3 +276,16 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
     # An empty batch has observations of the documented width.
     b = fcr._fcr.FlightBatch("scenarios/cf_hover.toml", [])
     assert b.step(np.zeros((0, 3)), 1)[0].shape == (0, fcr.OBS_LEN)
+
+
+def test_a_flight_made_in_one_thread_flies_in_another_as_it_does_alone():
+    import threading
+    made = {}
+    t = threading.Thread(target=lambda: made.update(f=fcr.Flight("scenarios/cf_pole_headon.toml", seed=2)))
+    t.start()
+    t.join()
+    f = made["f"]
+    f.step(1500)
+    alone = fcr.Flight("scenarios/cf_pole_headon.toml", seed=2)
+    alone.step(1500)
+    assert np.array_equal(f.observation_vector(), alone.observation_vector())

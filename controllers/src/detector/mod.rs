@@ -161,7 +161,7 @@ impl ParamError {
 }
 
 /// A detector built from its table, or what is wrong with the table.
-pub type Built = Result<Box<dyn Detector + Send>, ParamError>;
+pub type Built = Result<Box<dyn Detector + Send + Sync>, ParamError>;
 
 /// A detector the testbed knows by name.
 pub struct Registration {
@@ -239,7 +239,7 @@ pub trait Detector {
 pub fn build(
     name: &str,
     cfg: &DetectorConfig,
-) -> Result<Option<Box<dyn Detector + Send>>, ParamError> {
+) -> Result<Option<Box<dyn Detector + Send + Sync>>, ParamError> {
     let Some(r) = REGISTRY.iter().find(|r| r.name == name) else {
         return Ok(None);
     };
