@@ -49,6 +49,12 @@ fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if let Ok(i) = v.extract::<i64>() {
         return Ok(toml::Value::Integer(i));
     }
+    // A Python int beyond TOML's 64-bit integers would silently become a float.
+    if v.is_instance_of::<pyo3::types::PyInt>() {
+        return Err(ScenarioError::new_err(format!(
+            "override `{key}`: the integer {v} is outside the 64-bit range of a scenario file (-2**63 to 2**63 - 1)"
+        )));
+    }
     if let Ok(f) = v.extract::<f64>() {
         return Ok(toml::Value::Float(f));
     }

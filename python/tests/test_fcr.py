@@ -246,6 +246,9 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
         fcr.run("scenarios/cf_hover.toml", duration_s=-1.0)
     e2 = pickle.loads(pickle.dumps(e.value))
     assert type(e2) is fcr.ScenarioError and e2.field == "duration_s"
+    # An integer a scenario file cannot hold is refused, not turned into a float.
+    with pytest.raises(fcr.ScenarioError, match="64-bit"):
+        fcr.run("scenarios/sweep_cf_pole.toml", **{"monte_carlo.base_seed": 2**63})
     # The vehicle file is not an override.
     with pytest.raises(fcr.ScenarioError, match="cannot be overridden"):
         fcr.run("scenarios/cf_hover.toml", vehicle="../vehicles/tello.toml")
