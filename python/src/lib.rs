@@ -74,6 +74,23 @@ fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     )))
 }
 
+/// Refuse an override of a field the scenario's `[monte_carlo.vary]` draws: each draw would
+/// replace it without a word.
+fn not_varied(sc: &Scenario, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
+    let (Some(mc), Some(o)) = (&sc.monte_carlo, overrides) else {
+        return Ok(());
+    };
+    for k in o.keys() {
+        let k: String = k.extract()?;
+        if mc.vary.iter().any(|(p, _)| *p == k) {
+            return Err(ScenarioError::new_err(format!(
+                "override `{k}`: the scenario's [monte_carlo.vary] draws this field for every run; take it out of the table, or do not override it"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// The scenario at `path` with the overrides (dotted path -> value) applied.
 fn load(
     py: Python<'_>,
@@ -338,6 +355,7 @@ fn sweep_rows(
     overrides: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<(Vec<String>, Vec<Vec<String>>)> {
     let (sc, choice) = prepare(py, &path, detector, overrides)?;
+    not_varied(&sc, overrides)?;
     let Some(mc) = sc.monte_carlo.clone() else {
         return Err(ScenarioError::new_err(format!(
             "{}: a sweep needs a [monte_carlo] table",
@@ -480,6 +498,7 @@ impl FlightCore {
         let (mut sc, choice) = prepare(py, &path, detector, overrides)?;
         let seed = seed.unwrap_or(sc.seed);
         if monte_carlo {
+            not_varied(&sc, overrides)?;
             sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
         }
         let raised = Raised::default();

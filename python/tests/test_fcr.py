@@ -249,6 +249,9 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
     # An integer a scenario file cannot hold is refused, not turned into a float.
     with pytest.raises(fcr.ScenarioError, match="64-bit"):
         fcr.run("scenarios/sweep_cf_pole.toml", **{"monte_carlo.base_seed": 2**63})
+    # A sweep does not let an override be replaced by its draws.
+    with pytest.raises(fcr.ScenarioError, match="draws this field"):
+        fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, **{"mission.cruise_speed_mps": 1.0})
     # The vehicle file is not an override.
     with pytest.raises(fcr.ScenarioError, match="cannot be overridden"):
         fcr.run("scenarios/cf_hover.toml", vehicle="../vehicles/tello.toml")
