@@ -426,14 +426,25 @@ fn quat<'py>(py: Python<'py>, q: &UnitQuaternion<f64>) -> Bound<'py, PyArray1<f6
 }
 
 fn unit_quat(wxyz: [f64; 4]) -> PyResult<UnitQuaternion<f64>> {
-    let q = Quaternion::new(wxyz[0], wxyz[1], wxyz[2], wxyz[3]);
-    if !(q.norm() > 1e-9 && q.coords.iter().all(|x| x.is_finite())) {
+    // Scaled by its largest component first, so that a huge quaternion's norm cannot overflow.
+    let scale = wxyz.iter().fold(0.0_f64, |m, x| m.max(x.abs()));
+    let w = if scale.is_finite() && scale > 0.0 {
+        wxyz.map(|x| x / scale)
+    } else {
+        wxyz
+    };
+    let q = Quaternion::new(w[0], w[1], w[2], w[3]);
+    if !(scale > 1e-9 && q.coords.iter().all(|x| x.is_finite())) {
         return Err(PyValueError::new_err(format!(
             "attitude: expected a finite non-zero quaternion (w, x, y, z), got {wxyz:?}"
         )));
     }
     Ok(UnitQuaternion::from_quaternion(q))
 }
+
+/// Largest velocity command component (m/s): far past any vehicle's speed (a run past
+/// 100 m/s has diverged), far below where a norm overflows.
+const MAX_COMMAND_SPEED: f64 = 1e3;
 
 /// Per flight of a batch: finished, crashed, reached the goal, detected.
 type Status = (bool, bool, bool, bool);
@@ -672,6 +683,12 @@ impl FlightCore {
                 "velocity: expected finite numbers, got {velocity:?}, yaw {yaw}"
             )));
         }
+        // Beyond, the command's norm overflows downstream and the command is lost.
+        if velocity.iter().any(|v| v.abs() > MAX_COMMAND_SPEED) {
+            return Err(PyValueError::new_err(format!(
+                "velocity: expected components within ±{MAX_COMMAND_SPEED} m/s, got {velocity:?}"
+            )));
+        }
         let f = self.flight.as_mut().expect("flight present");
         f.command(Some(ExternalCommand::Velocity {
             vel_world: Vector3::from(velocity),
@@ -806,6 +823,14 @@ impl FlightBatch {
             return Err(PyValueError::new_err(format!(
                 "velocities: expected shape ({n}, 3), got {:?}",
                 v.shape()
+            )));
+        }
+        if let Some(x) = v
+            .iter()
+            .find(|x| x.is_finite() && x.abs() > MAX_COMMAND_SPEED)
+        {
+            return Err(PyValueError::new_err(format!(
+                "velocities: expected components within ±{MAX_COMMAND_SPEED} m/s (or NaN for the built-in stack), got {x}"
             )));
         }
         let cmds: Vec<Option<Vector3<f64>>> = v
