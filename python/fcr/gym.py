@@ -97,6 +97,9 @@ class RecoveryEnv(gym.Env):
             )
         # Load once now: a bad file fails here, not at the first reset.
         probe = Flight(self.scenario, **overrides)
+        if action == "attitude":
+            # A velocity-command vehicle refuses attitude commands: say so now.
+            probe.command_attitude(9.81, [1.0, 0.0, 0.0, 0.0])
         self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
         self._flight: Flight | None = None
         self._first: float | None = None
@@ -176,6 +179,8 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs: expected >= 1, got {num_envs}")
+        if not max_speed > 0:
+            raise ValueError(f"max_speed: expected > 0 m/s, got {max_speed}")
         self.scenario = str(scenario)
         self.mode = mode
         self.num_envs = num_envs

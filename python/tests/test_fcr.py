@@ -282,6 +282,11 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
     # A command too large to mean anything is refused, not lost to an overflow.
     with pytest.raises(ValueError, match="within"):
         fcr.Flight("scenarios/tello_wall_0.toml").command_velocity([1e155, 0.0, 0.0])
+    # Env settings that cannot work are refused when the env is made.
+    with pytest.raises(ValueError, match="velocity commands only"):
+        RecoveryEnv("scenarios/tello_wall_0.toml", action="attitude")
+    with pytest.raises(ValueError, match="max_speed"):
+        RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, max_speed=0)
     # An empty batch has observations of the documented width.
     b = fcr._fcr.FlightBatch("scenarios/cf_hover.toml", [])
     assert b.step(np.zeros((0, 3)), 1)[0].shape == (0, fcr.OBS_LEN)
