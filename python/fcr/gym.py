@@ -174,7 +174,8 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
-    def __init__(self, scenario: str, num_envs: int, mode: str = "recovery", max_speed: float = 1.0):
+    def __init__(self, scenario: str, num_envs: int, mode: str = "recovery", max_speed: float = 1.0,
+                 **overrides: Any):
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if num_envs < 1:
@@ -184,10 +185,11 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         self.scenario = str(scenario)
         self.mode = mode
         self.num_envs = num_envs
+        self.overrides = overrides
         self.single_observation_space, self.single_action_space = _spaces(max_speed)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        probe = Flight(self.scenario)
+        probe = Flight(self.scenario, **overrides)
         self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
         self._batch = None
         self._autoreset = np.zeros(num_envs, dtype=bool)
@@ -216,7 +218,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
                         raise RuntimeError(f"{self.scenario}: flights end without a detected collision")
                     s = self._draw()
                     self._seeds[i] = s
-                    self._batch.reset(self.scenario, int(i), s)
+                    self._batch.reset(self.scenario, int(i), s, self.overrides)
         self._obs = self._batch.step(nan, 0)[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -225,7 +227,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             self.np_random, _ = gym.utils.seeding.np_random(seed)
         seeds = [self._draw() for _ in range(self.num_envs)]
         self._seeds = np.array(seeds, dtype=np.uint64)
-        self._batch = _fcr.FlightBatch(self.scenario, seeds)
+        self._batch = _fcr.FlightBatch(self.scenario, seeds, self.overrides)
         self._autoreset[:] = False
         if self.mode == "recovery":
             self._ready(range(self.num_envs))
@@ -248,7 +250,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         for i in reset_now:
             s = self._draw()
             self._seeds[i] = s
-            self._batch.reset(self.scenario, int(i), s)
+            self._batch.reset(self.scenario, int(i), s, self.overrides)
         if len(reset_now) and self.mode == "recovery":
             self._ready(reset_now)
         elif len(reset_now):

@@ -762,6 +762,7 @@ impl FlightBatch {
         overrides: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let sc = load(py, &path, overrides)?;
+        not_varied(&sc, overrides)?;
         let flights = seeds
             .iter()
             .map(|&s| {
@@ -782,9 +783,19 @@ impl FlightBatch {
         })
     }
 
-    /// Replace flight `i` by a new one drawn with `seed` (an episode's reset).
-    fn reset(&mut self, py: Python<'_>, path: PathBuf, i: usize, seed: u64) -> PyResult<()> {
-        let sc = load(py, &path, None)?;
+    /// Replace flight `i` by a new one of `path` (with `overrides`) drawn with `seed` (an
+    /// episode's reset).
+    #[pyo3(signature = (path, i, seed, overrides=None))]
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        path: PathBuf,
+        i: usize,
+        seed: u64,
+        overrides: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<()> {
+        let sc = load(py, &path, overrides)?;
+        not_varied(&sc, overrides)?;
         let x = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
         if i >= self.first.len() {
             return Err(PyValueError::new_err(format!(

@@ -303,3 +303,20 @@ def test_a_flight_made_in_one_thread_flies_in_another_as_it_does_alone():
     alone = fcr.Flight("scenarios/cf_pole_headon.toml", seed=2)
     alone.step(1500)
     assert np.array_equal(f.observation_vector(), alone.observation_vector())
+
+
+def test_the_vector_env_takes_overrides_as_the_single_env_does():
+    from fcr.gym import RecoveryEnv, RecoveryVectorEnv
+    over = {"vehicle.body.mass_kg": 0.030}
+    vec = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 1, **over)
+    obs, info = vec.reset(seed=4)
+    one = RecoveryEnv("scenarios/sweep_cf_pole.toml", **over)
+    # The same draw: the vector env's first seed, flown by the single env with the overrides.
+    f1 = fcr.Flight("scenarios/sweep_cf_pole.toml", seed=int(info["seed"][0]), monte_carlo=True, **over)
+    f0 = fcr.Flight("scenarios/sweep_cf_pole.toml", seed=int(info["seed"][0]), monte_carlo=True)
+    for f in (f0, f1):
+        while not f.detections() and not f.finished:
+            f.step(vec.ticks)
+    assert np.array_equal(obs[0][:16], np.asarray(f1.observation_vector(f1.detections()[0]["t"]))[:16])
+    assert not np.array_equal(obs[0][:16], np.asarray(f0.observation_vector(f0.detections()[0]["t"]))[:16])
+    assert one.overrides == over
