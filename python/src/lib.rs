@@ -249,8 +249,20 @@ impl DetectorChoice {
         seed: u64,
         raised: &Raised,
     ) -> PyResult<Flight> {
+        self.flight_and_detector(py, sc, seed, raised)
+            .map(|(f, _)| f)
+    }
+
+    /// The flight, and the Python detector object it calls (if any).
+    fn flight_and_detector(
+        &self,
+        py: Python<'_>,
+        sc: &Scenario,
+        seed: u64,
+        raised: &Raised,
+    ) -> PyResult<(Flight, Option<Py<PyAny>>)> {
         let Self::Python(obj) = self else {
-            return Ok(Flight::new(sc, seed));
+            return Ok((Flight::new(sc, seed), None));
         };
         let obj = obj.bind(py);
         let inst = if obj.is_instance_of::<PyType>() {
@@ -274,14 +286,17 @@ impl DetectorChoice {
         };
         let d = PyDetector {
             thrust: method && inst.hasattr("on_thrust_command")?,
-            obj: inst.unbind(),
+            obj: inst.clone().unbind(),
             method,
             name: intern(&name),
             raised: raised.clone(),
         };
         let mut sc = sc.clone();
         sc.detector = name;
-        Ok(Flight::with_detector(&sc, seed, Some(Box::new(d))))
+        Ok((
+            Flight::with_detector(&sc, seed, Some(Box::new(d))),
+            Some(inst.unbind()),
+        ))
     }
 
     fn is_python(&self) -> bool {
@@ -482,6 +497,9 @@ struct FlightCore {
     flight: Option<Flight>,
     raised: Raised,
     python_detector: bool,
+    /// The Python detector the flight calls, seen by the garbage collector: a detector that
+    /// holds this flight is a cycle it can then collect.
+    detector_obj: Option<Py<PyAny>>,
 }
 
 impl FlightCore {
@@ -513,12 +531,31 @@ impl FlightCore {
             sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
         }
         let raised = Raised::default();
-        let flight = choice.flight(py, &sc, seed, &raised)?;
+        let (flight, detector_obj) = choice.flight_and_detector(py, &sc, seed, &raised)?;
         Ok(Self {
             flight: Some(flight),
             raised,
             python_detector: choice.is_python(),
+            detector_obj,
         })
+    }
+
+    fn __traverse__(&self, visit: pyo3::PyVisit<'_>) -> Result<(), pyo3::PyTraverseError> {
+        if let Some(o) = &self.detector_obj {
+            // Two references to it: this one, and the flight's detector's (while the flight is
+            // here; a step holds the object borrowed, and the collector skips it then).
+            visit.call(o)?;
+            if self.flight.is_some() {
+                visit.call(o)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn __clear__(&mut self) {
+        // Garbage: dropping the flight drops its detector's reference.
+        self.flight = None;
+        self.detector_obj = None;
     }
 
     /// Advance `n` physics ticks (fewer if the flight ends); returns whether it has ended.

@@ -320,3 +320,21 @@ def test_the_vector_env_takes_overrides_as_the_single_env_does():
     assert np.array_equal(obs[0][:16], np.asarray(f1.observation_vector(f1.detections()[0]["t"]))[:16])
     assert not np.array_equal(obs[0][:16], np.asarray(f0.observation_vector(f0.detections()[0]["t"]))[:16])
     assert one.overrides == over
+
+
+def test_a_detector_holding_its_own_flight_is_collected():
+    import gc
+
+    class Holder:
+        flight = None
+
+        def on_imu(self, t, accel, gyro):
+            return None
+
+    for _ in range(20):
+        d = Holder()
+        d.flight = fcr.Flight("scenarios/cf_hover.toml", detector=d)
+        d.flight.step(10)
+    del d
+    gc.collect()
+    assert not [o for o in gc.get_objects() if isinstance(o, Holder)]
