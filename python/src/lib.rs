@@ -13,7 +13,7 @@ use fcr::{InputError, Scenario};
 use fcr_controllers::detector::{Detection, Detector, Test};
 use fcr_controllers::messages::{AttitudeTarget, ImuSample};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -854,7 +854,7 @@ impl FlightBatch {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        velocities: PyReadonlyArray2<'py, f64>,
+        velocities: numpy::PyArrayLike2<'py, f64, numpy::AllowTypeChange>,
         ticks: u64,
         active: Option<Vec<bool>>,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Vec<Status>)> {

@@ -287,6 +287,10 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
         RecoveryEnv("scenarios/tello_wall_0.toml", action="attitude")
     with pytest.raises(ValueError, match="max_speed"):
         RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, max_speed=0)
+    # A batch takes float32 arrays and nested lists as well as float64 arrays.
+    b2 = fcr._fcr.FlightBatch("scenarios/cf_hover.toml", [1, 2])
+    assert b2.step(np.zeros((2, 3), dtype=np.float32), 1)[0].shape == (2, fcr.OBS_LEN)
+    assert b2.step([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], 1)[0].shape == (2, fcr.OBS_LEN)
     # An empty batch has observations of the documented width.
     b = fcr._fcr.FlightBatch("scenarios/cf_hover.toml", [])
     assert b.step(np.zeros((0, 3)), 1)[0].shape == (0, fcr.OBS_LEN)
