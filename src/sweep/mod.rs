@@ -122,21 +122,15 @@ pub fn scenario_with_overrides(
         crate::error::set_value(table, path, v.clone()).map_err(|e| format!("override {e}"))
     })
     .map_err(|mut e| {
-        // The text read again is not the file: place the error in the file, or on the
-        // override that set the field.
-        let (file_text, prefix) = match e.field.as_deref() {
-            Some(f) if e.file == sc.vehicle.path => (&sc.vehicle.text, format!("vehicle.{f}")),
-            Some(f) => (&sc.text, f.to_string()),
+        // `reparsed` placed the error in the file; a field an override set has no line there.
+        let key = match e.field.as_deref() {
+            Some(f) if e.file == sc.vehicle.path => format!("vehicle.{f}"),
+            Some(f) => f.to_string(),
             None => return e,
         };
-        if overrides.iter().any(|(k, _)| *k == prefix) {
+        if overrides.iter().any(|(k, _)| *k == key) {
             e.location = None;
             e.message = format!("(set by an override) {}", e.message);
-        } else {
-            e.location = e.field.as_deref().and_then(|f| {
-                crate::error::locate(file_text, f)
-                    .map(|r| crate::error::line_col(file_text, r.start))
-            });
         }
         e
     })
