@@ -10,6 +10,7 @@ use serde::Serialize;
 use crate::closed_loop::{NoObserver, run};
 use crate::config::Scenario;
 use crate::flight::{Flight, Flights};
+use crate::sweep::stats::median;
 use crate::viz::{RerunRecorder, RerunSink, VizOptions};
 
 /// Benchmark results.
@@ -66,15 +67,6 @@ fn best_of(n: usize, mut f: impl FnMut()) -> f64 {
 /// run of seconds (other load, clocks), and a ratio of two timings taken one after the other
 /// carries that drift; taken in alternating rounds, the median of the rounds' ratios does not.
 pub const ROUNDS: usize = 7;
-
-/// Median of `v` (NaN when empty).
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
-}
 
 /// Per-step times of `bare` and `full` (each returns seconds and steps done) measured in
 /// [`ROUNDS`] alternating rounds: the median of each, and the median of the rounds' ratios.

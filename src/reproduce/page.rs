@@ -310,15 +310,11 @@ fn detection_table(r: &Results) -> String {
 
 /// Median of a numeric column over the rows that have it (NaN when none).
 fn median_of<'a>(rows: impl IntoIterator<Item = &'a crate::sweep::output::Row>, col: &str) -> f64 {
-    let mut v: Vec<f64> = rows
-        .into_iter()
-        .filter_map(|r| r.get(col)?.parse::<f64>().ok())
-        .collect();
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    crate::sweep::stats::median(
+        rows.into_iter()
+            .filter_map(|r| r.get(col)?.parse::<f64>().ok())
+            .collect(),
+    )
 }
 
 /// The generated results block of the README.

@@ -331,6 +331,16 @@ pub fn factors(rows: &[Row]) -> (String, String) {
     (md, csv)
 }
 
+/// Median of `v` as this crate reports it everywhere: the upper middle value of the sorted
+/// values (NaN when empty).
+pub fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
