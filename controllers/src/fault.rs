@@ -59,54 +59,56 @@ impl FaultConfig {
     /// rate): `(field, message)` of the first bad one.
     pub fn validate(&self, rate_hz: f64) -> Result<(), (&'static str, String)> {
         let step = 1.0 / rate_hz;
-        // The window differences the gyro across its span: it needs two rate steps, and a
-        // rotor fault shows in tens of ms (longer windows only hold memory and time).
-        if !(self.window_s.is_finite() && self.window_s >= step - 1e-12 && self.window_s <= 1.0) {
-            return Err((
-                "window_s",
-                format!(
-                    "expected a window of at least one rate-loop step ({step} s at {rate_hz} Hz) and at most 1 s, got {}",
-                    self.window_s
-                ),
-            ));
-        }
-        if !(self.min_loss > 0.0 && self.min_loss <= 1.0) {
-            return Err((
-                "min_loss",
-                format!(
-                    "expected a fraction of the rotor's thrust, 0 < min_loss <= 1, got {}",
-                    self.min_loss
-                ),
-            ));
-        }
-        if !(self.max_angle_deg > 0.0 && self.max_angle_deg <= 90.0) {
-            return Err((
-                "max_angle_deg",
-                format!(
-                    "expected 0 < angle <= 90 degrees (neighbouring arms are 90 degrees apart), got {}",
-                    self.max_angle_deg
-                ),
-            ));
-        }
+        let check = |field: &'static str, ok: bool, expected: String, v: f64| {
+            if ok {
+                Ok(())
+            } else {
+                Err((field, format!("expected {expected}, got {v}")))
+            }
+        };
+        // The window differences the gyro between its first and last samples: it needs one
+        // rate step between two samples, and a rotor fault shows in tens of ms (longer windows
+        // only hold memory and time).
+        let w = self.window_s;
+        check(
+            "window_s",
+            w.is_finite() && w >= step - 1e-12 && w <= 1.0,
+            format!(
+                "a window of at least one rate-loop step ({step} s at {rate_hz} Hz) and at most 1 s"
+            ),
+            w,
+        )?;
+        check(
+            "min_loss",
+            self.min_loss > 0.0 && self.min_loss <= 1.0,
+            "a fraction of the rotor's thrust, 0 < min_loss <= 1".into(),
+            self.min_loss,
+        )?;
+        check(
+            "max_angle_deg",
+            self.max_angle_deg > 0.0 && self.max_angle_deg <= 90.0,
+            "0 < angle <= 90 degrees (neighbouring arms are 90 degrees apart)".into(),
+            self.max_angle_deg,
+        )?;
         for (field, v) in [
             ("persistence_s", self.persistence_s),
             ("respond_after_s", self.respond_after_s),
             ("descent_mps", self.descent_mps),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err((field, format!("expected a finite number >= 0, got {v}")));
-            }
+            check(
+                field,
+                v.is_finite() && v >= 0.0,
+                "a finite number >= 0".into(),
+                v,
+            )?;
         }
-        if !(self.descent_gain_per_s.is_finite() && self.descent_gain_per_s > 0.0) {
-            return Err((
-                "descent_gain_per_s",
-                format!(
-                    "expected a finite gain > 0 (1/s), got {}",
-                    self.descent_gain_per_s
-                ),
-            ));
-        }
-        Ok(())
+        let g = self.descent_gain_per_s;
+        check(
+            "descent_gain_per_s",
+            g.is_finite() && g > 0.0,
+            "a finite gain > 0 (1/s)".into(),
+            g,
+        )
     }
 }
 
