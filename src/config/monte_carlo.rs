@@ -63,6 +63,80 @@ pub struct MonteCarlo {
     pub vary: Vec<(String, Dist)>,
 }
 
+/// The distribution of varied parameter `path`, checked: what is wrong, otherwise.
+fn distribution(path: &str, d: &DistToml) -> Result<Dist, String> {
+    let need = |v: Option<f64>, name: &str| match v {
+        Some(x) if x.is_finite() => Ok(x),
+        _ => Err(format!(
+            "`{path}`: the {} distribution needs a finite `{name}`",
+            d.dist
+        )),
+    };
+    let ordered = |min: f64, max: f64| {
+        if max < min {
+            Err(format!("`{path}`: max {max} is below min {min}"))
+        } else {
+            Ok(())
+        }
+    };
+    let dist = match d.dist.as_str() {
+        "uniform" => {
+            let (min, max) = (need(d.min, "min")?, need(d.max, "max")?);
+            ordered(min, max)?;
+            if !(max - min).is_finite() {
+                return Err(format!(
+                    "`{path}`: the range {min} to {max} is too wide to draw from"
+                ));
+            }
+            Dist::Uniform { min, max }
+        }
+        "normal" => {
+            let (mean, std) = (need(d.mean, "mean")?, need(d.std, "std")?);
+            if std < 0.0 {
+                return Err(format!("`{path}`: std must be >= 0, got {std}"));
+            }
+            let (min, max) = (
+                d.min.unwrap_or(f64::NEG_INFINITY),
+                d.max.unwrap_or(f64::INFINITY),
+            );
+            if min.is_nan() || max.is_nan() {
+                return Err(format!(
+                    "`{path}`: the normal distribution's bounds must be numbers (or left out)"
+                ));
+            }
+            ordered(min, max)?;
+            Dist::Normal {
+                mean,
+                std,
+                min,
+                max,
+            }
+        }
+        "choice" => match &d.values {
+            Some(v) if !v.is_empty() && v.iter().all(|x| x.is_finite()) => Dist::Choice(v.clone()),
+            _ => {
+                return Err(format!(
+                    "`{path}`: choice needs a non-empty list of finite `values`"
+                ));
+            }
+        },
+        other => {
+            return Err(format!(
+                "`{path}`: expected dist = uniform, normal or choice, got `{other}`"
+            ));
+        }
+    };
+    // The scenario's one integer field that can be varied takes whole values only.
+    if INTEGER_PATHS.contains(&path)
+        && !matches!(&dist, Dist::Choice(v) if v.iter().all(|x| x.fract() == 0.0))
+    {
+        return Err(format!(
+            "`{path}` is a rotor number: vary it with dist = \"choice\" and whole `values` (for example values = [1, 2, 3, 4])"
+        ));
+    }
+    Ok(dist)
+}
+
 /// Integer fields of a scenario file that `[monte_carlo.vary]` may name.
 const INTEGER_PATHS: [&str; 1] = ["motor_failure.rotor"];
 
@@ -109,94 +183,7 @@ pub(super) fn monte_carlo(
                 ));
             }
         }
-        let need = |v: Option<f64>, name: &str| -> Result<f64, InputError> {
-            match v {
-                Some(x) if x.is_finite() => Ok(x),
-                _ => Err(err(
-                    field,
-                    format!(
-                        "`{path}`: the {} distribution needs a finite `{name}`",
-                        d.dist
-                    ),
-                )),
-            }
-        };
-        let dist = match d.dist.as_str() {
-            "uniform" => {
-                let (min, max) = (need(d.min, "min")?, need(d.max, "max")?);
-                if max < min {
-                    return Err(err(
-                        field,
-                        format!("`{path}`: max {max} is below min {min}"),
-                    ));
-                }
-                if !(max - min).is_finite() {
-                    return Err(err(
-                        field,
-                        format!("`{path}`: the range {min} to {max} is too wide to draw from"),
-                    ));
-                }
-                Dist::Uniform { min, max }
-            }
-            "normal" => {
-                let (mean, std) = (need(d.mean, "mean")?, need(d.std, "std")?);
-                if std < 0.0 {
-                    return Err(err(field, format!("`{path}`: std must be >= 0, got {std}")));
-                }
-                let (min, max) = (
-                    d.min.unwrap_or(f64::NEG_INFINITY),
-                    d.max.unwrap_or(f64::INFINITY),
-                );
-                if min.is_nan() || max.is_nan() {
-                    return Err(err(
-                        field,
-                        format!(
-                            "`{path}`: the normal distribution's bounds must be numbers (or left out)"
-                        ),
-                    ));
-                }
-                if max < min {
-                    return Err(err(
-                        field,
-                        format!("`{path}`: max {max} is below min {min}"),
-                    ));
-                }
-                Dist::Normal {
-                    mean,
-                    std,
-                    min,
-                    max,
-                }
-            }
-            "choice" => match &d.values {
-                Some(v) if !v.is_empty() && v.iter().all(|x| x.is_finite()) => {
-                    Dist::Choice(v.clone())
-                }
-                _ => {
-                    return Err(err(
-                        field,
-                        format!("`{path}`: choice needs a non-empty list of finite `values`"),
-                    ));
-                }
-            },
-            other => {
-                return Err(err(
-                    field,
-                    format!("`{path}`: expected dist = uniform, normal or choice, got `{other}`"),
-                ));
-            }
-        };
-        // The scenario's one integer field that can be varied takes whole values only.
-        if INTEGER_PATHS.contains(&path.as_str())
-            && !matches!(&dist, Dist::Choice(v) if v.iter().all(|x| x.fract() == 0.0))
-        {
-            return Err(err(
-                field,
-                format!(
-                    "`{path}` is a rotor number: vary it with dist = \"choice\" and whole `values` (for example values = [1, 2, 3, 4])"
-                ),
-            ));
-        }
+        let dist = distribution(path, d).map_err(|m| err(field, m))?;
         vary.push((path.clone(), dist));
     }
     Ok(MonteCarlo {
