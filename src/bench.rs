@@ -86,6 +86,83 @@ fn interleaved(
     (median(b), median(f), median(r))
 }
 
+/// Per-world bare and full steps of `LOCKSTEP_FLIGHTS` worlds in one rapier pipeline, in
+/// alternating rounds (s, s, ratio): as a sweep worker flies them.
+fn lockstep_steps(
+    sc: &Scenario,
+    bare_world: &impl Fn() -> World,
+    hover: &Vector3<f64>,
+    per_world: u64,
+    round_steps: u64,
+) -> (f64, f64, f64) {
+    let width = crate::sweep::LOCKSTEP_FLIGHTS;
+    let bare_lockstep = |n: u64| {
+        let t0 = Instant::now();
+        let mut done = 0;
+        while done < n {
+            let mut lockstep = Lockstep::new(sc.dt());
+            let mut worlds: Vec<World> = (0..width)
+                .map(|_| {
+                    let mut w = bare_world();
+                    lockstep.join(&mut w);
+                    w
+                })
+                .collect();
+            for _ in 0..per_world.min(n.div_ceil(width as u64)) {
+                for w in &mut worlds {
+                    w.bare_apply(Some(&mut lockstep), hover, &Vector3::zeros());
+                }
+                lockstep.step();
+                done += width as u64;
+            }
+        }
+        (t0.elapsed().as_secs_f64(), done)
+    };
+    let full_lockstep = |n: u64| {
+        let t0 = Instant::now();
+        let mut done = 0;
+        let mut seed = sc.seed;
+        while done < n {
+            let mut flights = Flights::new();
+            for _ in 0..width {
+                flights.push(Flight::new(sc, seed));
+                seed += 1;
+            }
+            let before = done;
+            while flights.flights().iter().any(|f| !f.finished()) {
+                done += flights.flights().iter().filter(|f| !f.finished()).count() as u64;
+                flights.step();
+            }
+            // A scenario too short for one step still counts one, as the solo loop does.
+            if done == before {
+                done += width as u64;
+            }
+        }
+        (t0.elapsed().as_secs_f64(), done)
+    };
+    bare_lockstep(round_steps / 10 + 1);
+    full_lockstep(1);
+    interleaved(|| bare_lockstep(round_steps), || full_lockstep(round_steps))
+}
+
+/// One whole run of `sc` headless and saved to an `.rrd` file, best of 5 each (s).
+fn whole_runs(sc: &Scenario) -> (f64, f64) {
+    let headless = best_of(5, || {
+        run(sc, sc.seed, &mut NoObserver);
+    });
+    let dir = std::env::temp_dir().join(format!("fcr-bench-{}", std::process::id()));
+    let rrd = dir.with_extension("rrd");
+    let sink = RerunSink::File(rrd.clone());
+    let saved = best_of(5, || {
+        if let Ok(mut rec) = RerunRecorder::open(&sink, sc, sc.seed, VizOptions::default()) {
+            run(sc, sc.seed, &mut rec);
+            let _ = rec.finish();
+        }
+    });
+    let _ = std::fs::remove_file(&rrd);
+    (headless, saved)
+}
+
 /// Time `min_steps` or more steps of each kind, repeating whole runs for the full loop, in
 /// alternating rounds ([`ROUNDS`]).
 pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
@@ -146,69 +223,10 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
     full(1);
     let (rapier_step_s, full_step_s, ratio) =
         interleaved(|| bare(round_steps), || full(round_steps));
-    let headless = best_of(5, || {
-        run(sc, sc.seed, &mut NoObserver);
-    });
-    let dir = std::env::temp_dir().join(format!("fcr-bench-{}", std::process::id()));
-    let rrd = dir.with_extension("rrd");
-    let sink = RerunSink::File(rrd.clone());
-    let saved = best_of(5, || {
-        if let Ok(mut rec) = RerunRecorder::open(&sink, sc, sc.seed, VizOptions::default()) {
-            run(sc, sc.seed, &mut rec);
-            let _ = rec.finish();
-        }
-    });
-    let _ = std::fs::remove_file(&rrd);
+    let (headless, saved) = whole_runs(sc);
     // The same two measurements with `LOCKSTEP_FLIGHTS` worlds in one rapier pipeline.
-    let width = crate::sweep::LOCKSTEP_FLIGHTS;
-    let bare_lockstep = |n: u64| {
-        let t0 = Instant::now();
-        let mut done = 0;
-        while done < n {
-            let mut lockstep = Lockstep::new(sc.dt());
-            let mut worlds: Vec<World> = (0..width)
-                .map(|_| {
-                    let mut w = bare_world();
-                    lockstep.join(&mut w);
-                    w
-                })
-                .collect();
-            for _ in 0..per_world.min(n.div_ceil(width as u64)) {
-                for w in &mut worlds {
-                    w.bare_apply(Some(&mut lockstep), &hover, &Vector3::zeros());
-                }
-                lockstep.step();
-                done += width as u64;
-            }
-        }
-        (t0.elapsed().as_secs_f64(), done)
-    };
-    let full_lockstep = |n: u64| {
-        let t0 = Instant::now();
-        let mut done = 0;
-        let mut seed = sc.seed;
-        while done < n {
-            let mut flights = Flights::new();
-            for _ in 0..width {
-                flights.push(Flight::new(sc, seed));
-                seed += 1;
-            }
-            let before = done;
-            while flights.flights().iter().any(|f| !f.finished()) {
-                done += flights.flights().iter().filter(|f| !f.finished()).count() as u64;
-                flights.step();
-            }
-            // A scenario too short for one step still counts one, as the solo loop does.
-            if done == before {
-                done += width as u64;
-            }
-        }
-        (t0.elapsed().as_secs_f64(), done)
-    };
-    bare_lockstep(round_steps / 10 + 1);
-    full_lockstep(1);
     let (bare_l_s, full_l_s, lockstep_ratio) =
-        interleaved(|| bare_lockstep(round_steps), || full_lockstep(round_steps));
+        lockstep_steps(sc, &bare_world, &hover, per_world, round_steps);
     let lockstep_rapier_step_us = bare_l_s * 1e6;
     let lockstep_full_step_us = full_l_s * 1e6;
 
@@ -227,7 +245,7 @@ pub fn bench(sc: &Scenario, min_steps: u64) -> BenchReport {
         headless_run_ms: headless * 1e3,
         rrd_run_ms: saved * 1e3,
         rrd_ratio: saved / headless,
-        lockstep_worlds: width,
+        lockstep_worlds: crate::sweep::LOCKSTEP_FLIGHTS,
         lockstep_rapier_step_us,
         lockstep_full_step_us,
         lockstep_ratio,
