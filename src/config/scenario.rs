@@ -73,6 +73,45 @@ impl DamageToml {
     }
 }
 
+/// A checked `[wind]`: the steady wind (m/s, world), the gusts' std (m/s) and time constant
+/// (s).
+fn wind(
+    err: &impl Fn(&str, String) -> InputError,
+    w: Option<&WindToml>,
+) -> Result<(Vector3<f64>, f64, f64), InputError> {
+    let (wind, gust_std, gust_tau) = w.map_or((Vector3::zeros(), 0.0, 1.0), |w| {
+        (
+            Vector3::from(w.velocity_mps),
+            w.gust_std_mps,
+            w.gust_time_constant_s,
+        )
+    });
+    // Air faster than a run may fly before it counts as diverged is no test of a quadrotor.
+    let max_air = crate::outcome::DIVERGED_SPEED;
+    if !(gust_std.is_finite() && (0.0..max_air).contains(&gust_std)) {
+        return Err(err(
+            "wind.gust_std_mps",
+            format!("expected 0 <= std < {max_air} m/s, got {gust_std}"),
+        ));
+    }
+    if !(gust_tau.is_finite() && gust_tau > 0.0) {
+        return Err(err(
+            "wind.gust_time_constant_s",
+            format!("expected a finite number > 0, got {gust_tau}"),
+        ));
+    }
+    if let Some(i) = wind
+        .iter()
+        .position(|x| !(x.is_finite() && x.abs() < max_air))
+    {
+        return Err(err(
+            &format!("wind.velocity_mps[{i}]"),
+            format!("expected a wind speed below {max_air} m/s, got {}", wind[i]),
+        ));
+    }
+    Ok((wind, gust_std, gust_tau))
+}
+
 /// A checked `[motor_failure]`.
 fn motor_failure(
     err: &impl Fn(&str, String) -> InputError,
@@ -554,32 +593,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         None => None,
         Some(mc) => Some(monte_carlo(&err, mc, text, &vehicle)?),
     };
-    let (gust_std, gust_tau) = t
-        .wind
-        .as_ref()
-        .map_or((0.0, 1.0), |w| (w.gust_std_mps, w.gust_time_constant_s));
-    // Air faster than a run may fly before it counts as diverged is no test of a quadrotor.
-    let max_air = crate::outcome::DIVERGED_SPEED;
-    if !(gust_std.is_finite() && (0.0..max_air).contains(&gust_std)) {
-        return Err(err(
-            "wind.gust_std_mps",
-            format!("expected 0 <= std < {max_air} m/s, got {gust_std}"),
-        ));
-    }
-    finite_pos("wind.gust_time_constant_s", gust_tau)?;
-    let wind = t
-        .wind
-        .as_ref()
-        .map_or(Vector3::zeros(), |w| Vector3::from(w.velocity_mps));
-    if let Some(i) = wind
-        .iter()
-        .position(|x| !(x.is_finite() && x.abs() < max_air))
-    {
-        return Err(err(
-            &format!("wind.velocity_mps[{i}]"),
-            format!("expected a wind speed below {max_air} m/s, got {}", wind[i]),
-        ));
-    }
+    let (wind, gust_std, gust_tau) = wind(&err, t.wind.as_ref())?;
     let motor_failure = t
         .motor_failure
         .as_ref()
