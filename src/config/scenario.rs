@@ -73,6 +73,31 @@ impl DamageToml {
     }
 }
 
+/// A checked `start.velocity_mps`: finite, and slower than a run may fly before it counts as
+/// diverged.
+fn start_velocity(
+    err: &impl Fn(&str, String) -> InputError,
+    v: &[f64; 3],
+) -> Result<(), InputError> {
+    if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+        return Err(err(
+            &format!("start.velocity_mps[{i}]"),
+            format!("expected a finite speed (m/s), got {}", v[i]),
+        ));
+    }
+    let speed = Vector3::from(*v).norm();
+    if speed >= crate::outcome::DIVERGED_SPEED {
+        return Err(err(
+            "start.velocity_mps",
+            format!(
+                "a start speed of {speed} m/s: expected below {} m/s, where a run counts as diverged",
+                crate::outcome::DIVERGED_SPEED
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A checked `[wind]`: the steady wind (m/s, world), the gusts' std (m/s) and time constant
 /// (s).
 fn wind(
@@ -434,22 +459,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
 
     finite3("start.position_m", &t.start.position_m)?;
     if let Some(v) = &t.start.velocity_mps {
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(err(
-                &format!("start.velocity_mps[{i}]"),
-                format!("expected a finite speed (m/s), got {}", v[i]),
-            ));
-        }
-        let speed = Vector3::from(*v).norm();
-        if speed >= crate::outcome::DIVERGED_SPEED {
-            return Err(err(
-                "start.velocity_mps",
-                format!(
-                    "a start speed of {speed} m/s: expected below {} m/s, where a run counts as diverged",
-                    crate::outcome::DIVERGED_SPEED
-                ),
-            ));
-        }
+        start_velocity(&err, v)?;
     }
     for (field, v) in [
         ("start.roll_deg", t.start.roll_deg),
