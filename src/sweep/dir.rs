@@ -157,10 +157,8 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
         let Some(f) = read_fingerprint(d)? else {
             continue;
         };
-        if let Some((k, n)) = f.get("shard").and_then(|s| {
-            let (k, n) = s.split_once('/')?;
-            Some((k.parse::<u64>().ok()?, n.parse::<u64>().ok()?))
-        }) {
+        // A merged directory's fingerprint says `merged`: no shard of a split.
+        if let Some((k, n)) = f.get("shard").and_then(|s| super::parse_shard(s).ok()) {
             match &split {
                 Some((d0, n0)) if *n0 != n => {
                     return Err(format!(
