@@ -212,3 +212,38 @@ fn the_rotor_opposite_a_failed_one_tips_the_airframe_by_its_spin_down_impulse() 
         "{omega:?}"
     );
 }
+
+/// A failed motor is a stopped rotor: no thrust and no spin. Commanded at hover, it flies
+/// the airframe exactly as an intact rotor commanded to nothing does (whose propeller stands
+/// still), the three others' unbalanced angular momentum turning the tumble the same way.
+#[test]
+fn a_failed_rotor_keeps_neither_its_thrust_nor_its_spin() {
+    let p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    assert!(p.rotors.prop_inertia_kgm2 > 0.0);
+    let hover = p.hover_thrust_per_rotor();
+    let world = || {
+        World::new(
+            &p,
+            STEEL,
+            &[],
+            Vector3::new(0.0, 0.0, 2.0),
+            UnitQuaternion::identity(),
+            Vector3::zeros(),
+            1e-3,
+        )
+    };
+    let (mut failed, mut stopped) = (world(), world());
+    failed.fail_rotor(0, 0.0);
+    for _ in 0..300 {
+        failed.step(&[hover, hover, hover, hover], &Vector3::zeros());
+        stopped.step(&[0.0, hover, hover, hover], &Vector3::zeros());
+    }
+    let (a, b) = (failed.state().omega_body, stopped.state().omega_body);
+    assert!(a.norm() > 10.0, "the airframe tumbles: {a:?}");
+    assert!(
+        (a - b).norm() < 1e-9 * a.norm(),
+        "failed {a:?}, stopped {b:?}"
+    );
+}

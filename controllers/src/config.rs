@@ -26,6 +26,10 @@ pub struct AirframeModel {
     pub thrust_max: f64,
     /// First-order time constant of the motors (s).
     pub motor_tau: f64,
+    /// Angular momentum of a spinning rotor (propeller with the motor's rotor) per square
+    /// root of its thrust, `I_p / sqrt(k_f)` (N m s per sqrt(N)), from `T = k_f ω²`; 0 where
+    /// it is not modelled.
+    pub rotor_momentum_per_sqrt_thrust: f64,
 }
 
 /// Rates of the stack's loops (Hz). Each must divide the physics rate.

@@ -11,6 +11,15 @@
 //! neighbours', so the direction alone names the rotor; the yaw axis, where the propellers'
 //! drag torque and their spin-up reaction are poorly known, is not used.
 //!
+//! A rotor that stops takes its spin too. The rotors' angular momentum about the thrust axis,
+//! `h = Σ s_i I_p ω_i` with `T_i = k_f ω_i²`, turns with the airframe and torques it by
+//! `-ω × h ẑ`; the pairs cancel in steady flight, but on the Crazyflie one rotor's momentum at
+//! 20 rad/s of tumble is as large a torque as its thrust's. The model carries it, and each
+//! rotor's signature, the torque the airframe misses if that rotor stops, is its thrust's less
+//! its spin's gyroscopic torque. Where a signature is small (a rotor asked for little, or its
+//! two parts cancelling in a tumble) the step says nothing of that rotor: it neither carries a
+//! declaration on nor breaks it.
+//!
 //! A collision also leaves a residual (the contact's torque), but for the contact's duration
 //! only, 10-40 ms on these airframes, and in the direction of the blow: a fault is declared
 //! when one rotor explains the residual (direction within `max_angle_deg`) with a loss of at
@@ -131,13 +140,18 @@ pub struct FaultDetector {
     arms: [Vector2<f64>; 4],
     hover: f64,
     tau: f64,
+    /// Spin direction times `I_p / sqrt(k_f)` of each rotor: its angular momentum about body z
+    /// per square root of its thrust.
+    momentum: [f64; 4],
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
     lag: (f64, f64),
     cos_max: f64,
     modelled: Option<[f64; 4]>,
     last_t: Option<f64>,
-    /// (t, ω, rotor torque + gyroscopic term) of the last rate steps.
-    history: std::collections::VecDeque<(f64, Vector3<f64>, Vector2<f64>)>,
+    /// (t, ω, rotor torque + gyroscopic term, each rotor's stop signature) of the last rate
+    /// steps.
+    history: std::collections::VecDeque<(f64, Vector3<f64>, Vector2<f64>, [Vector2<f64>; 4])>,
+    /// (rotor, since, sum of losses, steps).
     candidate: Option<(usize, f64, f64, u32)>,
     fault: Option<RotorFault>,
     confirmed: Option<f64>,
@@ -152,6 +166,9 @@ impl FaultDetector {
             inertia: airframe.inertia_diag,
             arms: airframe.rotor_pos_body.map(|p| Vector2::new(p.y, -p.x)),
             tau: airframe.motor_tau,
+            momentum: airframe
+                .rotor_spin
+                .map(|s| s * airframe.rotor_momentum_per_sqrt_thrust),
             lag: (f64::NAN, 0.0),
             cos_max: cfg.max_angle_deg.to_radians().cos(),
             hover: airframe.mass * crate::GRAVITY / 4.0,
@@ -211,14 +228,25 @@ impl FaultDetector {
         let rotor_torque: Vector2<f64> = (0..4).map(|i| self.arms[i] * modelled[i]).sum();
         let j = self.inertia;
         let jw = j.component_mul(omega);
-        let gyro = omega.cross(&jw);
-        // τ_rotors = J ω̇ + ω × Jω: keep the part that does not need ω̇.
+        // The spinning rotors' angular momentum turns with the airframe: their torque on it is
+        // -ω × h ẑ, as large as a rotor's own in a tumble once the rotors spin unequally.
+        let spins: [f64; 4] =
+            std::array::from_fn(|i| self.momentum[i] * modelled[i].max(0.0).sqrt());
+        let h: f64 = spins.iter().sum();
+        let gyro = omega.cross(&jw) + Vector3::new(omega.y * h, -omega.x * h, 0.0);
+        // τ_rotors - ω × h ẑ = J ω̇ + ω × Jω: keep the part that does not need ω̇.
         let known = rotor_torque - Vector2::new(gyro.x, gyro.y);
-        self.history.push_back((t, *omega, known));
+        // A rotor that stops (a blade gone, a motor failed) takes its thrust and its spin:
+        // the torque the airframe then misses is its thrust's, less the gyroscopic torque of
+        // its spin.
+        let signature: [Vector2<f64>; 4] = std::array::from_fn(|i| {
+            -(self.arms[i] * modelled[i] - Vector2::new(omega.y, -omega.x) * spins[i])
+        });
+        self.history.push_back((t, *omega, known, signature));
         while self
             .history
             .front()
-            .is_some_and(|(t0, _, _)| t - t0 > self.cfg.window_s + 1e-9)
+            .is_some_and(|(t0, ..)| t - t0 > self.cfg.window_s + 1e-9)
         {
             self.history.pop_front();
         }
@@ -232,52 +260,71 @@ impl FaultDetector {
         let alpha = (last.1 - first.1) / span;
         let n = self.history.len() as f64;
         let mean_known: Vector2<f64> = self.history.iter().map(|h| h.2).sum::<Vector2<f64>>() / n;
+        let signatures: [Vector2<f64>; 4] =
+            std::array::from_fn(|i| self.history.iter().map(|h| h.3[i]).sum::<Vector2<f64>>() / n);
         // Residual: what the airframe felt less what the rotors should have given it.
         let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
         let r = felt - mean_known;
         let cos_max = self.cos_max;
-        let best = (0..4)
-            .filter_map(|i| {
-                let b = self.arms[i];
-                let b2 = b.norm_squared();
-                // A rotor asked for little (idling on the ground, or in a hard manoeuvre) has
-                // little to lose: what is missing is then the ground's or the air's torque.
-                if b2 <= 0.0 || modelled[i] < MIN_ASKED * self.hover {
-                    return None;
-                }
-                let lost = -r.dot(&b) / b2;
-                let cos = -r.dot(&b) / (r.norm() * b2.sqrt()).max(1e-300);
-                Some((i, lost / modelled[i], cos))
-            })
-            .max_by(|a, b| a.2.total_cmp(&b.2));
-        match best {
-            Some((i, loss, cos))
-                if cos >= cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS =>
-            {
-                let (since, sum, k) = match self.candidate {
-                    Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
-                    _ => (t, loss, 1),
-                };
-                let (since, sum, k) = match self.fault {
-                    Some(f) if f.rotor != i => {
-                        self.withdraw();
-                        (t, loss, 1)
-                    }
-                    _ => (since, sum, k),
-                };
-                self.candidate = Some((i, since, sum, k));
-                if self.fault.is_none() && t - since >= self.cfg.persistence_s - 1e-9 {
-                    self.fault = Some(RotorFault {
-                        rotor: i,
-                        t,
-                        loss: sum / f64::from(k),
-                    });
-                }
-                if self.fault.is_some() && t - since >= self.cfg.respond_after_s - 1e-9 {
-                    self.confirmed = Some(t);
-                }
+        // A rotor whose stopping would leave little missing (asked for little, idling on the
+        // ground or in a hard manoeuvre, or its thrust's torque and its spin's gyroscopic
+        // torque cancelling in a tumble) cannot show a loss: its step is inconclusive, and
+        // what is missing is then the ground's, the air's or a contact's torque.
+        let floor = MIN_ASKED * self.hover;
+        let fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
+            let d = signatures[i];
+            let d2 = d.norm_squared();
+            if modelled[i] < floor || d2.sqrt() < floor * self.arms[i].norm() || d2 <= 0.0 {
+                return None;
             }
-            _ => self.withdraw(),
+            let lost = r.dot(&d) / d2;
+            let cos = r.dot(&d) / (r.norm() * d2.sqrt()).max(1e-300);
+            Some((lost, cos))
+        });
+        let explains = |(loss, cos): (f64, f64)| {
+            cos >= cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
+        };
+        // The rotor that explains the residual best, among those that explain it.
+        let best = (0..4)
+            .filter_map(|i| fits[i].filter(|f| explains(*f)).map(|(l, c)| (i, l, c)))
+            .max_by(|a, b| a.2.total_cmp(&b.2));
+        // The candidate's own step, when it is conclusive and still explains the residual,
+        // carries it on; an inconclusive one neither carries it on nor breaks it.
+        let current = self.candidate.map(|c| c.0);
+        let step = match current {
+            Some(c) => match fits[c] {
+                Some(f) if explains(f) => Some((c, f.0)),
+                Some(_) => {
+                    self.withdraw();
+                    best.map(|b| (b.0, b.1))
+                }
+                None => match best {
+                    Some(b) if b.0 != c => {
+                        self.withdraw();
+                        Some((b.0, b.1))
+                    }
+                    _ => return,
+                },
+            },
+            None => best.map(|b| (b.0, b.1)),
+        };
+        let Some((i, loss)) = step else {
+            return;
+        };
+        let (since, sum, k) = match self.candidate {
+            Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
+            _ => (t, loss, 1),
+        };
+        self.candidate = Some((i, since, sum, k));
+        if self.fault.is_none() && t - since >= self.cfg.persistence_s - 1e-9 {
+            self.fault = Some(RotorFault {
+                rotor: i,
+                t,
+                loss: sum / f64::from(k),
+            });
+        }
+        if self.fault.is_some() && t - since >= self.cfg.respond_after_s - 1e-9 {
+            self.confirmed = Some(t);
         }
     }
 }
@@ -302,6 +349,7 @@ mod tests {
             thrust_min: 0.0,
             thrust_max: 0.142,
             motor_tau: 0.072,
+            rotor_momentum_per_sqrt_thrust: 0.0,
         }
     }
 
@@ -355,6 +403,59 @@ mod tests {
             assert!(f.t >= 0.1 && f.t <= 0.1 + 0.01 + 0.03 + 0.005, "at {}", f.t);
             assert!((f.loss - 1.0).abs() < 0.15, "loss {}", f.loss);
         }
+    }
+
+    /// A tumbling airframe (20 rad/s about x, 10 about y) with the Crazyflie's rotor momentum
+    /// (`I_p / sqrt(k_f)` = 1.1e-7 / sqrt(2.2e-8)): rotor `lost` stops at 0.1 s, its thrust
+    /// and its spin gone, integrated with Euler's equation and the rotors' gyroscopic torque.
+    /// `modelled`: whether the detector knows the rotors' momentum.
+    fn tumble(lost: usize, modelled: bool) -> Option<RotorFault> {
+        let k = 1.1e-7 / 2.2e-8f64.sqrt();
+        let mut af = airframe();
+        af.rotor_momentum_per_sqrt_thrust = if modelled { k } else { 0.0 };
+        let mut d = FaultDetector::new(cfg(), &af);
+        let hover = af.mass * 9.81 / 4.0;
+        let j = af.inertia_diag;
+        let mut omega = Vector3::new(20.0, 10.0, 0.0);
+        let dt = 0.002;
+        // Commands that hold the tumble: each rotor near hover, all asked alike.
+        let cmd = [hover * 1.5; 4];
+        for n in 0..200 {
+            let t = n as f64 * dt;
+            d.update(t, &omega, &cmd);
+            let stopped = t >= 0.1;
+            let delivered: [f64; 4] =
+                std::array::from_fn(|i| if stopped && i == lost { 0.0 } else { cmd[i] });
+            let h: f64 = (0..4)
+                .map(|i| af.rotor_spin[i] * k * delivered[i].sqrt())
+                .sum();
+            let rotors: Vector2<f64> = (0..4)
+                .map(|i| {
+                    Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i]
+                })
+                .sum();
+            let tau = Vector3::new(rotors.x, rotors.y, 0.0)
+                - omega.cross(&Vector3::new(0.0, 0.0, h))
+                - omega.cross(&j.component_mul(&omega));
+            omega += tau.component_div(&j) * dt;
+        }
+        d.fault()
+    }
+
+    #[test]
+    fn a_rotor_lost_in_a_tumble_is_named_once_its_spin_is_in_the_model() {
+        for i in 0..4 {
+            let f = tumble(i, true).expect("fault found");
+            assert_eq!(f.rotor, i, "rotor {i}");
+            assert!(f.t >= 0.1 && f.t <= 0.1 + 0.01 + 0.03 + 0.005, "at {}", f.t);
+            assert!((f.loss - 1.0).abs() < 0.15, "loss {}", f.loss);
+        }
+        // Without the rotors' momentum the stopped rotor's gyroscopic torque, as large as its
+        // thrust's at this tumble, turns the residual off its arm.
+        assert!(
+            (0..4).any(|i| tumble(i, false).is_none_or(|f| f.rotor != i)),
+            "the momentum changes nothing"
+        );
     }
 
     #[test]

@@ -154,6 +154,7 @@ mod tests {
             thrust_min: 0.0,
             thrust_max: 0.15,
             motor_tau: 0.072,
+            rotor_momentum_per_sqrt_thrust: 0.0,
         }
     }
 

@@ -352,11 +352,23 @@ impl OnboardStack {
             self.yaw_authority
         };
         rate_target.z = omega.z + yaw_authority * (rate_target.z - omega.z);
-        let torque = lead_for_spin(
+        let mut torque = lead_for_spin(
             &self.rate.update(&rate_target, &omega, dt),
             omega.z,
             self.airframe.motor_tau,
         );
+        if let Some(lost) = self.lost {
+            // One rotor stopped, the three left spin unequally: their net angular momentum
+            // turns with the airframe, -ω × h ẑ on it, which the torque asked for must carry.
+            let k = self.airframe.rotor_momentum_per_sqrt_thrust;
+            let h: f64 = (0..4)
+                .filter(|&i| i != lost)
+                .map(|i| {
+                    self.airframe.rotor_spin[i] * k * self.telemetry.rotors.0[i].max(0.0).sqrt()
+                })
+                .sum();
+            torque += omega.cross(&Vector3::new(0.0, 0.0, h));
+        }
         let (thrust, rotors) = match (self.lost, self.fault_cfg) {
             (Some(lost), Some(cfg)) => {
                 // Descend at the configured speed on the three rotors left, the collective

@@ -376,12 +376,13 @@ impl ContactModel {
     }
 
     /// Net angular momentum of the propellers about body z (N m s): zero when they all turn
-    /// as fast as their thrusts say, not once a strike has slowed one.
-    pub fn blade_momentum(&self) -> f64 {
+    /// as fast as their thrusts say, not once a strike has slowed one. `health`: the share of
+    /// each rotor's spinning inertia left (1: intact).
+    pub fn blade_momentum(&self, health: &[f64; 4]) -> f64 {
         self.blades
             .iter()
-            .flatten()
-            .map(Blade::angular_momentum)
+            .zip(health)
+            .filter_map(|(b, h)| b.as_ref().map(|b| b.angular_momentum() * h))
             .sum()
     }
 

@@ -408,10 +408,14 @@ impl World {
         }
         let blade_tz = self.contacts.blade_recovery(self.dt);
         // The propellers' net spin, once a strike has slowed one, turns with the airframe:
-        // the gyroscopic torque -ω × L on the body.
-        let gyro = -s
-            .omega_body
-            .cross(&Vector3::new(0.0, 0.0, self.contacts.blade_momentum()));
+        // the gyroscopic torque -ω × L on the body. A broken rotor keeps the share of its
+        // spinning inertia that its thrust keeps (assumed: the blade carries the inertia, and a
+        // stopped motor or a blade gone spins nothing).
+        let gyro = -s.omega_body.cross(&Vector3::new(
+            0.0,
+            0.0,
+            self.contacts.blade_momentum(&self.health),
+        ));
         let contact = self.contacts.wrench();
 
         // A struck propeller turns slower and pushes less until its motor has it back up.

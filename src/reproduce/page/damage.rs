@@ -173,8 +173,8 @@ pub(super) fn damage_section(r: &Results) -> String {
     md
 }
 
-/// The motor failures in hover, and why the Crazyflie cannot land from one: every number from
-/// the scenario and the vehicle file.
+/// The motor failures in hover, and what decides whether the Crazyflie lands from one: every
+/// number from the scenario and the vehicle file.
 fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let d = &r.damage;
     let sc = &d.failure;
@@ -196,10 +196,6 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let impulse = hover * arm * p.motor.tau_s;
     let weight = p.body.mass_kg * g;
     let spin_accel = p.motor.yaw_moment_per_thrust_m * 2.0 * p.motor.thrust_max_n / inertia[2];
-    // The spin r couples the tilt rates at c r (Euler's equations); growing at spin_accel, it
-    // has turned them by c spin_accel t^2 / 2 = pi / 2 after this long.
-    let coupling = (inertia[2] - inertia[0]) / inertia[0];
-    let quarter_turn_s = (std::f64::consts::PI / (coupling * spin_accel)).sqrt();
     let margin = 2.0 * p.motor.thrust_max_n / weight - 1.0;
     // Median, smallest and largest of a column.
     let spread = |rows: &[Row], col: &str| {
@@ -235,20 +231,32 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
         fmt(1e3 * median_of(once, "fault_latency_s"), 0),
         pct(&landed(once, limit)),
     );
+    // The rotors left spin unequally once one stops: their net angular momentum (one rotor's,
+    // at hover speed) turns the tilt rate about the thrust axis at h / I.
+    let rotor_h = p.rotors.prop_inertia_kgm2
+        * (hover
+            / p.rotors
+                .thrust_coefficient_n_per_radps2
+                .max(f64::MIN_POSITIVE))
+        .sqrt();
+    let precession = rotor_h / inertia[0];
+    let once_rate = landed(once, limit);
     let _ = write!(
         md,
-        "\nThis is out of the Crazyflie's reach, and the cause is the motors. When {lost_n} stops, the rotor opposite it ({opp_n}) must stop too: with {lost_n} gone, {opp_n} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {lost_n}. {opp_n} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {lost_n} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis. No rotor left can take that rate back ({lost_n} and {opp_n} at zero leave no torque about that axis). Only the airframe's spin about its thrust axis can, by turning the rate onto the other diagonal, where the two rotors left damp it: a quadrotor flies on three rotors that way (Mueller and D'Andrea 2014). Here those two rotors at full thrust (2 x {} N against {weight:.3} N of weight) spin the airframe up at {spin_accel:.0} rad/s² at most; the spin turns the tilt rate at {coupling:.2} of itself ((I_z - I) / I), so a quarter turn takes {quarter_turn_s:.2} s, and the fall from {h} m lasts {:.2} s. By then the airframe has tipped far over and sinks fast, with {:.0} % of the weight to spare to brake with; the spin also leaves the {} rad/s gyro range after {:.1} s. The response is confirmed {confirm_s} s after the failure, when the airframe has turned over already, and takes over when it comes upright again: it flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground; the figures above compare it with the fault detected and not responded to, and with the fault named at once.\n",
+        "\nWhy. When {lost_n} stops, the rotor opposite it ({opp_n}) must stop too: with {lost_n} gone, {opp_n} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {lost_n}. {opp_n} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {lost_n} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis. No rotor left can take that rate back ({lost_n} and {opp_n} at zero leave no torque about that axis). What turns the rate onto the other diagonal, where the two rotors left damp it, is spin (Mueller and D'Andrea 2014): the airframe's own, which those two rotors build up slowly ({spin_accel:.0} rad/s² at most), and the rotors' angular momentum, which is there at once. With one rotor stopped the three left no longer cancel: {:.1e} N m s (one rotor's {:.1e} kg m² at hover speed) turns the tilt rate at {precession:.1} rad/s, a quarter turn in {:.2} s against the {:.2} s fall from {h} m. The two rotors left give 2 x {} N against {weight:.3} N of weight: {:.0} % to spare to brake with. Answered at once, the three rotors hold the thrust axis that way and land {}. The vehicle file's response waits for the fault to be confirmed, {confirm_s} s after it began (a touch can stall an intact propeller for as long: `[controller.fault]`), and by then the airframe has turned over; it takes over when it comes upright again, flies full thrust while the thrust axis points up and none while it points down, and cuts the motors on the ground.\n",
         name(lost + 1),
         name(lost + 3),
         1e3 * p.motor.tau_s,
         p.motor.tau_s,
         impulse / inertia[0],
         inertia[0],
-        p.motor.thrust_max_n,
+        rotor_h,
+        p.rotors.prop_inertia_kgm2,
+        std::f64::consts::FRAC_PI_2 / precession,
         (2.0 * h / g).sqrt(),
+        p.motor.thrust_max_n,
         100.0 * margin,
-        p.imu.gyro_range_radps,
-        p.imu.gyro_range_radps / spin_accel,
+        pct(&once_rate),
         lost_n = name(lost),
         opp_n = name(opposite),
     );
