@@ -132,6 +132,10 @@ pub struct RotorFault {
     pub loss: f64,
 }
 
+/// One rate step's record: t, ω, rotor torque less the gyroscopic terms, and each rotor's
+/// stop signature.
+type Step = (f64, Vector3<f64>, Vector2<f64>, [Vector2<f64>; 4]);
+
 /// The detector's state.
 #[derive(Debug, Clone)]
 pub struct FaultDetector {
@@ -150,7 +154,7 @@ pub struct FaultDetector {
     last_t: Option<f64>,
     /// (t, ω, rotor torque + gyroscopic term, each rotor's stop signature) of the last rate
     /// steps.
-    history: std::collections::VecDeque<(f64, Vector3<f64>, Vector2<f64>, [Vector2<f64>; 4])>,
+    history: std::collections::VecDeque<Step>,
     /// (rotor, since, sum of losses, steps).
     candidate: Option<(usize, f64, f64, u32)>,
     fault: Option<RotorFault>,
