@@ -160,6 +160,33 @@ fn the_fault_detector_names_the_failed_motor_within_100_ms() {
     }
 }
 
+/// With the fault named within a few ms and answered at once, the three rotors left land the
+/// hover failure under the crash speed: the unbalanced momentum of their spin turns the tilt
+/// rate onto the diagonal they hold (the results page's `damage/motor_failure_at_once`).
+#[test]
+fn a_motor_failure_answered_at_once_lands_under_the_crash_speed() {
+    let mut sc = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
+    let rate_hz = sc.vehicle.stack.rates.rate_hz;
+    let fault = sc.vehicle.stack.fault.as_mut().expect("[controller.fault]");
+    fault.window_s = 2.0 / rate_hz;
+    fault.persistence_s = 0.0;
+    fault.respond_after_s = 0.0;
+    let limit = sc.vehicle.params.crash.ground_speed_mps;
+    for seed in 1..=5 {
+        let mut f = Flight::new(&sc, seed);
+        while !f.finished() {
+            f.step();
+        }
+        let o = f.outcome();
+        let fault = o.fault.as_ref().expect("fault named");
+        assert!(fault.correct, "seed {seed}: {fault:?}");
+        assert!(fault.latency_s.unwrap() <= 0.01, "seed {seed}: {fault:?}");
+        assert!(o.survived, "seed {seed}: {:?}", o.crash_reason);
+        let landing = o.landing_speed_mps.expect("landed");
+        assert!(landing < limit, "seed {seed}: landed at {landing} m/s");
+    }
+}
+
 /// The cause the results page gives for the hover failure's crash: with M1 failed and M3, its
 /// opposite, spinning down with the motors' lag, M3 alone tips the airframe about the M2-M4
 /// diagonal with the angular impulse T_hover L tau (1 - e^(-t/tau)) / I, 13 rad/s in the end. M2

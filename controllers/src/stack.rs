@@ -407,17 +407,13 @@ impl OnboardStack {
         };
         if let Some(f) = &mut self.fault {
             f.update(t, &omega, &rotors.0);
-            // The response takes over once the fault is confirmed and the thrust axis points
-            // up within 60 deg: three rotors cannot turn a vehicle back that is past that,
-            // and the nominal loop, still trying with four, does better meanwhile.
-            let upright = self
-                .estimator
-                .attitude()
-                .is_some_and(|q| (q * Vector3::z()).z > UPRIGHT_COS);
+            // The response takes over once the fault is confirmed, whatever the attitude: the
+            // three rotors left, with the spin of their unbalanced momentum turning the tilt
+            // rate onto the axis they hold, do better than the nominal loop asking the lost
+            // rotor for thrust it cannot give.
             if self.lost.is_none()
                 && self.fault_cfg.is_some_and(|c| c.respond)
                 && f.confirmed().is_some()
-                && upright
                 && let Some(fault) = f.fault()
             {
                 self.lost = Some(fault.rotor);
@@ -470,8 +466,8 @@ impl OnboardStack {
     }
 }
 
-/// After a rotor fault, the response takes over, and its descent loop flies, only with the
-/// thrust axis within 60 deg of up (its cosine).
+/// After a rotor fault, the response's descent loop flies only with the thrust axis within
+/// 60 deg of up (its cosine); more tilted, it gives all the thrust two rotors have.
 pub const UPRIGHT_COS: f64 = 0.5;
 
 /// After a rotor fault, the motors stop once the vehicle is this close to the ground and no
