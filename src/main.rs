@@ -42,13 +42,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    // A closed stdout (`fcr run ... | head`) ends the process quietly, as it does for other
-    // command-line tools, instead of a panic on the next print; every file is written before
-    // the results are printed.
-    // SAFETY: restoring the default disposition of SIGPIPE at start-up, before any thread.
-    unsafe {
-        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
-    }
+    quiet_on_closed_stdout();
     match Cli::parse().command {
         Command::Run(a) => cmd::run::main(a),
         Command::Check(a) => cmd::check::main(a),
@@ -60,4 +54,25 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => cmd::reproduce::main(a),
         Command::Bench(a) => cmd::bench::main(a),
     }
+}
+
+/// A closed stdout (`fcr run ... | head`) ends the process quietly with the status a shell gives
+/// a pipe's writer (141), as other command-line tools do, instead of a panic on the next print;
+/// every file is written before the results are printed. SIGPIPE itself stays ignored: the
+/// Rerun client writes to its socket with `writev`, which raises it, and a viewer that goes
+/// away must cost a warning, not the run.
+fn quiet_on_closed_stdout() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.starts_with("failed printing to stdout") && message.contains("os error 32") {
+            std::process::exit(141);
+        }
+        default(info);
+    }));
 }

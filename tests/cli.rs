@@ -568,3 +568,21 @@ fn a_name_clashing_with_a_default_name_points_at_the_written_one() {
         ],
     );
 }
+
+/// A reader that goes away (`fcr run ... | true`) ends the run quietly with the status a shell
+/// gives a pipe's writer, not a panic; a socket that goes away is the Rerun client's to report
+/// (SIGPIPE stays ignored: tests/interruptions.rs).
+#[test]
+fn a_closed_stdout_ends_the_run_quietly_with_status_141() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(["run", "scenarios/cf_hover.toml", "--json"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(141), "{}: {err}", o.status);
+    assert!(!err.contains("panicked"), "{err}");
+}

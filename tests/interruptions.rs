@@ -135,7 +135,12 @@ fn a_rerun_server_dying_mid_stream_costs_a_warning_not_the_run() {
     std::thread::sleep(Duration::from_millis(1200));
     signal_group(&server.0, "-KILL");
     let o = child.wait_with_output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("warning") && err.contains(&url), "{err}");
     let plain = fcr(&["run", sc.to_str().unwrap(), "--json"]);
