@@ -263,9 +263,16 @@ impl FaultDetector {
         }
         let alpha = (last.1 - first.1) / span;
         let n = self.history.len() as f64;
-        let mean_known: Vector2<f64> = self.history.iter().map(|h| h.2).sum::<Vector2<f64>>() / n;
-        let signatures: [Vector2<f64>; 4] =
-            std::array::from_fn(|i| self.history.iter().map(|h| h.3[i]).sum::<Vector2<f64>>() / n);
+        // The window's sums in one pass (each in the order of the steps).
+        let (mut known_sum, mut signature_sum) = (Vector2::zeros(), [Vector2::zeros(); 4]);
+        for h in &self.history {
+            known_sum += h.2;
+            for (sum, s) in signature_sum.iter_mut().zip(&h.3) {
+                *sum += s;
+            }
+        }
+        let mean_known: Vector2<f64> = known_sum / n;
+        let signatures = signature_sum.map(|s| s / n);
         // Residual: what the airframe felt less what the rotors should have given it.
         let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
         let r = felt - mean_known;
