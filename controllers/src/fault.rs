@@ -44,9 +44,11 @@ const MAX_LOSS: f64 = 1.3;
 pub struct FaultConfig {
     /// Window over which the residual torque is averaged (s).
     pub window_s: f64,
-    /// Smallest fraction of a rotor's modelled thrust found missing that counts (0..1].
+    /// Smallest fraction of a rotor's signature (the torque its stopping leaves missing: its
+    /// thrust's, less its spin's in a tumble; at hover, its thrust's) found missing that
+    /// counts (0..1].
     pub min_loss: f64,
-    /// Largest angle between the residual and the rotor's direction (degrees).
+    /// Largest angle between the residual and the rotor's signature (degrees).
     pub max_angle_deg: f64,
     /// How long one rotor must explain the residual without a break (s).
     pub persistence_s: f64,
@@ -128,7 +130,8 @@ pub struct RotorFault {
     pub rotor: usize,
     /// Time of the rate step that declared it (s).
     pub t: f64,
-    /// Fraction of its modelled thrust found missing, averaged over the persistence.
+    /// Fraction of its signature found missing (at hover, of its modelled thrust), averaged
+    /// over the persistence.
     pub loss: f64,
 }
 
