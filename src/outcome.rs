@@ -135,7 +135,8 @@ pub struct FaultOutcome {
     pub rotor: usize,
     /// When, on the flight computer (s).
     pub t_s: f64,
-    /// Fraction of its signature found missing (at hover, of its thrust; `controllers/src/fault.rs`).
+    /// Fraction of its signature found missing (at hover, of its thrust;
+    /// `controllers/src/fault.rs`).
     pub loss: f64,
     /// Whether that rotor is one that broke (false: a false fault).
     pub correct: bool,
