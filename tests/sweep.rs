@@ -377,6 +377,17 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
     );
     assert_eq!(sorted_rows(&dir).len(), 9);
     std::fs::remove_file(dir.join(".lock")).unwrap();
+    // Resumed with fewer runs than the directory holds: refused (the rows beyond would be
+    // summarized with the runs asked for), naming the last index and the runs to ask for.
+    let o = fcr(&["sweep", SCENARIO, "--runs", "4", "--out", d, "--resume"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains("up to index 7, beyond --runs 4")
+            && err.contains("--runs 8 or more"),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&dir).len(), 9);
     // A sweep started again on a directory that holds one, without --resume, and an --out that
     // is a file: bad input too.
     let o = fcr(&["sweep", SCENARIO, "--runs", "8", "--out", d]);

@@ -523,6 +523,18 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     let in_shard = |i: u64| i % n == k - 1;
     let shard_runs = if runs >= k { (runs - k) / n + 1 } else { 0 };
     let done = std::mem::take(&mut file.done);
+    // Rows beyond the runs asked for would be summarized with them.
+    if let Some(&max) = done.iter().filter(|&&i| i >= runs).max() {
+        let asked = match opts.runs {
+            Some(r) => format!("--runs {r}"),
+            None => format!("the scenario's {} runs", mc.runs),
+        };
+        return Err(SweepError::Setup(format!(
+            "{} holds runs up to index {max}, beyond {asked}: resume with --runs {} or more, or choose another --out",
+            opts.out.join("runs.csv").display(),
+            max + 1
+        )));
+    }
     let already = done.iter().filter(|&&i| i < runs && in_shard(i)).count() as u64;
     // The shard's runs in order, handed out one at a time to the workers.
     let next = std::sync::atomic::AtomicU64::new(0);
