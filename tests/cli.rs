@@ -263,7 +263,13 @@ fn wrong_type_and_rate_that_does_not_divide() {
     );
     assert_input_error(
         &p,
-        &["cf.toml:", "field `imu.rate_hz`", "does not divide", "1500"],
+        &[
+            "cf.toml:",
+            "field `imu.rate_hz`",
+            "does not divide",
+            "1500",
+            "physics_hz in the scenario that every rate of the vehicle file divides: a multiple of 1000 Hz",
+        ],
     );
 }
 

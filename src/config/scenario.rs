@@ -367,6 +367,29 @@ fn nearest_divisors(physics_hz: f64, rate: f64) -> String {
         .join(" or ")
 }
 
+/// The smallest physics rate that all of `rates` divide (Hz), when they are whole numbers and it
+/// is within the allowed range.
+fn common_physics_rate(rates: impl IntoIterator<Item = f64>) -> Option<u64> {
+    let gcd = |mut a: u64, mut b: u64| {
+        while b != 0 {
+            (a, b) = (b, a % b);
+        }
+        a
+    };
+    let mut lcm = 1u64;
+    for r in rates {
+        if !(r.is_finite() && r >= 1.0 && r.fract() == 0.0 && r <= 100_000.0) {
+            return None;
+        }
+        let r = r as u64;
+        lcm = (lcm / gcd(lcm, r)).checked_mul(r)?;
+        if lcm > 100_000 {
+            return None;
+        }
+    }
+    Some(lcm)
+}
+
 /// Coordinates and sizes beyond this many metres from the origin are refused. rapier holds
 /// positions in f32, whose spacing grows with the distance from the origin: 6e-5 m at 1 km,
 /// so that there a body moving slower than 3 cm/s at 1 kHz moves in whole spacings or not at
@@ -441,13 +464,18 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
         ));
     }
-    for (field, rate) in vehicle.rates() {
+    let rates = vehicle.rates();
+    for &(field, rate) in &rates {
         let ratio = t.physics_hz / rate;
         if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
+            // The scenario's physics_hz may be what to change: the rates every loop divides.
+            let physics = common_physics_rate(rates.iter().map(|r| r.1)).map_or(String::new(), |l| {
+                format!("; or a physics_hz in the scenario that every rate of the vehicle file divides: a multiple of {l} Hz")
+            });
             return Err(vehicle.error(
                 field,
                 format!(
-                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}; expected {} Hz divided by a whole number (nearest: {})",
+                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}; expected {} Hz divided by a whole number (nearest: {}){physics}",
                     t.physics_hz,
                     path.display(),
                     t.physics_hz,
