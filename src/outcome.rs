@@ -144,8 +144,8 @@ pub struct FaultOutcome {
     pub latency_s: Option<f64>,
     /// When the fault held long enough to be confirmed (s; null: the run ended first).
     pub confirmed_s: Option<f64>,
-    /// When the flight computer's response began: after the confirmation, once the thrust
-    /// axis pointed within 60 deg of up (s; null: not yet, or `respond = false`).
+    /// When the flight computer's response began: at the confirmation, whatever the attitude
+    /// (s; null: not yet, or `respond = false`).
     pub response_s: Option<f64>,
 }
 

@@ -160,17 +160,25 @@ fn the_fault_detector_names_the_failed_motor_within_100_ms() {
     }
 }
 
-/// With the fault named within a few ms and answered at once, the three rotors left land the
-/// hover failure under the crash speed: the unbalanced momentum of their spin turns the tilt
-/// rate onto the diagonal they hold (the results page's `damage/motor_failure_at_once`).
+/// With the fault named within a few ms and answered at once, or 20 ms after the failure, the
+/// three rotors left land the hover failure under the crash speed: the unbalanced momentum of
+/// their spin turns the tilt rate onto the diagonal they hold (the results page's
+/// `damage/motor_failure_at_once`).
 #[test]
 fn a_motor_failure_answered_at_once_lands_under_the_crash_speed() {
+    // At once, and 20 ms after the failure (a 10 ms window and 10 ms of persistence).
+    for (window_steps, persistence_s, latest_s) in [(2.0, 0.0, 0.01), (5.0, 0.01, 0.025)] {
+        motor_failure_answered(window_steps, persistence_s, latest_s);
+    }
+}
+
+fn motor_failure_answered(window_steps: f64, persistence_s: f64, latest_s: f64) {
     let mut sc = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
     let rate_hz = sc.vehicle.stack.rates.rate_hz;
     let fault = sc.vehicle.stack.fault.as_mut().expect("[controller.fault]");
-    fault.window_s = 2.0 / rate_hz;
-    fault.persistence_s = 0.0;
-    fault.respond_after_s = 0.0;
+    fault.window_s = window_steps / rate_hz;
+    fault.persistence_s = persistence_s;
+    fault.respond_after_s = persistence_s;
     let limit = sc.vehicle.params.crash.ground_speed_mps;
     for seed in 1..=5 {
         let mut f = Flight::new(&sc, seed);
@@ -180,7 +188,10 @@ fn a_motor_failure_answered_at_once_lands_under_the_crash_speed() {
         let o = f.outcome();
         let fault = o.fault.as_ref().expect("fault named");
         assert!(fault.correct, "seed {seed}: {fault:?}");
-        assert!(fault.latency_s.unwrap() <= 0.01, "seed {seed}: {fault:?}");
+        assert!(
+            fault.latency_s.unwrap() <= latest_s,
+            "seed {seed}: {fault:?}"
+        );
         assert!(o.survived, "seed {seed}: {:?}", o.crash_reason);
         let landing = o.landing_speed_mps.expect("landed");
         assert!(landing < limit, "seed {seed}: landed at {landing} m/s");

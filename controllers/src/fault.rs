@@ -6,8 +6,8 @@
 //! the motors' first-order lag and the arm geometry: a thrust `T_i` at hub `(x_i, y_i)` gives the
 //! roll/pitch torque `T_i (y_i, -x_i)`. Their difference, averaged over a short window, is the
 //! residual torque `r`. A rotor that delivers `ΔT_i` less than it was asked leaves
-//! `r = -ΔT_i (y_i, -x_i)`: the residual points away from that rotor's arm, and its size over the
-//! arm and the commanded thrust is the fraction lost. Each rotor's direction is 90° from its
+//! `r = -ΔT_i (y_i, -x_i)`: the residual points away from that rotor's arm, and (at hover) its
+//! size over the arm and the commanded thrust is the fraction lost. Each rotor's direction is 90° from its
 //! neighbours', so the direction alone names the rotor; the yaw axis, where the propellers'
 //! drag torque and their spin-up reaction are poorly known, is not used.
 //!
@@ -23,7 +23,9 @@
 //! A collision also leaves a residual (the contact's torque), but for the contact's duration
 //! only, 10-40 ms on these airframes, and in the direction of the blow: a fault is declared
 //! when one rotor explains the residual (direction within `max_angle_deg`) with a loss of at
-//! least `min_loss` of its thrust for `persistence_s` without a break.
+//! least `min_loss` of its signature for `persistence_s`, every conclusive step between
+//! explaining it (the spin-up of a stalled propeller, which the persistence outlasts, goes on
+//! whether a step shows it or not).
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
@@ -155,8 +157,7 @@ pub struct FaultDetector {
     cos_max: f64,
     modelled: Option<[f64; 4]>,
     last_t: Option<f64>,
-    /// (t, ω, rotor torque + gyroscopic term, each rotor's stop signature) of the last rate
-    /// steps.
+    /// The last rate steps ([`Step`]).
     history: std::collections::VecDeque<Step>,
     /// (rotor, since, sum of losses, steps).
     candidate: Option<(usize, f64, f64, u32)>,

@@ -352,23 +352,14 @@ impl OnboardStack {
             self.yaw_authority
         };
         rate_target.z = omega.z + yaw_authority * (rate_target.z - omega.z);
-        let mut torque = lead_for_spin(
+        let torque = lead_for_spin(
             &self.rate.update(&rate_target, &omega, dt),
             omega.z,
             self.airframe.motor_tau,
         );
-        if let Some(lost) = self.lost {
-            // One rotor stopped, the three left spin unequally: their net angular momentum
-            // turns with the airframe, -ω × h ẑ on it, which the torque asked for must carry.
-            let k = self.airframe.rotor_momentum_per_sqrt_thrust;
-            let h: f64 = (0..4)
-                .filter(|&i| i != lost)
-                .map(|i| {
-                    self.airframe.rotor_spin[i] * k * self.telemetry.rotors.0[i].max(0.0).sqrt()
-                })
-                .sum();
-            torque += omega.cross(&Vector3::new(0.0, 0.0, h));
-        }
+        // After a fault the rotors' unbalanced spin is left to act: its gyroscopic torque turns
+        // the tilt rate onto the diagonal the two rotors left hold, which is what lets three
+        // rotors fly (cancelling it in the torque asked for lands the hover failure faster).
         let (thrust, rotors) = match (self.lost, self.fault_cfg) {
             (Some(lost), Some(cfg)) => {
                 // Descend at the configured speed on the three rotors left, the collective
@@ -453,7 +444,7 @@ impl OnboardStack {
             .map_or(&[], crate::fault::FaultDetector::withdrawn)
     }
 
-    /// When the response to a fault began (after its confirmation, once upright).
+    /// When the response to a fault began (at its confirmation).
     pub fn fault_response_began(&self) -> Option<f64> {
         self.responded_at
     }
@@ -467,7 +458,8 @@ impl OnboardStack {
 }
 
 /// After a rotor fault, the response's descent loop flies only with the thrust axis within
-/// 60 deg of up (its cosine); more tilted, it gives all the thrust two rotors have.
+/// 60 deg of up (its cosine); more tilted, it gives all the thrust two rotors have while the
+/// axis points above the horizon, and none below it.
 pub const UPRIGHT_COS: f64 = 0.5;
 
 /// After a rotor fault, the motors stop once the vehicle is this close to the ground and no
