@@ -15,6 +15,19 @@ const STEEL: Material = Material {
     friction: 0.5,
 };
 
+/// A world with no obstacles, the vehicle level and still at `height_m`, stepped at `dt`.
+fn at_rest(p: &VehicleParams, height_m: f64, dt: f64) -> World {
+    World::new(
+        p,
+        STEEL,
+        &[],
+        Vector3::new(0.0, 0.0, height_m),
+        UnitQuaternion::identity(),
+        Vector3::zeros(),
+        dt,
+    )
+}
+
 /// The Crazyflie with damage on (a quarter of a broken rotor's thrust left) and without the
 /// blade-spin model, so that a rotor's applied thrust is its delivered thrust times its health.
 fn crazyflie_with_damage() -> VehicleParams {
@@ -110,15 +123,7 @@ fn a_strike_below_the_breaking_speed_breaks_nothing() {
 fn a_failed_motor_delivers_its_fraction_from_the_next_step() {
     let p = crazyflie_with_damage();
     let hover = p.hover_thrust_per_rotor();
-    let mut w = World::new(
-        &p,
-        STEEL,
-        &[],
-        Vector3::new(0.0, 0.0, 1.0),
-        UnitQuaternion::identity(),
-        Vector3::zeros(),
-        1e-3,
-    );
+    let mut w = at_rest(&p, 1.0, 1e-3);
     for _ in 0..5 {
         w.step(&[hover; 4], &Vector3::zeros());
     }
@@ -212,15 +217,7 @@ fn the_rotor_opposite_a_failed_one_tips_the_airframe_by_its_spin_down_impulse() 
     let hover = p.hover_thrust_per_rotor();
     let dt = 1e-3;
     let tau = p.motor.tau_s;
-    let mut w = World::new(
-        &p,
-        STEEL,
-        &[],
-        Vector3::new(0.0, 0.0, 2.0),
-        UnitQuaternion::identity(),
-        Vector3::zeros(),
-        dt,
-    );
+    let mut w = at_rest(&p, 2.0, dt);
     w.fail_rotor(0, 0.0);
     let alpha = 1.0 - (-dt / tau).exp();
     let mut t3 = hover;
@@ -261,18 +258,7 @@ fn a_failed_rotor_keeps_neither_its_thrust_nor_its_spin() {
         .params;
     assert!(p.rotors.prop_inertia_kgm2 > 0.0);
     let hover = p.hover_thrust_per_rotor();
-    let world = || {
-        World::new(
-            &p,
-            STEEL,
-            &[],
-            Vector3::new(0.0, 0.0, 2.0),
-            UnitQuaternion::identity(),
-            Vector3::zeros(),
-            1e-3,
-        )
-    };
-    let (mut failed, mut stopped) = (world(), world());
+    let (mut failed, mut stopped) = (at_rest(&p, 2.0, 1e-3), at_rest(&p, 2.0, 1e-3));
     failed.fail_rotor(0, 0.0);
     for _ in 0..300 {
         failed.step(&[hover, hover, hover, hover], &Vector3::zeros());

@@ -280,7 +280,6 @@ impl FaultDetector {
         // Residual: what the airframe felt less what the rotors should have given it.
         let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
         let r = felt - mean_known;
-        let cos_max = self.cos_max;
         // A rotor whose stopping would leave little missing (asked for little, idling on the
         // ground or in a hard manoeuvre, or its thrust's torque and its spin's gyroscopic
         // torque cancelling in a tumble) cannot show a loss: its step is inconclusive, and
@@ -296,32 +295,44 @@ impl FaultDetector {
             let cos = r.dot(&d) / (r.norm() * d2.sqrt()).max(1e-300);
             Some((lost, cos))
         });
-        let explains = |(loss, cos): (f64, f64)| {
-            cos >= cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
-        };
+        self.judge(t, &fits);
+    }
+
+    /// Whether a rotor's fit (loss, cosine) explains the residual.
+    fn explains(&self, (loss, cos): (f64, f64)) -> bool {
+        cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
+    }
+
+    /// One step's fits (`None`: inconclusive for that rotor) carried into the candidate, the
+    /// declaration and the confirmation.
+    fn judge(&mut self, t: f64, fits: &[Option<(f64, f64)>; 4]) {
         // The rotor that explains the residual best, among those that explain it.
         let best = (0..4)
-            .filter_map(|i| fits[i].filter(|f| explains(*f)).map(|(l, c)| (i, l, c)))
-            .max_by(|a, b| a.2.total_cmp(&b.2));
+            .filter_map(|i| {
+                fits[i]
+                    .filter(|f| self.explains(*f))
+                    .map(|(l, c)| (i, l, c))
+            })
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|b| (b.0, b.1));
         // The candidate's own step, when it is conclusive and still explains the residual,
-        // carries it on; an inconclusive one neither carries it on nor breaks it.
-        let current = self.candidate.map(|c| c.0);
-        let step = match current {
+        // carries it on; an inconclusive one neither carries it on nor breaks it, unless
+        // another rotor explains the residual.
+        let step = match self.candidate.map(|c| c.0) {
             Some(c) => match fits[c] {
-                Some(f) if explains(f) => Some((c, f.0)),
+                Some(f) if self.explains(f) => Some((c, f.0)),
                 Some(_) => {
                     self.withdraw();
-                    best.map(|b| (b.0, b.1))
+                    best
                 }
-                None => match best {
-                    Some(b) if b.0 != c => {
+                None => {
+                    if best.is_some() {
                         self.withdraw();
-                        Some((b.0, b.1))
                     }
-                    _ => return,
-                },
+                    best
+                }
             },
-            None => best.map(|b| (b.0, b.1)),
+            None => best,
         };
         let Some((i, loss)) = step else {
             return;

@@ -359,7 +359,7 @@ impl OnboardStack {
         );
         // After a fault the rotors' unbalanced spin is left to act: its gyroscopic torque turns
         // the tilt rate onto the diagonal the two rotors left hold, which is what lets three
-        // rotors fly (cancelling it in the torque asked for lands the hover failure faster).
+        // rotors fly (cancelling it in the torque asked for lands the hover failure harder).
         let (thrust, rotors) = match (self.lost, self.fault_cfg) {
             (Some(lost), Some(cfg)) => {
                 // Descend at the configured speed on the three rotors left, the collective

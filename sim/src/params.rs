@@ -102,6 +102,18 @@ pub struct RotorParams {
     pub prop_inertia_kgm2: f64,
 }
 
+impl RotorParams {
+    /// Angular momentum of a spinning rotor per square root of its thrust, `I_p / sqrt(k_f)`
+    /// (N m s per sqrt(N), from `T = k_f ω²`), where the propellers' spin is modelled (exposed
+    /// rotors with both numbers); `None` elsewhere.
+    pub fn momentum_per_sqrt_thrust(&self) -> Option<f64> {
+        (self.protection == Protection::Exposed
+            && self.prop_inertia_kgm2 > 0.0
+            && self.thrust_coefficient_n_per_radps2 > 0.0)
+            .then(|| self.prop_inertia_kgm2 / self.thrust_coefficient_n_per_radps2.sqrt())
+    }
+}
+
 fn default_disk_thickness() -> f64 {
     0.004
 }

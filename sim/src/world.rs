@@ -252,9 +252,8 @@ impl World {
             .iter()
             .zip(&r.spin)
             .map(|(hub, spin)| {
-                (r.protection == crate::params::Protection::Exposed
-                    && r.prop_inertia_kgm2 > 0.0
-                    && r.thrust_coefficient_n_per_radps2 > 0.0)
+                r.momentum_per_sqrt_thrust()
+                    .is_some()
                     .then(|| crate::contact::Blade {
                         hub_body: Vector3::from(*hub),
                         spin: spin.sign(),

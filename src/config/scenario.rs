@@ -367,8 +367,8 @@ fn nearest_divisors(physics_hz: f64, rate: f64) -> String {
         .join(" or ")
 }
 
-/// The smallest physics rate that all of `rates` divide (Hz), when they are whole numbers and it
-/// is within the allowed range.
+/// The least common multiple of `rates` (Hz), when they are whole numbers and it is at most
+/// the largest physics rate allowed.
 fn common_physics_rate(rates: impl IntoIterator<Item = f64>) -> Option<u64> {
     let gcd = |mut a: u64, mut b: u64| {
         while b != 0 {
@@ -470,7 +470,12 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
             // The scenario's physics_hz may be what to change: the rates every loop divides.
             let physics = common_physics_rate(rates.iter().map(|r| r.1)).map_or(String::new(), |l| {
-                format!("; or a physics_hz in the scenario that every rate of the vehicle file divides: a multiple of {l} Hz")
+                // The allowed physics rates start at 50 Hz.
+                let from = match l * 50u64.div_ceil(l) {
+                    f if f == l => String::new(),
+                    f => format!(", from {f} Hz"),
+                };
+                format!("; or a physics_hz in the scenario that every rate of the vehicle file divides: a multiple of {l} Hz{from}")
             });
             return Err(vehicle.error(
                 field,

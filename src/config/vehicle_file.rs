@@ -271,16 +271,7 @@ impl Vehicle {
             thrust_min: p.motor.thrust_min_n,
             thrust_max: p.motor.thrust_max_n,
             motor_tau: p.motor.tau_s,
-            // Where the simulator spins the propellers (exposed rotors with both numbers).
-            rotor_momentum_per_sqrt_thrust: if p.rotors.protection
-                == fcr_sim::params::Protection::Exposed
-                && p.rotors.prop_inertia_kgm2 > 0.0
-                && p.rotors.thrust_coefficient_n_per_radps2 > 0.0
-            {
-                p.rotors.prop_inertia_kgm2 / p.rotors.thrust_coefficient_n_per_radps2.sqrt()
-            } else {
-                0.0
-            },
+            rotor_momentum_per_sqrt_thrust: p.rotors.momentum_per_sqrt_thrust().unwrap_or(0.0),
         }
     }
 }

@@ -230,12 +230,7 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     );
     // The rotors left spin unequally once one stops: their net angular momentum (one rotor's,
     // at hover speed) turns the tilt rate about the thrust axis at h / I.
-    let rotor_h = p.rotors.prop_inertia_kgm2
-        * (hover
-            / p.rotors
-                .thrust_coefficient_n_per_radps2
-                .max(f64::MIN_POSITIVE))
-        .sqrt();
+    let rotor_h = p.rotors.momentum_per_sqrt_thrust().unwrap_or(0.0) * hover.sqrt();
     let precession = rotor_h / inertia[0];
     let once_rate = landed(once, limit);
     let _ = write!(
