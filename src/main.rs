@@ -56,9 +56,9 @@ fn main() -> ExitCode {
     }
 }
 
-/// A closed stdout (`fcr run ... | head`) ends the process quietly with the status a shell gives
-/// a pipe's writer (141), as other command-line tools do, instead of a panic on the next print;
-/// every file is written before the results are printed. SIGPIPE itself stays ignored: the
+/// A closed stdout (`fcr run ... | head`) or stderr ends the process quietly with the status a
+/// shell gives a pipe's writer (141), as other command-line tools do, instead of a panic on the
+/// next print; every file is written before the results are printed. SIGPIPE itself stays ignored: the
 /// Rerun client writes to its socket with `writev`, which raises it, and a viewer that goes
 /// away must cost a warning, not the run.
 fn quiet_on_closed_stdout() {
@@ -70,7 +70,10 @@ fn quiet_on_closed_stdout() {
             .map(String::as_str)
             .or_else(|| info.payload().downcast_ref::<&str>().copied())
             .unwrap_or("");
-        if message.starts_with("failed printing to stdout") && message.contains("os error 32") {
+        let to_a_pipe = ["failed printing to stdout", "failed printing to stderr"]
+            .iter()
+            .any(|p| message.starts_with(p));
+        if to_a_pipe && message.contains("os error 32") {
             std::process::exit(141);
         }
         default(info);

@@ -592,3 +592,21 @@ fn a_closed_stdout_ends_the_run_quietly_with_status_141() {
     assert_eq!(o.status.code(), Some(141), "{}: {err}", o.status);
     assert!(!err.contains("panicked"), "{err}");
 }
+
+#[test]
+fn a_closed_stderr_ends_an_input_error_quietly_with_status_141() {
+    // The error goes to stderr; with its reader gone, the print fails (EPIPE) and the process
+    // ends as a pipe's writer does, not with a panic (101).
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "duration_s = \"long\"\n").unwrap();
+    // A pipe whose reader is gone before the process starts.
+    let (reader, writer) = std::io::pipe().unwrap();
+    drop(reader);
+    let o = Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(["run", bad.to_str().unwrap()])
+        .stderr(writer)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(141), "{}", o.status);
+}

@@ -283,6 +283,59 @@ fn a_spinning_propeller_on_a_pole_pushes_against_its_blades_through_the_hub() {
     assert!(applied[1..].iter().all(|&t| t == hover), "{applied:?}");
 }
 
+#[test]
+fn a_broken_propeller_strikes_with_what_is_left_of_it() {
+    // The pole of the test above, 2 mm into M1's disk, the vehicle at rest, M1 broken first.
+    let p = crazyflie();
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4);
+    let com = Vector3::new(0.0, 0.0, 1.0);
+    let hub = com + q * Vector3::from(p.rotors.positions_m[0]);
+    let r_pole = 0.03;
+    let x_pole = hub.x + p.rotors.radius_m + r_pole - 0.002;
+    let dt = 1e-3;
+    let hover = p.hover_thrust_per_rotor();
+    let struck = |share: f64| {
+        let pole = steel_pole([x_pole, 0.0], r_pole);
+        let mut w = World::new(&p, STEEL, &[pole], com, q, Vector3::zeros(), dt);
+        w.fail_rotor(0, share);
+        w.step(&[hover; 4], &Vector3::zeros());
+        let rec = w.contacts()[0].clone();
+        let n = Vector3::from(rec.normal);
+        let c = w.contact_wrench();
+        let f_t = c.force - n * c.force.dot(&n);
+        let b = w.blades()[0].expect("blade strikes modelled for the Crazyflie");
+        (f_t, b, rec)
+    };
+    // Blade gone: nothing spins there, so nothing meets the pole at blade speed. The airframe
+    // is at rest, so there is no friction at all, and no spin to lose.
+    let (f_t, b, _) = struck(0.0);
+    assert!(f_t.norm() < 1e-9, "friction of a blade gone: {f_t:?}");
+    assert_eq!(b.deficit, 0.0);
+    assert_eq!(b.angular_momentum(), 0.0);
+    // Half a blade left: it strikes at blade speed (mu F_n against it) and, with half the
+    // inertia, loses twice the spin the whole propeller would for the same moment.
+    let (f_t, b, rec) = struck(0.5);
+    let mu = (p.contact.rotor.friction * STEEL.friction).sqrt();
+    assert!(
+        (f_t.norm() / (mu * rec.peak_force) - 1.0).abs() < 1e-3,
+        "tangential {} N vs mu F_n = {} N",
+        f_t.norm(),
+        mu * rec.peak_force
+    );
+    let moment = (Vector3::from(rec.point) - hub).cross(&f_t).z.abs();
+    let lost = moment * dt / (0.5 * p.rotors.prop_inertia_kgm2) * (1.0 - dt / p.motor.tau_s);
+    assert!(
+        (b.deficit / lost - 1.0).abs() < 0.01,
+        "half a propeller lost {} rad/s, the moment takes {lost} rad/s",
+        b.deficit
+    );
+    assert!(
+        (b.angular_momentum() / (b.spin * 0.5 * p.rotors.prop_inertia_kgm2 * b.omega()) - 1.0)
+            .abs()
+            < 1e-12
+    );
+}
+
 /// The Crazyflie without blade strikes and with its rotor plane at the center of mass: a pure
 /// translation impact for the contact-physics checks.
 fn flat_crazyflie() -> VehicleParams {

@@ -185,6 +185,11 @@ pub struct Blade {
     /// brings it from rest to full speed in about 2.5 time constants (Bitcraze: 0 to 25k rpm
     /// in 180 ms, 2.5 x 72 ms), `I_p ω_max / (2.5 τ)`.
     pub max_recovery_torque: f64,
+    /// Share of the propeller left, and of its spinning inertia (1: intact; 0: its blade gone
+    /// or its motor stopped). A broken propeller delivers this share of its thrust; what is
+    /// left of it spins, strikes and recovers with this share of the inertia (assumed: the
+    /// blade carries the inertia).
+    pub share: f64,
 }
 
 impl Blade {
@@ -205,12 +210,22 @@ impl Blade {
     /// Torque of the motor driving the propeller back to speed (N m, along the spin): the
     /// first-order recovery `I_p Δω / τ`, at most the motor's.
     pub fn recovery_torque(&self) -> f64 {
-        (self.inertia * self.deficit / self.tau).min(self.max_recovery_torque)
+        (self.spinning_inertia() * self.deficit / self.tau).min(self.max_recovery_torque)
+    }
+
+    /// Inertia of what is left of the propeller (kg m²).
+    pub fn spinning_inertia(&self) -> f64 {
+        self.inertia * self.share
+    }
+
+    /// Whether a blade is left that spins fast enough to strike as a blade.
+    pub fn spinning(&self) -> bool {
+        self.share > 0.0 && self.omega() > BLADE_STILL_RADPS
     }
 
     /// Angular momentum of the propeller about body z (N m s).
     pub fn angular_momentum(&self) -> f64 {
-        self.spin * self.inertia * self.omega()
+        self.spin * self.spinning_inertia() * self.omega()
     }
 }
 
@@ -366,24 +381,31 @@ impl ContactModel {
     pub fn blade_recovery(&mut self, dt: f64) -> f64 {
         let mut tz = 0.0;
         for b in self.blades.iter_mut().flatten() {
-            if b.deficit > 0.0 {
+            if b.deficit > 0.0 && b.share > 0.0 {
                 let torque = b.recovery_torque();
                 tz -= b.spin * torque;
-                b.deficit = (b.deficit - torque * dt / b.inertia).max(0.0);
+                b.deficit = (b.deficit - torque * dt / b.spinning_inertia()).max(0.0);
             }
         }
         tz
     }
 
     /// Net angular momentum of the propellers about body z (N m s): zero when they all turn
-    /// as fast as their thrusts say, not once a strike has slowed one. `health`: the share of
-    /// each rotor's spinning inertia left (1: intact).
-    pub fn blade_momentum(&self, health: &[f64; 4]) -> f64 {
+    /// as fast as their thrusts say, not once a strike has slowed one or one has broken.
+    pub fn blade_momentum(&self) -> f64 {
         self.blades
             .iter()
-            .zip(health)
-            .filter_map(|(b, h)| b.as_ref().map(|b| b.angular_momentum() * h))
+            .flatten()
+            .map(Blade::angular_momentum)
             .sum()
+    }
+
+    /// Rotor `i`'s propeller broke: `share` of it is left ([`Blade::share`]; nothing where
+    /// blade strikes are not modelled).
+    pub fn break_blade(&mut self, i: usize, share: f64) {
+        if let Some(Some(b)) = self.blades.get_mut(i) {
+            b.share = share.clamp(0.0, 1.0);
+        }
     }
 
     /// Every contact so far, in order of first touch.
@@ -607,7 +629,7 @@ impl ContactModel {
                 .get(i)
                 .copied()
                 .flatten()
-                .filter(|b| b.omega() > BLADE_STILL_RADPS)
+                .filter(Blade::spinning)
                 .map(|b| (i, b)),
             _ => None,
         };
@@ -624,9 +646,9 @@ impl ContactModel {
                 // Moment about the rotor axis, along the spin. A slowing moment goes into the
                 // spin until the propeller stops; the rest reaches the airframe.
                 let m_spin = arm.cross(&f_t).dot(&axis) * b.spin;
-                let dl = (-m_spin * dt).clamp(0.0, b.inertia * b.omega());
+                let dl = (-m_spin * dt).clamp(0.0, b.spinning_inertia() * b.omega());
                 if let Some(Some(bb)) = self.blades.get_mut(i) {
-                    bb.deficit += dl / bb.inertia;
+                    bb.deficit += dl / bb.spinning_inertia();
                 }
                 if m_spin < 0.0 {
                     out.torque += axis * (b.spin * dl / dt);

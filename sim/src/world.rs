@@ -268,6 +268,7 @@ impl World {
                             * (params.motor.thrust_max_n / r.thrust_coefficient_n_per_radps2)
                                 .sqrt()
                             / (2.5 * params.motor.tau_s),
+                        share: 1.0,
                     })
             })
             .collect();
@@ -406,15 +407,13 @@ impl World {
             self.break_struck_rotors(s.t);
         }
         let blade_tz = self.contacts.blade_recovery(self.dt);
-        // The propellers' net spin, once a strike has slowed one, turns with the airframe:
-        // the gyroscopic torque -ω × L on the body. A broken rotor keeps the share of its
-        // spinning inertia that its thrust keeps (assumed: the blade carries the inertia, and a
-        // stopped motor or a blade gone spins nothing).
-        let gyro = -s.omega_body.cross(&Vector3::new(
-            0.0,
-            0.0,
-            self.contacts.blade_momentum(&self.health),
-        ));
+        // The propellers' net spin, once a strike has slowed one or one has broken, turns with
+        // the airframe: the gyroscopic torque -ω × L on the body. A broken rotor keeps the
+        // share of its spinning inertia that its thrust keeps (assumed: the blade carries the
+        // inertia, and a stopped motor or a blade gone spins nothing).
+        let gyro = -s
+            .omega_body
+            .cross(&Vector3::new(0.0, 0.0, self.contacts.blade_momentum()));
         let contact = self.contacts.wrench();
 
         // A struck propeller turns slower and pushes less until its motor has it back up.
@@ -497,6 +496,7 @@ impl World {
             return;
         }
         self.health[rotor] = fraction;
+        self.contacts.break_blade(rotor, fraction);
         self.breaks.push(RotorBreak {
             rotor,
             t,
