@@ -402,137 +402,37 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     parse(path, text, None)
 }
 
+/// The error maker every check of one scenario file shares: `(field, message)` to an error at
+/// the field's line.
+type FieldError<'a> = dyn Fn(&str, String) -> InputError + 'a;
+
+fn finite_pos(err: &FieldError, field: &str, v: f64) -> Result<(), InputError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, format!("expected a finite number > 0, got {v}")))
+    }
+}
+
+fn finite3(err: &FieldError, field: &str, v: &[f64]) -> Result<(), InputError> {
+    match v.iter().position(|x| x.is_nan() || x.abs() > MAX_EXTENT_M) {
+        Some(i) => Err(err(
+            &format!("{field}[{i}]"),
+            format!(
+                "expected a finite number within ±{MAX_EXTENT_M} m, got {}",
+                v[i]
+            ),
+        )),
+        None => Ok(()),
+    }
+}
+
 fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scenario, InputError> {
     let t: ScenarioToml = super::from_toml(path, text)?;
     let err = |field: &str, msg: String| InputError::field(path, text, field, msg);
-    let finite_pos = |field: &str, v: f64| -> Result<(), InputError> {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(err(field, format!("expected a finite number > 0, got {v}")))
-        }
-    };
-    let finite3 = |field: &str, v: &[f64]| -> Result<(), InputError> {
-        match v.iter().position(|x| x.is_nan() || x.abs() > MAX_EXTENT_M) {
-            Some(i) => Err(err(
-                &format!("{field}[{i}]"),
-                format!(
-                    "expected a finite number within ±{MAX_EXTENT_M} m, got {}",
-                    v[i]
-                ),
-            )),
-            None => Ok(()),
-        }
-    };
-
-    let vehicle_path = path.parent().unwrap_or(Path::new(".")).join(&t.vehicle);
-    if given_vehicle.is_none() && !vehicle_path.is_file() {
-        return Err(err(
-            "vehicle",
-            format!(
-                "vehicle file `{}` {} (the path is relative to the scenario file)",
-                vehicle_path.display(),
-                if vehicle_path.exists() {
-                    "is not a regular file"
-                } else {
-                    "not found"
-                }
-            ),
-        ));
-    }
-    let mut vehicle = match given_vehicle {
-        Some(v) => v,
-        None => load_vehicle(&vehicle_path)?,
-    };
-    if let Some(d) = &t.damage {
-        d.apply(&mut vehicle.params.damage);
-        if let Err(e) = vehicle.params.validate() {
-            return Err(err(&e.field, e.message));
-        }
-    }
-
-    finite_pos("duration_s", t.duration_s)?;
-    if t.duration_s > 86_400.0 {
-        return Err(err(
-            "duration_s",
-            format!("expected at most 86400 s, got {}", t.duration_s),
-        ));
-    }
-    if !(t.physics_hz.is_finite() && (50.0..=100_000.0).contains(&t.physics_hz)) {
-        return Err(err(
-            "physics_hz",
-            format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
-        ));
-    }
-    let rates = vehicle.rates();
-    for &(field, rate) in &rates {
-        let ratio = t.physics_hz / rate;
-        if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
-            // The scenario's physics_hz may be what to change: the rates every loop divides.
-            let physics = common_physics_rate(rates.iter().map(|r| r.1)).map_or(String::new(), |l| {
-                // The allowed physics rates start at 50 Hz.
-                let from = match l * 50u64.div_ceil(l) {
-                    f if f == l => String::new(),
-                    f => format!(", from {f} Hz"),
-                };
-                format!("; or a physics_hz in the scenario that every rate of the vehicle file divides: a multiple of {l} Hz{from}")
-            });
-            return Err(vehicle.error(
-                field,
-                format!(
-                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}; expected {} Hz divided by a whole number (nearest: {}){physics}",
-                    t.physics_hz,
-                    path.display(),
-                    t.physics_hz,
-                    nearest_divisors(t.physics_hz, rate)
-                ),
-            ));
-        }
-    }
-
-    finite3("start.position_m", &t.start.position_m)?;
-    if let Some(v) = &t.start.velocity_mps {
-        start_velocity(&err, v)?;
-    }
-    for (field, v) in [
-        ("start.roll_deg", t.start.roll_deg),
-        ("start.pitch_deg", t.start.pitch_deg),
-    ] {
-        if !(-180.0..=180.0).contains(&v) {
-            return Err(err(
-                field,
-                format!("expected -180 <= angle <= 180 degrees, got {v}"),
-            ));
-        }
-    }
-    if t.mission.yaw_deg.is_some_and(|y| !y.is_finite()) {
-        return Err(err("mission.yaw_deg", "expected a finite number".into()));
-    }
-    if !t.start.yaw_deg.is_finite() {
-        return Err(err("start.yaw_deg", "expected a finite number".into()));
-    }
-    let m = &t.mission;
-    finite3("mission.goal_m", &m.goal_m)?;
-    for (i, w) in m.waypoints_m.iter().enumerate() {
-        finite3(&format!("mission.waypoints_m[{i}]"), w)?;
-    }
-    finite_pos("mission.cruise_speed_mps", m.cruise_speed_mps)?;
-    finite_pos("mission.max_accel_mps2", m.max_accel_mps2)?;
-    if !(m.initial_speed_mps.is_finite() && m.initial_speed_mps >= 0.0) {
-        return Err(err(
-            "mission.initial_speed_mps",
-            format!("expected a speed >= 0, got {}", m.initial_speed_mps),
-        ));
-    }
-    finite_pos("mission.max_lead_m", m.max_lead_m)?;
-    finite_pos("mission.goal_tolerance_m", m.goal_tolerance_m)?;
-    if !(m.goal_hold_s.is_finite() && m.goal_hold_s >= 0.0) {
-        return Err(err(
-            "mission.goal_hold_s",
-            format!("expected a finite number >= 0, got {}", m.goal_hold_s),
-        ));
-    }
-
+    let vehicle = scenario_vehicle(&err, path, &t, given_vehicle)?;
+    check_run(&err, path, &t, &vehicle)?;
+    check_start_and_mission(&err, &t)?;
     let ground = match &t.ground {
         Some(g) => material(&err, "ground", g.restitution, g.friction)?,
         None => Material {
@@ -540,87 +440,14 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             friction: 0.8,
         },
     };
-
-    let mut obstacles = Vec::with_capacity(t.obstacles.len());
-    for (i, o) in t.obstacles.iter().enumerate() {
-        obstacles.push(obstacle(&err, i, o)?);
-    }
-    for (i, a) in obstacles.iter().enumerate() {
-        if let Some(j) = obstacles[..i].iter().position(|b| b.name == a.name) {
-            // Point at a name that is written: an obstacle without one takes its default
-            // (`pole1`, ...), which may clash with an earlier obstacle's own.
-            let (k, also) = if t.obstacles[i].name.is_some() {
-                (i, String::new())
-            } else {
-                (j, format!(", the default name of obstacles[{i}]"))
-            };
-            return Err(err(
-                &format!("obstacles[{k}].name"),
-                format!("the name `{}` is used twice{also}", a.name),
-            ));
-        }
-    }
-
-    // Start, waypoints and goal must leave room for the vehicle.
-    let clearance = fcr_sim::vehicle::bounding_radius(&vehicle.params);
-    let mut points = vec![("start.position_m".to_string(), t.start.position_m)];
-    points.extend(
-        m.waypoints_m
-            .iter()
-            .enumerate()
-            .map(|(i, w)| (format!("mission.waypoints_m[{i}]"), *w)),
-    );
-    points.push(("mission.goal_m".to_string(), m.goal_m));
-    for (field, p) in &points {
-        let p = Vector3::from(*p);
-        if p.z < 0.0 {
-            return Err(err(field, format!("z = {} m is below the ground", p.z)));
-        }
-        for o in &obstacles {
-            let d = o.signed_distance(&p);
-            if d < clearance {
-                let where_ = if d < -5e-4 {
-                    "inside".to_string()
-                } else if d < 5e-4 {
-                    "on the surface of".to_string()
-                } else {
-                    format!("{d:.3} m from")
-                };
-                return Err(err(
-                    field,
-                    format!(
-                        "the point lies {where_} obstacle `{}`; the vehicle needs {clearance:.3} m of clearance",
-                        o.name
-                    ),
-                ));
-            }
-        }
-    }
-
-    let yaw = t.start.yaw_deg.to_radians();
-    // Without a start velocity, a mission with an initial speed starts the vehicle flying its
-    // first leg at that speed (at most the cruise speed), so a sweep over the cruise speed
-    // meets its obstacles at that speed from a short approach.
-    let first_leg = m.waypoints_m.first().copied().unwrap_or(m.goal_m);
-    let leg = Vector3::from(first_leg) - Vector3::from(t.start.position_m);
-    let start_velocity = match t.start.velocity_mps {
-        Some(v) => Vector3::from(v),
-        None => {
-            leg.try_normalize(1e-9).unwrap_or_default()
-                * m.initial_speed_mps.min(m.cruise_speed_mps)
-        }
-    };
-    let mission = MissionSpec {
-        start: Vector3::from(t.start.position_m),
-        waypoints: m.waypoints_m.iter().map(|w| Vector3::from(*w)).collect(),
-        goal: Vector3::from(m.goal_m),
-        cruise_speed: m.cruise_speed_mps,
-        initial_speed: m.initial_speed_mps,
-        max_accel: m.max_accel_mps2,
-        max_lead: m.max_lead_m,
-        goal_tolerance: m.goal_tolerance_m,
-        yaw: m.yaw_deg.map_or(yaw, f64::to_radians),
-    };
+    let obstacles = named_obstacles(&err, &t)?;
+    check_clearance(
+        &err,
+        &t,
+        &obstacles,
+        fcr_sim::vehicle::bounding_radius(&vehicle.params),
+    )?;
+    let (mission, start_velocity) = mission_spec(&t);
     let name = t.name.clone().unwrap_or_else(|| {
         path.file_stem()
             .map_or_else(|| "scenario".into(), |s| s.to_string_lossy().into_owned())
@@ -664,7 +491,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         physics_hz: t.physics_hz,
         start: Start {
             position: Vector3::from(t.start.position_m),
-            yaw,
+            yaw: t.start.yaw_deg.to_radians(),
             roll_pitch: (
                 t.start.roll_deg.to_radians(),
                 t.start.pitch_deg.to_radians(),
@@ -672,8 +499,8 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             velocity: start_velocity,
         },
         mission,
-        goal_hold_s: m.goal_hold_s,
-        stop_at_goal: m.stop_at_goal,
+        goal_hold_s: t.mission.goal_hold_s,
+        stop_at_goal: t.mission.stop_at_goal,
         obstacles,
         ground,
         wind,
@@ -685,6 +512,236 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         text: text.to_string(),
         nominal_airframe: None,
     })
+}
+
+/// The scenario's vehicle: `given`, or the file it names (relative to the scenario file), with
+/// the scenario's `[damage]` applied.
+fn scenario_vehicle(
+    err: &FieldError,
+    path: &Path,
+    t: &ScenarioToml,
+    given: Option<Vehicle>,
+) -> Result<Vehicle, InputError> {
+    let vehicle_path = path.parent().unwrap_or(Path::new(".")).join(&t.vehicle);
+    if given.is_none() && !vehicle_path.is_file() {
+        return Err(err(
+            "vehicle",
+            format!(
+                "vehicle file `{}` {} (the path is relative to the scenario file)",
+                vehicle_path.display(),
+                if vehicle_path.exists() {
+                    "is not a regular file"
+                } else {
+                    "not found"
+                }
+            ),
+        ));
+    }
+    let mut vehicle = match given {
+        Some(v) => v,
+        None => load_vehicle(&vehicle_path)?,
+    };
+    if let Some(d) = &t.damage {
+        d.apply(&mut vehicle.params.damage);
+        if let Err(e) = vehicle.params.validate() {
+            return Err(err(&e.field, e.message));
+        }
+    }
+    Ok(vehicle)
+}
+
+/// The run's duration and physics rate, which every loop rate of the vehicle must divide.
+fn check_run(
+    err: &FieldError,
+    path: &Path,
+    t: &ScenarioToml,
+    vehicle: &Vehicle,
+) -> Result<(), InputError> {
+    finite_pos(err, "duration_s", t.duration_s)?;
+    if t.duration_s > 86_400.0 {
+        return Err(err(
+            "duration_s",
+            format!("expected at most 86400 s, got {}", t.duration_s),
+        ));
+    }
+    if !(t.physics_hz.is_finite() && (50.0..=100_000.0).contains(&t.physics_hz)) {
+        return Err(err(
+            "physics_hz",
+            format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
+        ));
+    }
+    let rates = vehicle.rates();
+    for &(field, rate) in &rates {
+        let ratio = t.physics_hz / rate;
+        if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
+            // The scenario's physics_hz may be what to change: the rates every loop divides.
+            let physics = common_physics_rate(rates.iter().map(|r| r.1)).map_or(String::new(), |l| {
+                // The allowed physics rates start at 50 Hz.
+                let from = match l * 50u64.div_ceil(l) {
+                    f if f == l => String::new(),
+                    f => format!(", from {f} Hz"),
+                };
+                format!("; or a physics_hz in the scenario that every rate of the vehicle file divides: a multiple of {l} Hz{from}")
+            });
+            return Err(vehicle.error(
+                field,
+                format!(
+                    "{rate} Hz does not divide the physics rate {} Hz of scenario {}; expected {} Hz divided by a whole number (nearest: {}){physics}",
+                    t.physics_hz,
+                    path.display(),
+                    t.physics_hz,
+                    nearest_divisors(t.physics_hz, rate)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The start's and the mission's numbers.
+fn check_start_and_mission(err: &FieldError, t: &ScenarioToml) -> Result<(), InputError> {
+    finite3(err, "start.position_m", &t.start.position_m)?;
+    if let Some(v) = &t.start.velocity_mps {
+        start_velocity(&err, v)?;
+    }
+    for (field, v) in [
+        ("start.roll_deg", t.start.roll_deg),
+        ("start.pitch_deg", t.start.pitch_deg),
+    ] {
+        if !(-180.0..=180.0).contains(&v) {
+            return Err(err(
+                field,
+                format!("expected -180 <= angle <= 180 degrees, got {v}"),
+            ));
+        }
+    }
+    if t.mission.yaw_deg.is_some_and(|y| !y.is_finite()) {
+        return Err(err("mission.yaw_deg", "expected a finite number".into()));
+    }
+    if !t.start.yaw_deg.is_finite() {
+        return Err(err("start.yaw_deg", "expected a finite number".into()));
+    }
+    let m = &t.mission;
+    finite3(err, "mission.goal_m", &m.goal_m)?;
+    for (i, w) in m.waypoints_m.iter().enumerate() {
+        finite3(err, &format!("mission.waypoints_m[{i}]"), w)?;
+    }
+    finite_pos(err, "mission.cruise_speed_mps", m.cruise_speed_mps)?;
+    finite_pos(err, "mission.max_accel_mps2", m.max_accel_mps2)?;
+    if !(m.initial_speed_mps.is_finite() && m.initial_speed_mps >= 0.0) {
+        return Err(err(
+            "mission.initial_speed_mps",
+            format!("expected a speed >= 0, got {}", m.initial_speed_mps),
+        ));
+    }
+    finite_pos(err, "mission.max_lead_m", m.max_lead_m)?;
+    finite_pos(err, "mission.goal_tolerance_m", m.goal_tolerance_m)?;
+    if !(m.goal_hold_s.is_finite() && m.goal_hold_s >= 0.0) {
+        return Err(err(
+            "mission.goal_hold_s",
+            format!("expected a finite number >= 0, got {}", m.goal_hold_s),
+        ));
+    }
+    Ok(())
+}
+
+/// The obstacles, each name used once.
+fn named_obstacles(err: &FieldError, t: &ScenarioToml) -> Result<Vec<ObstacleSpec>, InputError> {
+    let mut obstacles = Vec::with_capacity(t.obstacles.len());
+    for (i, o) in t.obstacles.iter().enumerate() {
+        obstacles.push(obstacle(&err, i, o)?);
+    }
+    for (i, a) in obstacles.iter().enumerate() {
+        if let Some(j) = obstacles[..i].iter().position(|b| b.name == a.name) {
+            // Point at a name that is written: an obstacle without one takes its default
+            // (`pole1`, ...), which may clash with an earlier obstacle's own.
+            let (k, also) = if t.obstacles[i].name.is_some() {
+                (i, String::new())
+            } else {
+                (j, format!(", the default name of obstacles[{i}]"))
+            };
+            return Err(err(
+                &format!("obstacles[{k}].name"),
+                format!("the name `{}` is used twice{also}", a.name),
+            ));
+        }
+    }
+    Ok(obstacles)
+}
+
+/// Start, waypoints and goal must leave the vehicle `clearance` (m) from every obstacle.
+fn check_clearance(
+    err: &FieldError,
+    t: &ScenarioToml,
+    obstacles: &[ObstacleSpec],
+    clearance: f64,
+) -> Result<(), InputError> {
+    let m = &t.mission;
+    let mut points = vec![("start.position_m".to_string(), t.start.position_m)];
+    points.extend(
+        m.waypoints_m
+            .iter()
+            .enumerate()
+            .map(|(i, w)| (format!("mission.waypoints_m[{i}]"), *w)),
+    );
+    points.push(("mission.goal_m".to_string(), m.goal_m));
+    for (field, p) in &points {
+        let p = Vector3::from(*p);
+        if p.z < 0.0 {
+            return Err(err(field, format!("z = {} m is below the ground", p.z)));
+        }
+        for o in obstacles {
+            let d = o.signed_distance(&p);
+            if d < clearance {
+                let where_ = if d < -5e-4 {
+                    "inside".to_string()
+                } else if d < 5e-4 {
+                    "on the surface of".to_string()
+                } else {
+                    format!("{d:.3} m from")
+                };
+                return Err(err(
+                    field,
+                    format!(
+                        "the point lies {where_} obstacle `{}`; the vehicle needs {clearance:.3} m of clearance",
+                        o.name
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The mission, and the velocity the vehicle starts with.
+fn mission_spec(t: &ScenarioToml) -> (MissionSpec, Vector3<f64>) {
+    let m = &t.mission;
+    // Without a start velocity, a mission with an initial speed starts the vehicle flying its
+    // first leg at that speed (at most the cruise speed), so a sweep over the cruise speed
+    // meets its obstacles at that speed from a short approach.
+    let first_leg = m.waypoints_m.first().copied().unwrap_or(m.goal_m);
+    let leg = Vector3::from(first_leg) - Vector3::from(t.start.position_m);
+    let start_velocity = match t.start.velocity_mps {
+        Some(v) => Vector3::from(v),
+        None => {
+            leg.try_normalize(1e-9).unwrap_or_default()
+                * m.initial_speed_mps.min(m.cruise_speed_mps)
+        }
+    };
+    let mission = MissionSpec {
+        start: Vector3::from(t.start.position_m),
+        waypoints: m.waypoints_m.iter().map(|w| Vector3::from(*w)).collect(),
+        goal: Vector3::from(m.goal_m),
+        cruise_speed: m.cruise_speed_mps,
+        initial_speed: m.initial_speed_mps,
+        max_accel: m.max_accel_mps2,
+        max_lead: m.max_lead_m,
+        goal_tolerance: m.goal_tolerance_m,
+        yaw: m
+            .yaw_deg
+            .map_or(t.start.yaw_deg.to_radians(), f64::to_radians),
+    };
+    (mission, start_velocity)
 }
 
 /// A scheduled motor failure.
