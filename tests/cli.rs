@@ -431,6 +431,109 @@ fn bad_fault_detector_fields_name_their_line() {
 }
 
 #[test]
+fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
+    for (from, to, field, expect) in [
+        // Four rotors of one spin cannot turn the airframe in yaw without rolling it.
+        (
+            r#"spin = ["cw", "ccw", "cw", "ccw"]"#,
+            r#"spin = ["cw", "cw", "cw", "cw"]"#,
+            "rotors.spin",
+            "two diagonal pairs of opposite spin",
+        ),
+        // Rotors on one line cannot give a pitch torque.
+        (
+            "positions_m = [[0.0325, -0.0325, 0.012], [-0.0325, -0.0325, 0.012], [-0.0325, 0.0325, 0.012], [0.0325, 0.0325, 0.012]]",
+            "positions_m = [[0.03, 0.0, 0.012], [0.06, 0.0, 0.012], [-0.03, 0.0, 0.012], [-0.06, 0.0, 0.012]]",
+            "rotors.positions_m",
+            "one line",
+        ),
+        (
+            "inertia_products_kgm2 = [0.0, 0.0, 0.0]",
+            "inertia_products_kgm2 = [nan, 0.0, 0.0]",
+            "body.inertia_products_kgm2[0]",
+            "finite",
+        ),
+        (
+            "persistence_s = 0.001",
+            "persistence_s = nan",
+            "detector.consistency.persistence_s",
+            ">= 0",
+        ),
+        (
+            "yaw_accel_radps2 = 120.0",
+            "yaw_accel_radps2 = -120.0",
+            "detector.consistency.yaw_accel_radps2",
+            "> 0",
+        ),
+        // A tiny rate divides any physics rate by a whole number, and never samples.
+        (
+            "offboard_hz = 100.0",
+            "offboard_hz = 1e-300",
+            "controller.rates.offboard_hz",
+            "at least 1 Hz, got 1e-300",
+        ),
+    ] {
+        let s = Scratch::new();
+        s.edit_vehicle(from, to);
+        let p = s.write("ok.toml", SCENARIO);
+        assert_input_error(&p, &["cf.toml:", &format!("field `{field}`"), expect]);
+    }
+}
+
+#[test]
+fn arrays_longer_than_their_field_are_input_errors() {
+    // TOML readers fill a fixed-length array from the first elements and drop the rest; a
+    // fourth coordinate must be refused, not ignored.
+    let s = Scratch::new();
+    let p = s.write(
+        "long.toml",
+        &SCENARIO.replace(
+            "position_m = [0.0, 0.0, 1.0]",
+            "position_m = [0.0, 0.0, 1.0, 2.0]",
+        ),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "long.toml:5:",
+            "field `start.position_m`",
+            "invalid length 4, expected an array of 3 values",
+        ],
+    );
+    let s = Scratch::new();
+    s.edit_vehicle(
+        r#"spin = ["cw", "ccw", "cw", "ccw"]"#,
+        r#"spin = ["cw", "ccw", "cw", "ccw", "cw"]"#,
+    );
+    let p = s.write("ok.toml", SCENARIO);
+    assert_input_error(
+        &p,
+        &[
+            "cf.toml:",
+            "field `rotors.spin`",
+            "invalid length 5, expected an array of 4",
+        ],
+    );
+}
+
+#[test]
+fn a_motor_without_lag_survives_a_propeller_strike() {
+    // tau_s = 0 (a motor that follows its command at once) is valid: a struck propeller is
+    // back to speed within the step, not an infinite torque.
+    let s = Scratch::new();
+    s.edit_vehicle("tau_s = 0.072", "tau_s = 0.0");
+    let p = s.write("ok.toml", SCENARIO);
+    let o = fcr(&["run", p.to_str().unwrap(), "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let out = stdout(&o);
+    assert!(
+        out.contains("\"collisions\":[{"),
+        "the run must hit the pole: {out}"
+    );
+    assert!(!out.contains("diverged"), "{out}");
+}
+
+#[test]
 fn a_velocity_command_vehicle_refuses_a_fault_detector() {
     let path = std::path::Path::new("vehicles/tello.toml");
     let text = std::fs::read_to_string(path).unwrap()

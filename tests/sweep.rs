@@ -47,9 +47,14 @@ fn one_and_two_jobs_give_identical_runs() {
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     sweep(&a, &["--jobs", "1"]);
     sweep(&b, &["--jobs", "2"]);
+    // More jobs than runs: one worker per run, the same rows (thousands of idle workers once
+    // took seconds each to start).
+    let c = tmp.path().join("c");
+    sweep(&c, &["--jobs", "100000"]);
     let ra = sorted_rows(&a);
     assert_eq!(ra.len(), 25);
     assert_eq!(ra, sorted_rows(&b));
+    assert_eq!(ra, sorted_rows(&c));
     for f in [
         "summary.json",
         "factors.md",

@@ -207,10 +207,11 @@ impl Blade {
         }
     }
 
-    /// Torque of the motor driving the propeller back to speed (N m, along the spin): the
-    /// first-order recovery `I_p Δω / τ`, at most the motor's.
-    pub fn recovery_torque(&self) -> f64 {
-        (self.spinning_inertia() * self.deficit / self.tau).min(self.max_recovery_torque)
+    /// Torque of the motor driving the propeller back to speed over a step `dt` (N m, along
+    /// the spin): the first-order recovery `I_p Δω / τ`, at most the motor's; a motor with no
+    /// lag (τ below the step) has it back within the step.
+    pub fn recovery_torque(&self, dt: f64) -> f64 {
+        (self.spinning_inertia() * self.deficit / self.tau.max(dt)).min(self.max_recovery_torque)
     }
 
     /// Inertia of what is left of the propeller (kg m²).
@@ -382,7 +383,7 @@ impl ContactModel {
         let mut tz = 0.0;
         for b in self.blades.iter_mut().flatten() {
             if b.deficit > 0.0 && b.share > 0.0 {
-                let torque = b.recovery_torque();
+                let torque = b.recovery_torque(dt);
                 tz -= b.spin * torque;
                 b.deficit = (b.deficit - torque * dt / b.spinning_inertia()).max(0.0);
             }

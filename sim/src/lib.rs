@@ -24,6 +24,7 @@ pub mod motor;
 pub mod params;
 pub mod rng;
 pub mod sensors;
+pub mod strict;
 pub mod vehicle;
 pub mod world;
 

@@ -30,11 +30,13 @@ pub struct BodyParams {
     /// Mass (kg).
     pub mass_kg: f64,
     /// Moments of inertia about the body x, y, z axes through the center of mass (kg m²).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub inertia_kgm2: [f64; 3],
     /// Products of inertia Ixy, Ixz, Iyz (kg m²); zero for a symmetric airframe.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::strict::array")]
     pub inertia_products_kgm2: [f64; 3],
     /// Half extents of the central body box, body frame (m).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub half_extents_m: [f64; 3],
 }
 
@@ -73,8 +75,10 @@ impl Spin {
 #[serde(deny_unknown_fields)]
 pub struct RotorParams {
     /// Hub positions in the body frame (m), four rotors.
+    #[serde(deserialize_with = "crate::strict::array_of_arrays")]
     pub positions_m: [[f64; 3]; 4],
     /// Spin direction of each rotor.
+    #[serde(deserialize_with = "crate::strict::array")]
     pub spin: [Spin; 4],
     /// Propeller radius (m).
     pub radius_m: f64,
@@ -152,9 +156,10 @@ pub struct LinkParams {
 #[serde(deny_unknown_fields)]
 pub struct DragParams {
     /// Linear coefficients per body axis (N per m/s).
+    #[serde(deserialize_with = "crate::strict::array")]
     pub linear_n_per_mps: [f64; 3],
     /// Quadratic coefficients per body axis (N per (m/s)²).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::strict::array")]
     pub quadratic_n_per_mps2: [f64; 3],
 }
 
@@ -233,7 +238,7 @@ pub struct ImuParams {
     #[serde(default)]
     pub latency_s: f64,
     /// Position of the IMU in the body frame (m).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "crate::strict::array")]
     pub position_m: [f64; 3],
     /// Accelerometer white-noise density (m/s²/√Hz).
     pub accel_noise_density: f64,

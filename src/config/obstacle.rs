@@ -20,10 +20,13 @@ pub(super) struct ObstacleToml {
     #[serde(rename = "type")]
     kind: ObstacleType,
     pub(super) name: Option<String>,
+    #[serde(default, deserialize_with = "fcr_sim::strict::option_array")]
     base_m: Option<[f64; 2]>,
     radius_m: Option<f64>,
     height_m: Option<f64>,
+    #[serde(default, deserialize_with = "fcr_sim::strict::option_array")]
     center_m: Option<[f64; 3]>,
+    #[serde(default, deserialize_with = "fcr_sim::strict::option_array")]
     size_m: Option<[f64; 3]>,
     yaw_deg: Option<f64>,
     #[serde(default = "default_obstacle_restitution")]

@@ -177,6 +177,7 @@ fn default_physics_hz() -> f64 {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct StartToml {
+    #[serde(deserialize_with = "fcr_sim::strict::array")]
     position_m: [f64; 3],
     #[serde(default)]
     yaw_deg: f64,
@@ -184,14 +185,16 @@ struct StartToml {
     roll_deg: f64,
     #[serde(default)]
     pitch_deg: f64,
+    #[serde(default, deserialize_with = "fcr_sim::strict::option_array")]
     velocity_mps: Option<[f64; 3]>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MissionToml {
+    #[serde(deserialize_with = "fcr_sim::strict::array")]
     goal_m: [f64; 3],
-    #[serde(default)]
+    #[serde(default, deserialize_with = "fcr_sim::strict::vec_of_arrays")]
     waypoints_m: Vec<[f64; 3]>,
     cruise_speed_mps: f64,
     #[serde(default)]
@@ -228,13 +231,30 @@ fn default_true() -> bool {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct MaterialToml {
+    #[serde(default = "default_ground_restitution")]
     restitution: f64,
+    #[serde(default = "default_ground_friction")]
     friction: f64,
+}
+
+/// The ground's material where the scenario does not say (a hard floor).
+const GROUND: Material = Material {
+    restitution: 0.5,
+    friction: 0.8,
+};
+
+fn default_ground_restitution() -> f64 {
+    GROUND.restitution
+}
+
+fn default_ground_friction() -> f64 {
+    GROUND.friction
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct WindToml {
+    #[serde(deserialize_with = "fcr_sim::strict::array")]
     velocity_mps: [f64; 3],
     #[serde(default)]
     gust_std_mps: f64,
@@ -402,6 +422,9 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     parse(path, text, None)
 }
 
+/// Slowest loop or sensor rate a vehicle file may give (Hz).
+const MIN_RATE_HZ: f64 = 1.0;
+
 /// The error maker every check of one scenario file shares: `(field, message)` to an error at
 /// the field's line.
 type FieldError<'a> = dyn Fn(&str, String) -> InputError + 'a;
@@ -435,10 +458,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
     check_start_and_mission(&err, &t)?;
     let ground = match &t.ground {
         Some(g) => material(&err, "ground", g.restitution, g.friction)?,
-        None => Material {
-            restitution: 0.5,
-            friction: 0.8,
-        },
+        None => GROUND,
     };
     let obstacles = named_obstacles(&err, &t)?;
     check_clearance(
@@ -572,6 +592,14 @@ fn check_run(
     }
     let rates = vehicle.rates();
     for &(field, rate) in &rates {
+        // Slower than once a second, a loop or sensor does not take part in a flight (and a
+        // tiny rate divides any physics rate by a whole number).
+        if rate.is_nan() || rate < MIN_RATE_HZ {
+            return Err(vehicle.error(
+                field,
+                format!("expected a rate of at least {MIN_RATE_HZ} Hz, got {rate:?}"),
+            ));
+        }
         let ratio = t.physics_hz / rate;
         if rate > t.physics_hz || (ratio - ratio.round()).abs() > 1e-9 {
             // The scenario's physics_hz may be what to change: the rates every loop divides.

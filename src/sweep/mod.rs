@@ -549,10 +549,19 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         }
     };
     let progress = Progress::new(shard_runs - already);
+    // No more workers than runs to do: each flies whole runs, and idle threads only cost their
+    // start (thousands of them, seconds).
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let asked = if opts.jobs == 0 { cores } else { opts.jobs };
+    let jobs = asked.min(
+        usize::try_from(shard_runs - already)
+            .unwrap_or(usize::MAX)
+            .max(1),
+    );
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.jobs)
+        .num_threads(jobs)
         .build()
-        .map_err(|e| SweepError::Run(format!("cannot start {} worker threads: {e}", opts.jobs)))?;
+        .map_err(|e| SweepError::Run(format!("cannot start {jobs} worker threads: {e}")))?;
     let (tx, rx) = mpsc::channel::<RunResult>();
     let mut write_error = None;
     let mut written = 0;

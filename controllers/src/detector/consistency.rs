@@ -21,6 +21,13 @@ pub(super) const REGISTRATION: Registration = Registration {
         positive("z_residual_mps2", c.z_residual_mps2)?;
         positive("xy_alone_mps2", c.xy_alone_mps2)?;
         positive("bias_time_constant_s", c.bias_time_constant_s)?;
+        non_negative("persistence_s", c.persistence_s)?;
+        if let Some(v) = c.yaw_accel_radps2 {
+            positive("yaw_accel_radps2", v)?;
+        }
+        if let Some(v) = c.yaw_rate_radps {
+            positive("yaw_rate_radps", v)?;
+        }
         Ok(Box::new(ConsistencyDetector::new(c, refractory_s)))
     },
 };

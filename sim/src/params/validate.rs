@@ -38,6 +38,45 @@ fn unit_interval(field: &str, v: f64, include_zero: bool) -> Result<(), ParamErr
 }
 
 impl VehicleParams {
+    /// Four thrusts must be able to give every wrench the flight computer asks for: collective
+    /// thrust, roll, pitch and yaw torque (the mixer inverts that map). Rotors on one line, or
+    /// spins that cannot cancel in yaw, cannot.
+    fn check_rotor_layout(&self) -> Result<(), ParamError> {
+        let r = &self.rotors;
+        let arm = r
+            .positions_m
+            .iter()
+            .map(|p| p[0].hypot(p[1]))
+            .fold(0.0, f64::max);
+        let m = nalgebra::Matrix4::from_fn(|row, i| {
+            let p = r.positions_m[i];
+            [1.0, p[1] / arm, -p[0] / arm, -r.spin[i].sign()][row]
+        });
+        // Rows scaled to order one (the arms by the longest, the yaw row by k_m), so that the
+        // determinant compares with 1.
+        if m.determinant().abs() > 1e-6 {
+            return Ok(());
+        }
+        let planar = m.fixed_rows::<3>(0).into_owned();
+        let spans_roll_pitch = planar.singular_values().min() > 1e-3;
+        if spans_roll_pitch {
+            Err(ParamError::new(
+                "rotors.spin",
+                format!(
+                    "the spins [{}] cannot give a yaw torque without roll or pitch: expected two diagonal pairs of opposite spin",
+                    r.spin
+                        .map(|s| if s.sign() > 0.0 { "\"ccw\"" } else { "\"cw\"" })
+                        .join(", ")
+                ),
+            ))
+        } else {
+            Err(ParamError::new(
+                "rotors.positions_m",
+                "the rotors cannot give both a roll and a pitch torque (they lie on one line): expected rotors around the center of mass",
+            ))
+        }
+    }
+
     /// Check every value against its valid range; the first violation is returned.
     pub fn validate(&self) -> Result<(), ParamError> {
         let b = &self.body;
@@ -47,6 +86,14 @@ impl VehicleParams {
         }
         for (i, &v) in b.half_extents_m.iter().enumerate() {
             positive(&format!("body.half_extents_m[{i}]"), v)?;
+        }
+        for (i, &v) in b.inertia_products_kgm2.iter().enumerate() {
+            if !v.is_finite() {
+                return Err(ParamError::new(
+                    format!("body.inertia_products_kgm2[{i}]"),
+                    format!("expected a finite number, got {v}"),
+                ));
+            }
         }
         let [ixx, iyy, izz] = b.inertia_kgm2;
         if ixx + iyy < izz || ixx + izz < iyy || iyy + izz < ixx {
@@ -83,6 +130,7 @@ impl VehicleParams {
                 ));
             }
         }
+        non_negative("rotors.guard_height_m", r.guard_height_m)?;
         non_negative(
             "rotors.thrust_coefficient_n_per_radps2",
             r.thrust_coefficient_n_per_radps2,
@@ -135,6 +183,7 @@ impl VehicleParams {
             ));
         }
         positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+        self.check_rotor_layout()?;
         non_negative("link.command_delay_s", self.link.command_delay_s)?;
         for i in 0..3 {
             non_negative(
@@ -263,6 +312,15 @@ impl VehicleParams {
             _ => {}
         }
         positive("telemetry.rate_hz", self.telemetry.rate_hz)?;
+        if self.telemetry.rate_hz < 1.0 {
+            return Err(ParamError::new(
+                "telemetry.rate_hz",
+                format!(
+                    "expected a rate of at least 1 Hz, got {:?}",
+                    self.telemetry.rate_hz
+                ),
+            ));
+        }
         non_negative("telemetry.latency_s", self.telemetry.latency_s)?;
         let ratio = self.imu.rate_hz / self.telemetry.rate_hz;
         if self.telemetry.rate_hz > self.imu.rate_hz || (ratio - ratio.round()).abs() > 1e-9 {
