@@ -332,6 +332,35 @@ fn bad_detector_flags_are_input_errors() {
 }
 
 #[test]
+fn output_paths_that_cannot_be_written_are_input_errors() {
+    for (args, expect) in [
+        (
+            vec!["--flight-log", "scenarios"],
+            "scenarios: is a directory; expected the path of a CSV file",
+        ),
+        (
+            vec!["--flight-log", "no/such/dir/f.csv"],
+            "its directory no/such/dir does not exist",
+        ),
+        (
+            vec!["--rerun", "rerun+http://:9876/proxy"],
+            "expected a host in rerun+http://HOST:PORT/proxy",
+        ),
+        (
+            vec!["--rerun", "rerun+http://127.0.0.1:0/proxy"],
+            "expected a port 1-65535",
+        ),
+    ] {
+        let mut all = vec!["run", "scenarios/cf_hover.toml"];
+        all.extend(&args);
+        let o = fcr(&all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+}
+
+#[test]
 fn bad_motor_failure_and_damage_fields_name_their_line() {
     let s = Scratch::new();
     let p = s.write(
@@ -464,6 +493,13 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
             "yaw_accel_radps2 = -120.0",
             "detector.consistency.yaw_accel_radps2",
             "> 0",
+        ),
+        // Damage is off in the file, but a scenario or a sweep may turn it on.
+        (
+            "break_normal_speed_mps = 1.5",
+            "break_normal_speed_mps = nan",
+            "damage.break_normal_speed_mps",
+            "expected a speed > 0",
         ),
         // A tiny rate divides any physics rate by a whole number, and never samples.
         (

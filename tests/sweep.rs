@@ -257,6 +257,87 @@ fn sigint_keeps_every_finished_row() {
 }
 
 #[test]
+fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    let ok = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "4",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    // A row of another shape, then a flag cell no run writes: both refused before any run.
+    let csv = a.join("runs.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    for (bad, expect) in [
+        (format!("{text}9,oops\n"), "found record with 2 fields"),
+        (
+            text.replacen(",true,", ",maybe,", 1)
+                .replacen(",false,", ",maybe,", 1),
+            "holds `maybe`",
+        ),
+    ] {
+        std::fs::write(&csv, &bad).unwrap();
+        let o = fcr(&[
+            "sweep",
+            SCENARIO,
+            "--runs",
+            "6",
+            "--resume",
+            "--out",
+            a.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains(expect) && err.contains("mend or remove"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&csv).unwrap(),
+            bad,
+            "rows untouched"
+        );
+    }
+    // Shards of sweeps of 4 and 6 runs: index 4 belongs to neither's rows.
+    let (s1, s2) = (tmp.path().join("s1"), tmp.path().join("s2"));
+    for (dir, runs, shard) in [(&s1, "4", "1/2"), (&s2, "6", "2/2")] {
+        let o = fcr(&[
+            "sweep",
+            SCENARIO,
+            "--runs",
+            runs,
+            "--shard",
+            shard,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let m = tmp.path().join("m");
+    let o = fcr(&[
+        "merge",
+        "--out",
+        m.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("leave 1 of the indices 0-5 out (the first: 4)"),
+        "{err}"
+    );
+}
+
+#[test]
 fn unknown_paths_and_bad_shards_are_input_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let text = std::fs::read_to_string(SCENARIO)

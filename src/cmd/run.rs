@@ -97,6 +97,25 @@ pub fn main(args: Args) -> ExitCode {
                 }
             }
         };
+        // A path that cannot name a file is the user's to mend (exit 2); a failed write is the
+        // machine's (exit 1).
+        if let Some(path) = &flight_log {
+            let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
+            let bad = if path.is_dir() {
+                Some("is a directory".to_string())
+            } else if let Some(p) = parent.filter(|p| !p.is_dir()) {
+                Some(format!("its directory {} does not exist", p.display()))
+            } else {
+                None
+            };
+            if let Some(why) = bad {
+                eprintln!(
+                    "error: --flight-log: {}: {why}; expected the path of a CSV file to write",
+                    path.display()
+                );
+                return ExitCode::from(EXIT_INPUT);
+            }
+        }
         let mut log = match &flight_log {
             None => None,
             Some(path) => match FlightLogWriter::create(path) {

@@ -233,12 +233,14 @@ impl Vehicle {
                         "rotor fault detection runs in the on-board rate loop of a low-level vehicle; a velocity-command vehicle has none (remove [controller.fault])",
                     ));
                 }
-                if s.velocity.is_none() {
+                let Some(v) = &s.velocity else {
                     return Err(self.error(
                         "controller",
                         "a velocity-command vehicle needs a [controller.velocity] table",
                     ));
-                }
+                };
+                pos("controller.velocity.kp", v.kp)?;
+                pos("controller.velocity.kp_yaw", v.kp_yaw)?;
             }
         }
         Ok(())

@@ -218,6 +218,12 @@ impl RunsFile {
                 std::fs::write(path, format!("{want}\n"))
                     .map_err(|e| format!("{}: {e}", path.display()))?;
             }
+            // Every row kept must be one the summary can read, before any run is added to them.
+            if complete > 0 {
+                read_runs(path).map_err(|e| {
+                    format!("{e}; the rows of a sweep to resume must be as this tool wrote them: mend or remove that row")
+                })?;
+            }
         } else {
             std::fs::write(path, format!("{want}\n"))
                 .map_err(|e| format!("cannot create {}: {e}", path.display()))?;
@@ -439,6 +445,17 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
         }
     }
     let names = names.ok_or("nothing to merge")?;
+    // Shards of one sweep fill 0..runs: a gap is an unfinished shard, or shards of sweeps
+    // with different --runs.
+    if let Some(&max) = all.keys().next_back()
+        && (all.len() as u64) <= max
+    {
+        let first = (0..=max).find(|i| !all.contains_key(i)).unwrap_or(max);
+        eprintln!(
+            "warning: the merged runs leave {} of the indices 0-{max} out (the first: {first}): an unfinished shard, or shards of sweeps with different --runs; the summary covers only the runs present",
+            max + 1 - all.len() as u64
+        );
+    }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let h = header(&names, damage.unwrap_or(false));
     let mut text = h.join(",") + "\n";

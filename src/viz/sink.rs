@@ -66,7 +66,34 @@ impl std::str::FromStr for RerunSink {
     fn from_str(s: &str) -> Result<Self, String> {
         if s == "spawn" {
             Ok(Self::Spawn)
-        } else if s.starts_with("rerun+http://") || s.starts_with("rerun+https://") {
+        } else if let Some(rest) = s
+            .strip_prefix("rerun+http://")
+            .or_else(|| s.strip_prefix("rerun+https://"))
+        {
+            let authority = rest.split('/').next().unwrap_or(rest);
+            // HOST:PORT, HOST, [IPv6]:PORT or [IPv6].
+            let (host, port) = match authority.strip_prefix('[') {
+                Some(v6) => match v6.split_once(']') {
+                    Some((h, tail)) => (h, tail.strip_prefix(':')),
+                    None => ("", None),
+                },
+                None => match authority.rsplit_once(':') {
+                    Some((h, p)) => (h, Some(p)),
+                    None => (authority, None),
+                },
+            };
+            if host.is_empty() {
+                return Err(format!(
+                    "expected a host in rerun+http://HOST:PORT/proxy, got `{s}`"
+                ));
+            }
+            if let Some(p) = port
+                && !p.parse::<u16>().is_ok_and(|p| p > 0)
+            {
+                return Err(format!(
+                    "expected a port 1-65535 in rerun+http://HOST:PORT/proxy, got `{p}` in `{s}`"
+                ));
+            }
             Ok(Self::Grpc(s.to_string()))
         } else if s.ends_with(".rrd") {
             Ok(Self::File(PathBuf::from(s)))

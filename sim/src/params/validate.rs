@@ -241,6 +241,14 @@ impl VehicleParams {
                 self.damage.break_normal_speed_mps,
             )?;
         }
+        // Checked with damage off too: a sweep or a scenario may turn it on.
+        let v = self.damage.break_normal_speed_mps;
+        if v.is_nan() || v <= 0.0 {
+            return Err(ParamError::new(
+                "damage.break_normal_speed_mps",
+                format!("expected a speed > 0 (m/s), got {v}"),
+            ));
+        }
         unit_interval(
             "damage.broken_thrust_fraction",
             self.damage.broken_thrust_fraction,
