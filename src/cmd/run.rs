@@ -103,10 +103,10 @@ pub fn main(args: Args) -> ExitCode {
             let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
             let bad = if path.is_dir() {
                 Some("is a directory".to_string())
-            } else if let Some(p) = parent.filter(|p| !p.is_dir()) {
-                Some(format!("its directory {} does not exist", p.display()))
             } else {
-                None
+                parent
+                    .filter(|p| !p.is_dir())
+                    .map(|p| format!("its directory {} does not exist", p.display()))
             };
             if let Some(why) = bad {
                 eprintln!(
