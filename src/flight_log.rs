@@ -154,6 +154,23 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
         .map_err(|e| InputError::file(path, format!("cannot read the header row: {e}")))?
         .clone();
     let find = |name: &str| headers.iter().position(|h| h == name);
+    // A column named twice is ambiguous: which one holds the samples?
+    for (j, h) in headers.iter().enumerate() {
+        if let Some(i) = headers.iter().take(j).position(|g| g == h)
+            && (REQUIRED.contains(&h) || POSE.contains(&h))
+        {
+            return Err(err(
+                1,
+                j + 1,
+                h,
+                format!(
+                    "the header names `{h}` twice (columns {} and {}): expected each column once",
+                    i + 1,
+                    j + 1
+                ),
+            ));
+        }
+    }
     let mut req = [0usize; 8];
     for (i, name) in REQUIRED.iter().enumerate() {
         req[i] = find(name).ok_or_else(|| {

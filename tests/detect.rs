@@ -152,6 +152,26 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         err.contains("bad.csv:3:3") && err.contains("field `ay`"),
         "{err}"
     );
+    // A column named twice: which one holds the samples is not for the reader to guess.
+    let dup = dir.path().join("dup.csv");
+    std::fs::write(
+        &dup,
+        "t,ax,ay,az,gx,gy,gz,thrust_acc,ax\n0.0,0,0,9.8,0,0,0,9.8,1\n",
+    )
+    .unwrap();
+    let o = fcr(&[
+        "detect",
+        dup.to_str().unwrap(),
+        "--vehicle",
+        "vehicles/crazyflie2.toml",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains("dup.csv:1:9")
+            && err.contains("names `ax` twice (columns 2 and 9)"),
+        "{err}"
+    );
     let detect = |log: &std::path::Path, extra: &[&str]| {
         let mut a = vec![
             "detect",

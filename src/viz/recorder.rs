@@ -336,8 +336,17 @@ impl RerunRecorder {
     }
 
     fn log_tick(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
+        self.log_series(v)?;
+        self.log_detections(v)?;
+        self.log_damage(v)?;
+        self.log_contacts(v)?;
+        self.log_visuals(v)?;
+        Ok(())
+    }
+
+    /// The full-rate time series, the phase changes and the telemetry.
+    fn log_series(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
         let s = v.state;
-        // Full-rate time series.
         self.series.t.push(s.t);
         self.series.push(0, s.pos_world.as_slice());
         let sp = v.setpoint.map_or(s.pos_world, |sp| sp.pos_world);
@@ -380,7 +389,12 @@ impl RerunRecorder {
         if self.series.t.len() >= FLUSH_ROWS {
             self.send_series()?;
         }
+        Ok(())
+    }
 
+    /// The detector's statistics and its detections, with their points of collision.
+    fn log_detections(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
+        let s = v.state;
         if let Some((r, (th_xy, th_z))) = v.detector {
             self.detector.t.push(s.t);
             self.detector.push(0, &[r.xy, r.z.abs()]);
@@ -421,8 +435,12 @@ impl RerunRecorder {
                 .with_level(rerun::TextLogLevel::WARN),
             )?;
         }
+        Ok(())
+    }
 
-        // Broken rotors and the fault detector's verdict, marked at the rotor's hub.
+    /// Broken rotors and the fault detector's verdict, marked at the rotor's hub.
+    fn log_damage(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
+        let s = v.state;
         let hub_world = |rotor: usize| {
             let h = self.rotor_hubs.get(rotor).copied().unwrap_or([0.0; 3]);
             let p = s.pos_world
@@ -479,8 +497,11 @@ impl RerunRecorder {
                 },
             )?;
         }
+        Ok(())
+    }
 
-        // New contacts, at the time they started.
+    /// New contacts, at the time they started.
+    fn log_contacts(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
         for (k, c) in v.contacts.iter().enumerate().skip(self.contacts_logged) {
             self.rec.set_duration_secs("sim_time", c.t_start);
             let obstacle = &self.obstacle_names[c.obstacle];
@@ -526,8 +547,12 @@ impl RerunRecorder {
             )?;
         }
         self.contacts_logged = v.contacts.len();
+        Ok(())
+    }
 
-        // Visuals at the visual rate.
+    /// The vehicle's pose, thrusts and setpoint at the visual rate.
+    fn log_visuals(&mut self, v: &TickView<'_>) -> rerun::RecordingStreamResult<()> {
+        let s = v.state;
         if v.tick.is_multiple_of(self.visual_every) {
             let vis = &mut self.visuals;
             vis.t.push(s.t);

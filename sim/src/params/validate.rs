@@ -79,6 +79,17 @@ impl VehicleParams {
 
     /// Check every value against its valid range; the first violation is returned.
     pub fn validate(&self) -> Result<(), ParamError> {
+        self.check_body()?;
+        self.check_rotors()?;
+        self.check_drag_and_contact()?;
+        self.check_strikes_and_damage()?;
+        self.check_sensors()?;
+        self.check_interface()?;
+        Ok(())
+    }
+
+    /// Body: mass, inertia and size.
+    fn check_body(&self) -> Result<(), ParamError> {
         let b = &self.body;
         positive("body.mass_kg", b.mass_kg)?;
         for (i, &v) in b.inertia_kgm2.iter().enumerate() {
@@ -119,6 +130,12 @@ impl VehicleParams {
                 "the inertia tensor must be positive definite",
             ));
         }
+        Ok(())
+    }
+
+    /// Rotors and motors, and a layout that can give every wrench.
+    fn check_rotors(&self) -> Result<(), ParamError> {
+        let b = &self.body;
         let r = &self.rotors;
         positive("rotors.radius_m", r.radius_m)?;
         positive("rotors.disk_thickness_m", r.disk_thickness_m)?;
@@ -184,6 +201,11 @@ impl VehicleParams {
         }
         positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
         self.check_rotor_layout()?;
+        Ok(())
+    }
+
+    /// Link delay, drag and contact.
+    fn check_drag_and_contact(&self) -> Result<(), ParamError> {
         non_negative("link.command_delay_s", self.link.command_delay_s)?;
         for i in 0..3 {
             non_negative(
@@ -223,6 +245,11 @@ impl VehicleParams {
             )?;
             non_negative(&format!("contact.{name}.friction"), mat.friction)?;
         }
+        Ok(())
+    }
+
+    /// What a propeller strike costs.
+    fn check_strikes_and_damage(&self) -> Result<(), ParamError> {
         unit_interval(
             "prop_strike.thrust_fraction",
             self.prop_strike.thrust_fraction,
@@ -254,6 +281,11 @@ impl VehicleParams {
             self.damage.broken_thrust_fraction,
             true,
         )?;
+        Ok(())
+    }
+
+    /// IMU and motion capture.
+    fn check_sensors(&self) -> Result<(), ParamError> {
         let imu = &self.imu;
         positive("imu.rate_hz", imu.rate_hz)?;
         non_negative("imu.latency_s", imu.latency_s)?;
@@ -295,6 +327,11 @@ impl VehicleParams {
                 "expected a number in [0, 1)",
             ));
         }
+        Ok(())
+    }
+
+    /// The interface, telemetry and crash thresholds.
+    fn check_interface(&self) -> Result<(), ParamError> {
         match (self.interface, &self.internal_controller) {
             (Interface::Velocity, None) => {
                 return Err(ParamError::new(
