@@ -553,6 +553,49 @@ fn arrays_longer_than_their_field_are_input_errors() {
 }
 
 #[test]
+fn a_start_in_the_ground_and_a_run_shorter_than_a_step_are_input_errors() {
+    let s = Scratch::new();
+    let p = s.write(
+        "low.toml",
+        &SCENARIO.replace(
+            "position_m = [0.0, 0.0, 1.0]",
+            "position_m = [0.0, 0.0, 0.0]",
+        ),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "low.toml:5:",
+            "field `start.position_m`",
+            "into the ground",
+            "expected z >=",
+        ],
+    );
+    // Resting on the ground is a start: the Crazyflie reaches 10 mm below its center.
+    let p = s.write(
+        "rest.toml",
+        &SCENARIO.replace(
+            "position_m = [0.0, 0.0, 1.0]",
+            "position_m = [0.0, 0.0, 0.011]",
+        ),
+    );
+    let o = fcr(&["check", p.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let p = s.write(
+        "short.toml",
+        &SCENARIO.replace("duration_s = 2.0", "duration_s = 1e-9"),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "short.toml:2:",
+            "field `duration_s`",
+            "at least one physics step",
+        ],
+    );
+}
+
+#[test]
 fn a_motor_without_lag_survives_a_propeller_strike() {
     // tau_s = 0 (a motor that follows its command at once) is valid: a struck propeller is
     // back to speed within the step, not an infinite torque.
@@ -688,14 +731,19 @@ fn an_overflowing_drag_ends_the_run_as_diverged_instead_of_freezing_the_vehicle(
 }
 
 #[test]
-fn bench_finishes_on_a_scenario_shorter_than_one_step() {
+fn bench_refuses_a_scenario_shorter_than_one_step_at_once() {
     let s = Scratch::new();
     let p = s.write(
         "short.toml",
         &SCENARIO.replace("duration_s = 2.0", "duration_s = 0.0004"),
     );
     let o = fcr(&["bench", p.to_str().unwrap(), "--steps", "1000", "--json"]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("at least one physics step"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -507,3 +507,19 @@ fn a_guard_touched_where_two_of_its_segments_meet_is_one_layer() {
         "normal force {f} N at the joint, k δ = {k_delta} N"
     );
 }
+
+#[test]
+fn the_crazyflie_reaches_below_its_center_by_its_body_level_and_by_its_rotors_inverted() {
+    let p = crazyflie();
+    let level = fcr_sim::vehicle::depth_below_center(&p, &UnitQuaternion::identity());
+    // Level: the body box's half height (10 mm); the rotor disks sit above the center.
+    assert!((level - p.body.half_extents_m[2]).abs() < 1e-6, "{level}");
+    // Upside down: the rotor disks are lowest, hub height plus half the disk.
+    let inverted = fcr_sim::vehicle::depth_below_center(
+        &p,
+        &UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+    );
+    let disks = p.rotors.positions_m[0][2] + p.rotors.disk_thickness_m / 2.0;
+    assert!(disks > p.body.half_extents_m[2]);
+    assert!((inverted - disks).abs() < 1e-6, "{inverted} vs {disks}");
+}

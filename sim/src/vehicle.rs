@@ -165,6 +165,18 @@ pub fn bounding_radius(p: &VehicleParams) -> f64 {
     he.norm().max(rotors)
 }
 
+/// How far the vehicle reaches below its center of mass at attitude `q` (m): the depth of the
+/// lowest point of its parts.
+pub fn depth_below_center(p: &VehicleParams, q: &nalgebra::UnitQuaternion<f64>) -> f64 {
+    let qf: Quat = q.cast::<f32>().into();
+    let at = Pose::from_parts(Vec3::ZERO, qf);
+    build_parts(p)
+        .iter()
+        .flat_map(|part| &part.primitives)
+        .map(|prim| -f64::from(prim.shape.compute_aabb(&(at * prim.pose_body)).mins.z))
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
 /// Force and torque of the rotors on the body, body frame, for delivered thrusts (N).
 ///
 /// Each rotor pushes along body z at its hub; its reaction torque about z is

@@ -467,6 +467,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         &obstacles,
         fcr_sim::vehicle::bounding_radius(&vehicle.params),
     )?;
+    check_above_ground(&err, &t, &vehicle)?;
     let (mission, start_velocity) = mission_spec(&t);
     let name = t.name.clone().unwrap_or_else(|| {
         path.file_stem()
@@ -588,6 +589,17 @@ fn check_run(
         return Err(err(
             "physics_hz",
             format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
+        ));
+    }
+    if t.duration_s < 1.0 / t.physics_hz {
+        return Err(err(
+            "duration_s",
+            format!(
+                "expected at least one physics step ({} s at {} Hz), got {}",
+                1.0 / t.physics_hz,
+                t.physics_hz,
+                t.duration_s
+            ),
         ));
     }
     let rates = vehicle.rates();
@@ -737,6 +749,32 @@ fn check_clearance(
                 ));
             }
         }
+    }
+    Ok(())
+}
+
+/// The vehicle starts above the ground, or resting on it, at its start attitude: not in it.
+fn check_above_ground(
+    err: &FieldError,
+    t: &ScenarioToml,
+    vehicle: &Vehicle,
+) -> Result<(), InputError> {
+    let q = nalgebra::UnitQuaternion::from_euler_angles(
+        t.start.roll_deg.to_radians(),
+        t.start.pitch_deg.to_radians(),
+        t.start.yaw_deg.to_radians(),
+    );
+    let depth = fcr_sim::vehicle::depth_below_center(&vehicle.params, &q);
+    let z = t.start.position_m[2];
+    // A millimetre of tolerance: a file may round the resting height.
+    if z - depth < -1e-3 {
+        return Err(err(
+            "start.position_m",
+            format!(
+                "z = {z} m puts the vehicle {:.3} m into the ground (at its start attitude it reaches {depth:.3} m below its center of mass): expected z >= {depth:.3} m",
+                depth - z
+            ),
+        ));
     }
     Ok(())
 }
