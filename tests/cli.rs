@@ -501,6 +501,26 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
             "damage.break_normal_speed_mps",
             "expected a speed > 0",
         ),
+        // Beyond what a propeller can be: supersonic tips, a drag torque beyond the tip,
+        // a propeller heavier in yaw than the airframe.
+        (
+            "thrust_coefficient_n_per_radps2 = 2.2e-8",
+            "thrust_coefficient_n_per_radps2 = 1e-300",
+            "rotors.thrust_coefficient_n_per_radps2",
+            "beyond the speed of sound",
+        ),
+        (
+            "yaw_moment_per_thrust_m = 0.006",
+            "yaw_moment_per_thrust_m = 1e300",
+            "motor.yaw_moment_per_thrust_m",
+            "at most the propeller radius",
+        ),
+        (
+            "prop_inertia_kgm2 = 1.1e-7",
+            "prop_inertia_kgm2 = 1e300",
+            "rotors.prop_inertia_kgm2",
+            "at most the airframe's yaw inertia",
+        ),
         // A tiny rate divides any physics rate by a whole number, and never samples.
         (
             "offboard_hz = 100.0",

@@ -2,6 +2,9 @@
 
 use super::{Interface, ParamError, Protection, VehicleParams};
 
+/// Speed of sound in air at 20 °C (m/s).
+const SPEED_OF_SOUND_MPS: f64 = 343.0;
+
 fn positive(field: &str, v: f64) -> Result<(), ParamError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -200,6 +203,43 @@ impl VehicleParams {
             ));
         }
         positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+        // A propeller's drag torque is its drag force at an arm within its radius, and its drag
+        // is below its thrust: torque per thrust below the radius (real ones: 0.006-0.034 m).
+        if m.yaw_moment_per_thrust_m > r.radius_m {
+            return Err(ParamError::new(
+                "motor.yaw_moment_per_thrust_m",
+                format!(
+                    "expected at most the propeller radius rotors.radius_m = {} m (a drag torque at the blade tip with drag equal to thrust), got {}",
+                    r.radius_m, m.yaw_moment_per_thrust_m
+                ),
+            ));
+        }
+        // The blade speed follows from T = k_f ω²: at full thrust the tips stay subsonic.
+        let kf = r.thrust_coefficient_n_per_radps2;
+        if kf > 0.0 {
+            let tip = (m.thrust_max_n / kf).sqrt() * r.radius_m;
+            if tip >= SPEED_OF_SOUND_MPS {
+                return Err(ParamError::new(
+                    "rotors.thrust_coefficient_n_per_radps2",
+                    format!(
+                        "at motor.thrust_max_n = {} N the blade tips would move at {tip:.0} m/s, beyond the speed of sound ({SPEED_OF_SOUND_MPS} m/s): expected k_f > {:.3e}",
+                        m.thrust_max_n,
+                        m.thrust_max_n * (r.radius_m / SPEED_OF_SOUND_MPS).powi(2)
+                    ),
+                ));
+            }
+        }
+        // The propeller spins on the airframe: its inertia about the axis is a small part of
+        // the airframe's about z (the Crazyflie's: 1.1e-7 of 2.9e-5 kg m²).
+        if r.prop_inertia_kgm2 > b.inertia_kgm2[2] {
+            return Err(ParamError::new(
+                "rotors.prop_inertia_kgm2",
+                format!(
+                    "expected at most the airframe's yaw inertia body.inertia_kgm2[2] = {} kg m², got {}",
+                    b.inertia_kgm2[2], r.prop_inertia_kgm2
+                ),
+            ));
+        }
         self.check_rotor_layout()?;
         Ok(())
     }
