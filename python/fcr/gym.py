@@ -45,9 +45,24 @@ MAX_DRAWS = 100
 
 # Bounds of the observation (see `fcr.OBS_FIELDS`): generous physical limits (m, m/s, the unit
 # quaternion, the IMU's ranges with room, s).
-_OBS_HIGH = np.array([1e3] * 3 + [1e2] * 3 + [1.0] * 4 + [1e3] * 3 + [1e2] * 3 + [1e6])
+# Start and goal each lie within 1000 m of the origin: the goal-relative position within 2000 m.
+_OBS_HIGH = np.array([2e3] * 3 + [1e2] * 3 + [1.0] * 4 + [1e3] * 3 + [1e2] * 3 + [1e6])
+# The largest velocity command the flight computer takes (m/s, each component).
+MAX_SPEED = 1e3
+# Arguments of the flight itself, not scenario overrides, and why the environment sets them.
+_RESERVED = {
+    "seed": "the environment seeds each episode (reset(seed=...))",
+    "monte_carlo": "the environment draws each episode from [monte_carlo] itself",
+}
 _OBS_LOW = -_OBS_HIGH
 _OBS_LOW[-1] = -1.0
+
+
+def _check_overrides(overrides: dict, reserved: dict) -> None:
+    """The keyword arguments are scenario overrides: the flight's own arguments are the env's."""
+    for k, why in reserved.items():
+        if k in overrides:
+            raise TypeError(f"{k}: not an argument of this environment: {why}")
 
 
 def _spaces(max_speed: float):
@@ -80,10 +95,11 @@ class RecoveryEnv(gym.Env):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if action not in ("velocity", "attitude"):
             raise ValueError(f"action: expected 'velocity' or 'attitude', got {action!r}")
-        if not max_speed > 0:
-            raise ValueError(f"max_speed: expected > 0 m/s, got {max_speed}")
+        if not 0 < max_speed <= MAX_SPEED:
+            raise ValueError(f"max_speed: expected 0 < max_speed <= {MAX_SPEED:g} m/s, got {max_speed}")
         if not 0 < max_tilt < np.pi / 2:
             raise ValueError(f"max_tilt: expected 0 < max_tilt < pi/2 rad, got {max_tilt}")
+        _check_overrides(overrides, _RESERVED)
         self.scenario = str(scenario)
         self.mode = mode
         self.action = action
@@ -150,7 +166,12 @@ class RecoveryEnv(gym.Env):
             raise RuntimeError("step() before reset()")
         if self._ended:
             raise RuntimeError("step() after the episode ended: call reset()")
-        a = np.clip(np.asarray(action, dtype=np.float64), self.action_space.low, self.action_space.high)
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action: expected shape {self.action_space.shape}, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action: expected finite values, got {a}")
+        a = np.clip(a, self.action_space.low, self.action_space.high)
         before = self._distance()
         if self.action == "velocity":
             f.command_velocity(a)
@@ -180,11 +201,16 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if num_envs < 1:
             raise ValueError(f"num_envs: expected >= 1, got {num_envs}")
-        if not max_speed > 0:
-            raise ValueError(f"max_speed: expected > 0 m/s, got {max_speed}")
+        if not 0 < max_speed <= MAX_SPEED:
+            raise ValueError(f"max_speed: expected 0 < max_speed <= {MAX_SPEED:g} m/s, got {max_speed}")
         self.scenario = str(scenario)
         self.mode = mode
         self.num_envs = num_envs
+        _check_overrides(overrides, {
+            **_RESERVED,
+            "detector": "its flights are stepped in Rust with the scenario's built-in detector "
+            "(RecoveryEnv takes a Python detector)",
+        })
         self.overrides = overrides
         self.single_observation_space, self.single_action_space = _spaces(max_speed)
         self.observation_space = batch_space(self.single_observation_space, num_envs)

@@ -4,6 +4,7 @@
 
 use std::collections::HashSet;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use fcr::flight::{ExternalCommand, Flight};
@@ -139,10 +140,58 @@ fn outcome_json(f: &Flight) -> String {
     serde_json::to_string(&f.outcome()).expect("outcome serializes")
 }
 
-fn fly_to_end(f: &mut Flight) {
+/// Fly `f` to its end, or until `stop` is set (looked at every [`STOP_EVERY`] ticks).
+fn fly_to_end(f: &mut Flight, stop: &AtomicBool) {
+    let mut k = 0u64;
     while !f.finished() {
         f.step();
+        k += 1;
+        if k.is_multiple_of(STOP_EVERY) && stop.load(Ordering::Relaxed) {
+            return;
+        }
     }
+}
+
+/// Ticks between two looks at a stop request (a few ms of flight computing).
+const STOP_EVERY: u64 = 1024;
+
+/// Run `work` on a thread of its own while this one waits with the GIL released, looking for
+/// Ctrl-C (Python sees signals on the main thread only) every 50 ms; on one, set `stop`, wait
+/// for `work` to wind down and raise the interrupt.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    stop: &AtomicBool,
+    work: impl FnOnce() -> T + Send,
+) -> PyResult<T> {
+    let done = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        let worker = scope.spawn(|| {
+            let out = work();
+            done.store(true, Ordering::Release);
+            out
+        });
+        loop {
+            py.detach(|| {
+                for _ in 0..10 {
+                    if done.load(Ordering::Acquire) {
+                        break;
+                    }
+                    std::thread::sleep(std::time::Duration::from_millis(5));
+                }
+            });
+            if done.load(Ordering::Acquire) {
+                break;
+            }
+            if let Err(e) = py.check_signals() {
+                stop.store(true, Ordering::Relaxed);
+                py.detach(|| {
+                    let _ = worker.join();
+                });
+                return Err(e);
+            }
+        }
+        Ok(worker.join().expect("the flight thread does not panic"))
+    })
 }
 
 /// Fly `path` once; the outcome as JSON (the fields of `fcr run --json`).
@@ -159,10 +208,11 @@ fn run_json(
     let seed = seed.unwrap_or(sc.seed);
     let raised = Raised::default();
     let mut f = choice.flight(py, &sc, seed, &raised)?;
-    let out = py.detach(move || {
-        fly_to_end(&mut f);
+    let stop = AtomicBool::new(false);
+    let out = interruptible(py, &stop, || {
+        fly_to_end(&mut f, &stop);
         outcome_json(&f)
-    });
+    })?;
     take_raised(&raised)?;
     Ok(out)
 }
@@ -188,6 +238,13 @@ fn sweep_rows(
         )));
     };
     let n = runs.unwrap_or(mc.runs);
+    if n == 0 || n > fcr::config::MAX_RUNS {
+        return Err(PyValueError::new_err(format!(
+            "runs: expected 1 to {} runs, got {n}",
+            fcr::config::MAX_RUNS
+        )));
+    }
+    let stop = AtomicBool::new(false);
     let params: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
     let damage = fcr::sweep::output::damage_columns(&sc);
     let raised = Raised::default();
@@ -204,7 +261,7 @@ fn sweep_rows(
                 };
                 match f {
                     Ok(mut f) => {
-                        fly_to_end(&mut f);
+                        fly_to_end(&mut f, &stop);
                         Ok(f.outcome())
                     }
                     Err(e) => {
@@ -225,7 +282,7 @@ fn sweep_rows(
             outcome,
         }
     };
-    let rows = py.detach(|| -> Result<Vec<Vec<String>>, String> {
+    let rows = interruptible(py, &stop, || -> Result<Vec<Vec<String>>, String> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(jobs)
             .build()
@@ -233,10 +290,17 @@ fn sweep_rows(
         Ok(pool.install(|| {
             (0..n)
                 .into_par_iter()
-                .map(|i| fields(&one(i), damage))
+                // After a stop, the runs left are not flown (the rows are not returned).
+                .map(|i| {
+                    if stop.load(Ordering::Relaxed) {
+                        Vec::new()
+                    } else {
+                        fields(&one(i), damage)
+                    }
+                })
                 .collect()
         }))
-    });
+    })?;
     take_raised(&raised)?;
     let rows = rows.map_err(PyRuntimeError::new_err)?;
     Ok((header(&params, damage), rows))

@@ -342,3 +342,46 @@ def test_a_detector_holding_its_own_flight_is_collected():
     del d
     gc.collect()
     assert not [o for o in gc.get_objects() if isinstance(o, Holder)]
+
+
+def test_ctrl_c_stops_a_long_run_and_a_sweep():
+    import signal
+    import threading
+    # A day of flight, and a sweep of every run a sweep may hold: Ctrl-C (SIGINT) 0.5 s in
+    # ends each with KeyboardInterrupt instead of flying on to the end.
+    for call in (
+        lambda: fcr.run("scenarios/cf_hover.toml", duration_s=86400.0),
+        lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=100_000_000, jobs=2),
+    ):
+        timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+        timer.start()
+        with pytest.raises(KeyboardInterrupt):
+            call()
+        timer.join()
+    with pytest.raises(ValueError, match="expected 1 to 100000000 runs"):
+        fcr.sweep("scenarios/sweep_cf_pole.toml", runs=100_000_001)
+
+
+def test_the_env_refuses_what_its_spaces_do_not_hold():
+    from fcr.gym import RecoveryEnv, RecoveryVectorEnv
+    env = RecoveryEnv("scenarios/cf_hover.toml", mode="full")
+    env.reset(seed=0)
+    # A wrong shape is not broadcast into a command.
+    for bad in (0.5, np.array([0.5]), np.zeros((1, 3))):
+        with pytest.raises(ValueError, match=r"expected shape \(3,\)"):
+            env.step(bad)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.inf, 0.0, 0.0]))
+    # Every action of the space is one the flight computer takes.
+    with pytest.raises(ValueError, match="max_speed"):
+        RecoveryEnv("scenarios/cf_hover.toml", max_speed=1e4)
+    # The flight's own arguments are the env's, not scenario overrides.
+    with pytest.raises(TypeError, match="seed: not an argument"):
+        RecoveryEnv("scenarios/sweep_cf_pole.toml", seed=5)
+    with pytest.raises(TypeError, match="detector: not an argument"):
+        RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, detector=lambda t, a, g: 0.0)
+    # Start and goal at opposite ends of the 1000 m range: the observation is in the space.
+    far = RecoveryEnv("scenarios/cf_hover.toml", mode="full",
+                      **{"start.position_m": [-999.0, 0.0, 1.0], "mission.goal_m": [999.0, 0.0, 1.0]})
+    obs, _ = far.reset(seed=0)
+    assert far.observation_space.contains(obs), obs

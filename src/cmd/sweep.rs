@@ -74,9 +74,12 @@ pub fn main(args: Args) -> ExitCode {
             }
         };
         if let Some(n) = runs
-            && !(1..=100_000_000).contains(&n)
+            && !(1..=fcr::config::MAX_RUNS).contains(&n)
         {
-            eprintln!("error: --runs: expected 1 to 100000000 runs, got {n}");
+            eprintln!(
+                "error: --runs: expected 1 to {} runs, got {n}",
+                fcr::config::MAX_RUNS
+            );
             return ExitCode::from(EXIT_INPUT);
         }
         if sc.monte_carlo.is_none() {

@@ -6,7 +6,7 @@ mod obstacle;
 mod scenario;
 mod vehicle_file;
 
-pub use monte_carlo::{Dist, MonteCarlo};
+pub use monte_carlo::{Dist, MAX_RUNS, MonteCarlo};
 pub use scenario::{
     MAX_EXTENT_M, Scenario, Start, check_detector_for, check_detector_name, load_scenario,
     override_detector, parse_scenario, parse_scenario_with_vehicle,

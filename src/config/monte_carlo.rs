@@ -140,16 +140,19 @@ fn distribution(path: &str, d: &DistToml) -> Result<Dist, String> {
 /// Integer fields of a scenario file that `[monte_carlo.vary]` may name.
 const INTEGER_PATHS: [&str; 1] = ["motor_failure.rotor"];
 
+/// Most runs a sweep may ask for.
+pub const MAX_RUNS: u64 = 100_000_000;
+
 pub(super) fn monte_carlo(
     err: &impl Fn(&str, String) -> InputError,
     mc: &MonteCarloToml,
     text: &str,
     vehicle: &Vehicle,
 ) -> Result<MonteCarlo, InputError> {
-    if mc.runs == 0 || mc.runs > 100_000_000 {
+    if mc.runs == 0 || mc.runs > MAX_RUNS {
         return Err(err(
             "monte_carlo.runs",
-            format!("expected 1 to 100000000 runs, got {}", mc.runs),
+            format!("expected 1 to {MAX_RUNS} runs, got {}", mc.runs),
         ));
     }
     let scenario_table: toml::Table =
