@@ -168,6 +168,14 @@ pub fn value_at<'a>(table: &'a toml::Table, path: &str) -> Option<&'a toml::Valu
 /// integer field gets `v` rounded). The error says which part of the path is not there.
 pub fn set_value(table: &mut toml::Table, path: &str, v: toml::Value) -> Result<(), String> {
     let segs = segments(path);
+    if segs
+        .iter()
+        .any(|s| matches!(s, Seg::Key(k) if k.starts_with('\u{0}')))
+    {
+        return Err(format!(
+            "`{path}`: not a field path: expected keys joined by dots, each with any [i] indices after it (e.g. `obstacles[0].radius_m`)"
+        ));
+    }
     let mut root = toml::Value::Table(std::mem::take(table));
     let r = set_in(&mut root, &segs, v, path);
     if let toml::Value::Table(t) = root {

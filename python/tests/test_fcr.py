@@ -252,6 +252,10 @@ def test_misuse_raises_a_clear_error_and_a_finished_flight_steps_no_further():
     # A sweep does not let an override be replaced by its draws.
     with pytest.raises(fcr.ScenarioError, match="draws this field"):
         fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, **{"mission.cruise_speed_mps": 1.0})
+    # A key that is no field path says so, naming it.
+    for key in ("obstacles[-1].radius_m", "a..b", "start."):
+        with pytest.raises(fcr.ScenarioError, match="not a field path"):
+            fcr.run("scenarios/cf_hover.toml", **{key: 0.1})
     # The vehicle file is not an override.
     with pytest.raises(fcr.ScenarioError, match="cannot be overridden"):
         fcr.run("scenarios/cf_hover.toml", vehicle="../vehicles/tello.toml")
