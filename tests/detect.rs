@@ -172,6 +172,25 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
             && err.contains("names `ax` twice (columns 2 and 9)"),
         "{err}"
     );
+    // A low-level vehicle's log without its thrust commands is read, with a warning that says
+    // what the detector then cannot test.
+    let nan = dir.path().join("nan.csv");
+    std::fs::write(
+        &nan,
+        "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,nan\n0.01,0,0,9.8,0,0,0,9.8\n",
+    )
+    .unwrap();
+    let o = fcr(&[
+        "detect",
+        nan.to_str().unwrap(),
+        "--vehicle",
+        "vehicles/crazyflie2.toml",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success() && err.contains("1 of 2 samples have no thrust_acc"),
+        "{err}"
+    );
     let detect = |log: &std::path::Path, extra: &[&str]| {
         let mut a = vec![
             "detect",

@@ -42,6 +42,18 @@ pub fn main(args: Args) -> ExitCode {
             Ok(r) => r,
             Err(e) => return input_error(e),
         };
+        // A low-level vehicle's log carries its thrust commands: without them the detector's
+        // z test has nothing to compare the accelerometer with (a velocity-command vehicle has
+        // none to log, and its detector does without).
+        let no_thrust = rows.iter().filter(|r| r.thrust_acc.is_nan()).count();
+        if no_thrust > 0 && v.params.interface == fcr_sim::params::Interface::LowLevel {
+            eprintln!(
+                "warning: {}: {no_thrust} of {} samples have no thrust_acc (NaN): the detector's z test skips them ({} is a low-level vehicle, whose logs carry the thrust command)",
+                log.display(),
+                rows.len(),
+                vehicle.display()
+            );
+        }
         let name = detector.unwrap_or_else(|| v.detector.default.clone());
         // Replaying a log needs a detector: `none`, valid for a flight, is not one here.
         if !fcr_controllers::detector::names().contains(&name.as_str()) {
