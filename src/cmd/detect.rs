@@ -42,13 +42,13 @@ pub fn main(args: Args) -> ExitCode {
             Ok(r) => r,
             Err(e) => return input_error(e),
         };
-        // A low-level vehicle's log carries its thrust commands: without them the detector's
-        // z test has nothing to compare the accelerometer with (a velocity-command vehicle has
-        // none to log, and its detector does without).
+        // A low-level vehicle's log carries its thrust commands: where they are missing the
+        // detector's z test compares the accelerometer with an older command, or with none (a
+        // velocity-command vehicle has none to log, and its detector does without).
         let no_thrust = rows.iter().filter(|r| r.thrust_acc.is_nan()).count();
         if no_thrust > 0 && v.params.interface == fcr_sim::params::Interface::LowLevel {
             eprintln!(
-                "warning: {}: {no_thrust} of {} samples have no thrust_acc (NaN): the detector's z test skips them ({} is a low-level vehicle, whose logs carry the thrust command)",
+                "warning: {}: {no_thrust} of {} samples have no thrust_acc (NaN): the detector's z test holds the last command before them, and has none before the first ({} is a low-level vehicle, whose logs carry the thrust command)",
                 log.display(),
                 rows.len(),
                 vehicle.display()
