@@ -602,6 +602,16 @@ fn a_start_in_the_ground_and_a_run_shorter_than_a_step_are_input_errors() {
     let o = fcr(&["check", p.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let p = s.write(
+        "buried.toml",
+        &format!(
+            "{SCENARIO}\n[[obstacles]]\ntype = \"wall\"\ncenter_m = [3.0, 0.0, -2.0]\nsize_m = [0.1, 2.0, 2.0]\n"
+        ),
+    );
+    assert_input_error(
+        &p,
+        &["field `obstacles[1].center_m`", "at or below the ground"],
+    );
+    let p = s.write(
         "short.toml",
         &SCENARIO.replace("duration_s = 2.0", "duration_s = 1e-9"),
     );

@@ -45,12 +45,22 @@ def _path(p: str | os.PathLike) -> str:
     return os.fspath(p)
 
 
+def _whole(name: str, v: Any, least: int, optional: bool = True) -> None:
+    """``v`` is a whole number >= ``least`` (or None where ``optional``): else a ValueError
+    naming ``name``, not an overflow deep in the conversion."""
+    if v is None and optional:
+        return
+    if isinstance(v, bool) or not isinstance(v, int) or v < least:
+        raise ValueError(f"{name}: expected a whole number >= {least}, got {v!r}")
+
+
 def run(path: str | os.PathLike, seed: int | None = None, detector: Any = None,
         **overrides: Any) -> dict:
     """Fly the scenario at ``path`` once; the outcome with the fields of ``fcr run --json``.
 
     ``detector`` is a built-in name (``"paper"``, ``"consistency"``, ``"none"``), a Python
     detector (see the module's help), or ``None`` for the scenario's own."""
+    _whole("seed", seed, 0)
     return json.loads(_fcr.run_json(_path(path), seed, detector, overrides))
 
 
@@ -78,6 +88,8 @@ def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
     pandas DataFrame when pandas is installed, else a list of dicts. A Python detector (pass a
     class for detectors with state) holds the GIL while it runs, so the runs then share one
     core's worth of Python."""
+    _whole("runs", runs, 1)
+    _whole("jobs", jobs, 0, optional=False)
     columns, rows = _fcr.sweep_rows(_path(path), runs, jobs, detector, overrides)
     records = [{c: _value(v) for c, v in zip(columns, row)} for row in rows]
     try:
@@ -100,13 +112,13 @@ class Flight:
 
     def __init__(self, path: str | os.PathLike, seed: int | None = None, detector: Any = None,
                  monte_carlo: bool = False, **overrides: Any):
+        _whole("seed", seed, 0)
         self.path = _path(path)
         self._core = _fcr.FlightCore(self.path, seed, detector, overrides, monte_carlo)
 
     def step(self, n: int = 1) -> bool:
         """Advance ``n`` ticks (fewer once the flight ends); whether it has ended."""
-        if n < 0:
-            raise ValueError(f"n: expected a number of ticks >= 0, got {n}")
+        _whole("n", n, 0, optional=False)
         return self._core.step(n)
 
     def observation(self) -> dict:

@@ -298,3 +298,14 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         self._autoreset = terminated | truncated
         self._obs = obs
         return obs.copy(), rewards, terminated, truncated, {"seed": self._seeds.copy()}
+
+
+# `gymnasium.make("fcr/Recovery-v0", scenario=...)` and
+# `gymnasium.make_vec("fcr/Recovery-v0", num_envs, vectorization_mode="vector_entry_point",
+# scenario=...)` once this module is imported (or with the id "fcr.gym:fcr/Recovery-v0").
+if "fcr/Recovery-v0" not in gym.registry:
+    gym.register(
+        id="fcr/Recovery-v0",
+        entry_point="fcr.gym:RecoveryEnv",
+        vector_entry_point="fcr.gym:RecoveryVectorEnv",
+    )

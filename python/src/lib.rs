@@ -611,9 +611,11 @@ impl FlightCore {
     /// Command an attitude (w, x, y, z, body to world) and collective thrust per unit mass
     /// (m/s²) as they are (low-level vehicles).
     fn command_attitude(&mut self, thrust_acc: f64, attitude_wxyz: [f64; 4]) -> PyResult<()> {
-        if !thrust_acc.is_finite() {
+        // Propellers push and cannot pull; beyond what the rotors give, the mixer saturates as
+        // on the vehicle.
+        if !(thrust_acc.is_finite() && thrust_acc >= 0.0) {
             return Err(PyValueError::new_err(format!(
-                "thrust_acc: expected a finite number, got {thrust_acc}"
+                "thrust_acc: expected a finite thrust per unit mass >= 0 m/s² (rotors push, they cannot pull), got {thrust_acc}"
             )));
         }
         let q = unit_quat(attitude_wxyz)?;

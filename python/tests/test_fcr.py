@@ -389,3 +389,25 @@ def test_the_env_refuses_what_its_spaces_do_not_hold():
                       **{"start.position_m": [-999.0, 0.0, 1.0], "mission.goal_m": [999.0, 0.0, 1.0]})
     obs, _ = far.reset(seed=0)
     assert far.observation_space.contains(obs), obs
+
+
+def test_counts_and_thrusts_out_of_range_name_their_argument_and_the_env_is_registered():
+    import gymnasium as gym
+    import fcr.gym  # noqa: F401  (registers the environment)
+    for call, name in (
+        (lambda: fcr.run("scenarios/cf_hover.toml", seed=-1), "seed"),
+        (lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=-3), "runs"),
+        (lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, jobs=-1), "jobs"),
+        (lambda: fcr.Flight("scenarios/cf_hover.toml").step(None), "n"),
+    ):
+        with pytest.raises(ValueError, match=f"{name}: expected a whole number"):
+            call()
+    with pytest.raises(ValueError, match="cannot pull"):
+        fcr.Flight("scenarios/cf_hover.toml").command_attitude(-1.0, [1.0, 0.0, 0.0, 0.0])
+    env = gym.make("fcr/Recovery-v0", scenario="scenarios/sweep_cf_pole.toml")
+    obs, _ = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    venv = gym.make_vec("fcr/Recovery-v0", 2, vectorization_mode="vector_entry_point",
+                        scenario="scenarios/sweep_cf_pole.toml")
+    obs, _ = venv.reset(seed=3)
+    assert obs.shape == (2, fcr.OBS_LEN)

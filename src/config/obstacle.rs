@@ -162,6 +162,16 @@ pub(super) fn obstacle(
             if !yaw.is_finite() {
                 return Err(err(&f("yaw_deg"), "expected a finite number".into()));
             }
+            // A box wholly below the ground is no obstacle: nothing can reach it.
+            let top = center[2] + size[2] / 2.0;
+            if top <= 0.0 {
+                return Err(err(
+                    &f("center_m"),
+                    format!(
+                        "the wall's top is at z = {top} m, at or below the ground: expected center_m[2] + size_m[2] / 2 > 0"
+                    ),
+                ));
+            }
             ObstacleKind::Wall {
                 center,
                 size,
