@@ -329,6 +329,10 @@ pub struct InternalControllerParams {
     pub rate_hz: f64,
 }
 
+/// Slowest rate of a loop or sensor (Hz): slower than once a second, it takes no part in a
+/// flight (and a tiny rate divides any physics rate by a whole number).
+pub const MIN_RATE_HZ: f64 = 1.0;
+
 /// The command interface the vehicle offers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "snake_case")]

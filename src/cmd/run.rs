@@ -97,24 +97,9 @@ pub fn main(args: Args) -> ExitCode {
                 }
             }
         };
-        // A path that cannot name a file is the user's to mend (exit 2); a failed write is the
-        // machine's (exit 1).
-        if let Some(path) = &flight_log {
-            let parent = path.parent().filter(|p| !p.as_os_str().is_empty());
-            let bad = if path.is_dir() {
-                Some("is a directory".to_string())
-            } else {
-                parent
-                    .filter(|p| !p.is_dir())
-                    .map(|p| format!("its directory {} does not exist", p.display()))
-            };
-            if let Some(why) = bad {
-                eprintln!(
-                    "error: --flight-log: {}: {why}; expected the path of a CSV file to write",
-                    path.display()
-                );
-                return ExitCode::from(EXIT_INPUT);
-            }
+        if let Some(why) = flight_log.as_deref().and_then(unwritable) {
+            eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
+            return ExitCode::from(EXIT_INPUT);
         }
         let mut log = match &flight_log {
             None => None,
@@ -166,4 +151,21 @@ pub fn main(args: Args) -> ExitCode {
             ExitCode::SUCCESS
         }
     }
+}
+
+/// Why `path` cannot name a file to write: a directory, or in a directory that does not exist.
+/// That is the user's to mend (exit 2); a write that fails later is the machine's (exit 1).
+fn unwritable(path: &std::path::Path) -> Option<String> {
+    if path.is_dir() {
+        return Some(format!("{}: is a directory", path.display()));
+    }
+    path.parent()
+        .filter(|p| !p.as_os_str().is_empty() && !p.is_dir())
+        .map(|p| {
+            format!(
+                "{}: its directory {} does not exist",
+                path.display(),
+                p.display()
+            )
+        })
 }

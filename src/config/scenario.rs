@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use fcr_controllers::mission::MissionSpec;
 use fcr_sim::ObstacleSpec;
-use fcr_sim::params::Material;
+use fcr_sim::params::{MIN_RATE_HZ, Material};
 use nalgebra::Vector3;
 use serde::Deserialize;
 
@@ -422,9 +422,6 @@ pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
     parse(path, text, None)
 }
 
-/// Slowest loop or sensor rate a vehicle file may give (Hz).
-const MIN_RATE_HZ: f64 = 1.0;
-
 /// The error maker every check of one scenario file shares: `(field, message)` to an error at
 /// the field's line.
 type FieldError<'a> = dyn Fn(&str, String) -> InputError + 'a;
@@ -604,8 +601,6 @@ fn check_run(
     }
     let rates = vehicle.rates();
     for &(field, rate) in &rates {
-        // Slower than once a second, a loop or sensor does not take part in a flight (and a
-        // tiny rate divides any physics rate by a whole number).
         if rate.is_nan() || rate < MIN_RATE_HZ {
             return Err(vehicle.error(
                 field,

@@ -616,8 +616,9 @@ impl RerunRecorder {
     /// Whether something listens at the host and port of a `rerun+http://HOST:PORT/...` URL.
     fn server_answers(url: &str) -> bool {
         use std::net::ToSocketAddrs;
-        let rest = url.split("://").nth(1).unwrap_or(url);
-        let host_port = rest.split('/').next().unwrap_or(rest);
+        let Some(host_port) = super::sink::grpc_authority(url) else {
+            return false;
+        };
         host_port
             .to_socket_addrs()
             .ok()

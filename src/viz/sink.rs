@@ -60,17 +60,22 @@ impl rerun::sink::LogSink for SharedFile {
     }
 }
 
+/// The `HOST:PORT` of a `rerun+http://HOST:PORT/...` (or `rerun+https://`) URL; `None` for
+/// another scheme.
+pub fn grpc_authority(url: &str) -> Option<&str> {
+    let rest = url
+        .strip_prefix("rerun+http://")
+        .or_else(|| url.strip_prefix("rerun+https://"))?;
+    rest.split('/').next()
+}
+
 impl std::str::FromStr for RerunSink {
     type Err = String;
 
     fn from_str(s: &str) -> Result<Self, String> {
         if s == "spawn" {
             Ok(Self::Spawn)
-        } else if let Some(rest) = s
-            .strip_prefix("rerun+http://")
-            .or_else(|| s.strip_prefix("rerun+https://"))
-        {
-            let authority = rest.split('/').next().unwrap_or(rest);
+        } else if let Some(authority) = grpc_authority(s) {
             // HOST:PORT, HOST, [IPv6]:PORT or [IPv6].
             let (host, port) = match authority.strip_prefix('[') {
                 Some(v6) => match v6.split_once(']') {

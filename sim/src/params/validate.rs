@@ -397,11 +397,12 @@ impl VehicleParams {
             _ => {}
         }
         positive("telemetry.rate_hz", self.telemetry.rate_hz)?;
-        if self.telemetry.rate_hz < 1.0 {
+        if self.telemetry.rate_hz < super::MIN_RATE_HZ {
             return Err(ParamError::new(
                 "telemetry.rate_hz",
                 format!(
-                    "expected a rate of at least 1 Hz, got {:?}",
+                    "expected a rate of at least {} Hz, got {:?}",
+                    super::MIN_RATE_HZ,
                     self.telemetry.rate_hz
                 ),
             ));
