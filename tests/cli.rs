@@ -636,8 +636,8 @@ fn a_motor_without_lag_survives_a_propeller_strike() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let out = stdout(&o);
     assert!(
-        out.contains("\"collisions\":[{"),
-        "the run must hit the pole: {out}"
+        out.contains("\"part\":\"rotor"),
+        "a propeller must strike the pole: {out}"
     );
     assert!(!out.contains("diverged"), "{out}");
 }

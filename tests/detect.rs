@@ -152,6 +152,16 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         err.contains("bad.csv:3:3") && err.contains("field `ay`"),
         "{err}"
     );
+    let detect = |log: &std::path::Path, extra: &[&str]| {
+        let mut a = vec![
+            "detect",
+            log.to_str().unwrap(),
+            "--vehicle",
+            "vehicles/crazyflie2.toml",
+        ];
+        a.extend_from_slice(extra);
+        fcr(&a)
+    };
     // A column named twice: which one holds the samples is not for the reader to guess.
     let dup = dir.path().join("dup.csv");
     std::fs::write(
@@ -159,12 +169,7 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         "t,ax,ay,az,gx,gy,gz,thrust_acc,ax\n0.0,0,0,9.8,0,0,0,9.8,1\n",
     )
     .unwrap();
-    let o = fcr(&[
-        "detect",
-        dup.to_str().unwrap(),
-        "--vehicle",
-        "vehicles/crazyflie2.toml",
-    ]);
+    let o = detect(&dup, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         o.status.code() == Some(2)
@@ -180,27 +185,12 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,nan\n0.01,0,0,9.8,0,0,0,9.8\n",
     )
     .unwrap();
-    let o = fcr(&[
-        "detect",
-        nan.to_str().unwrap(),
-        "--vehicle",
-        "vehicles/crazyflie2.toml",
-    ]);
+    let o = detect(&nan, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         o.status.success() && err.contains("1 of 2 samples have no thrust_acc"),
         "{err}"
     );
-    let detect = |log: &std::path::Path, extra: &[&str]| {
-        let mut a = vec![
-            "detect",
-            log.to_str().unwrap(),
-            "--vehicle",
-            "vehicles/crazyflie2.toml",
-        ];
-        a.extend_from_slice(extra);
-        fcr(&a)
-    };
     // `none` is no detector to replay with, and an impact time must be a time.
     let o = detect(&log, &["--detector", "none"]);
     let err = String::from_utf8_lossy(&o.stderr);

@@ -28,11 +28,16 @@ fn sorted_rows(dir: &Path) -> Vec<String> {
 }
 
 fn sweep(dir: &Path, extra: &[&str]) {
+    sweep_runs(dir, "24", extra);
+}
+
+/// A sweep of `runs` runs of [`SCENARIO`] into `dir` that must succeed.
+fn sweep_runs(dir: &Path, runs: &str, extra: &[&str]) {
     let mut args = vec![
         "sweep",
         SCENARIO,
         "--runs",
-        "24",
+        runs,
         "--out",
         dir.to_str().unwrap(),
     ];
@@ -260,19 +265,7 @@ fn sigint_keeps_every_finished_row() {
 fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
     let tmp = tempfile::tempdir().unwrap();
     let a = tmp.path().join("a");
-    let ok = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "4",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    assert!(
-        ok.status.success(),
-        "{}",
-        String::from_utf8_lossy(&ok.stderr)
-    );
+    sweep_runs(&a, "4", &[]);
     // A row of another shape, then a flag cell no run writes: both refused before any run.
     let csv = a.join("runs.csv");
     let text = std::fs::read_to_string(&csv).unwrap();
@@ -309,17 +302,7 @@ fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
     // Shards of sweeps of 4 and 6 runs: index 4 belongs to neither's rows.
     let (s1, s2) = (tmp.path().join("s1"), tmp.path().join("s2"));
     for (dir, runs, shard) in [(&s1, "4", "1/2"), (&s2, "6", "2/2")] {
-        let o = fcr(&[
-            "sweep",
-            SCENARIO,
-            "--runs",
-            runs,
-            "--shard",
-            shard,
-            "--out",
-            dir.to_str().unwrap(),
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        sweep_runs(dir, runs, &["--shard", shard]);
     }
     let m = tmp.path().join("m");
     let o = fcr(&[
