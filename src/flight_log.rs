@@ -133,6 +133,52 @@ pub fn read_with_pose_columns(path: &Path) -> Result<(Vec<LogRow>, bool), InputE
     read_columns(path, file)
 }
 
+/// The positions of the required columns and, when the header has all of them, of the pose
+/// columns. A column this reader uses must be named once: named twice, which one holds the
+/// samples?
+fn columns(
+    path: &Path,
+    headers: &csv::StringRecord,
+) -> Result<([usize; 8], Option<Vec<usize>>), InputError> {
+    let at_header = |col: usize, field: &str, message: String| InputError {
+        file: path.to_path_buf(),
+        location: Some((1, col)),
+        field: Some(field.to_string()),
+        message,
+    };
+    let used = |h: &str| REQUIRED.contains(&h) || POSE.contains(&h);
+    for (j, h) in headers.iter().enumerate() {
+        if let Some(i) = headers.iter().take(j).position(|g| g == h)
+            && used(h)
+        {
+            return Err(at_header(
+                j + 1,
+                h,
+                format!(
+                    "the header names `{h}` twice (columns {} and {}): expected each column once",
+                    i + 1,
+                    j + 1
+                ),
+            ));
+        }
+    }
+    let find = |name: &str| headers.iter().position(|h| h == name);
+    let mut req = [0usize; 8];
+    for (i, name) in REQUIRED.iter().enumerate() {
+        req[i] = find(name).ok_or_else(|| {
+            at_header(
+                1,
+                name,
+                format!(
+                    "the header has no `{name}` column (required: {})",
+                    REQUIRED.join(" ")
+                ),
+            )
+        })?;
+    }
+    Ok((req, POSE.iter().map(|n| find(n)).collect()))
+}
+
 /// Read a flight log from any reader; `path` names it in errors.
 pub fn read_from(path: &Path, input: impl std::io::Read) -> Result<Vec<LogRow>, InputError> {
     read_columns(path, input).map(|(rows, _)| rows)
@@ -153,39 +199,7 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
         .headers()
         .map_err(|e| InputError::file(path, format!("cannot read the header row: {e}")))?
         .clone();
-    let find = |name: &str| headers.iter().position(|h| h == name);
-    // A column named twice is ambiguous: which one holds the samples?
-    for (j, h) in headers.iter().enumerate() {
-        if let Some(i) = headers.iter().take(j).position(|g| g == h)
-            && (REQUIRED.contains(&h) || POSE.contains(&h))
-        {
-            return Err(err(
-                1,
-                j + 1,
-                h,
-                format!(
-                    "the header names `{h}` twice (columns {} and {}): expected each column once",
-                    i + 1,
-                    j + 1
-                ),
-            ));
-        }
-    }
-    let mut req = [0usize; 8];
-    for (i, name) in REQUIRED.iter().enumerate() {
-        req[i] = find(name).ok_or_else(|| {
-            err(
-                1,
-                1,
-                name,
-                format!(
-                    "the header has no `{name}` column (required: {})",
-                    REQUIRED.join(" ")
-                ),
-            )
-        })?;
-    }
-    let pose: Option<Vec<usize>> = POSE.iter().map(|n| find(n)).collect();
+    let (req, pose) = columns(path, &headers)?;
     let mut rows = Vec::new();
     let mut last_t = f64::NEG_INFINITY;
     let mut first_t: Option<f64> = None;

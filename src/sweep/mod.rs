@@ -297,6 +297,15 @@ pub fn run_lockstep(
     }
 }
 
+/// Worker threads for `asked` jobs (0: one per core) and `runs` runs to do: no more workers
+/// than runs, as each flies whole runs and idle threads only cost their start (thousands of
+/// them, seconds).
+fn workers(asked: usize, runs: u64) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
+    let asked = if asked == 0 { cores } else { asked };
+    asked.min(usize::try_from(runs).unwrap_or(usize::MAX).max(1))
+}
+
 /// How to run a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
@@ -549,15 +558,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         }
     };
     let progress = Progress::new(shard_runs - already);
-    // No more workers than runs to do: each flies whole runs, and idle threads only cost their
-    // start (thousands of them, seconds).
-    let cores = std::thread::available_parallelism().map_or(1, std::num::NonZero::get);
-    let asked = if opts.jobs == 0 { cores } else { opts.jobs };
-    let jobs = asked.min(
-        usize::try_from(shard_runs - already)
-            .unwrap_or(usize::MAX)
-            .max(1),
-    );
+    let jobs = workers(opts.jobs, shard_runs - already);
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(jobs)
         .build()
