@@ -457,6 +457,33 @@ fn bad_fault_detector_fields_name_their_line() {
         let p = s.write("ok.toml", SCENARIO);
         assert_input_error(&p, &["cf.toml:", &field, expect]);
     }
+    // The quiet path's inline table.
+    for (from, to, field, expect) in [
+        (
+            "persistence_s = 0.01,",
+            "persistence_s = 0.1,",
+            "quiet.persistence_s",
+            "at most persistence_s (0.06 s)",
+        ),
+        (
+            "touch_window_s = 0.1,",
+            "touch_window_s = 0.0,",
+            "quiet.touch_window_s",
+            "at least one rate-loop step",
+        ),
+        (
+            "horizon_s = 1.0 }",
+            "horizon_s = 0.1 }",
+            "quiet.horizon_s",
+            "at least respond_after_s (0.15 s)",
+        ),
+    ] {
+        let s = Scratch::new();
+        s.edit_vehicle(from, to);
+        let p = s.write("ok.toml", SCENARIO);
+        let field = format!("field `controller.fault.{field}`");
+        assert_input_error(&p, &["cf.toml:", &field, expect]);
+    }
 }
 
 #[test]

@@ -139,10 +139,15 @@ fn a_failed_motor_delivers_its_fraction_from_the_next_step() {
     assert_eq!(w.applied_thrusts()[2], 0.4 * hover);
 }
 
+/// The motor-failure scenario with the vehicle file as it is: no touch was felt, so the fault
+/// is named and answered on the quiet path, 20 ms after the failure (the residual's 10 ms
+/// window and the 10 ms quiet persistence), and the three rotors left land the vehicle under
+/// the crash speed.
 #[test]
-fn the_fault_detector_names_the_failed_motor_within_100_ms() {
+fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
     let sc = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
     let failure = sc.motor_failure.expect("the scenario fails a motor");
+    let limit = sc.vehicle.params.crash.ground_speed_mps;
     for seed in 1..=5 {
         let mut f = Flight::new(&sc, seed);
         while !f.finished() {
@@ -159,9 +164,13 @@ fn the_fault_detector_names_the_failed_motor_within_100_ms() {
         assert!(fault.correct);
         let latency = fault.latency_s.unwrap();
         assert!(
-            latency > 0.0 && latency <= 0.1,
+            latency > 0.0 && latency <= 0.021,
             "seed {seed}: latency {latency}"
         );
+        assert_eq!(fault.response_s, Some(fault.t_s), "seed {seed}: {fault:?}");
+        assert!(o.survived, "seed {seed}: {:?}", o.crash_reason);
+        let landing = o.landing_speed_mps.expect("landed");
+        assert!(landing < limit, "seed {seed}: landed at {landing} m/s");
     }
 }
 
@@ -184,6 +193,7 @@ fn motor_failure_answered(window_steps: f64, persistence_s: f64, latest_s: f64) 
     fault.window_s = window_steps / rate_hz;
     fault.persistence_s = persistence_s;
     fault.respond_after_s = persistence_s;
+    fault.quiet = None;
     let limit = sc.vehicle.params.crash.ground_speed_mps;
     for seed in 1..=5 {
         let mut f = Flight::new(&sc, seed);

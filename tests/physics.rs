@@ -336,6 +336,58 @@ fn a_broken_propeller_strikes_with_what_is_left_of_it() {
     );
 }
 
+/// The fault detector's quiet path rests on this: an obstacle that takes spin from a propeller
+/// does it through a force in the rotor plane at most the propeller's radius out, so the
+/// airframe gets at least `I_p Δω / R` of impulse in that plane (the accelerometer's body-xy
+/// velocity change). Checked at every step of impacts on M1's disk from a slow touch to a hard
+/// blow, one of which stalls the propeller past the 70 % thrust loss the detector names.
+#[test]
+fn a_propeller_loses_spin_only_with_an_impulse_in_its_plane() {
+    let p = crazyflie();
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, std::f64::consts::FRAC_PI_4);
+    let com = Vector3::new(0.0, 0.0, 1.0);
+    let hub = com + q * Vector3::from(p.rotors.positions_m[0]);
+    let r_pole = 0.03;
+    let dt = 1e-4;
+    let hover = p.hover_thrust_per_rotor();
+    let radius = p.rotors.radius_m;
+    let mut deepest_stall: f64 = 0.0;
+    for speed in [0.2, 0.5, 1.0, 2.0] {
+        // The pole 1 mm ahead of M1's disk, along +x.
+        let pole = steel_pole([hub.x + radius + r_pole + 0.001, hub.y], r_pole);
+        let mut w = World::new(
+            &p,
+            STEEL,
+            &[pole],
+            com,
+            q,
+            Vector3::new(speed, 0.0, 0.0),
+            dt,
+        );
+        let mut impulse = Vector3::zeros();
+        for _ in 0..1000 {
+            w.step(&[hover; 4], &Vector3::zeros());
+            let z = w.state().q_world_body * Vector3::z();
+            let f = w.contact_wrench().force;
+            impulse += (f - z * f.dot(&z)) * dt;
+            let b = w.blades()[0].expect("blade strikes modelled for the Crazyflie");
+            let spin_taken = p.rotors.prop_inertia_kgm2 * b.deficit;
+            assert!(
+                spin_taken <= radius * impulse.norm() * (1.0 + 1e-9) + 1e-15,
+                "{speed} m/s, t = {}: {spin_taken:e} N m s of spin lost, {:e} N s in the rotor plane",
+                w.state().t,
+                impulse.norm()
+            );
+            deepest_stall = deepest_stall.max(b.deficit / b.omega_cmd);
+        }
+    }
+    // Thrust ~ spin^2: 70 % of it lost is 1 - sqrt(0.3) = 45 % of the spin.
+    assert!(
+        deepest_stall >= 1.0 - 0.3f64.sqrt(),
+        "no impact stalled the propeller past 70 % of its thrust ({deepest_stall})"
+    );
+}
+
 /// The Crazyflie without blade strikes and with its rotor plane at the center of mass: a pure
 /// translation impact for the contact-physics checks.
 fn flat_crazyflie() -> VehicleParams {

@@ -30,6 +30,8 @@ pub struct AirframeModel {
     /// root of its thrust, `I_p / sqrt(k_f)` (N m s per sqrt(N)), from `T = k_f ω²`; 0 where
     /// it is not modelled.
     pub rotor_momentum_per_sqrt_thrust: f64,
+    /// Propeller radius (m).
+    pub rotor_radius: f64,
 }
 
 /// Rates of the stack's loops (Hz). Each must divide the physics rate.

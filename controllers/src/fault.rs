@@ -26,6 +26,28 @@
 //! least `min_loss` of its signature for `persistence_s`, every conclusive step between
 //! explaining it (the spin-up of a stalled propeller, which the persistence outlasts, goes on
 //! whether a step shows it or not).
+//!
+//! The quiet path. A touch that stalls a propeller moves the airframe too. To take `ΔL` of
+//! spin from a propeller, or to keep its motor from giving it back, an obstacle must torque it
+//! about its axis with a force in the rotor plane at most the propeller's radius `R` out: an
+//! impulse of at least `ΔL / R` in that plane, which the accelerometer feels in the body-xy
+//! specific force (the thrust acts along body z only). Thrust ~ spin², so a rotor whose motor
+//! drives it to `T` and that delivers less than `1 - min_loss` of it misses
+//! `ΔL = (I_p / sqrt(k_f)) sqrt(T) (1 - sqrt(1 - min_loss))` of spin. A window `W` at least as
+//! long as a touch and as the motor's time constant `τ` holds that impulse whole: a brief
+//! touch's, and a steady rub's that holds the propeller against its motor (a force of at least
+//! `ΔL / (R τ)` all along). The window's mean body-xy specific force is then at least
+//! `ΔL / (R m W)`. A contact's own torque can look like a lost rotor as well, but it leaves the
+//! thrust: a lost rotor also takes its thrust out of the body-z specific force, and the
+//! detector asks for half the named loss there (the accelerometer's filter and the model's
+//! errors take the rest). With `[quiet]`, where every window's mean stayed under that bound
+//! for `horizon_s` before the rotor first explained the residual and since, and the thrust
+//! fell short, the fault is declared and confirmed after the quiet persistence: a hover
+//! failure is answered in tens of milliseconds, where waiting out a touch lets the airframe
+//! tip over. The horizon is longer than a touch's shortfall: an airframe rubbing along an
+//! obstacle touches it again and again, and its rubs can take thrust from several rotors at
+//! once. Steady flight's drag counts as a touch: where it exceeds the bound (about 2.5 m/s on
+//! the Crazyflie) only the slower path answers.
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
@@ -65,6 +87,25 @@ pub struct FaultConfig {
     pub descent_mps: f64,
     /// Gain of its vertical speed loop (1/s).
     pub descent_gain_per_s: f64,
+    /// The faster path where no touch can have stalled the rotor (absent: none).
+    #[serde(default)]
+    pub quiet: Option<QuietConfig>,
+}
+
+/// The fault detector's path where the accelerometer felt no touch (`[controller.fault.quiet]`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuietConfig {
+    /// How long one rotor must explain the residual, with no touch felt, before the fault is
+    /// declared and the flight computer responds (s; at most `persistence_s`).
+    pub persistence_s: f64,
+    /// Window of the touch test, over which the body-xy specific force is averaged (s): at
+    /// least as long as a rotor contact and as the motors' time constant, so that a touch's
+    /// whole impulse falls in one window.
+    pub touch_window_s: f64,
+    /// How long before the rotor first explained the residual no touch may have been felt
+    /// (s; at least `respond_after_s`, the longest shortfall of one touch).
+    pub horizon_s: f64,
 }
 
 impl FaultConfig {
@@ -121,7 +162,147 @@ impl FaultConfig {
             g.is_finite() && g > 0.0,
             "a finite gain > 0 (1/s)".into(),
             g,
-        )
+        )?;
+        if let Some(q) = self.quiet {
+            check(
+                "quiet.persistence_s",
+                q.persistence_s >= 0.0 && q.persistence_s <= self.persistence_s,
+                format!(
+                    "a persistence >= 0 and at most persistence_s ({} s)",
+                    self.persistence_s
+                ),
+                q.persistence_s,
+            )?;
+            check(
+                "quiet.touch_window_s",
+                q.touch_window_s.is_finite()
+                    && q.touch_window_s >= step - 1e-12
+                    && q.touch_window_s <= 1.0,
+                format!("a window of at least one rate-loop step ({step} s) and at most 1 s"),
+                q.touch_window_s,
+            )?;
+            check(
+                "quiet.horizon_s",
+                q.horizon_s.is_finite()
+                    && q.horizon_s >= self.respond_after_s
+                    && q.horizon_s <= 60.0,
+                format!(
+                    "a horizon of at least respond_after_s ({} s) and at most 60 s",
+                    self.respond_after_s
+                ),
+                q.horizon_s,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// The quiet path's accelerometer record: the mean body-xy specific force over a sliding
+/// window (a touch's), and the body-z specific force the modelled rotor thrusts give less the
+/// one felt (a lost rotor's shortfall).
+#[derive(Debug, Clone)]
+struct TouchTest {
+    window: f64,
+    /// How long the record reaches back (s).
+    history_s: f64,
+    /// How long the window means are kept (s).
+    keep: f64,
+    /// (t, body-xy velocity change since the first sample, integral of the thrust's
+    /// shortfall since then) of the last `history_s`.
+    history: std::collections::VecDeque<(f64, Vector2<f64>, f64)>,
+    velocity: Vector2<f64>,
+    /// Integral of the body-z specific force the modelled rotor thrusts give, less the one
+    /// felt (m/s).
+    shortfall: f64,
+    /// The modelled rotor thrusts' specific force (m/s², the last rate step's).
+    modelled: Option<f64>,
+    /// (t, size of the mean body-xy specific force over the window ending at t) of the last
+    /// `keep` seconds.
+    means: std::collections::VecDeque<(f64, f64)>,
+}
+
+impl TouchTest {
+    fn new(window: f64, history_s: f64, keep: f64) -> Self {
+        Self {
+            window,
+            history_s: history_s.max(window),
+            keep,
+            history: std::collections::VecDeque::new(),
+            velocity: Vector2::zeros(),
+            shortfall: 0.0,
+            modelled: None,
+            means: std::collections::VecDeque::new(),
+        }
+    }
+
+    /// The record of the last sample at or before `t` (the first one if none).
+    fn at(&self, t: f64) -> (f64, Vector2<f64>, f64) {
+        let i = self.history.partition_point(|h| h.0 <= t + 1e-9);
+        self.history[i.saturating_sub(1)]
+    }
+
+    /// The thrust's mean shortfall (m/s²) from `a` to `b`, less its mean over the `baseline`
+    /// seconds before `a`: what the rotors stopped giving.
+    fn shortfall_rise(&self, a: f64, b: f64, baseline: f64) -> f64 {
+        if self.history.is_empty() {
+            return 0.0;
+        }
+        let mean = |x: (f64, Vector2<f64>, f64), y: (f64, Vector2<f64>, f64)| {
+            if y.0 > x.0 {
+                (y.2 - x.2) / (y.0 - x.0)
+            } else {
+                0.0
+            }
+        };
+        let (a0, a1, b1) = (self.at(a - baseline), self.at(a), self.at(b));
+        mean(a1, b1) - mean(a0, a1)
+    }
+
+    /// One accelerometer sample at `t` (specific force, body frame).
+    fn on_sample(&mut self, t: f64, f: &Vector3<f64>) {
+        let Some(modelled) = self.modelled else {
+            return;
+        };
+        if let Some(&(t0, ..)) = self.history.back() {
+            if t <= t0 {
+                return;
+            }
+            self.velocity += Vector2::new(f.x, f.y) * (t - t0);
+            self.shortfall += (modelled - f.z) * (t - t0);
+        }
+        self.history.push_back((t, self.velocity, self.shortfall));
+        while self
+            .history
+            .get(1)
+            .is_some_and(|h| t - h.0 >= self.history_s - 1e-9)
+        {
+            self.history.pop_front();
+        }
+        let (t0, v0, _) = self.at(t - self.window);
+        if t - t0 < self.window - 1e-9 {
+            return;
+        }
+        self.means
+            .push_back((t, (self.velocity - v0).norm() / (t - t0)));
+        while self.means.front().is_some_and(|c| t - c.0 > self.keep) {
+            self.means.pop_front();
+        }
+    }
+
+    /// Whether every window's mean body-xy specific force from `from` to `now` stayed under
+    /// `bound` (m/s²), with samples coming in.
+    fn quiet(&self, from: f64, now: f64, bound: f64) -> bool {
+        // The horizon may reach back before the flight began, when nothing was touched.
+        let running = !self.means.is_empty()
+            && self
+                .history
+                .back()
+                .is_some_and(|h| now - h.0 <= self.window);
+        running
+            && self
+                .means
+                .iter()
+                .all(|&(t, c)| t < from - 1e-9 || c < bound)
     }
 }
 
@@ -149,6 +330,11 @@ pub struct FaultDetector {
     arms: [Vector2<f64>; 4],
     hover: f64,
     tau: f64,
+    mass: f64,
+    /// Propeller radius (m).
+    radius: f64,
+    /// `I_p / sqrt(k_f)` of the rotors (N m s per sqrt(N)).
+    momentum_per_sqrt_thrust: f64,
     /// Spin direction times `I_p / sqrt(k_f)` of each rotor: its angular momentum about body z
     /// per square root of its thrust.
     momentum: [f64; 4],
@@ -159,21 +345,38 @@ pub struct FaultDetector {
     last_t: Option<f64>,
     /// The last rate steps ([`Step`]).
     history: std::collections::VecDeque<Step>,
-    /// (rotor, since, sum of losses, steps).
-    candidate: Option<(usize, f64, f64, u32)>,
+    /// (rotor, since, sum of losses, steps, its smallest modelled thrust since).
+    candidate: Option<(usize, f64, f64, u32, f64)>,
     fault: Option<RotorFault>,
     confirmed: Option<f64>,
     withdrawn: Vec<RotorFault>,
+    /// The quiet path's touch test (`None`: no quiet path).
+    touch: Option<TouchTest>,
 }
 
 impl FaultDetector {
     /// A detector for `airframe` (the stack's nominal model).
     pub fn new(cfg: FaultConfig, airframe: &AirframeModel) -> Self {
+        // The record reaches back to the shortfall's baseline, a window before the residual's
+        // window at the candidate's start, which is at most `respond_after_s` ago; the means
+        // to the horizon before it.
+        let touch = cfg.quiet.map(|q| {
+            let since = cfg.respond_after_s + cfg.window_s;
+            TouchTest::new(
+                q.touch_window_s,
+                since + q.touch_window_s,
+                since + q.horizon_s,
+            )
+        });
         Self {
+            touch,
             cfg,
             inertia: airframe.inertia_diag,
             arms: airframe.rotor_pos_body.map(|p| Vector2::new(p.y, -p.x)),
             tau: airframe.motor_tau,
+            mass: airframe.mass,
+            radius: airframe.rotor_radius,
+            momentum_per_sqrt_thrust: airframe.rotor_momentum_per_sqrt_thrust,
             momentum: airframe
                 .rotor_spin
                 .map(|s| s * airframe.rotor_momentum_per_sqrt_thrust),
@@ -213,6 +416,30 @@ impl FaultDetector {
         self.confirmed
     }
 
+    /// The smallest body-xy velocity change (m/s) of a touch that leaves a rotor whose motor
+    /// drives it to `thrust` (N) short of `min_loss` of it: its propeller's spin at that
+    /// thrust less its spin at the thrust left, over the radius and the mass. Infinite where
+    /// the rotors' spin or radius is not modelled: no change rules a touch out.
+    pub fn touch_change(&self, thrust: f64) -> f64 {
+        let k = self.momentum_per_sqrt_thrust;
+        let r = self.radius;
+        let spin_lost = k * thrust.max(0.0).sqrt() * (1.0 - (1.0 - self.cfg.min_loss).sqrt());
+        if k > 0.0 && r > 0.0 {
+            spin_lost / (r * self.mass)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// An accelerometer sample (specific force in the body frame, m/s²) at `t`.
+    pub fn on_accel(&mut self, t: f64, accel_body: &Vector3<f64>) {
+        if self.confirmed.is_none()
+            && let Some(touch) = &mut self.touch
+        {
+            touch.on_sample(t, accel_body);
+        }
+    }
+
     /// One rate-loop step at `t`: the body rate the loop used and the rotor thrusts it
     /// commanded (N).
     pub fn update(&mut self, t: f64, omega: &Vector3<f64>, commands: &[f64; 4]) {
@@ -233,6 +460,9 @@ impl FaultDetector {
             }
         };
         self.modelled = Some(modelled);
+        if let Some(touch) = &mut self.touch {
+            touch.modelled = Some(modelled.iter().sum::<f64>() / self.mass);
+        }
         let rotor_torque: Vector2<f64> = (0..4).map(|i| self.arms[i] * modelled[i]).sum();
         let j = self.inertia;
         let jw = j.component_mul(omega);
@@ -295,7 +525,7 @@ impl FaultDetector {
             let cos = r.dot(&d) / (r.norm() * d2.sqrt()).max(1e-300);
             Some((lost, cos))
         });
-        self.judge(t, &fits);
+        self.judge(t, &fits, &modelled);
     }
 
     /// Whether a rotor's fit (loss, cosine) explains the residual.
@@ -305,7 +535,7 @@ impl FaultDetector {
 
     /// One step's fits (`None`: inconclusive for that rotor) carried into the candidate, the
     /// declaration and the confirmation.
-    fn judge(&mut self, t: f64, fits: &[Option<(f64, f64)>; 4]) {
+    fn judge(&mut self, t: f64, fits: &[Option<(f64, f64)>; 4], modelled: &[f64; 4]) {
         // The rotor that explains the residual best, among those that explain it.
         let best = (0..4)
             .filter_map(|i| {
@@ -337,19 +567,36 @@ impl FaultDetector {
         let Some((i, loss)) = step else {
             return;
         };
-        let (since, sum, k) = match self.candidate {
-            Some((c, since, sum, k)) if c == i => (since, sum + loss, k + 1),
-            _ => (t, loss, 1),
+        let (since, sum, k, thrust) = match self.candidate {
+            Some((c, since, sum, k, thrust)) if c == i => {
+                (since, sum + loss, k + 1, thrust.min(modelled[i]))
+            }
+            _ => (t, loss, 1, modelled[i]),
         };
-        self.candidate = Some((i, since, sum, k));
-        if self.fault.is_none() && t - since >= self.cfg.persistence_s - 1e-9 {
+        self.candidate = Some((i, since, sum, k, thrust));
+        // No touch felt, from a touch's longest shortfall before the rotor first explained
+        // the residual until now, that could have taken the spin it is missing: no touch
+        // stalled it.
+        let quiet = self
+            .cfg
+            .quiet
+            .is_some_and(|q| t - since >= q.persistence_s - 1e-9)
+            && self.touch.as_ref().is_some_and(|tt| {
+                tt.quiet(
+                    since - self.cfg.quiet.map_or(0.0, |q| q.horizon_s),
+                    t,
+                    self.touch_change(thrust) / tt.window,
+                ) && tt.shortfall_rise(since - self.cfg.window_s, t, tt.window)
+                    >= 0.5 * self.cfg.min_loss * thrust / self.mass
+            });
+        if self.fault.is_none() && (quiet || t - since >= self.cfg.persistence_s - 1e-9) {
             self.fault = Some(RotorFault {
                 rotor: i,
                 t,
                 loss: sum / f64::from(k),
             });
         }
-        if self.fault.is_some() && t - since >= self.cfg.respond_after_s - 1e-9 {
+        if self.fault.is_some() && (quiet || t - since >= self.cfg.respond_after_s - 1e-9) {
             self.confirmed = Some(t);
         }
     }
@@ -376,6 +623,7 @@ mod tests {
             thrust_max: 0.142,
             motor_tau: 0.072,
             rotor_momentum_per_sqrt_thrust: 0.0,
+            rotor_radius: 0.023,
         }
     }
 
@@ -389,6 +637,7 @@ mod tests {
             respond: false,
             descent_mps: 0.3,
             descent_gain_per_s: 5.0,
+            quiet: None,
         }
     }
 
@@ -481,6 +730,134 @@ mod tests {
         assert!(
             (0..4).any(|i| tumble(i, false).is_none_or(|f| f.rotor != i)),
             "the momentum changes nothing"
+        );
+    }
+
+    /// The Crazyflie's rotor momentum per square root of thrust, `I_p / sqrt(k_f)`.
+    const MOMENTUM: f64 = 7.416e-4;
+
+    /// The vehicle file's loss and quiet path.
+    fn quiet_cfg() -> FaultConfig {
+        FaultConfig {
+            min_loss: 0.7,
+            quiet: Some(QuietConfig {
+                persistence_s: 0.01,
+                touch_window_s: 0.1,
+                horizon_s: 1.0,
+            }),
+            ..cfg()
+        }
+    }
+
+    /// Hover on the detector's own model with the accelerometer: from `at` on, rotor `lost`
+    /// delivers nothing (its thrust gone from body z too) or, with `lost` None, a contact's
+    /// torque as large as rotor 0's thrust's pushes the airframe (the thrust untouched).
+    /// `push(t)`: a body-x specific force the accelerometer feels besides (m/s²).
+    fn hover_felt(lost: Option<usize>, at: f64, push: impl Fn(f64) -> f64) -> FaultDetector {
+        let mut af = airframe();
+        af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+        let mut d = FaultDetector::new(quiet_cfg(), &af);
+        let hover = af.mass * 9.81 / 4.0;
+        let arm = |i: usize| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x);
+        let mut omega = Vector3::zeros();
+        let dt = 0.002;
+        for k in 0..1000 {
+            let t = k as f64 * dt;
+            let cmd = [hover; 4];
+            let mut delivered = cmd;
+            let mut contact = Vector2::zeros();
+            if t >= at {
+                match lost {
+                    Some(i) => delivered[i] = 0.0,
+                    None => contact = -arm(0) * hover,
+                }
+            }
+            let felt = Vector3::new(push(t), 0.0, delivered.iter().sum::<f64>() / af.mass);
+            d.on_accel(t, &felt);
+            d.update(t, &omega, &cmd);
+            // Euler's equation with the rotors' gyroscopic torque, as the detector models it.
+            let rotors: Vector2<f64> =
+                (0..4).map(|i| arm(i) * delivered[i]).sum::<Vector2<f64>>() + contact;
+            let h: f64 = (0..4)
+                .map(|i| af.rotor_spin[i] * MOMENTUM * delivered[i].sqrt())
+                .sum();
+            let j = af.inertia_diag;
+            let tau = Vector3::new(rotors.x, rotors.y, 0.0)
+                - omega.cross(&Vector3::new(0.0, 0.0, h))
+                - omega.cross(&j.component_mul(&omega));
+            omega += tau.component_div(&j) * dt;
+        }
+        d
+    }
+
+    #[test]
+    fn the_touch_bound_is_the_spin_a_70_percent_loss_takes_over_the_radius() {
+        let mut af = airframe();
+        af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+        let d = FaultDetector::new(quiet_cfg(), &af);
+        // 7.416e-4 sqrt(0.0662 N) (1 - sqrt(0.3)) / (0.023 m 0.027 kg) = 0.139 m/s.
+        let hover = 0.027 * 9.81 / 4.0;
+        assert!(
+            (d.touch_change(hover) - 0.139).abs() < 1e-3,
+            "{}",
+            d.touch_change(hover)
+        );
+        // No spin modelled: nothing rules a touch out.
+        let d = FaultDetector::new(quiet_cfg(), &airframe());
+        assert_eq!(d.touch_change(hover), f64::INFINITY);
+    }
+
+    #[test]
+    fn a_rotor_lost_with_no_touch_felt_is_answered_after_the_quiet_persistence() {
+        for i in 0..4 {
+            let d = hover_felt(Some(i), 1.5, |_| 0.0);
+            let f = d.fault().expect("fault found");
+            assert_eq!(f.rotor, i);
+            // The residual's 10 ms window, then the 10 ms quiet persistence.
+            assert!(
+                f.t >= 1.5 + 0.01 && f.t <= 1.5 + 0.01 + 0.01 + 0.005,
+                "at {}",
+                f.t
+            );
+            assert_eq!(d.confirmed(), Some(f.t));
+        }
+        // A touch felt 1.2 s before, beyond the 1 s horizon, changes nothing: 50 ms of 4 m/s^2,
+        // a mean of 2 m/s^2 over the 0.1 s window against the bound of 1.39.
+        let touch = |t: f64| if (0.3..0.35).contains(&t) { 4.0 } else { 0.0 };
+        let d = hover_felt(Some(0), 1.5, touch);
+        assert!(
+            d.confirmed().is_some_and(|c| c <= 1.5 + 0.025),
+            "{:?}",
+            d.confirmed()
+        );
+    }
+
+    #[test]
+    fn a_touch_within_the_horizon_or_a_torque_without_a_thrust_loss_waits_for_confirmation() {
+        // The same touch 0.7 s before the loss: the quiet path is shut, and the fault is
+        // confirmed `respond_after_s` after the rotor first explained the residual.
+        let touch = |t: f64| if (0.8..0.85).contains(&t) { 4.0 } else { 0.0 };
+        let d = hover_felt(Some(0), 1.5, touch);
+        let c = d.confirmed().expect("confirmed");
+        assert!(c >= 1.5 + 0.1, "confirmed at {c}");
+        // A touch too light to have stalled a propeller (a mean of 1 m/s^2) does not shut it.
+        let light = |t: f64| if (0.8..0.85).contains(&t) { 2.0 } else { 0.0 };
+        let d = hover_felt(Some(0), 1.5, light);
+        assert!(
+            d.confirmed().is_some_and(|c| c <= 1.5 + 0.025),
+            "{:?}",
+            d.confirmed()
+        );
+        // A contact's torque that looks like rotor 0 lost (the torque of the first case), with
+        // all the thrust there: no shortfall on body z, so the quiet path does not answer. (In
+        // the tumble that follows, the torque without the stopped rotor's spin soon stops
+        // looking like rotor 0, and the slow path withdraws it.)
+        let d = hover_felt(None, 1.5, |_| 0.0);
+        assert!(
+            d.confirmed().is_none_or(|c| c >= 1.5 + 0.1),
+            "{:?} {:?}",
+            d.fault(),
+            d.confirmed()
         );
     }
 

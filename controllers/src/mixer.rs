@@ -155,6 +155,7 @@ mod tests {
             thrust_max: 0.15,
             motor_tau: 0.072,
             rotor_momentum_per_sqrt_thrust: 0.0,
+            rotor_radius: 0.023,
         }
     }
 

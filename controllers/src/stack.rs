@@ -306,6 +306,9 @@ impl OnboardStack {
     /// An IMU sample arrives (at the IMU rate).
     pub fn on_imu(&mut self, s: &ImuSample) {
         self.estimator.on_imu(s);
+        if let Some(f) = &mut self.fault {
+            f.on_accel(s.t, &s.accel_body);
+        }
     }
 
     /// A mocap pose arrives over the link (external pose for the estimator).

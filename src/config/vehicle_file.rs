@@ -274,6 +274,7 @@ impl Vehicle {
             thrust_max: p.motor.thrust_max_n,
             motor_tau: p.motor.tau_s,
             rotor_momentum_per_sqrt_thrust: p.rotors.momentum_per_sqrt_thrust().unwrap_or(0.0),
+            rotor_radius: p.rotors.radius_m,
         }
     }
 }

@@ -93,7 +93,7 @@ pub(super) fn damage_section(r: &Results) -> String {
         .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == "onboard")
         .map(|e| &e.3);
     let mut md = format!(
-        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s, at any attitude, the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s (a touch can stall an intact propeller for as long), or its quiet persistence where no touch was felt (`[controller.fault.quiet]`, below), at any attitude, the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
         p.damage.break_normal_speed_mps,
         100.0 * p.damage.broken_thrust_fraction
     );
@@ -172,6 +172,20 @@ pub(super) fn damage_section(r: &Results) -> String {
 
 /// The motor failures in hover, and what decides whether the Crazyflie lands from one: every
 /// number from the scenario and the vehicle file.
+/// When the vehicle file answers a hover failure, and why then.
+fn when_answered(confirm_s: f64, quiet: Option<fcr_controllers::fault::QuietConfig>) -> String {
+    let waited = format!(
+        "A touch can stall an intact propeller for {confirm_s} s, and an answer that waits as long finds the airframe tipped far over."
+    );
+    match quiet {
+        None => format!("{waited} The vehicle file waits for that confirmation."),
+        Some(q) => format!(
+            "{waited} But a touch that stalls a propeller pushes the airframe too: the spin it takes needs an impulse in the rotor plane of at least that spin over the propeller's radius, which the accelerometer feels on body x-y. Where the mean body x-y specific force over {} s stayed under that bound for {} s before the rotor first explained the residual, and the thrust fell short on body z (a contact's torque alone does not take it), the vehicle file answers after {} s (`[controller.fault.quiet]`).",
+            q.touch_window_s, q.horizon_s, q.persistence_s
+        ),
+    }
+}
+
 fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let d = &r.damage;
     let sc = &d.failure;
@@ -235,7 +249,7 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let once_rate = landed(once, limit);
     let _ = write!(
         md,
-        "\nWhy. When {lost_n} stops, the rotor opposite it ({opp_n}) must stop too: with {lost_n} gone, {opp_n} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {lost_n}. {opp_n} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {lost_n} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis. No rotor left can take that rate back ({lost_n} and {opp_n} at zero leave no torque about that axis). What turns the rate onto the other diagonal, where the two rotors left damp it, is spin (Mueller and D'Andrea 2014): the airframe's own, which those two rotors build up slowly ({spin_accel:.0} rad/s² at most), and the rotors' angular momentum, which is there at once. With one rotor stopped the three left no longer cancel: {:.1e} N m s (one rotor's {:.1e} kg m² at hover speed) turns the tilt rate at {precession:.1} rad/s, a quarter turn in {:.2} s against the {:.2} s fall from {h} m. The two rotors left give 2 x {} N against {weight:.3} N of weight: {:.0} % to spare to brake with. Answered at once, the three rotors hold the thrust axis that way: {} of the runs land. The vehicle file's response waits for the fault to be confirmed, {confirm_s} s after the rotor was first seen to explain the residual (a touch can stall an intact propeller for as long: `[controller.fault]`), and by then the airframe has tipped far over. It takes over there: the descent loop while the thrust axis is within {upright:.0}° of up, all the thrust two rotors have while it points higher than the horizon and none below it, and the motors cut on the ground.\n",
+        "\nWhy. When {lost_n} stops, the rotor opposite it ({opp_n}) must stop too: with {lost_n} gone, {opp_n} is the only rotor that tips the airframe about the {}-{} diagonal, and only one way, towards {lost_n}. {opp_n} spins down with the motors' {:.0} ms time constant; meanwhile it tips the airframe towards {lost_n} with about {hover:.3} N x {arm:.3} m x {} s = {impulse:.1e} N m s of angular impulse, {:.0} rad/s on the {:.1e} kg m² axis. No rotor left can take that rate back ({lost_n} and {opp_n} at zero leave no torque about that axis). What turns the rate onto the other diagonal, where the two rotors left damp it, is spin (Mueller and D'Andrea 2014): the airframe's own, which those two rotors build up slowly ({spin_accel:.0} rad/s² at most), and the rotors' angular momentum, which is there at once. With one rotor stopped the three left no longer cancel: {:.1e} N m s (one rotor's {:.1e} kg m² at hover speed) turns the tilt rate at {precession:.1} rad/s, a quarter turn in {:.2} s against the {:.2} s fall from {h} m. The two rotors left give 2 x {} N against {weight:.3} N of weight: {:.0} % to spare to brake with. Answered at once, the three rotors hold the thrust axis that way: {} of the runs land. {answer} The answer, at whatever attitude: the descent loop while the thrust axis is within {upright:.0}° of up, all the thrust two rotors have while it points higher than the horizon and none below it, and the motors cut on the ground.\n",
         name(lost + 1),
         name(lost + 3),
         1e3 * p.motor.tau_s,
@@ -252,6 +266,7 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
         lost_n = name(lost),
         opp_n = name(opposite),
         upright = fcr_controllers::stack::UPRIGHT_COS.acos().to_degrees(),
+        answer = when_answered(confirm_s, sc.vehicle.stack.fault.and_then(|c| c.quiet)),
     );
     md
 }
