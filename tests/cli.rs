@@ -472,8 +472,14 @@ fn bad_fault_detector_fields_name_their_line() {
             "at least one rate-loop step",
         ),
         (
-            "horizon_s = 1.0 }",
-            "horizon_s = 0.1 }",
+            "contact_mps2 = 2.5 }",
+            "contact_mps2 = -1.0 }",
+            "quiet.contact_mps2",
+            "a finite specific force > 0",
+        ),
+        (
+            "horizon_s = 1.0,",
+            "horizon_s = 0.1,",
             "quiet.horizon_s",
             "at least respond_after_s (0.15 s)",
         ),

@@ -40,13 +40,16 @@
 //! `ΔL / (R m W)`. A contact's own torque can look like a lost rotor as well, but it leaves the
 //! thrust: a lost rotor also takes its thrust out of the body-z specific force, and the
 //! detector asks for half the named loss there (the accelerometer's filter and the model's
-//! errors take the rest). With `[quiet]`, where every window's mean stayed under that bound
-//! for `horizon_s` before the rotor first explained the residual and since, and the thrust
-//! fell short, the fault is declared and confirmed after the quiet persistence: a hover
+//! errors take the rest). A contact only beginning has little impulse yet, but its torque can
+//! look like a lost rotor and, the airframe tilted, its push can take specific force off body
+//! z: over the candidate's own steps the mean body-xy specific force must stay under
+//! `contact_mps2` (above the vibration). With `[quiet]`, where every window's mean stayed under
+//! that bound for `horizon_s` before the rotor first explained the residual and since, the
+//! push stayed small and the thrust fell short, the fault is declared and confirmed after the quiet persistence: a hover
 //! failure is answered in tens of milliseconds, where waiting out a touch lets the airframe
 //! tip over. The horizon is longer than a touch's shortfall: an airframe rubbing along an
 //! obstacle touches it again and again, and its rubs can take thrust from several rotors at
-//! once. Steady flight's drag counts as a touch: where it exceeds the bound (about 2.5 m/s on
+//! once. Steady flight's drag counts as a touch: where it exceeds the bound (about 2.7 m/s on
 //! the Crazyflie) only the slower path answers.
 
 use nalgebra::{Vector2, Vector3};
@@ -106,6 +109,10 @@ pub struct QuietConfig {
     /// How long before the rotor first explained the residual no touch may have been felt
     /// (s; at least `respond_after_s`, the longest shortfall of one touch).
     pub horizon_s: f64,
+    /// Largest mean body-xy specific force from the start of the residual's window at the
+    /// rotor's first step to the answer (m/s²): more is a contact beginning, whose torque and
+    /// push can look like a lost rotor before its impulse has grown.
+    pub contact_mps2: f64,
 }
 
 impl FaultConfig {
@@ -182,6 +189,12 @@ impl FaultConfig {
                 q.touch_window_s,
             )?;
             check(
+                "quiet.contact_mps2",
+                q.contact_mps2 > 0.0 && q.contact_mps2.is_finite(),
+                "a finite specific force > 0 (m/s^2)".into(),
+                q.contact_mps2,
+            )?;
+            check(
                 "quiet.horizon_s",
                 q.horizon_s.is_finite()
                     && q.horizon_s >= self.respond_after_s
@@ -239,6 +252,19 @@ impl TouchTest {
     fn at(&self, t: f64) -> (f64, Vector2<f64>, f64) {
         let i = self.history.partition_point(|h| h.0 <= t + 1e-9);
         self.history[i.saturating_sub(1)]
+    }
+
+    /// The size of the mean body-xy specific force from `a` to `b` (m/s²).
+    fn mean_push(&self, a: f64, b: f64) -> f64 {
+        if self.history.is_empty() {
+            return f64::INFINITY;
+        }
+        let (x, y) = (self.at(a), self.at(b));
+        if y.0 > x.0 {
+            (y.1 - x.1).norm() / (y.0 - x.0)
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// The thrust's mean shortfall (m/s²) from `a` to `b`, less its mean over the `baseline`
@@ -577,17 +603,23 @@ impl FaultDetector {
         // No touch felt, from a touch's longest shortfall before the rotor first explained
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
-        let quiet = self
-            .cfg
-            .quiet
-            .is_some_and(|q| t - since >= q.persistence_s - 1e-9)
+        // (Without the rotors' spin in the model the bound is infinite: nothing rules a touch
+        // out, and the path never answers.)
+        let bound = self.touch_change(thrust);
+        let quiet = bound.is_finite()
+            && self
+                .cfg
+                .quiet
+                .is_some_and(|q| t - since >= q.persistence_s - 1e-9)
             && self.touch.as_ref().is_some_and(|tt| {
                 tt.quiet(
                     since - self.cfg.quiet.map_or(0.0, |q| q.horizon_s),
                     t,
-                    self.touch_change(thrust) / tt.window,
-                ) && tt.shortfall_rise(since - self.cfg.window_s, t, tt.window)
-                    >= 0.5 * self.cfg.min_loss * thrust / self.mass
+                    bound / tt.window,
+                ) && tt.mean_push(since - self.cfg.window_s, t)
+                    < self.cfg.quiet.map_or(0.0, |q| q.contact_mps2)
+                    && tt.shortfall_rise(since - self.cfg.window_s, t, tt.window)
+                        >= 0.5 * self.cfg.min_loss * thrust / self.mass
             });
         if self.fault.is_none() && (quiet || t - since >= self.cfg.persistence_s - 1e-9) {
             self.fault = Some(RotorFault {
@@ -744,6 +776,7 @@ mod tests {
                 persistence_s: 0.01,
                 touch_window_s: 0.1,
                 horizon_s: 1.0,
+                contact_mps2: 2.5,
             }),
             ..cfg()
         }
@@ -753,9 +786,15 @@ mod tests {
     /// delivers nothing (its thrust gone from body z too) or, with `lost` None, a contact's
     /// torque as large as rotor 0's thrust's pushes the airframe (the thrust untouched).
     /// `push(t)`: a body-x specific force the accelerometer feels besides (m/s²).
-    fn hover_felt(lost: Option<usize>, at: f64, push: impl Fn(f64) -> f64) -> FaultDetector {
+    /// `momentum`: the rotors' `I_p / sqrt(k_f)`, in the airframe and in the detector's model.
+    fn hover_felt(
+        lost: Option<usize>,
+        at: f64,
+        push: impl Fn(f64) -> f64,
+        momentum: f64,
+    ) -> FaultDetector {
         let mut af = airframe();
-        af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+        af.rotor_momentum_per_sqrt_thrust = momentum;
         let mut d = FaultDetector::new(quiet_cfg(), &af);
         let hover = af.mass * 9.81 / 4.0;
         let arm = |i: usize| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x);
@@ -779,7 +818,7 @@ mod tests {
             let rotors: Vector2<f64> =
                 (0..4).map(|i| arm(i) * delivered[i]).sum::<Vector2<f64>>() + contact;
             let h: f64 = (0..4)
-                .map(|i| af.rotor_spin[i] * MOMENTUM * delivered[i].sqrt())
+                .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
                 .sum();
             let j = af.inertia_diag;
             let tau = Vector3::new(rotors.x, rotors.y, 0.0)
@@ -802,15 +841,18 @@ mod tests {
             "{}",
             d.touch_change(hover)
         );
-        // No spin modelled: nothing rules a touch out.
+        // No spin modelled: nothing rules a touch out, and the quiet path never answers.
         let d = FaultDetector::new(quiet_cfg(), &airframe());
         assert_eq!(d.touch_change(hover), f64::INFINITY);
+        let d = hover_felt(Some(0), 1.5, |_| 0.0, 0.0);
+        let c = d.confirmed().expect("confirmed");
+        assert!(c >= 1.5 + 0.1, "confirmed at {c}");
     }
 
     #[test]
     fn a_rotor_lost_with_no_touch_felt_is_answered_after_the_quiet_persistence() {
         for i in 0..4 {
-            let d = hover_felt(Some(i), 1.5, |_| 0.0);
+            let d = hover_felt(Some(i), 1.5, |_| 0.0, MOMENTUM);
             let f = d.fault().expect("fault found");
             assert_eq!(f.rotor, i);
             // The residual's 10 ms window, then the 10 ms quiet persistence.
@@ -824,7 +866,7 @@ mod tests {
         // A touch felt 1.2 s before, beyond the 1 s horizon, changes nothing: 50 ms of 4 m/s^2,
         // a mean of 2 m/s^2 over the 0.1 s window against the bound of 1.39.
         let touch = |t: f64| if (0.3..0.35).contains(&t) { 4.0 } else { 0.0 };
-        let d = hover_felt(Some(0), 1.5, touch);
+        let d = hover_felt(Some(0), 1.5, touch, MOMENTUM);
         assert!(
             d.confirmed().is_some_and(|c| c <= 1.5 + 0.025),
             "{:?}",
@@ -837,14 +879,23 @@ mod tests {
         // The same touch 0.7 s before the loss: the quiet path is shut, and the fault is
         // confirmed `respond_after_s` after the rotor first explained the residual.
         let touch = |t: f64| if (0.8..0.85).contains(&t) { 4.0 } else { 0.0 };
-        let d = hover_felt(Some(0), 1.5, touch);
+        let d = hover_felt(Some(0), 1.5, touch, MOMENTUM);
         let c = d.confirmed().expect("confirmed");
         assert!(c >= 1.5 + 0.1, "confirmed at {c}");
         // A touch too light to have stalled a propeller (a mean of 1 m/s^2) does not shut it.
         let light = |t: f64| if (0.8..0.85).contains(&t) { 2.0 } else { 0.0 };
-        let d = hover_felt(Some(0), 1.5, light);
+        let d = hover_felt(Some(0), 1.5, light, MOMENTUM);
         assert!(
             d.confirmed().is_some_and(|c| c <= 1.5 + 0.025),
+            "{:?}",
+            d.confirmed()
+        );
+        // A contact beginning with the loss: its push (4 m/s^2 on body x, the rotor lost as
+        // well) shuts the quiet path before the window's mean has grown.
+        let onset = |t: f64| if t >= 1.5 { 4.0 } else { 0.0 };
+        let d = hover_felt(Some(0), 1.5, onset, MOMENTUM);
+        assert!(
+            d.confirmed().is_some_and(|c| c >= 1.5 + 0.1),
             "{:?}",
             d.confirmed()
         );
@@ -852,7 +903,7 @@ mod tests {
         // all the thrust there: no shortfall on body z, so the quiet path does not answer. (In
         // the tumble that follows, the torque without the stopped rotor's spin soon stops
         // looking like rotor 0, and the slow path withdraws it.)
-        let d = hover_felt(None, 1.5, |_| 0.0);
+        let d = hover_felt(None, 1.5, |_| 0.0, MOMENTUM);
         assert!(
             d.confirmed().is_none_or(|c| c >= 1.5 + 0.1),
             "{:?} {:?}",
