@@ -230,8 +230,14 @@ struct TouchTest {
     /// The modelled rotor thrusts' specific force (m/s², the last rate step's).
     modelled: Option<f64>,
     /// (t, size of the mean body-xy specific force over the window ending at t) of the last
-    /// `keep` seconds.
+    /// `keep` seconds, where it reached `floor`.
     means: std::collections::VecDeque<(f64, f64)>,
+    /// The smallest bound the means are held to (m/s²): smaller ones are not kept.
+    floor: f64,
+    /// Index in `history` of the window's start: the last record at or before `t - window`.
+    lag: usize,
+    /// Whether a whole window has been felt.
+    windowed: bool,
 }
 
 impl TouchTest {
@@ -245,6 +251,9 @@ impl TouchTest {
             shortfall: 0.0,
             modelled: None,
             means: std::collections::VecDeque::new(),
+            floor: 0.0,
+            lag: 0,
+            windowed: false,
         }
     }
 
@@ -303,13 +312,22 @@ impl TouchTest {
             .is_some_and(|h| t - h.0 >= self.history_s - 1e-9)
         {
             self.history.pop_front();
+            self.lag = self.lag.saturating_sub(1);
         }
-        let (t0, v0, _) = self.at(t - self.window);
+        // The window's start, as `at(t - window)` finds it.
+        let start = t - self.window + 1e-9;
+        while self.history.get(self.lag + 1).is_some_and(|h| h.0 <= start) {
+            self.lag += 1;
+        }
+        let (t0, v0, _) = self.history[self.lag];
         if t - t0 < self.window - 1e-9 {
             return;
         }
-        self.means
-            .push_back((t, (self.velocity - v0).norm() / (t - t0)));
+        self.windowed = true;
+        let (d, span) = (self.velocity - v0, t - t0);
+        if d.norm_squared() >= (self.floor * span).powi(2) {
+            self.means.push_back((t, d.norm() / span));
+        }
         while self.means.front().is_some_and(|c| t - c.0 > self.keep) {
             self.means.pop_front();
         }
@@ -319,7 +337,7 @@ impl TouchTest {
     /// `bound` (m/s²), with samples coming in.
     fn quiet(&self, from: f64, now: f64, bound: f64) -> bool {
         // The horizon may reach back before the flight began, when nothing was touched.
-        let running = !self.means.is_empty()
+        let running = self.windowed
             && self
                 .history
                 .back()
@@ -394,7 +412,7 @@ impl FaultDetector {
                 since + q.horizon_s,
             )
         });
-        Self {
+        let mut d = Self {
             touch,
             cfg,
             inertia: airframe.inertia_diag,
@@ -416,7 +434,14 @@ impl FaultDetector {
             fault: None,
             confirmed: None,
             withdrawn: Vec::new(),
+        };
+        // A candidate's thrust is at least the floor of the rotors that can be named: means
+        // under that rotor's bound can never shut the path.
+        let floor = d.touch_change(MIN_ASKED * d.hover);
+        if let Some(tt) = &mut d.touch {
+            tt.floor = floor / tt.window;
         }
+        d
     }
 
     /// The rotor declared faulty now (pending confirmation, or confirmed).
