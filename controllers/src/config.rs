@@ -34,6 +34,30 @@ pub struct AirframeModel {
     pub rotor_radius: f64,
 }
 
+/// The Crazyflie's nominal airframe (`vehicles/crazyflie2.toml`) without the rotors' spin, for
+/// the controllers' unit tests.
+#[cfg(test)]
+pub(crate) fn test_airframe() -> AirframeModel {
+    let a = 0.0325;
+    AirframeModel {
+        mass: 0.027,
+        inertia_diag: Vector3::new(1.66e-5, 1.66e-5, 2.93e-5),
+        rotor_pos_body: [
+            Vector3::new(a, -a, 0.0),
+            Vector3::new(-a, -a, 0.0),
+            Vector3::new(-a, a, 0.0),
+            Vector3::new(a, a, 0.0),
+        ],
+        rotor_spin: [-1.0, 1.0, -1.0, 1.0],
+        yaw_moment_per_thrust: 0.006,
+        thrust_min: 0.0,
+        thrust_max: 0.142,
+        motor_tau: 0.072,
+        rotor_momentum_per_sqrt_thrust: 0.0,
+        rotor_radius: 0.023,
+    }
+}
+
 /// Rates of the stack's loops (Hz). Each must divide the physics rate.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -139,24 +139,7 @@ mod tests {
     use super::*;
 
     fn airframe() -> AirframeModel {
-        let d = 0.046 / 2f64.sqrt();
-        AirframeModel {
-            mass: 0.027,
-            inertia_diag: Vector3::new(1.66e-5, 1.66e-5, 2.93e-5),
-            rotor_pos_body: [
-                Vector3::new(d, -d, 0.0),
-                Vector3::new(-d, -d, 0.0),
-                Vector3::new(-d, d, 0.0),
-                Vector3::new(d, d, 0.0),
-            ],
-            rotor_spin: [-1.0, 1.0, -1.0, 1.0],
-            yaw_moment_per_thrust: 0.006,
-            thrust_min: 0.0,
-            thrust_max: 0.15,
-            motor_tau: 0.072,
-            rotor_momentum_per_sqrt_thrust: 0.0,
-            rotor_radius: 0.023,
-        }
+        crate::config::test_airframe()
     }
 
     #[test]

@@ -1,0 +1,266 @@
+//! Unit tests of the rotor fault detector: its slow path on the detector's own model, in a
+//! tumble, and its quiet path with the accelerometer.
+
+use super::*;
+
+fn airframe() -> AirframeModel {
+    crate::config::test_airframe()
+}
+
+fn cfg() -> FaultConfig {
+    FaultConfig {
+        window_s: 0.01,
+        min_loss: 0.5,
+        max_angle_deg: 30.0,
+        persistence_s: 0.03,
+        respond_after_s: 0.1,
+        respond: false,
+        descent_mps: 0.3,
+        descent_gain_per_s: 5.0,
+        quiet: None,
+    }
+}
+
+/// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s
+/// on, integrated exactly as the detector's model assumes.
+fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
+    let af = airframe();
+    let mut d = FaultDetector::new(cfg(), &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for k in 0..200 {
+        let t = k as f64 * dt;
+        let cmd = [hover; 4];
+        d.update(t, &omega, &cmd);
+        let mut delivered = cmd;
+        if let Some(i) = lost
+            && t >= 0.1
+        {
+            delivered[i] *= fraction;
+        }
+        let tau: Vector2<f64> = (0..4)
+            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+            .sum();
+        omega.x += tau.x / af.inertia_diag.x * dt;
+        omega.y += tau.y / af.inertia_diag.y * dt;
+    }
+    d.fault()
+}
+
+#[test]
+fn a_lost_rotor_is_named_within_the_window_and_the_persistence() {
+    for i in 0..4 {
+        let f = fly(Some(i), 0.0).expect("fault found");
+        assert_eq!(f.rotor, i);
+        assert!(f.t >= 0.1 && f.t <= 0.1 + 0.01 + 0.03 + 0.005, "at {}", f.t);
+        assert!((f.loss - 1.0).abs() < 0.15, "loss {}", f.loss);
+    }
+}
+
+/// A tumbling airframe (20 rad/s about x, 10 about y) with the Crazyflie's rotor momentum
+/// (`I_p / sqrt(k_f)` = 1.1e-7 / sqrt(2.2e-8)): rotor `lost` stops at 0.1 s, its thrust
+/// and its spin gone, integrated with Euler's equation and the rotors' gyroscopic torque.
+/// `modelled`: whether the detector knows the rotors' momentum.
+fn tumble(lost: usize, modelled: bool) -> Option<RotorFault> {
+    let k = 1.1e-7 / 2.2e-8f64.sqrt();
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = if modelled { k } else { 0.0 };
+    let mut d = FaultDetector::new(cfg(), &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let j = af.inertia_diag;
+    let mut omega = Vector3::new(20.0, 10.0, 0.0);
+    let dt = 0.002;
+    // Commands that hold the tumble: each rotor near hover, all asked alike.
+    let cmd = [hover * 1.5; 4];
+    for n in 0..200 {
+        let t = n as f64 * dt;
+        d.update(t, &omega, &cmd);
+        let stopped = t >= 0.1;
+        let delivered: [f64; 4] =
+            std::array::from_fn(|i| if stopped && i == lost { 0.0 } else { cmd[i] });
+        let h: f64 = (0..4)
+            .map(|i| af.rotor_spin[i] * k * delivered[i].sqrt())
+            .sum();
+        let rotors: Vector2<f64> = (0..4)
+            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+            .sum();
+        let tau = Vector3::new(rotors.x, rotors.y, 0.0)
+            - omega.cross(&Vector3::new(0.0, 0.0, h))
+            - omega.cross(&j.component_mul(&omega));
+        omega += tau.component_div(&j) * dt;
+    }
+    d.fault()
+}
+
+#[test]
+fn a_rotor_lost_in_a_tumble_is_named_once_its_spin_is_in_the_model() {
+    for i in 0..4 {
+        let f = tumble(i, true).expect("fault found");
+        assert_eq!(f.rotor, i, "rotor {i}");
+        assert!(f.t >= 0.1 && f.t <= 0.1 + 0.01 + 0.03 + 0.005, "at {}", f.t);
+        assert!((f.loss - 1.0).abs() < 0.15, "loss {}", f.loss);
+    }
+    // Without the rotors' momentum the stopped rotor's gyroscopic torque, as large as its
+    // thrust's at this tumble, turns the residual off its arm.
+    assert!(
+        (0..4).any(|i| tumble(i, false).is_none_or(|f| f.rotor != i)),
+        "the momentum changes nothing"
+    );
+}
+
+/// The Crazyflie's rotor momentum per square root of thrust, `I_p / sqrt(k_f)`.
+const MOMENTUM: f64 = 7.416e-4;
+
+/// The vehicle file's loss and quiet path.
+fn quiet_cfg() -> FaultConfig {
+    FaultConfig {
+        min_loss: 0.7,
+        quiet: Some(QuietConfig {
+            persistence_s: 0.01,
+            touch_window_s: 0.1,
+            horizon_s: 1.0,
+            contact_mps2: 2.5,
+        }),
+        ..cfg()
+    }
+}
+
+/// Hover on the detector's own model with the accelerometer: from `at` on, rotor `lost`
+/// delivers nothing (its thrust gone from body z too) or, with `lost` None, a contact's
+/// torque as large as rotor 0's thrust's pushes the airframe (the thrust untouched).
+/// `push(t)`: a body-x specific force the accelerometer feels besides (m/s²).
+/// `momentum`: the rotors' `I_p / sqrt(k_f)`, in the airframe and in the detector's model.
+fn hover_felt(
+    lost: Option<usize>,
+    at: f64,
+    push: impl Fn(f64) -> f64,
+    momentum: f64,
+) -> FaultDetector {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = momentum;
+    let mut d = FaultDetector::new(quiet_cfg(), &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let arm = |i: usize| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x);
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for k in 0..1000 {
+        let t = k as f64 * dt;
+        let cmd = [hover; 4];
+        let mut delivered = cmd;
+        let mut contact = Vector2::zeros();
+        if t >= at {
+            match lost {
+                Some(i) => delivered[i] = 0.0,
+                None => contact = -arm(0) * hover,
+            }
+        }
+        let felt = Vector3::new(push(t), 0.0, delivered.iter().sum::<f64>() / af.mass);
+        d.on_accel(t, &felt);
+        d.update(t, &omega, &cmd);
+        // Euler's equation with the rotors' gyroscopic torque, as the detector models it.
+        let rotors: Vector2<f64> =
+            (0..4).map(|i| arm(i) * delivered[i]).sum::<Vector2<f64>>() + contact;
+        let h: f64 = (0..4)
+            .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
+            .sum();
+        let j = af.inertia_diag;
+        let tau = Vector3::new(rotors.x, rotors.y, 0.0)
+            - omega.cross(&Vector3::new(0.0, 0.0, h))
+            - omega.cross(&j.component_mul(&omega));
+        omega += tau.component_div(&j) * dt;
+    }
+    d
+}
+
+#[test]
+fn the_touch_bound_is_the_spin_a_70_percent_loss_takes_over_the_radius() {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+    let d = FaultDetector::new(quiet_cfg(), &af);
+    // 7.416e-4 sqrt(0.0662 N) (1 - sqrt(0.3)) / (0.023 m 0.027 kg) = 0.139 m/s.
+    let hover = 0.027 * 9.81 / 4.0;
+    assert!(
+        (d.touch_change(hover) - 0.139).abs() < 1e-3,
+        "{}",
+        d.touch_change(hover)
+    );
+    // No spin modelled: nothing rules a touch out, and the quiet path never answers.
+    let d = FaultDetector::new(quiet_cfg(), &airframe());
+    assert_eq!(d.touch_change(hover), f64::INFINITY);
+    let d = hover_felt(Some(0), 1.5, |_| 0.0, 0.0);
+    let c = d.confirmed().expect("confirmed");
+    assert!(c >= 1.5 + 0.1, "confirmed at {c}");
+}
+
+#[test]
+fn a_rotor_lost_with_no_touch_felt_is_answered_after_the_quiet_persistence() {
+    for i in 0..4 {
+        let d = hover_felt(Some(i), 1.5, |_| 0.0, MOMENTUM);
+        let f = d.fault().expect("fault found");
+        assert_eq!(f.rotor, i);
+        // The residual's 10 ms window, then the 10 ms quiet persistence.
+        assert!(
+            f.t >= 1.5 + 0.01 && f.t <= 1.5 + 0.01 + 0.01 + 0.005,
+            "at {}",
+            f.t
+        );
+        assert_eq!(d.confirmed(), Some(f.t));
+    }
+    // A touch felt 1.2 s before, beyond the 1 s horizon, changes nothing: 50 ms of 4 m/s^2,
+    // a mean of 2 m/s^2 over the 0.1 s window against the bound of 1.39.
+    let c = pushed_then_lost(0.3..0.35, 4.0);
+    assert!(c.is_some_and(|c| c <= QUIET_BY), "{c:?}");
+}
+
+/// Answered on the quiet path by then: the loss at 1.5 s, its window and quiet persistence.
+const QUIET_BY: f64 = 1.5 + 0.025;
+
+/// When rotor 0, lost at 1.5 s, is confirmed after a push of `level` (m/s², body x) over
+/// `span` (s).
+fn pushed_then_lost(span: std::ops::Range<f64>, level: f64) -> Option<f64> {
+    hover_felt(
+        Some(0),
+        1.5,
+        move |t| if span.contains(&t) { level } else { 0.0 },
+        MOMENTUM,
+    )
+    .confirmed()
+}
+
+#[test]
+fn a_touch_within_the_horizon_or_a_torque_without_a_thrust_loss_waits_for_confirmation() {
+    // The same touch 0.7 s before the loss: the quiet path is shut, and the fault is
+    // confirmed `respond_after_s` after the rotor first explained the residual.
+    let c = pushed_then_lost(0.8..0.85, 4.0).expect("confirmed");
+    assert!(c >= 1.5 + 0.1, "confirmed at {c}");
+    // A touch too light to have stalled a propeller (a mean of 1 m/s^2) does not shut it.
+    let c = pushed_then_lost(0.8..0.85, 2.0);
+    assert!(c.is_some_and(|c| c <= QUIET_BY), "{c:?}");
+    // A contact beginning with the loss: its push (4 m/s^2 on body x, the rotor lost as
+    // well) shuts the quiet path before the window's mean has grown.
+    let onset = |t: f64| if t >= 1.5 { 4.0 } else { 0.0 };
+    let d = hover_felt(Some(0), 1.5, onset, MOMENTUM);
+    assert!(
+        d.confirmed().is_some_and(|c| c >= 1.5 + 0.1),
+        "{:?}",
+        d.confirmed()
+    );
+    // A contact's torque that looks like rotor 0 lost (the torque of the first case), with
+    // all the thrust there: no shortfall on body z, so the quiet path does not answer. (In
+    // the tumble that follows, the torque without the stopped rotor's spin soon stops
+    // looking like rotor 0, and the slow path withdraws it.)
+    let d = hover_felt(None, 1.5, |_| 0.0, MOMENTUM);
+    assert!(
+        d.confirmed().is_none_or(|c| c >= 1.5 + 0.1),
+        "{:?} {:?}",
+        d.fault(),
+        d.confirmed()
+    );
+}
+
+#[test]
+fn a_small_loss_and_no_loss_are_not_faults() {
+    assert_eq!(fly(None, 1.0), None);
+    assert_eq!(fly(Some(2), 0.7), None);
+}
