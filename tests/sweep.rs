@@ -299,6 +299,27 @@ fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
             "rows untouched"
         );
     }
+    // Rows with no fingerprint: nothing says what wrote them.
+    std::fs::write(&csv, &text).unwrap();
+    std::fs::remove_file(a.join("fingerprint.json")).unwrap();
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "6",
+        "--resume",
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("has runs but no fingerprint.json"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap(),
+        text,
+        "rows untouched"
+    );
+    assert!(!a.join("fingerprint.json").exists());
     // Shards of sweeps of 4 and 6 runs: index 4 belongs to neither's rows.
     let (s1, s2) = (tmp.path().join("s1"), tmp.path().join("s2"));
     for (dir, runs, shard) in [(&s1, "4", "1/2"), (&s2, "6", "2/2")] {

@@ -108,12 +108,18 @@ fn differences(
 }
 
 /// Record the fingerprint of this sweep in `dir`, or, when the directory has one (a resume),
-/// check that it is this sweep's.
+/// check that it is this sweep's. Rows without a fingerprint (`has_rows`) are refused: nothing
+/// says what sweep wrote them.
 pub fn check_or_write_fingerprint(
     dir: &Path,
     want: &BTreeMap<String, String>,
+    has_rows: bool,
 ) -> Result<(), String> {
     match read_fingerprint(dir)? {
+        None if has_rows => Err(format!(
+            "{} has runs but no {FINGERPRINT}: nothing says what sweep wrote them; choose another --out, or remove runs.csv to start over",
+            dir.display()
+        )),
         Some(have) => {
             let d = differences(&have, want, &[]);
             if d.is_empty() {

@@ -515,8 +515,9 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         .map_err(|e| SweepError::Setup(format!("cannot create {}: {e}", opts.out.display())))?;
     // One writer at a time, and only the sweep that made the directory.
     let _lock = dir::DirLock::take(&opts.out).map_err(SweepError::Setup)?;
-    if opts.resume || !opts.out.join("runs.csv").exists() {
-        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard))
+    let has_rows = opts.out.join("runs.csv").exists();
+    if opts.resume || !has_rows {
+        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard), has_rows)
             .map_err(SweepError::Setup)?;
     }
     let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
