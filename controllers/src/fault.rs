@@ -84,7 +84,8 @@ pub struct FaultConfig {
     pub persistence_s: f64,
     /// How long the named rotor must go on explaining the residual, from the start of its
     /// persistence, before the flight computer responds (s): longer than a propeller can be
-    /// stalled by a touch and spin up again. A fault that stops before is withdrawn.
+    /// stalled by a touch and spin up again. A fault that stops before is withdrawn. (Where no
+    /// touch can have stalled it, `quiet` answers sooner.)
     pub respond_after_s: f64,
     /// Whether the flight computer responds to a fault: the lost rotor and yaw given up, the
     /// other three hold the thrust axis, and the vehicle descends (false: detection only).

@@ -180,8 +180,8 @@ fn when_answered(confirm_s: f64, quiet: Option<fcr_controllers::fault::QuietConf
     match quiet {
         None => format!("{waited} The vehicle file waits for that confirmation."),
         Some(q) => format!(
-            "{waited} But a touch that stalls a propeller pushes the airframe too: the spin it takes needs an impulse in the rotor plane of at least that spin over the propeller's radius, which the accelerometer feels on body x-y. Where the mean body x-y specific force over {} s stayed under that bound for {} s before the rotor first explained the residual, and the thrust fell short on body z (a contact's torque alone does not take it), the vehicle file answers after {} s (`[controller.fault.quiet]`).",
-            q.touch_window_s, q.horizon_s, q.persistence_s
+            "{waited} But a touch that stalls a propeller pushes the airframe too: the spin it takes needs an impulse in the rotor plane of at least that spin over the propeller's radius, which the accelerometer feels on body x-y. Where the mean body x-y specific force over {} s stayed under that bound for {} s before the rotor first explained the residual, no contact was beginning (the mean under {} m/s² over the rotor's own steps), and the thrust fell short on body z (a contact's torque alone does not take it), the vehicle file answers after {} s (`[controller.fault.quiet]`).",
+            q.touch_window_s, q.horizon_s, q.contact_mps2, q.persistence_s
         ),
     }
 }
