@@ -261,6 +261,22 @@ fn sigint_keeps_every_finished_row() {
     }
 }
 
+/// `--resume` of a 6-run sweep in `dir`, refused as an input error: its stderr.
+fn resume_refused(dir: &Path) -> String {
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "6",
+        "--resume",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    err
+}
+
 #[test]
 fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
     let tmp = tempfile::tempdir().unwrap();
@@ -278,17 +294,7 @@ fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
         ),
     ] {
         std::fs::write(&csv, &bad).unwrap();
-        let o = fcr(&[
-            "sweep",
-            SCENARIO,
-            "--runs",
-            "6",
-            "--resume",
-            "--out",
-            a.to_str().unwrap(),
-        ]);
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{err}");
+        let err = resume_refused(&a);
         assert!(
             err.contains(expect) && err.contains("mend or remove"),
             "{err}"
@@ -302,17 +308,7 @@ fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
     // Rows with no fingerprint: nothing says what wrote them.
     std::fs::write(&csv, &text).unwrap();
     std::fs::remove_file(a.join("fingerprint.json")).unwrap();
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "6",
-        "--resume",
-        "--out",
-        a.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(2), "{err}");
+    let err = resume_refused(&a);
     assert!(err.contains("has runs but no fingerprint.json"), "{err}");
     assert_eq!(
         std::fs::read_to_string(&csv).unwrap(),
