@@ -45,9 +45,9 @@
 //! z: over the candidate's own steps the mean body-xy specific force must stay under
 //! `contact_mps2` (above the vibration). With `[quiet]`, where every window's mean stayed under
 //! that bound for `horizon_s` before the rotor first explained the residual and since, the
-//! push stayed small and the thrust fell short, the fault is declared and confirmed after the quiet persistence: a hover
-//! failure is answered in tens of milliseconds, where waiting out a touch lets the airframe
-//! tip over. The horizon is longer than a touch's shortfall: an airframe rubbing along an
+//! push stayed small and the thrust fell short, the fault is declared and confirmed after the
+//! quiet persistence: a hover failure is answered in tens of milliseconds, where waiting out a
+//! touch lets the airframe tip over. The horizon is longer than a touch's shortfall: an airframe rubbing along an
 //! obstacle touches it again and again, and its rubs can take thrust from several rotors at
 //! once. Steady flight's drag counts as a touch: where it exceeds the bound (about 2.7 m/s on
 //! the Crazyflie) only the slower path answers.
@@ -265,19 +265,8 @@ pub struct FaultDetector {
 impl FaultDetector {
     /// A detector for `airframe` (the stack's nominal model).
     pub fn new(cfg: FaultConfig, airframe: &AirframeModel) -> Self {
-        // The record reaches back to the shortfall's baseline, a window before the residual's
-        // window at the candidate's start, which is at most `respond_after_s` ago; the means
-        // to the horizon before it.
-        let touch = cfg.quiet.map(|q| {
-            let since = cfg.respond_after_s + cfg.window_s;
-            TouchTest::new(
-                q.touch_window_s,
-                since + q.touch_window_s,
-                since + q.horizon_s,
-            )
-        });
         let mut d = Self {
-            touch,
+            touch: None,
             cfg,
             inertia: airframe.inertia_diag,
             arms: airframe.rotor_pos_body.map(|p| Vector2::new(p.y, -p.x)),
@@ -300,11 +289,19 @@ impl FaultDetector {
             withdrawn: Vec::new(),
         };
         // A candidate's thrust is at least the floor of the rotors that can be named: means
-        // under that rotor's bound can never shut the path.
+        // under that rotor's bound can never shut the path. The record reaches back to the
+        // shortfall's baseline, a window before the residual's window at the candidate's
+        // start, which is at most `respond_after_s` ago; the means to the horizon before it.
         let floor = d.touch_change(MIN_ASKED * d.hover);
-        if let Some(tt) = &mut d.touch {
-            tt.floor = floor / tt.window;
-        }
+        d.touch = cfg.quiet.map(|q| {
+            let since = cfg.respond_after_s + cfg.window_s;
+            TouchTest::new(
+                q.touch_window_s,
+                since + q.touch_window_s,
+                since + q.horizon_s,
+                floor / q.touch_window_s,
+            )
+        });
         d
     }
 
@@ -443,6 +440,26 @@ impl FaultDetector {
         self.judge(t, &fits, &modelled);
     }
 
+    /// The quiet path's tests at `t` for the candidate that first explained the residual at
+    /// `since`, its smallest modelled thrust `thrust`: its quiet persistence held, no window's
+    /// push as large as a touch that could take that rotor's missing spin from the horizon
+    /// before `since` on, no contact beginning over its own steps, and the thrust short on
+    /// body z. (Without the rotors' spin in the model the bound is infinite: nothing rules a
+    /// touch out, and the path never answers.)
+    fn rules_out_a_touch(&self, since: f64, t: f64, thrust: f64) -> bool {
+        let (Some(q), Some(tt)) = (self.cfg.quiet, self.touch.as_ref()) else {
+            return false;
+        };
+        let bound = self.touch_change(thrust);
+        let first = since - self.cfg.window_s;
+        bound.is_finite()
+            && t - since >= q.persistence_s - 1e-9
+            && tt.quiet(since - q.horizon_s, t, bound / tt.window)
+            && tt.mean_push(first, t) < q.contact_mps2
+            && tt.shortfall_rise(first, t, tt.window)
+                >= 0.5 * self.cfg.min_loss * thrust / self.mass
+    }
+
     /// Whether a rotor's fit (loss, cosine) explains the residual.
     fn explains(&self, (loss, cos): (f64, f64)) -> bool {
         cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
@@ -492,24 +509,7 @@ impl FaultDetector {
         // No touch felt, from a touch's longest shortfall before the rotor first explained
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
-        // (Without the rotors' spin in the model the bound is infinite: nothing rules a touch
-        // out, and the path never answers.)
-        let bound = self.touch_change(thrust);
-        let quiet = bound.is_finite()
-            && self
-                .cfg
-                .quiet
-                .is_some_and(|q| t - since >= q.persistence_s - 1e-9)
-            && self.touch.as_ref().is_some_and(|tt| {
-                tt.quiet(
-                    since - self.cfg.quiet.map_or(0.0, |q| q.horizon_s),
-                    t,
-                    bound / tt.window,
-                ) && tt.mean_push(since - self.cfg.window_s, t)
-                    < self.cfg.quiet.map_or(0.0, |q| q.contact_mps2)
-                    && tt.shortfall_rise(since - self.cfg.window_s, t, tt.window)
-                        >= 0.5 * self.cfg.min_loss * thrust / self.mass
-            });
+        let quiet = self.rules_out_a_touch(since, t, thrust);
         if self.fault.is_none() && (quiet || t - since >= self.cfg.persistence_s - 1e-9) {
             self.fault = Some(RotorFault {
                 rotor: i,

@@ -26,7 +26,7 @@ pub(super) struct TouchTest {
     /// `keep` seconds, where it reached `floor`.
     means: std::collections::VecDeque<(f64, f64)>,
     /// The smallest bound the means are held to (m/s²): smaller ones are not kept.
-    pub(super) floor: f64,
+    floor: f64,
     /// Index in `history` of the window's start: the last record at or before `t - window`.
     lag: usize,
     /// Whether a whole window has been felt.
@@ -34,7 +34,9 @@ pub(super) struct TouchTest {
 }
 
 impl TouchTest {
-    pub(super) fn new(window: f64, history_s: f64, keep: f64) -> Self {
+    /// A record over windows of `window` reaching `history_s` back, keeping the means of
+    /// the last `keep` seconds that reach `floor` (m/s²).
+    pub(super) fn new(window: f64, history_s: f64, keep: f64, floor: f64) -> Self {
         Self {
             window,
             history_s: history_s.max(window),
@@ -44,7 +46,7 @@ impl TouchTest {
             shortfall: 0.0,
             modelled: None,
             means: std::collections::VecDeque::new(),
-            floor: 0.0,
+            floor,
             lag: 0,
             windowed: false,
         }
