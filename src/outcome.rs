@@ -571,11 +571,11 @@ impl RecoveryTracker {
         }
         self.min_z = self.min_z.min(s.pos_world.z);
         self.altitude_lost = (z0 - self.min_z).max(0.0);
-        let (roll, pitch, _) = s.q_world_body.euler_angles();
-        let stable = roll.abs() < 0.2
-            && pitch.abs() < 0.2
-            && s.omega_body.norm() < 1.0
-            && s.vel_world.z.abs() < 0.3;
+        // The rates and the climb first: the angles take three inverse trigonometric calls.
+        let stable = s.omega_body.norm() < 1.0 && s.vel_world.z.abs() < 0.3 && {
+            let (roll, pitch, _) = s.q_world_body.euler_angles();
+            roll.abs() < 0.2 && pitch.abs() < 0.2
+        };
         if stable && s.t > t0 + 0.05 {
             let since = *self.stable_since.get_or_insert(s.t);
             if s.t - since >= STABLE_HOLD_S {

@@ -65,6 +65,11 @@ impl LowPass {
     }
 }
 
+/// Physics steps per sample of a sensor at `rate_hz` in a loop at `loop_hz` (at least one).
+fn decimation(loop_hz: f64, rate_hz: f64) -> u64 {
+    (loop_hz / rate_hz).round().max(1.0) as u64
+}
+
 fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
     if sigma == 0.0 {
         return Vector3::zeros();
@@ -118,7 +123,8 @@ pub struct Imu {
     gyro_lpf: LowPass,
     sigma_accel: f64,
     sigma_gyro: f64,
-    loop_hz: f64,
+    /// Physics steps per output sample.
+    decimation: u64,
     line: DelayLine<ImuReading>,
 }
 
@@ -142,7 +148,7 @@ impl Imu {
             // A white-noise density N sampled at fs has a standard deviation N * sqrt(fs).
             sigma_accel: params.accel_noise_density * fs.sqrt(),
             sigma_gyro: params.gyro_noise_density * fs.sqrt(),
-            loop_hz: fs,
+            decimation: decimation(fs, params.rate_hz),
             line: DelayLine::new(ticks(params.latency_s, dt)),
         }
     }
@@ -171,8 +177,7 @@ impl Imu {
         let w = w.map(|x| x.clamp(-g_range, g_range));
         let f = self.accel_lpf.apply(f);
         let w = self.gyro_lpf.apply(w);
-        let div = (self.loop_hz / self.params.rate_hz).round().max(1.0) as u64;
-        if tick.is_multiple_of(div) {
+        if tick.is_multiple_of(self.decimation) {
             let k = thrust_ratio.max(0.0);
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
@@ -219,7 +224,8 @@ impl Imu {
 pub struct Mocap {
     params: MocapParams,
     rng: ChaCha8Rng,
-    loop_hz: f64,
+    /// Physics steps per sample.
+    decimation: u64,
     line: DelayLine<MocapReading>,
 }
 
@@ -229,15 +235,14 @@ impl Mocap {
         Self {
             params,
             rng,
-            loop_hz: 1.0 / dt,
+            decimation: decimation(1.0 / dt, params.rate_hz),
             line: DelayLine::new(ticks(params.latency_s, dt)),
         }
     }
 
     /// Sense the state at the end of physics step `tick`.
     pub fn sense(&mut self, tick: u64, s: &TrueState) {
-        let div = (self.loop_hz / self.params.rate_hz).round().max(1.0) as u64;
-        if !tick.is_multiple_of(div) {
+        if !tick.is_multiple_of(self.decimation) {
             return;
         }
         if let Some(r) = self.measure(s) {

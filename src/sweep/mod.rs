@@ -138,28 +138,43 @@ pub fn scenario_with_overrides(
 
 /// The scenario read again after `set` put each value into the scenario's table or, under
 /// `vehicle.`, the vehicle's.
+///
+/// A sweep reads its scenario once per run; the two files' tables are parsed once per thread
+/// and text, and a vehicle no value changes is the scenario's own, read and validated already.
+/// Unless a value is set in it, the `[monte_carlo]` table is the scenario's too: the values set
+/// replace numbers its `vary` paths were checked against, so its validation cannot change.
 fn reparsed(
     sc: &Scenario,
     values: &[(&str, toml::Value)],
     set: impl Fn(&str, &mut toml::Table, &toml::Value) -> Result<(), String>,
 ) -> Result<Scenario, InputError> {
-    let mut st: toml::Table =
-        toml::from_str(&sc.text).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
-    let mut vt: toml::Table = toml::from_str(&sc.vehicle.text)
-        .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+    let (mut st, mut vt) =
+        parsed_tables(sc, values.iter().any(|(p, _)| p.starts_with("vehicle.")))?;
     for (path, v) in values {
         match path.strip_prefix("vehicle.") {
-            Some(rest) => set(rest, &mut vt, v),
+            Some(rest) => set(rest, vt.as_mut().expect("parsed where a path names it"), v),
             None => set(path, &mut st, v),
         }
         .map_err(|e| InputError::file(&sc.path, e))?;
     }
-    let vtext =
-        toml::to_string(&vt).map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
-    let vehicle = parse_vehicle(&sc.vehicle.path, vtext).map_err(|e| relocate(e, sc))?;
+    let vehicle = match vt {
+        Some(vt) => {
+            let vtext = toml::to_string(&vt)
+                .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+            parse_vehicle(&sc.vehicle.path, vtext).map_err(|e| relocate(e, sc))?
+        }
+        None => sc.vehicle.clone(),
+    };
+    let monte_carlo = (!values.iter().any(|(p, _)| p.starts_with("monte_carlo")))
+        .then(|| st.remove("monte_carlo"))
+        .flatten()
+        .map(|_| sc.monte_carlo.clone());
     let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
     let mut out =
         parse_scenario_with_vehicle(&sc.path, &stext, vehicle).map_err(|e| relocate(e, sc))?;
+    if let Some(mc) = monte_carlo {
+        out.monte_carlo = mc;
+    }
     // A varied mass or motor is a model error the stack must cope with, as on a real vehicle.
     out.nominal_airframe = Some(
         sc.nominal_airframe
@@ -167,6 +182,32 @@ fn reparsed(
             .unwrap_or_else(|| sc.vehicle.airframe()),
     );
     Ok(out)
+}
+
+/// The tables of `sc`'s scenario file and (`vehicle`) its vehicle file, parsed once per thread
+/// and text.
+fn parsed_tables(
+    sc: &Scenario,
+    vehicle: bool,
+) -> Result<(toml::Table, Option<toml::Table>), InputError> {
+    type Cache = Option<(String, String, toml::Table, toml::Table)>;
+    thread_local! {
+        static PARSED: std::cell::RefCell<Cache> = const { std::cell::RefCell::new(None) };
+    }
+    PARSED.with_borrow_mut(|cache| {
+        let fresh = cache
+            .as_ref()
+            .is_some_and(|(s, v, ..)| *s == sc.text && *v == sc.vehicle.text);
+        if !fresh {
+            let st: toml::Table =
+                toml::from_str(&sc.text).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
+            let vt: toml::Table = toml::from_str(&sc.vehicle.text)
+                .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+            *cache = Some((sc.text.clone(), sc.vehicle.text.clone(), st, vt));
+        }
+        let (_, _, st, vt) = cache.as_ref().expect("filled above");
+        Ok((st.clone(), vehicle.then(|| vt.clone())))
+    })
 }
 
 /// An error found in the rewritten text of a varied scenario or vehicle file, located in the
