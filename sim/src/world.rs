@@ -619,13 +619,17 @@ impl World {
 const LOCKSTEP_MISUSE: &str =
     "the world's body is in a Lockstep: step it through the Lockstep (apply, step, advance)";
 
-/// rapier's pipeline as every world uses it: gravity, the step, no contact recycling (there
-/// are no colliders; contacts are the compliant model's).
+/// rapier's pipeline as every world uses it: gravity, the step, no contact recycling and no
+/// continuous collision detection (there are no colliders; contacts are the compliant model's,
+/// whose rigid stop catches a layer bottoming out within a step). Without CCD rapier skips its
+/// per-body fast-motion test after every solve, which it makes even for a body with nothing to
+/// collide with; the motion is the same.
 fn pipeline(dt: f64) -> PhysicsWorld {
     let mut phys = PhysicsWorld::new();
     phys.gravity = Vector::new(0.0, 0.0, -crate::GRAVITY as f32);
     phys.integration_parameters.dt = dt as f32;
     phys.integration_parameters.contact_recycling = false;
+    phys.integration_parameters.max_ccd_substeps = 0;
     phys
 }
 
