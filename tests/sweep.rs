@@ -672,3 +672,52 @@ fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
         "{err}"
     );
 }
+
+/// A run's scenario: the varied values in it and nothing else changed, whatever the sweeps
+/// read before it on the same thread (the files' tables are kept per thread and text).
+#[test]
+fn a_run_holds_its_varied_values_and_the_files_otherwise() {
+    use fcr::sweep::{sample_params, scenario_with, scenario_with_overrides};
+    let pole = fcr::load_scenario(Path::new(SCENARIO)).unwrap();
+    let wall = fcr::load_scenario(Path::new("scenarios/envelope_cf_wall.toml")).unwrap();
+    for sc in [&pole, &wall, &pole] {
+        let mc = sc.monte_carlo.as_ref().unwrap();
+        let values = sample_params(mc, 7);
+        let run = scenario_with(sc, &values).unwrap();
+        let i = mc
+            .vary
+            .iter()
+            .position(|(p, _)| p == "mission.cruise_speed_mps")
+            .unwrap();
+        assert_eq!(run.mission.cruise_speed, values[i]);
+        assert_ne!(run.mission.cruise_speed, sc.mission.cruise_speed);
+        // The obstacles are the file's (their varied placements aside): a pole stays a pole.
+        assert_eq!(run.obstacles.len(), sc.obstacles.len());
+        for (a, b) in run.obstacles.iter().zip(&sc.obstacles) {
+            assert_eq!(
+                std::mem::discriminant(&a.kind),
+                std::mem::discriminant(&b.kind)
+            );
+            assert_eq!(a.material, b.material);
+        }
+        assert_eq!(run.vehicle.params, sc.vehicle.params);
+        assert_eq!(run.monte_carlo, sc.monte_carlo);
+        assert_eq!(run.duration_s, sc.duration_s);
+    }
+    // A vehicle field: the vehicle file read again with it; the stack keeps the file's model.
+    let heavy = scenario_with_overrides(
+        &pole,
+        &[("vehicle.body.mass_kg", toml::Value::Float(0.030))],
+    )
+    .unwrap();
+    assert_eq!(heavy.vehicle.params.body.mass_kg, 0.030);
+    assert_eq!(
+        heavy.nominal_airframe.as_ref().unwrap().mass,
+        pole.vehicle.params.body.mass_kg
+    );
+    // A value set in the Monte Carlo table is checked again.
+    let e = scenario_with_overrides(&pole, &[("monte_carlo.runs", toml::Value::Integer(0))])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("monte_carlo.runs"), "{e}");
+}
