@@ -509,6 +509,13 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
             "rotors.positions_m",
             "one line",
         ),
+        // A layer the physics step cannot resolve: its runs would diverge.
+        (
+            "stiffness = 60.0",
+            "stiffness = 1e300",
+            "contact.stiffness",
+            "expected a layer the physics step resolves: at most 2692.4201 N/m at physics_hz = 1000 Hz",
+        ),
         (
             "inertia_products_kgm2 = [0.0, 0.0, 0.0]",
             "inertia_products_kgm2 = [nan, 0.0, 0.0]",

@@ -575,3 +575,77 @@ fn the_crazyflie_reaches_below_its_center_by_its_body_level_and_by_its_rotors_in
     assert!(disks > p.body.half_extents_m[2]);
     assert!((inverted - disks).abs() < 1e-6, "{inverted} vs {disks}");
 }
+
+/// Kinetic energy of `w`'s body after flying `p` at `v0` and heading `yaw` into a wall at
+/// physics step `dt` with hover thrust, over the first `t` seconds (J; infinite once the state
+/// is no longer finite), and its kinetic energy at the start.
+fn wall_energy(p: &VehicleParams, yaw: f64, v0: f64, dt: f64, t: f64) -> (f64, f64) {
+    let wall = ObstacleSpec {
+        name: "wall".into(),
+        kind: ObstacleKind::Wall {
+            center: [0.2 + 0.5, 0.0, 1.0],
+            size: [1.0, 2.0, 2.0],
+            yaw: 0.0,
+        },
+        material: STEEL,
+    };
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+    let mut w = World::new(
+        p,
+        STEEL,
+        &[wall],
+        Vector3::new(0.0, 0.0, 1.0),
+        q,
+        Vector3::new(v0, 0.0, 0.0),
+        dt,
+    );
+    let kinetic = |w: &World| {
+        let s = w.state();
+        0.5 * p.body.mass_kg * s.vel_world.norm_squared()
+            + 0.5 * s.omega_body.dot(&(w.inertia_body() * s.omega_body))
+    };
+    let start = kinetic(&w);
+    let hover = [p.hover_thrust_per_rotor(); 4];
+    let mut most: f64 = 0.0;
+    for _ in 0..(t / dt).round() as usize {
+        w.step(&hover, &Vector3::zeros());
+        let e = kinetic(&w);
+        if !e.is_finite() {
+            return (f64::INFINITY, start);
+        }
+        most = most.max(e);
+    }
+    (most, start)
+}
+
+/// A scenario refuses a contact layer whose fastest period at the lightest contact spans
+/// fewer than 2π physics steps (`ω dt > 1`; `contact_layer_omega`). At that bound an impact
+/// never gives the airframe energy, head on (two propellers) or at a slant (one); ten times
+/// stiffer, past the explicit step's limit of `ω dt = 2`, a head-on impact gives it several
+/// times what it came with.
+#[test]
+fn the_stiffest_layer_a_scenario_accepts_is_stable_at_its_step() {
+    let p = flat_crazyflie();
+    let dt = 1e-3;
+    let at = |scale: f64| {
+        let mut q = p.clone();
+        let omega = fcr_sim::vehicle::contact_layer_omega(&q);
+        q.contact.stiffness *= scale / (omega * dt).powi(2);
+        q
+    };
+    let bound = at(1.0);
+    for yaw in [0.0, 0.8] {
+        for v0 in [0.5, 2.0, 4.0] {
+            let (most, start) = wall_energy(&bound, yaw, v0, dt, 1.0);
+            assert!(
+                most <= start * (1.0 + 1e-9),
+                "{v0} m/s at yaw {yaw}: the airframe reached {most} J from {start} J"
+            );
+        }
+    }
+    let (most, start) = wall_energy(&at(10.0), 0.0, 2.0, dt, 1.0);
+    assert!(
+        most > 2.0 * start,
+        "ten times the bound: {most} J from {start} J, the step should be unstable"
+    );
+}

@@ -165,6 +165,29 @@ pub fn bounding_radius(p: &VehicleParams) -> f64 {
     he.norm().max(rotors)
 }
 
+/// The highest angular frequency of the compliant contact layer (rad/s): its steepest slope,
+/// `K = k n δ_max^(n-1)` at the largest compression, against the lightest mass a contact can
+/// meet, a point at the bounding radius `R` pushed about the smallest principal inertia:
+/// `m_eff = 1 / (1/m + R²/I_min)`. The contact force is explicit in the step: a step `dt`
+/// turns unstable at `ω dt = 2`.
+pub fn contact_layer_omega(p: &VehicleParams) -> f64 {
+    let c = &p.contact;
+    let stiffest = c.stiffness * c.exponent * c.max_compression_m.powf(c.exponent - 1.0);
+    let r = bounding_radius(p);
+    let i_min = p
+        .body
+        .inertia_kgm2
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    (stiffest * contact_layer_mass_inv(p.body.mass_kg, r, i_min)).sqrt()
+}
+
+/// `1 / m_eff` of [`contact_layer_omega`] (1/kg).
+fn contact_layer_mass_inv(mass: f64, reach: f64, i_min: f64) -> f64 {
+    1.0 / mass + reach * reach / i_min
+}
+
 /// How far the vehicle reaches below its center of mass at attitude `q` (m): the depth of the
 /// lowest point of its parts.
 pub fn depth_below_center(p: &VehicleParams, q: &nalgebra::UnitQuaternion<f64>) -> f64 {

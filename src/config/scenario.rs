@@ -582,10 +582,13 @@ fn check_run(
             format!("expected at most 86400 s, got {}", t.duration_s),
         ));
     }
-    if !(t.physics_hz.is_finite() && (50.0..=100_000.0).contains(&t.physics_hz)) {
+    if !(t.physics_hz.is_finite() && (50.0..=MAX_PHYSICS_HZ).contains(&t.physics_hz)) {
         return Err(err(
             "physics_hz",
-            format!("expected 50 <= rate <= 100000 Hz, got {}", t.physics_hz),
+            format!(
+                "expected 50 <= rate <= {MAX_PHYSICS_HZ} Hz, got {}",
+                t.physics_hz
+            ),
         ));
     }
     if t.duration_s < 1.0 / t.physics_hz {
@@ -599,6 +602,7 @@ fn check_run(
             ),
         ));
     }
+    check_contact_layer(path, t.physics_hz, vehicle)?;
     let rates = vehicle.rates();
     for &(field, rate) in &rates {
         if rate.is_nan() || rate < MIN_RATE_HZ {
@@ -632,6 +636,57 @@ fn check_run(
     }
     Ok(())
 }
+
+/// The contact layer must be resolved by the physics step: its fastest period,
+/// `2π / ω` ([`fcr_sim::vehicle::contact_layer_omega`]), at least `2π` steps (`ω dt <= 1`,
+/// half the explicit step's stability limit of 2: the estimate leaves out the layer's damping,
+/// which stiffens it further while it is compressed). A stiffer layer would not fail gently:
+/// its runs diverge.
+fn check_contact_layer(path: &Path, physics_hz: f64, vehicle: &Vehicle) -> Result<(), InputError> {
+    let omega = fcr_sim::vehicle::contact_layer_omega(&vehicle.params);
+    if omega <= physics_hz {
+        return Ok(());
+    }
+    let c = &vehicle.params.contact;
+    let k_max = c.stiffness * (physics_hz / omega).powi(2);
+    let unit = if c.exponent == 1.0 {
+        "N/m".to_string()
+    } else {
+        format!("N/m^{}", c.exponent)
+    };
+    // Four decimals, or scientific notation for the very large and the very small.
+    let num = |x: f64| {
+        if x != 0.0 && !(1e-3..1e6).contains(&x.abs()) {
+            format!("{x:.3e}")
+        } else {
+            format!("{x:.4}")
+                .trim_end_matches('0')
+                .trim_end_matches('.')
+                .to_string()
+        }
+    };
+    let rate = if omega <= MAX_PHYSICS_HZ {
+        format!("or a physics_hz of at least {} Hz", omega.ceil())
+    } else {
+        format!(
+            "which no physics_hz resolves (at most {} Hz)",
+            MAX_PHYSICS_HZ
+        )
+    };
+    Err(vehicle.error(
+        "contact.stiffness",
+        format!(
+            "expected a layer the physics step resolves: at most {} {unit} at physics_hz = {physics_hz} Hz of scenario {} (the layer's fastest period, at its lightest contact, must span 2π steps; here {} steps), got {}; soften it, {rate}",
+            num(k_max),
+            path.display(),
+            num(std::f64::consts::TAU * physics_hz / omega),
+            num(c.stiffness),
+        ),
+    ))
+}
+
+/// The highest physics rate a scenario may ask for (Hz).
+pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 
 /// The start's and the mission's numbers.
 fn check_start_and_mission(err: &FieldError, t: &ScenarioToml) -> Result<(), InputError> {
