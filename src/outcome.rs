@@ -455,12 +455,10 @@ impl Monitor {
             return;
         }
         let t = s.t;
-        let finite = s
-            .pos_world
+        // Three fixed-size checks: a chained iterator over the nine numbers does not unroll.
+        let finite = [s.pos_world, s.vel_world, s.omega_body]
             .iter()
-            .chain(s.vel_world.iter())
-            .chain(s.omega_body.iter())
-            .all(|x| x.is_finite());
+            .all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite());
         if !finite {
             self.crash = Some(("diverged: non-finite state".into(), t));
             return;
