@@ -5,6 +5,7 @@ import json
 import math
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -411,3 +412,16 @@ def test_counts_and_thrusts_out_of_range_name_their_argument_and_the_env_is_regi
                         scenario="scenarios/sweep_cf_pole.toml")
     obs, _ = venv.reset(seed=3)
     assert obs.shape == (2, fcr.OBS_LEN)
+
+
+@pytest.mark.parametrize("example,arg", [
+    ("examples/python_detector.py", "8"),
+    ("examples/random_policy.py", "2"),
+    ("examples/survival_curve.py", "8"),
+])
+def test_the_readme_examples_run(example, arg):
+    """The examples the README points to exist and run to the end (small sizes)."""
+    p = subprocess.run([sys.executable, str(ROOT / example), arg], capture_output=True,
+                       text=True, cwd=ROOT, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.strip(), f"{example} printed nothing"
