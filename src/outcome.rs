@@ -455,7 +455,8 @@ impl Monitor {
             return;
         }
         let t = s.t;
-        // Three fixed-size checks: a chained iterator over the nine numbers does not unroll.
+        // Three fixed-size checks (a chained iterator over the nine numbers was a fold of its
+        // own in the step's profile).
         let finite = [s.pos_world, s.vel_world, s.omega_body]
             .iter()
             .all(|v| v.x.is_finite() && v.y.is_finite() && v.z.is_finite());

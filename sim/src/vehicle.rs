@@ -180,12 +180,7 @@ pub fn contact_layer_omega(p: &VehicleParams) -> f64 {
         .iter()
         .copied()
         .fold(f64::INFINITY, f64::min);
-    (stiffest * contact_layer_mass_inv(p.body.mass_kg, r, i_min)).sqrt()
-}
-
-/// `1 / m_eff` of [`contact_layer_omega`] (1/kg).
-fn contact_layer_mass_inv(mass: f64, reach: f64, i_min: f64) -> f64 {
-    1.0 / mass + reach * reach / i_min
+    (stiffest * (1.0 / p.body.mass_kg + r * r / i_min)).sqrt()
 }
 
 /// How far the vehicle reaches below its center of mass at attitude `q` (m): the depth of the

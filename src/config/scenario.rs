@@ -398,12 +398,12 @@ fn common_physics_rate(rates: impl IntoIterator<Item = f64>) -> Option<u64> {
     };
     let mut lcm = 1u64;
     for r in rates {
-        if !(r.is_finite() && r >= 1.0 && r.fract() == 0.0 && r <= 100_000.0) {
+        if !(r.is_finite() && r >= 1.0 && r.fract() == 0.0 && r <= MAX_PHYSICS_HZ) {
             return None;
         }
         let r = r as u64;
         lcm = (lcm / gcd(lcm, r)).checked_mul(r)?;
-        if lcm > 100_000 {
+        if lcm as f64 > MAX_PHYSICS_HZ {
             return None;
         }
     }
@@ -416,6 +416,9 @@ fn common_physics_rate(rates: impl IntoIterator<Item = f64>) -> Option<u64> {
 /// all, and at 8 km a hovering vehicle did not move. 1 km keeps that spacing far below the
 /// millimetre-scale contact compressions and the mocap's noise.
 pub const MAX_EXTENT_M: f64 = 1.0e3;
+
+/// The highest physics rate a scenario may ask for (Hz).
+pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 
 /// Parse and validate scenario TOML `text` that came from `path`.
 pub fn parse_scenario(path: &Path, text: &str) -> Result<Scenario, InputError> {
@@ -668,10 +671,7 @@ fn check_contact_layer(path: &Path, physics_hz: f64, vehicle: &Vehicle) -> Resul
     let rate = if omega <= MAX_PHYSICS_HZ {
         format!("or a physics_hz of at least {} Hz", omega.ceil())
     } else {
-        format!(
-            "which no physics_hz resolves (at most {} Hz)",
-            MAX_PHYSICS_HZ
-        )
+        format!("which no physics_hz resolves (at most {MAX_PHYSICS_HZ} Hz)")
     };
     Err(vehicle.error(
         "contact.stiffness",
@@ -684,9 +684,6 @@ fn check_contact_layer(path: &Path, physics_hz: f64, vehicle: &Vehicle) -> Resul
         ),
     ))
 }
-
-/// The highest physics rate a scenario may ask for (Hz).
-pub const MAX_PHYSICS_HZ: f64 = 100_000.0;
 
 /// The start's and the mission's numbers.
 fn check_start_and_mission(err: &FieldError, t: &ScenarioToml) -> Result<(), InputError> {

@@ -165,15 +165,13 @@ fn reparsed(
         }
         None => sc.vehicle.clone(),
     };
-    let monte_carlo = (!values.iter().any(|(p, _)| p.starts_with("monte_carlo")))
-        .then(|| st.remove("monte_carlo"))
-        .flatten()
-        .map(|_| sc.monte_carlo.clone());
+    let sweeps_own_mc = !values.iter().any(|(p, _)| p.starts_with("monte_carlo"))
+        && st.remove("monte_carlo").is_some();
     let stext = toml::to_string(&st).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
     let mut out =
         parse_scenario_with_vehicle(&sc.path, &stext, vehicle).map_err(|e| relocate(e, sc))?;
-    if let Some(mc) = monte_carlo {
-        out.monte_carlo = mc;
+    if sweeps_own_mc {
+        out.monte_carlo = sc.monte_carlo.clone();
     }
     // A varied mass or motor is a model error the stack must cope with, as on a real vehicle.
     out.nominal_airframe = Some(
