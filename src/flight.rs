@@ -815,6 +815,19 @@ impl Flight {
                 }
             }),
             faults_withdrawn: self.faults_withdrawn(),
+            false_faults_withdrawn: match &self.on_vehicle {
+                OnVehicle::LowLevel(o) => o
+                    .faults_withdrawn()
+                    .iter()
+                    .filter(|f| {
+                        !world
+                            .rotor_breaks()
+                            .iter()
+                            .any(|b| b.rotor == f.rotor && b.t <= f.t)
+                    })
+                    .count(),
+                OnVehicle::Velocity { .. } => 0,
+            },
             landing_speed_mps: world.rotor_breaks().first().and_then(|b| {
                 world
                     .contacts()

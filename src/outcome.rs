@@ -103,6 +103,10 @@ pub struct Outcome {
     /// Fault declarations withdrawn before they were confirmed (omitted when none).
     #[serde(skip_serializing_if = "is_zero")]
     pub faults_withdrawn: usize,
+    /// Of those, the ones that named a rotor not broken when it was declared (omitted when
+    /// none): false faults, taken back.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub false_faults_withdrawn: usize,
     /// Normal speed of the first ground touch after the first break (m/s; omitted without a
     /// break or a touch).
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -536,7 +536,7 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
     let rows = sorted_rows(&all);
     let header: Vec<&str> = rows[0].split(',').collect();
     assert_eq!(
-        &header[header.len() - 7..],
+        &header[header.len() - fcr::sweep::output::DAMAGE_COLUMNS.len()..],
         &fcr::sweep::output::DAMAGE_COLUMNS[..],
         "{header:?}"
     );
@@ -552,6 +552,8 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
         assert_eq!(f[col("fault_rotor")], "1", "{r}");
         assert_eq!(f[col("fault_correct")], "true", "{r}");
         assert!(f[col("landing_speed_mps")].parse::<f64>().unwrap() > 0.0);
+        // A motor failure in hover: nothing else names a rotor.
+        assert_eq!(f[col("false_faults_withdrawn")], "0", "{r}");
     }
     let (params, read) = fcr::sweep::read_runs(&all.join("runs.csv")).unwrap();
     assert_eq!(params, vec!["start.yaw_deg".to_string()]);

@@ -9,7 +9,8 @@
 //! `r = -ΔT_i (y_i, -x_i)`: the residual points away from that rotor's arm, and (at hover) its
 //! size over the arm and the commanded thrust is the fraction lost. Each rotor's direction is 90° from its
 //! neighbours', so the direction alone names the rotor; the yaw axis, where the propellers'
-//! drag torque and their spin-up reaction are poorly known, is not used.
+//! drag torque and their spin-up reaction are poorly known, does not name one (it only tells a
+//! blade gone from a propeller stalled, below).
 //!
 //! A rotor that stops takes its spin too. The rotors' angular momentum about the thrust axis,
 //! `h = Σ s_i I_p ω_i` with `T_i = k_f ω_i²`, turns with the airframe and torques it by
@@ -51,6 +52,15 @@
 //! obstacle touches it again and again, and its rubs can take thrust from several rotors at
 //! once. Steady flight's drag counts as a touch: where it exceeds the bound (about 2.7 m/s on
 //! the Crazyflie) only the slower path answers.
+//!
+//! The reaction path. A motor drives a stalled propeller back to speed, or holds against the
+//! obstacle that stalls it, with the smaller of `I_p Δω / τ` (its first-order lag on the spin
+//! it misses) and its torque limit, and that torque's reaction yaws the airframe against the
+//! propeller's spin. A blade gone leaves the motor nothing to drive, and only its drag torque,
+//! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual with
+//! at least its `min_loss` of the signature, and whose yaw residual stays above the drag
+//! torque's less half that smallest motor torque at every such step for `persistence_s`, is
+//! declared; it is confirmed as any other.
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
@@ -97,6 +107,28 @@ pub struct FaultConfig {
     /// The faster path where no touch can have stalled the rotor (absent: none).
     #[serde(default)]
     pub quiet: Option<QuietConfig>,
+    /// The faster declaration where no motor is driving a stalled propeller back (absent:
+    /// none).
+    #[serde(default)]
+    pub reaction: Option<ReactionConfig>,
+}
+
+/// The fault detector's path for a blade gone (`[controller.fault.reaction]`). A motor drives
+/// a stalled propeller back to speed, and yaws the airframe against the propeller's spin as
+/// it does; a blade gone leaves it nothing to drive. A rotor that explains the residual with
+/// a loss near the whole of its signature, and whose motor's reaction the gyro does not feel
+/// about yaw, is declared after `persistence_s`. The declaration is confirmed as any other,
+/// after `respond_after_s` (or on the quiet path).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReactionConfig {
+    /// How long the rotor must explain the residual, with no reaction felt, before it is
+    /// declared (s; at most the detector's `persistence_s`).
+    pub persistence_s: f64,
+    /// Smallest loss of its signature that counts on this path (at least the detector's
+    /// `min_loss`, at most 1): a stalled propeller this short drives its motor's reaction
+    /// hardest.
+    pub min_loss: f64,
 }
 
 /// The fault detector's path where the accelerometer felt no touch (`[controller.fault.quiet]`).
@@ -174,6 +206,23 @@ impl FaultConfig {
             "a finite gain > 0 (1/s)".into(),
             g,
         )?;
+        if let Some(r) = self.reaction {
+            check(
+                "reaction.persistence_s",
+                r.persistence_s >= 0.0 && r.persistence_s <= self.persistence_s,
+                format!(
+                    "a persistence >= 0 and at most persistence_s ({} s)",
+                    self.persistence_s
+                ),
+                r.persistence_s,
+            )?;
+            check(
+                "reaction.min_loss",
+                r.min_loss >= self.min_loss && r.min_loss <= 1.0,
+                format!("a fraction from min_loss ({}) to 1", self.min_loss),
+                r.min_loss,
+            )?;
+        }
         if let Some(q) = self.quiet {
             check(
                 "quiet.persistence_s",
@@ -226,9 +275,9 @@ pub struct RotorFault {
     pub loss: f64,
 }
 
-/// One rate step's record: t, ω, rotor torque less the gyroscopic terms, and each rotor's
-/// stop signature.
-type Step = (f64, Vector3<f64>, Vector2<f64>, [Vector2<f64>; 4]);
+/// One rate step's record: t, ω, rotor torque less the gyroscopic terms (roll/pitch, and
+/// yaw), and each rotor's stop signature.
+type Step = (f64, Vector3<f64>, Vector2<f64>, f64, [Vector2<f64>; 4]);
 
 /// The detector's state.
 #[derive(Debug, Clone)]
@@ -246,6 +295,16 @@ pub struct FaultDetector {
     /// Spin direction times `I_p / sqrt(k_f)` of each rotor: its angular momentum about body z
     /// per square root of its thrust.
     momentum: [f64; 4],
+    /// Spin direction of each rotor (+1 counter-clockwise about body z).
+    spin: [f64; 4],
+    /// Drag torque about the rotor axis per thrust (m).
+    yaw_moment: f64,
+    /// Half the smallest torque a motor drives a propeller back with while it is the
+    /// reaction path's `min_loss` or more short of its hover thrust (N m; 0 where the rotors'
+    /// spin is not modelled or there is no such path).
+    reaction: f64,
+    /// (rotor, since): the candidate's steps since `since` all felt no motor's reaction.
+    unloaded: Option<(usize, f64)>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
     lag: (f64, f64),
     cos_max: f64,
@@ -277,6 +336,18 @@ impl FaultDetector {
             momentum: airframe
                 .rotor_spin
                 .map(|s| s * airframe.rotor_momentum_per_sqrt_thrust),
+            spin: airframe.rotor_spin,
+            yaw_moment: airframe.yaw_moment_per_thrust,
+            // A motor with lag τ drives a spin deficit Δω back at I_p Δω / τ; a propeller
+            // min_loss short of its hover thrust misses Δω = ω_h (1 - sqrt(1 - min_loss)),
+            // and I_p ω_h is its hover momentum.
+            reaction: cfg.reaction.map_or(0.0, |r| {
+                0.5 * airframe.rotor_momentum_per_sqrt_thrust
+                    * (airframe.mass * crate::GRAVITY / 4.0).sqrt()
+                    * (1.0 - (1.0 - r.min_loss).sqrt())
+                    / airframe.motor_tau
+            }),
+            unloaded: None,
             lag: (f64::NAN, 0.0),
             cos_max: cfg.max_angle_deg.to_radians().cos(),
             hover: airframe.mass * crate::GRAVITY / 4.0,
@@ -386,13 +457,18 @@ impl FaultDetector {
         let gyro = omega.cross(&jw) + Vector3::new(omega.y * h, -omega.x * h, 0.0);
         // τ_rotors - ω × h ẑ = J ω̇ + ω × Jω: keep the part that does not need ω̇.
         let known = rotor_torque - Vector2::new(gyro.x, gyro.y);
+        // About yaw: the propellers' drag torques, each against its spin.
+        let yaw: f64 = (0..4)
+            .map(|i| -self.spin[i] * self.yaw_moment * modelled[i])
+            .sum::<f64>()
+            - gyro.z;
         // A rotor that stops (a blade gone, a motor failed) takes its thrust and its spin:
         // the torque the airframe then misses is its thrust's, less the gyroscopic torque of
         // its spin.
         let signature: [Vector2<f64>; 4] = std::array::from_fn(|i| {
             -(self.arms[i] * modelled[i] - Vector2::new(omega.y, -omega.x) * spins[i])
         });
-        self.history.push_back((t, *omega, known, signature));
+        self.history.push_back((t, *omega, known, yaw, signature));
         while self
             .history
             .front()
@@ -410,10 +486,12 @@ impl FaultDetector {
         let alpha = (last.1 - first.1) / span;
         let n = self.history.len() as f64;
         // The window's sums in one pass (each in the order of the steps).
-        let (mut known_sum, mut signature_sum) = (Vector2::zeros(), [Vector2::zeros(); 4]);
+        let (mut known_sum, mut yaw_sum, mut signature_sum) =
+            (Vector2::zeros(), 0.0, [Vector2::zeros(); 4]);
         for h in &self.history {
             known_sum += h.2;
-            for (sum, s) in signature_sum.iter_mut().zip(&h.3) {
+            yaw_sum += h.3;
+            for (sum, s) in signature_sum.iter_mut().zip(&h.4) {
                 *sum += s;
             }
         }
@@ -422,6 +500,7 @@ impl FaultDetector {
         // Residual: what the airframe felt less what the rotors should have given it.
         let felt = Vector2::new(j.x * alpha.x, j.y * alpha.y);
         let r = felt - mean_known;
+        let r_yaw = j.z * alpha.z - yaw_sum / n;
         // A rotor whose stopping would leave little missing (asked for little, idling on the
         // ground or in a hard manoeuvre, or its thrust's torque and its spin's gyroscopic
         // torque cancelling in a tumble) cannot show a loss: its step is inconclusive, and
@@ -437,7 +516,18 @@ impl FaultDetector {
             let cos = r.dot(&d) / (r.norm() * d2.sqrt()).max(1e-300);
             Some((lost, cos))
         });
-        self.judge(t, &fits, &modelled);
+        // A rotor that lost its thrust with its blade leaves its drag torque missing:
+        // s_i r_z = k_m T_i loss. One stalled and driven back by its motor also yaws the
+        // airframe against its spin with the motor's torque, which is at least twice
+        // `reaction` while it is that short.
+        let unloaded: [bool; 4] = std::array::from_fn(|i| {
+            fits[i].is_some_and(|(lost, _)| {
+                self.cfg.reaction.is_some_and(|c| lost >= c.min_loss)
+                    && self.reaction > 0.0
+                    && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - self.reaction
+            })
+        });
+        self.judge(t, &fits, &unloaded, &modelled);
     }
 
     /// The quiet path's tests at `t` for the candidate that first explained the residual at
@@ -467,7 +557,13 @@ impl FaultDetector {
 
     /// One step's fits (`None`: inconclusive for that rotor) carried into the candidate, the
     /// declaration and the confirmation.
-    fn judge(&mut self, t: f64, fits: &[Option<(f64, f64)>; 4], modelled: &[f64; 4]) {
+    fn judge(
+        &mut self,
+        t: f64,
+        fits: &[Option<(f64, f64)>; 4],
+        unloaded: &[bool; 4],
+        modelled: &[f64; 4],
+    ) {
         // The rotor that explains the residual best, among those that explain it.
         let best = (0..4)
             .filter_map(|i| {
@@ -499,6 +595,13 @@ impl FaultDetector {
         let Some((i, loss)) = step else {
             return;
         };
+        // No motor's reaction felt at any of the candidate's steps since: no motor is driving
+        // a stalled propeller of that rotor back.
+        self.unloaded = match self.unloaded {
+            Some((c, since)) if c == i && unloaded[i] => Some((c, since)),
+            _ if unloaded[i] => Some((i, t)),
+            _ => None,
+        };
         let (since, sum, k, thrust) = match self.candidate {
             Some((c, since, sum, k, thrust)) if c == i => {
                 (since, sum + loss, k + 1, thrust.min(modelled[i]))
@@ -510,7 +613,12 @@ impl FaultDetector {
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
-        if self.fault.is_none() && (quiet || t - since >= self.cfg.persistence_s - 1e-9) {
+        let unloaded = self.cfg.reaction.is_some_and(|r| {
+            self.unloaded
+                .is_some_and(|(c, s)| c == i && s >= since && t - s >= r.persistence_s - 1e-9)
+        });
+        if self.fault.is_none() && (quiet || unloaded || t - since >= self.cfg.persistence_s - 1e-9)
+        {
             self.fault = Some(RotorFault {
                 rotor: i,
                 t,

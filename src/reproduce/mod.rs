@@ -134,7 +134,7 @@ pub const AT_ONCE_WINDOW_STEPS: f64 = 2.0;
 
 /// The vehicle file with a fault detector that names a fault as soon as it can and responds at
 /// once: a window of [`AT_ONCE_WINDOW_STEPS`] rate-loop steps, no persistence, no
-/// confirmation (and no quiet path). What the response could do if detection cost nothing.
+/// confirmation (and no quiet or reaction path). What the response could do if detection cost nothing.
 fn fault_named_at_once(t: &mut toml::Table) -> Result<(), String> {
     let c = t
         .get_mut("controller")
@@ -156,8 +156,9 @@ fn fault_named_at_once(t: &mut toml::Table) -> Result<(), String> {
     ] {
         f.insert(k.into(), toml::Value::Float(v));
     }
-    // Nothing to wait for: no quiet path either.
+    // Nothing to wait for: no quiet or reaction path either.
     f.remove("quiet");
+    f.remove("reaction");
     Ok(())
 }
 

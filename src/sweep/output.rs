@@ -47,8 +47,9 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// Columns a sweep with propeller damage or a motor failure adds at the end: the broken rotors,
 /// the first break's time and normal speed (strikes), the rotor the fault detector named,
 /// whether it is one that broke, its latency from the first break, and the normal speed of the
-/// first ground touch after that break. Sweeps without either keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 7] = [
+/// first ground touch after that break, and the declarations withdrawn that had named a rotor
+/// not broken then. Sweeps without either keep the columns they had.
+pub const DAMAGE_COLUMNS: [&str; 8] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -56,6 +57,7 @@ pub const DAMAGE_COLUMNS: [&str; 7] = [
     "fault_correct",
     "fault_latency_s",
     "landing_speed_mps",
+    "false_faults_withdrawn",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -154,6 +156,7 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                 );
                 f.push(opt(o.fault.as_ref().and_then(|x| x.latency_s)));
                 f.push(opt(o.landing_speed_mps));
+                f.push(o.false_faults_withdrawn.to_string());
             }
         }
     }

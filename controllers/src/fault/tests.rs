@@ -18,6 +18,7 @@ fn cfg() -> FaultConfig {
         descent_mps: 0.3,
         descent_gain_per_s: 5.0,
         quiet: None,
+        reaction: None,
     }
 }
 
@@ -263,4 +264,96 @@ fn a_touch_within_the_horizon_or_a_torque_without_a_thrust_loss_waits_for_confir
 fn a_small_loss_and_no_loss_are_not_faults() {
     assert_eq!(fly(None, 1.0), None);
     assert_eq!(fly(Some(2), 0.7), None);
+}
+
+/// Hover on the Crazyflie's rotor momentum; rotor `lost` stops at 0.1 s. A blade gone
+/// (`stalled` false) delivers nothing from then on. A propeller stalled (`stalled` true) is
+/// held still for [`HELD_S`] (a rub) and then driven back up, its thrust ~ spin², its motor
+/// at its torque limit all along; that torque yaws the airframe against the propeller's spin
+/// unless `reaction` is false. Integrated about all
+/// three axes; the detector declares on its reaction path after 20 ms.
+/// How long [`spin_up`]'s stalled propeller is held still (s).
+const HELD_S: f64 = 0.04;
+
+fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+    let cfg = FaultConfig {
+        min_loss: 0.7,
+        persistence_s: 0.06,
+        respond_after_s: 0.15,
+        reaction: Some(ReactionConfig {
+            persistence_s: 0.02,
+            min_loss: 0.85,
+        }),
+        ..cfg()
+    };
+    let mut d = FaultDetector::new(cfg, &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let j = af.inertia_diag;
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for n in 0..100 {
+        let t = n as f64 * dt;
+        let cmd = [hover; 4];
+        d.update(t, &omega, &cmd);
+        let since = t - 0.1;
+        let mut delivered = cmd;
+        let mut motor = 0.0;
+        if since >= 0.0 {
+            if stalled {
+                // At the motor's torque limit, rest to full speed (1.45 hover speed on the
+                // Crazyflie) in 2.5 τ: I_p ω_max / (2.5 τ), with I_p ω = MOMENTUM sqrt(T).
+                let rate = 1.45 / (2.5 * af.motor_tau);
+                let spin = ((since - HELD_S) * rate).clamp(0.0, 1.0);
+                delivered[lost] = hover * spin * spin;
+                if reaction && spin < 1.0 {
+                    motor = MOMENTUM * hover.sqrt() * rate;
+                }
+            } else {
+                delivered[lost] = 0.0;
+            }
+        }
+        let rotors: Vector2<f64> = (0..4)
+            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+            .sum();
+        let yaw: f64 = (0..4)
+            .map(|i| -af.rotor_spin[i] * af.yaw_moment_per_thrust * delivered[i])
+            .sum::<f64>()
+            - af.rotor_spin[lost] * motor;
+        // The propellers' spin, I_p ω = MOMENTUM sqrt(T), turns with the airframe.
+        let h: f64 = (0..4)
+            .map(|i| af.rotor_spin[i] * MOMENTUM * delivered[i].sqrt())
+            .sum();
+        let tau = Vector3::new(rotors.x, rotors.y, yaw)
+            - omega.cross(&Vector3::new(0.0, 0.0, h))
+            - omega.cross(&j.component_mul(&omega));
+        omega += tau.component_div(&j) * dt;
+    }
+    d.fault()
+}
+
+#[test]
+fn a_blade_gone_is_named_on_the_reaction_path_and_a_stalled_propeller_is_not() {
+    for i in 0..4 {
+        // No motor's reaction: declared 20 ms after the residual's window, well before the
+        // 60 ms persistence.
+        let f = spin_up(i, false, true).expect("a blade gone is named");
+        assert_eq!(f.rotor, i);
+        assert!(
+            f.t <= 0.1 + 0.01 + 0.02 + 0.005,
+            "blade gone named at {}",
+            f.t
+        );
+        // The motor driving the stalled propeller back yaws the airframe: not declared on
+        // that path (at most on the slow one, after its 60 ms).
+        assert!(
+            spin_up(i, true, true).is_none_or(|f| f.t >= 0.1 + 0.06),
+            "stalled rotor {i} named on the reaction path"
+        );
+        // The same spin-up with no reaction felt would be named as a blade gone: the yaw
+        // test is what keeps it out.
+        let f = spin_up(i, true, false).expect("without the reaction it looks like a blade gone");
+        assert!(f.t < 0.1 + 0.06, "at {}", f.t);
+    }
 }

@@ -134,6 +134,9 @@ pub(super) fn damage_section(r: &Results) -> String {
         .iter()
         .filter(|x| x.get("fault_correct") == Some("false"))
         .count();
+    let withdrawn_of = |x: &&Row| x.num("false_faults_withdrawn").unwrap_or(0.0);
+    let withdrawn_runs = on_rows.iter().filter(|x| withdrawn_of(x) > 0.0).count();
+    let withdrawn: f64 = on_rows.iter().map(|x| withdrawn_of(&x)).sum();
     let (named_one, failures_landed, one_landed) = damage_figures(r);
     let without = &d.envelope_no_response.rows;
     let broken_landed = landed(on_rows.iter().filter(|x| broke(x)), limit);
@@ -156,7 +159,7 @@ pub(super) fn damage_section(r: &Results) -> String {
         .collect();
     let _ = write!(
         md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs. Propellers broken per run: {}. The goals count the runs that broke one propeller: there the right rotor is one rotor, and three are left to fly on. Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}. The goals count the runs that broke one propeller: there the right rotor is one rotor, and three are left to fly on. Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
         on_rows.len(),
         per_count.join(", "),
         pct(&one_right),
