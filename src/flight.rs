@@ -814,20 +814,18 @@ impl Flight {
                     },
                 }
             }),
-            faults_withdrawn: self.faults_withdrawn(),
-            false_faults_withdrawn: match &self.on_vehicle {
-                OnVehicle::LowLevel(o) => o
-                    .faults_withdrawn()
-                    .iter()
-                    .filter(|f| {
-                        !world
-                            .rotor_breaks()
-                            .iter()
-                            .any(|b| b.rotor == f.rotor && b.t <= f.t)
-                    })
-                    .count(),
-                OnVehicle::Velocity { .. } => 0,
-            },
+            faults_withdrawn: self.faults_withdrawn().len(),
+            // A withdrawn declaration of a rotor not broken by then named an intact one.
+            false_faults_withdrawn: self
+                .faults_withdrawn()
+                .iter()
+                .filter(|f| {
+                    !world
+                        .rotor_breaks()
+                        .iter()
+                        .any(|b| b.rotor == f.rotor && b.t <= f.t)
+                })
+                .count(),
             landing_speed_mps: world.rotor_breaks().first().and_then(|b| {
                 world
                     .contacts()
@@ -848,11 +846,11 @@ impl Flight {
         }
     }
 
-    /// Fault declarations withdrawn before they were confirmed.
-    pub fn faults_withdrawn(&self) -> usize {
+    /// Fault declarations withdrawn before they were confirmed, in order.
+    pub fn faults_withdrawn(&self) -> &[fcr_controllers::fault::RotorFault] {
         match &self.on_vehicle {
-            OnVehicle::LowLevel(o) => o.faults_withdrawn().len(),
-            OnVehicle::Velocity { .. } => 0,
+            OnVehicle::LowLevel(o) => o.faults_withdrawn(),
+            OnVehicle::Velocity { .. } => &[],
         }
     }
 }

@@ -206,16 +206,20 @@ impl FaultConfig {
             "a finite gain > 0 (1/s)".into(),
             g,
         )?;
-        if let Some(r) = self.reaction {
+        // The faster paths' persistences are the slow one's at most.
+        let within_persistence = |field: &'static str, v: f64| {
             check(
-                "reaction.persistence_s",
-                r.persistence_s >= 0.0 && r.persistence_s <= self.persistence_s,
+                field,
+                v >= 0.0 && v <= self.persistence_s,
                 format!(
                     "a persistence >= 0 and at most persistence_s ({} s)",
                     self.persistence_s
                 ),
-                r.persistence_s,
-            )?;
+                v,
+            )
+        };
+        if let Some(r) = self.reaction {
+            within_persistence("reaction.persistence_s", r.persistence_s)?;
             check(
                 "reaction.min_loss",
                 r.min_loss >= self.min_loss && r.min_loss <= 1.0,
@@ -224,15 +228,7 @@ impl FaultConfig {
             )?;
         }
         if let Some(q) = self.quiet {
-            check(
-                "quiet.persistence_s",
-                q.persistence_s >= 0.0 && q.persistence_s <= self.persistence_s,
-                format!(
-                    "a persistence >= 0 and at most persistence_s ({} s)",
-                    self.persistence_s
-                ),
-                q.persistence_s,
-            )?;
+            within_persistence("quiet.persistence_s", q.persistence_s)?;
             check(
                 "quiet.touch_window_s",
                 q.touch_window_s.is_finite()
@@ -299,10 +295,10 @@ pub struct FaultDetector {
     spin: [f64; 4],
     /// Drag torque about the rotor axis per thrust (m).
     yaw_moment: f64,
-    /// Half the smallest torque a motor drives a propeller back with while it is the
-    /// reaction path's `min_loss` or more short of its hover thrust (N m; 0 where the rotors'
-    /// spin is not modelled or there is no such path).
-    reaction: f64,
+    /// The reaction path's smallest loss and half the smallest torque a motor drives a
+    /// propeller back with while it is that short of its hover thrust (N m; `None` without
+    /// the path, or where the rotors' spin is not modelled).
+    reaction: Option<(f64, f64)>,
     /// (rotor, since): the candidate's steps since `since` all felt no motor's reaction.
     unloaded: Option<(usize, f64)>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
@@ -324,6 +320,7 @@ pub struct FaultDetector {
 impl FaultDetector {
     /// A detector for `airframe` (the stack's nominal model).
     pub fn new(cfg: FaultConfig, airframe: &AirframeModel) -> Self {
+        let hover = airframe.mass * crate::GRAVITY / 4.0;
         let mut d = Self {
             touch: None,
             cfg,
@@ -341,16 +338,21 @@ impl FaultDetector {
             // A motor with lag τ drives a spin deficit Δω back at I_p Δω / τ; a propeller
             // min_loss short of its hover thrust misses Δω = ω_h (1 - sqrt(1 - min_loss)),
             // and I_p ω_h is its hover momentum.
-            reaction: cfg.reaction.map_or(0.0, |r| {
-                0.5 * airframe.rotor_momentum_per_sqrt_thrust
-                    * (airframe.mass * crate::GRAVITY / 4.0).sqrt()
-                    * (1.0 - (1.0 - r.min_loss).sqrt())
-                    / airframe.motor_tau
-            }),
+            reaction: cfg
+                .reaction
+                .filter(|_| airframe.rotor_momentum_per_sqrt_thrust > 0.0)
+                .map(|r| {
+                    let half = 0.5
+                        * airframe.rotor_momentum_per_sqrt_thrust
+                        * hover.sqrt()
+                        * (1.0 - (1.0 - r.min_loss).sqrt())
+                        / airframe.motor_tau;
+                    (r.min_loss, half)
+                }),
             unloaded: None,
             lag: (f64::NAN, 0.0),
             cos_max: cfg.max_angle_deg.to_radians().cos(),
-            hover: airframe.mass * crate::GRAVITY / 4.0,
+            hover,
             modelled: None,
             last_t: None,
             history: std::collections::VecDeque::new(),
@@ -521,10 +523,11 @@ impl FaultDetector {
         // airframe against its spin with the motor's torque, which is at least twice
         // `reaction` while it is that short.
         let unloaded: [bool; 4] = std::array::from_fn(|i| {
-            fits[i].is_some_and(|(lost, _)| {
-                self.cfg.reaction.is_some_and(|c| lost >= c.min_loss)
-                    && self.reaction > 0.0
-                    && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - self.reaction
+            self.reaction.is_some_and(|(min_loss, half)| {
+                fits[i].is_some_and(|(lost, _)| {
+                    lost >= min_loss
+                        && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - half
+                })
             })
         });
         self.judge(t, &fits, &unloaded, &modelled);
@@ -613,11 +616,12 @@ impl FaultDetector {
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
-        let unloaded = self.cfg.reaction.is_some_and(|r| {
+        let no_reaction = self.cfg.reaction.is_some_and(|r| {
             self.unloaded
                 .is_some_and(|(c, s)| c == i && s >= since && t - s >= r.persistence_s - 1e-9)
         });
-        if self.fault.is_none() && (quiet || unloaded || t - since >= self.cfg.persistence_s - 1e-9)
+        if self.fault.is_none()
+            && (quiet || no_reaction || t - since >= self.cfg.persistence_s - 1e-9)
         {
             self.fault = Some(RotorFault {
                 rotor: i,

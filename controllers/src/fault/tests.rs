@@ -22,6 +22,13 @@ fn cfg() -> FaultConfig {
     }
 }
 
+/// The roll/pitch torque of the rotor thrusts `delivered` (N m).
+fn rotor_torque(af: &AirframeModel, delivered: &[f64; 4]) -> Vector2<f64> {
+    (0..4)
+        .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
+        .sum()
+}
+
 /// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s
 /// on, integrated exactly as the detector's model assumes.
 fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
@@ -40,9 +47,7 @@ fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
         {
             delivered[i] *= fraction;
         }
-        let tau: Vector2<f64> = (0..4)
-            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
-            .sum();
+        let tau = rotor_torque(&af, &delivered);
         omega.x += tau.x / af.inertia_diag.x * dt;
         omega.y += tau.y / af.inertia_diag.y * dt;
     }
@@ -83,9 +88,7 @@ fn tumble(lost: usize, modelled: bool) -> Option<RotorFault> {
         let h: f64 = (0..4)
             .map(|i| af.rotor_spin[i] * k * delivered[i].sqrt())
             .sum();
-        let rotors: Vector2<f64> = (0..4)
-            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
-            .sum();
+        let rotors = rotor_torque(&af, &delivered);
         let tau = Vector3::new(rotors.x, rotors.y, 0.0)
             - omega.cross(&Vector3::new(0.0, 0.0, h))
             - omega.cross(&j.component_mul(&omega));
@@ -160,8 +163,7 @@ fn hover_felt(
         d.on_accel(t, &felt);
         d.update(t, &omega, &cmd);
         // Euler's equation with the rotors' gyroscopic torque, as the detector models it.
-        let rotors: Vector2<f64> =
-            (0..4).map(|i| arm(i) * delivered[i]).sum::<Vector2<f64>>() + contact;
+        let rotors = rotor_torque(&af, &delivered) + contact;
         let h: f64 = (0..4)
             .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
             .sum();
@@ -314,9 +316,7 @@ fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
                 delivered[lost] = 0.0;
             }
         }
-        let rotors: Vector2<f64> = (0..4)
-            .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
-            .sum();
+        let rotors = rotor_torque(&af, &delivered);
         let yaw: f64 = (0..4)
             .map(|i| -af.rotor_spin[i] * af.yaw_moment_per_thrust * delivered[i])
             .sum::<f64>()
