@@ -29,6 +29,26 @@ fn rotor_torque(af: &AirframeModel, delivered: &[f64; 4]) -> Vector2<f64> {
         .sum()
 }
 
+/// One step of Euler's equation under `torque` (N m, body), with the gyroscopic torque of the
+/// rotors' spin (`momentum`: `I_p / sqrt(k_f)`) at the thrusts `delivered`, as the detector
+/// models it.
+fn euler_step(
+    af: &AirframeModel,
+    omega: &mut Vector3<f64>,
+    torque: Vector3<f64>,
+    delivered: &[f64; 4],
+    momentum: f64,
+    dt: f64,
+) {
+    let h: f64 = (0..4)
+        .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
+        .sum();
+    let j = af.inertia_diag;
+    let tau =
+        torque - omega.cross(&Vector3::new(0.0, 0.0, h)) - omega.cross(&j.component_mul(omega));
+    *omega += tau.component_div(&j) * dt;
+}
+
 /// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s
 /// on, integrated exactly as the detector's model assumes.
 fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
@@ -74,7 +94,6 @@ fn tumble(lost: usize, modelled: bool) -> Option<RotorFault> {
     af.rotor_momentum_per_sqrt_thrust = if modelled { k } else { 0.0 };
     let mut d = FaultDetector::new(cfg(), &af);
     let hover = af.mass * 9.81 / 4.0;
-    let j = af.inertia_diag;
     let mut omega = Vector3::new(20.0, 10.0, 0.0);
     let dt = 0.002;
     // Commands that hold the tumble: each rotor near hover, all asked alike.
@@ -85,14 +104,8 @@ fn tumble(lost: usize, modelled: bool) -> Option<RotorFault> {
         let stopped = t >= 0.1;
         let delivered: [f64; 4] =
             std::array::from_fn(|i| if stopped && i == lost { 0.0 } else { cmd[i] });
-        let h: f64 = (0..4)
-            .map(|i| af.rotor_spin[i] * k * delivered[i].sqrt())
-            .sum();
         let rotors = rotor_torque(&af, &delivered);
-        let tau = Vector3::new(rotors.x, rotors.y, 0.0)
-            - omega.cross(&Vector3::new(0.0, 0.0, h))
-            - omega.cross(&j.component_mul(&omega));
-        omega += tau.component_div(&j) * dt;
+        euler_step(&af, &mut omega, rotors.push(0.0), &delivered, k, dt);
     }
     d.fault()
 }
@@ -164,14 +177,7 @@ fn hover_felt(
         d.update(t, &omega, &cmd);
         // Euler's equation with the rotors' gyroscopic torque, as the detector models it.
         let rotors = rotor_torque(&af, &delivered) + contact;
-        let h: f64 = (0..4)
-            .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
-            .sum();
-        let j = af.inertia_diag;
-        let tau = Vector3::new(rotors.x, rotors.y, 0.0)
-            - omega.cross(&Vector3::new(0.0, 0.0, h))
-            - omega.cross(&j.component_mul(&omega));
-        omega += tau.component_div(&j) * dt;
+        euler_step(&af, &mut omega, rotors.push(0.0), &delivered, momentum, dt);
     }
     d
 }
@@ -292,7 +298,6 @@ fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
     };
     let mut d = FaultDetector::new(cfg, &af);
     let hover = af.mass * 9.81 / 4.0;
-    let j = af.inertia_diag;
     let mut omega = Vector3::zeros();
     let dt = 0.002;
     for n in 0..100 {
@@ -322,13 +327,7 @@ fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
             .sum::<f64>()
             - af.rotor_spin[lost] * motor;
         // The propellers' spin, I_p ω = MOMENTUM sqrt(T), turns with the airframe.
-        let h: f64 = (0..4)
-            .map(|i| af.rotor_spin[i] * MOMENTUM * delivered[i].sqrt())
-            .sum();
-        let tau = Vector3::new(rotors.x, rotors.y, yaw)
-            - omega.cross(&Vector3::new(0.0, 0.0, h))
-            - omega.cross(&j.component_mul(&omega));
-        omega += tau.component_div(&j) * dt;
+        euler_step(&af, &mut omega, rotors.push(yaw), &delivered, MOMENTUM, dt);
     }
     d.fault()
 }
