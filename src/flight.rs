@@ -5,12 +5,13 @@
 //! itself can read what the ground computer sees ([`Flight::observation`]), replace the
 //! built-in detector ([`Flight::with_detector`]) and take command ([`Flight::command`]).
 
+use fcr_controllers::config::Rates;
 use fcr_controllers::detector::{Detection, Detector, Residuals, build as build_detector};
 use fcr_controllers::messages::{
     AttitudeTarget, ImuSample, LinkCommand, MocapSample, Setpoint, VelocityTarget,
 };
 use fcr_controllers::poc::estimate_poc;
-use fcr_controllers::rate::due;
+use fcr_controllers::rate::Every;
 use fcr_controllers::recovery::Phase;
 use fcr_controllers::stack::{OffboardStack, OnboardStack};
 use fcr_sim::delay::{DelayLine, ticks};
@@ -99,6 +100,29 @@ struct Pending {
     before: Vector3<f64>,
 }
 
+/// The schedules of the loops a tick may run.
+#[derive(Clone, Copy)]
+struct Loops {
+    offboard: Every,
+    attitude: Every,
+    /// The rate loop, or a velocity-command vehicle's internal controller.
+    rate: Every,
+}
+
+impl Loops {
+    fn new(physics_hz: f64, rates: &Rates, on_vehicle: &OnVehicle) -> Self {
+        let rate_hz = match on_vehicle {
+            OnVehicle::LowLevel(_) => rates.rate_hz,
+            OnVehicle::Velocity { internal, .. } => internal.rate_hz(),
+        };
+        Self {
+            offboard: Every::new(physics_hz, rates.offboard_hz),
+            attitude: Every::new(physics_hz, rates.attitude_hz),
+            rate: Every::new(physics_hz, rate_hz),
+        }
+    }
+}
+
 /// One flight of a scenario with a seed.
 pub struct Flight {
     sc: Scenario,
@@ -113,6 +137,7 @@ pub struct Flight {
     uplink: DelayLine<Uplink>,
     downlink: DelayLine<ImuReading>,
     telemetry_every: u64,
+    every: Loops,
     imu_count: u64,
     imu_batch: Vec<ImuReading>,
     ground_batch: Vec<ImuReading>,
@@ -260,6 +285,7 @@ impl Flight {
             uplink: DelayLine::new(ticks(p.link.command_delay_s, dt)),
             downlink: DelayLine::new(ticks(p.telemetry.latency_s, dt)),
             telemetry_every: (p.imu.rate_hz / p.telemetry.rate_hz).round().max(1.0) as u64,
+            every: Loops::new(sc.physics_hz, &v.stack.rates, &on_vehicle),
             imu_count: 0,
             imu_batch: Vec::with_capacity(4),
             ground_batch: Vec::with_capacity(4),
@@ -449,11 +475,8 @@ impl Flight {
                 self.uplink.push(k, Uplink::Pose(m));
             }
         }
-        if due(
-            k,
-            self.sc.physics_hz,
-            self.sc.vehicle.stack.rates.offboard_hz,
-        ) && let Some(cmd) = self.offboard_command()
+        if self.every.offboard.due(k)
+            && let Some(cmd) = self.offboard_command()
         {
             match &cmd {
                 LinkCommand::Attitude(a) => {
@@ -582,20 +605,19 @@ impl Flight {
     /// Stage 4: The vehicle's own loops at their rates: attitude and rate loops and mixer, or the
     /// internal velocity controller.
     fn vehicle_loops(&mut self, t: f64) {
-        let (k, hz) = (self.k, self.sc.physics_hz);
-        let rates = self.sc.vehicle.stack.rates;
+        let (k, every) = (self.k, self.every);
         match &mut self.on_vehicle {
             OnVehicle::LowLevel(onboard) => {
-                if due(k, hz, rates.attitude_hz) {
+                if every.attitude.due(k) {
                     onboard.attitude_step();
                 }
-                if due(k, hz, rates.rate_hz) {
+                if every.rate.due(k) {
                     self.motors.command(&onboard.rate_step(t).0);
                 }
             }
             OnVehicle::Velocity { internal, target } => {
                 let rate = internal.rate_hz();
-                if due(k, hz, rate) {
+                if every.rate.due(k) {
                     let cmd = internal.update(
                         &target.vel_world,
                         target.yaw_rate,

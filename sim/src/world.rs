@@ -73,8 +73,32 @@ impl ObstacleSpec {
     /// Whether the straight path from `a` (excluded: the previous step's end, tested then) to
     /// `b` passes through the obstacle, tested at points at most `step` apart.
     pub fn crossed_by(&self, a: &Vector3<f64>, b: &Vector3<f64>, step: f64) -> bool {
-        let n = ((b - a).norm() / step).ceil().clamp(1.0, 1e4) as usize;
+        let len = (b - a).norm();
+        if self.out_of_reach(a, len) {
+            return false;
+        }
+        let n = (len / step).ceil().clamp(1.0, 1e4) as usize;
         (1..=n).any(|k| self.contains(&(a + (b - a) * (k as f64 / n as f64))))
+    }
+
+    /// Whether no point within `len` of `a` can lie inside the obstacle: `a` is farther than
+    /// `len` from a shape that holds it (the pole's infinite cylinder, the wall's bounding
+    /// sphere, the ground's plane), by a margin far above the rounding of the points
+    /// [`ObstacleSpec::crossed_by`] tests. Without a square root where it can be left out: this
+    /// runs at every step for every obstacle.
+    fn out_of_reach(&self, a: &Vector3<f64>, len: f64) -> bool {
+        const MARGIN_M: f64 = 1e-6;
+        let sq = |x: f64| x * x;
+        match &self.kind {
+            ObstacleKind::Ground => a.z > len + MARGIN_M,
+            ObstacleKind::Pole { base, radius, .. } => {
+                sq(a.x - base[0]) + sq(a.y - base[1]) > sq(radius + len + MARGIN_M)
+            }
+            ObstacleKind::Wall { center, size, .. } => {
+                let half_diagonal = 0.5 * Vector3::from(*size).norm();
+                (a - Vector3::from(*center)).norm_squared() > sq(half_diagonal + len + MARGIN_M)
+            }
+        }
     }
 
     /// The collider shape and its pose in the world.
@@ -721,5 +745,76 @@ impl Lockstep {
     /// Integrate every body in the lockstep one step.
     pub fn step(&mut self) {
         self.phys.step();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::{RngExt, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// The segment test without its reach guard: every sampled point tested.
+    fn crossed_by_every_point(o: &ObstacleSpec, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        let n = ((b - a).norm() / 0.002).ceil().clamp(1.0, 1e4) as usize;
+        (1..=n).any(|k| o.contains(&(a + (b - a) * (k as f64 / n as f64))))
+    }
+
+    #[test]
+    fn the_reach_guard_never_changes_whether_a_segment_crosses_an_obstacle() {
+        let obstacle = |kind| ObstacleSpec {
+            name: "o".into(),
+            kind,
+            material: Material {
+                restitution: 0.5,
+                friction: 0.3,
+            },
+        };
+        let obstacles = [
+            obstacle(ObstacleKind::Ground),
+            obstacle(ObstacleKind::Pole {
+                base: [0.3, -0.2],
+                radius: 0.03,
+                height: 2.0,
+            }),
+            obstacle(ObstacleKind::Wall {
+                center: [0.1, 0.2, 1.0],
+                size: [0.05, 1.0, 2.0],
+                yaw: 0.4,
+            }),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (mut crossed, mut guarded) = ([0; 3], [0; 3]);
+        for _ in 0..200_000 {
+            let a = Vector3::new(
+                rng.random_range(-0.6..0.9),
+                rng.random_range(-0.8..0.8),
+                rng.random_range(-0.1..2.2),
+            );
+            // Steps from a few millimetres to a fast tumble's 10 cm.
+            let d = Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            ) * rng.random_range(0.0..0.1);
+            let b = a + d;
+            for (i, o) in obstacles.iter().enumerate() {
+                let got = o.crossed_by(&a, &b, 0.002);
+                assert_eq!(
+                    got,
+                    crossed_by_every_point(o, &a, &b),
+                    "{:?} {a} {b}",
+                    o.kind
+                );
+                crossed[i] += usize::from(got);
+                guarded[i] += usize::from(o.out_of_reach(&a, d.norm()));
+            }
+        }
+        // Both answers occur for every obstacle, and the guard decides many segments.
+        for i in 0..3 {
+            assert!(crossed[i] > 100, "{crossed:?}");
+            assert!(guarded[i] > 10_000, "{guarded:?}");
+        }
     }
 }
