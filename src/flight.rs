@@ -100,6 +100,15 @@ struct Pending {
     before: Vector3<f64>,
 }
 
+/// The true state when the fault response began: what it had to answer.
+#[derive(Clone, Copy)]
+struct ResponseState {
+    height_m: f64,
+    vz_mps: f64,
+    tilt_deg: f64,
+    yaw_rate_radps: f64,
+}
+
 /// The schedules of the loops a tick may run.
 #[derive(Clone, Copy)]
 struct Loops {
@@ -168,6 +177,8 @@ pub struct Flight {
     steps: u64,
     interrupted: Option<f64>,
     motor_failed: bool,
+    /// The true state when the fault response began.
+    response_state: Option<ResponseState>,
 }
 
 impl Flight {
@@ -318,6 +329,7 @@ impl Flight {
             steps: sc.steps(),
             interrupted: None,
             motor_failed: false,
+            response_state: None,
             world,
             sc: sc.clone(),
         }
@@ -613,6 +625,16 @@ impl Flight {
                 }
                 if every.rate.due(k) {
                     self.motors.command(&onboard.rate_step(t).0);
+                    if self.response_state.is_none() && onboard.fault_response_began().is_some() {
+                        let s = self.world.state();
+                        let tilt = (s.q_world_body * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+                        self.response_state = Some(ResponseState {
+                            height_m: s.pos_world.z,
+                            vz_mps: s.vel_world.z,
+                            tilt_deg: tilt.to_degrees(),
+                            yaw_rate_radps: s.omega_body.z,
+                        });
+                    }
                 }
             }
             OnVehicle::Velocity { internal, target } => {
@@ -810,6 +832,8 @@ impl Flight {
                         cause,
                         normal_speed_mps,
                         thrust_fraction: b.thrust_fraction,
+                        height_m: r6(b.height_m),
+                        vz_mps: r6(b.vz_mps),
                     }
                 })
                 .collect(),
@@ -834,6 +858,10 @@ impl Flight {
                         OnVehicle::LowLevel(o) => o.fault_response_began().map(r6),
                         OnVehicle::Velocity { .. } => None,
                     },
+                    response_height_m: self.response_state.map(|s| r6(s.height_m)),
+                    response_vz_mps: self.response_state.map(|s| r6(s.vz_mps)),
+                    response_tilt_deg: self.response_state.map(|s| r6(s.tilt_deg)),
+                    response_yaw_rate_radps: self.response_state.map(|s| r6(s.yaw_rate_radps)),
                 }
             }),
             faults_withdrawn: self.faults_withdrawn().len(),

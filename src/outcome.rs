@@ -130,6 +130,10 @@ pub struct BrokenRotor {
     pub normal_speed_mps: Option<f64>,
     /// Fraction of its thrust it delivers from then on.
     pub thrust_fraction: f64,
+    /// Height of the center of mass when it broke (m).
+    pub height_m: f64,
+    /// Vertical velocity then (m/s, up positive).
+    pub vz_mps: f64,
 }
 
 /// A rotor the on-board fault detector declared faulty.
@@ -151,6 +155,14 @@ pub struct FaultOutcome {
     /// When the flight computer's response began: at the confirmation, whatever the attitude
     /// (s; null: not yet, or `respond = false`).
     pub response_s: Option<f64>,
+    /// Height of the center of mass when the response began (m; null without a response).
+    pub response_height_m: Option<f64>,
+    /// Vertical velocity then (m/s, up positive).
+    pub response_vz_mps: Option<f64>,
+    /// Tilt of the body z axis from the vertical then (degrees).
+    pub response_tilt_deg: Option<f64>,
+    /// Body yaw rate then (rad/s).
+    pub response_yaw_rate_radps: Option<f64>,
 }
 
 /// The flight factors of the paper's Table I: during the crash (the 0.3 s after the first

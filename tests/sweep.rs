@@ -554,6 +554,21 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
         assert!(f[col("landing_speed_mps")].parse::<f64>().unwrap() > 0.0);
         // A motor failure in hover: nothing else names a rotor.
         assert_eq!(f[col("false_faults_withdrawn")], "0", "{r}");
+        // It fails in hover at 1 m; a quarter of the thrust gone, the airframe sinks at g/4
+        // until the answer, which comes within tens of milliseconds, near level.
+        let num = |c: &str| f[col(c)].parse::<f64>().unwrap();
+        assert!((num("break_height_m") - 1.0).abs() < 0.01, "{r}");
+        assert!(num("break_vz_mps").abs() < 0.01, "{r}");
+        let latency = num("fault_latency_s");
+        let sink = fcr_sim::GRAVITY / 4.0 * latency;
+        assert!(
+            (num("response_vz_mps") + sink).abs() < 0.3 * sink,
+            "sank {} m/s, g/4 over {latency} s is {sink}: {r}",
+            -num("response_vz_mps")
+        );
+        assert!((0.98..1.01).contains(&num("response_height_m")), "{r}");
+        assert!(num("response_tilt_deg") < 10.0, "{r}");
+        assert!(num("response_yaw_rate_radps").is_finite(), "{r}");
     }
     let (params, read) = fcr::sweep::read_runs(&all.join("runs.csv")).unwrap();
     assert_eq!(params, vec!["start.yaw_deg".to_string()]);

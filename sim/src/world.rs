@@ -183,6 +183,10 @@ pub struct RotorBreak {
     pub thrust_fraction: f64,
     /// Why.
     pub cause: BreakCause,
+    /// Height of the center of mass above the ground plane at the start of that step (m).
+    pub height_m: f64,
+    /// Vertical velocity then (m/s, up positive).
+    pub vz_mps: f64,
 }
 
 /// The simulated world.
@@ -526,6 +530,8 @@ impl World {
             t,
             thrust_fraction: fraction,
             cause,
+            height_m: self.state.pos_world.z,
+            vz_mps: self.state.vel_world.z,
         });
     }
 

@@ -48,8 +48,10 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// the first break's time and normal speed (strikes), the rotor the fault detector named,
 /// whether it is one that broke, its latency from the first break, and the normal speed of the
 /// first ground touch after that break, and the declarations withdrawn that had named a rotor
-/// not broken then. Sweeps without either keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 8] = [
+/// not broken then; the height and vertical velocity of the center of mass at the first break
+/// and when the fault response began, with the tilt and yaw rate then. Sweeps without either
+/// keep the columns they had.
+pub const DAMAGE_COLUMNS: [&str; 14] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -58,6 +60,12 @@ pub const DAMAGE_COLUMNS: [&str; 8] = [
     "fault_latency_s",
     "landing_speed_mps",
     "false_faults_withdrawn",
+    "break_height_m",
+    "break_vz_mps",
+    "response_height_m",
+    "response_vz_mps",
+    "response_tilt_deg",
+    "response_yaw_rate_radps",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -157,6 +165,15 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                 f.push(opt(o.fault.as_ref().and_then(|x| x.latency_s)));
                 f.push(opt(o.landing_speed_mps));
                 f.push(o.false_faults_withdrawn.to_string());
+                f.push(opt(first.map(|b| b.height_m)));
+                f.push(opt(first.map(|b| b.vz_mps)));
+                f.push(opt(o.fault.as_ref().and_then(|x| x.response_height_m)));
+                f.push(opt(o.fault.as_ref().and_then(|x| x.response_vz_mps)));
+                f.push(opt(o.fault.as_ref().and_then(|x| x.response_tilt_deg)));
+                f.push(opt(o
+                    .fault
+                    .as_ref()
+                    .and_then(|x| x.response_yaw_rate_radps)));
             }
         }
     }

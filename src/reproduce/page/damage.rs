@@ -169,8 +169,155 @@ pub(super) fn damage_section(r: &Results) -> String {
         pct(&broken_landed),
         pct(&broken_landed_without),
     );
+    if let Some(off) = off {
+        md.push_str(&intact_paragraph(&one, &off.rows, limit));
+    }
+    md.push_str(&reach_paragraph(
+        &one,
+        p,
+        landed(one.iter().copied(), limit),
+    ));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
     md
+}
+
+/// The slowest first ground touch a vertical motion can reach from height `h` (m) at vertical
+/// velocity `vz` (m/s, up positive) with a constant upward net acceleration `a` (m/s², negative:
+/// the thrust cannot hold the weight): 0 where it can stop before the ground.
+fn slowest_touchdown(h: f64, vz: f64, a: f64) -> f64 {
+    let h = h.max(0.0);
+    if a > 0.0 && (vz >= 0.0 || vz * vz <= 2.0 * a * h) {
+        0.0
+    } else {
+        (vz * vz - 2.0 * a * h).max(0.0).sqrt()
+    }
+}
+
+/// How many of the runs that broke one propeller any response could still have landed below
+/// the crash speed: from the state at the break, and when the response began, with the vehicle
+/// upright at once and the remaining rotors' thrust, two of them (what holds the vehicle at
+/// hover on the rotors left) or all three at their limit (no attitude holds that; a bound).
+fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one: Rate) -> String {
+    let g = fcr_sim::GRAVITY;
+    let limit = p.crash.ground_speed_mps;
+    let lift = |n: f64| n * p.motor.thrust_max_n / p.body.mass_kg - g;
+    let (a2, a3) = (lift(2.0), lift(3.0));
+    // The ground is touched when the underside reaches it.
+    let under = p.body.half_extents_m[2];
+    let reachable = |at: &str, a: f64| {
+        let states: Vec<(f64, f64)> = one
+            .iter()
+            .filter_map(|x| {
+                Some((
+                    x.num(&format!("{at}_height_m"))? - under,
+                    x.num(&format!("{at}_vz_mps"))?,
+                ))
+            })
+            .collect();
+        let k = states
+            .iter()
+            .filter(|(h, vz)| slowest_touchdown(*h, *vz, a) < limit)
+            .count();
+        (k, states.len())
+    };
+    let (b2, nb) = reachable("break", a2);
+    let (b3, _) = reachable("break", a3);
+    let (r2, nr) = reachable("response", a2);
+    let (r3, _) = reachable("response", a3);
+    let median_at = |col: &str| fmt(median_of(one.iter().copied(), col), 2);
+    let landed_row =
+        |x: &Row| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit);
+    // Landed, by the tilt when the response began (bins of 30 degrees).
+    let by_tilt: Vec<String> = [(0.0, 30.0), (30.0, 60.0), (60.0, 90.0), (90.0, 180.1)]
+        .iter()
+        .map(|&(lo, hi)| {
+            let bin: Vec<&&Row> = one
+                .iter()
+                .filter(|x| {
+                    x.num("response_tilt_deg")
+                        .is_some_and(|t| t >= lo && t < hi)
+                })
+                .collect();
+            let k = bin.iter().filter(|x| landed_row(x)).count();
+            format!("{lo:.0}-{:.0}°: {k} of {}", hi.min(180.0), bin.len())
+        })
+        .collect();
+    let abs_yaw: Vec<f64> = one
+        .iter()
+        .filter_map(|x| x.num("response_yaw_rate_radps").map(f64::abs))
+        .collect();
+    format!(
+        "\nWhat any response could still reach: upright at once, with the thrust of the two rotors that hold the vehicle at hover on the rotors left (2 x {} N: {:.2} m/s² up beyond gravity) or of all three at their limit ({:.2} m/s²; no attitude holds that, so a bound), the slowest first touch of the ground from the center of mass's height (less the body's {} m half height) and vertical speed. At the break (a median of {} m up, {} m/s vertical): {b2} of {nb} runs that broke one propeller could land below {limit} m/s with two rotors' thrust, {b3} with three's. When the response began (a median of {} m up, {} m/s; {nr} runs answered): {r2} with two, {r3} with three; {} landed. Landed, by the body's tilt from the vertical when the response began, {}; the body yaw rate then was {} rad/s at the median.\n",
+        p.motor.thrust_max_n,
+        a2,
+        a3,
+        under,
+        median_at("break_height_m"),
+        median_at("break_vz_mps"),
+        median_at("response_height_m"),
+        median_at("response_vz_mps"),
+        pct(&landed_one),
+        by_tilt.join(", "),
+        fmt(crate::sweep::stats::median(abs_yaw), 1),
+    )
+}
+
+/// The runs that broke one propeller against the same runs (same seeds, the same approach) with
+/// damage off, and how the ones that did not land ended.
+fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
+    let by_index: std::collections::HashMap<&str, &Row> = off_rows
+        .iter()
+        .filter_map(|x| Some((x.get("index")?, x)))
+        .collect();
+    let landed_one =
+        |x: &Row| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit);
+    let intact: Vec<(&Row, &Row)> = one
+        .iter()
+        .filter_map(|x| Some((*x, *by_index.get(x.get("index")?)?)))
+        .collect();
+    let intact_survived: Vec<&(&Row, &Row)> = intact
+        .iter()
+        .filter(|(_, off)| off.flag("survived"))
+        .collect();
+    let both = intact_survived
+        .iter()
+        .filter(|(on, _)| landed_one(on))
+        .count();
+    let landed_not_intact = intact
+        .iter()
+        .filter(|(on, off)| landed_one(on) && !off.flag("survived"))
+        .count();
+    let lost: Vec<&Row> = one
+        .iter()
+        .copied()
+        .filter(|x| !x.flag("survived"))
+        .collect();
+    let ground = lost
+        .iter()
+        .filter(|x| {
+            x.get("crash_reason")
+                .is_some_and(|c| c.starts_with("ground impact"))
+        })
+        .count();
+    let mut speeds: Vec<f64> = lost
+        .iter()
+        .filter_map(|x| x.num("landing_speed_mps"))
+        .collect();
+    speeds.sort_by(f64::total_cmp);
+    let quartile = |q: usize| {
+        speeds
+            .get((speeds.len() * q / 4).min(speeds.len().saturating_sub(1)))
+            .map_or("-".into(), |v| fmt(*v, 2))
+    };
+    format!(
+        "\nThe same impacts without damage (the runs of the envelope above with the same indexes, so the same seeds and the same approach): the intact Crazyflie survived {} of the {} runs that broke one propeller here; {both} of those landed with the propeller broken, and {landed_not_intact} more landed that the intact vehicle did not survive (it flies on and can strike again; a broken one only descends). Of the {} runs that broke one propeller and did not survive, {ground} ended in a ground impact; their first touch of the ground after the break came at a median of {} m/s (quartiles {} and {}), against the {limit} m/s limit.\n",
+        pct(&wilson(intact_survived.len(), intact.len())),
+        intact.len(),
+        lost.len(),
+        quartile(2),
+        quartile(1),
+        quartile(3),
+    )
 }
 
 /// The motor failures in hover, and what decides whether the Crazyflie lands from one: every
@@ -272,4 +419,27 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
         answer = when_answered(confirm_s, sc.vehicle.stack.fault.and_then(|c| c.quiet)),
     );
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slowest_touchdown;
+
+    #[test]
+    fn the_slowest_touchdown_follows_constant_acceleration() {
+        let g = fcr_sim::GRAVITY;
+        // Free fall from rest: sqrt(2 g h).
+        assert!((slowest_touchdown(1.0, 0.0, -g) - (2.0 * g).sqrt()).abs() < 1e-12);
+        // Thrust to spare stops a slow descent before the ground, and holds one going up.
+        assert_eq!(slowest_touchdown(1.0, -1.0, 0.71), 0.0);
+        assert_eq!(slowest_touchdown(0.2, 2.0, 0.71), 0.0);
+        // Too fast to stop within the height: v^2 - 2 a h.
+        let v = slowest_touchdown(0.5, -3.0, 0.71);
+        assert!((v - (9.0 - 0.71_f64).sqrt()).abs() < 1e-12, "{v}");
+        // Going up without the thrust to hold the weight: up, then down from the apex.
+        let v = slowest_touchdown(1.0, 1.0, -1.0);
+        assert!((v - 3.0_f64.sqrt()).abs() < 1e-12, "{v}");
+        // On the ground already.
+        assert_eq!(slowest_touchdown(-0.01, -0.5, 0.71), 0.5);
+    }
 }
