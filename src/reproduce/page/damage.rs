@@ -10,12 +10,15 @@ use crate::sweep::stats::{Rate, wilson};
 /// A fault named within this long of its rotor's break counts for the goal (s).
 const NAMED_WITHIN_S: f64 = 0.1;
 
-/// `x` with `digits` decimals, `-` for NaN.
+/// `x` with `digits` decimals, `-` for NaN (and no minus sign on a value that rounds to 0).
 fn fmt(x: f64, digits: usize) -> String {
     if x.is_nan() {
-        "-".into()
-    } else {
-        format!("{x:.digits$}")
+        return "-".into();
+    }
+    let s = format!("{x:.digits$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
     }
 }
 
@@ -423,7 +426,15 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::slowest_touchdown;
+    use super::{fmt, slowest_touchdown};
+
+    #[test]
+    fn a_value_that_rounds_to_zero_has_no_sign() {
+        assert_eq!(fmt(-0.004, 2), "0.00");
+        assert_eq!(fmt(-0.006, 2), "-0.01");
+        assert_eq!(fmt(f64::NAN, 1), "-");
+        assert_eq!(fmt(3.06, 1), "3.1");
+    }
 
     #[test]
     fn the_slowest_touchdown_follows_constant_acceleration() {
