@@ -1,0 +1,136 @@
+//! A flight's outcome: what the run did, from the world's record and the stacks' state.
+
+use fcr_sim::world::BreakCause;
+
+use super::{Flight, OnVehicle};
+use crate::outcome::{
+    BrokenRotor, FaultOutcome, Outcome, RECOVERY_LIMIT_S, collision, r6, repeat_collisions,
+};
+
+impl Flight {
+    /// The outcome of the flight so far (final once [`Flight::finished`]).
+    pub fn outcome(&self) -> Outcome {
+        let world = &self.world;
+        let state = *world.state();
+        let p = &self.sc.vehicle.params;
+        let monitor = &self.monitor;
+        let recovery = &self.recovery;
+        let collisions = world
+            .contacts()
+            .iter()
+            .filter(|c| c.obstacle != 0)
+            .map(|c| collision(c, &world.obstacle(c.obstacle).name))
+            .collect();
+        let ground_contacts = world.contacts().iter().filter(|c| c.obstacle == 0).count();
+        let scored = crate::outcome::score_detections(&self.detections, world.contacts(), state.t);
+        Outcome {
+            scenario: self.sc.name.clone(),
+            vehicle: p.name.clone(),
+            seed: self.seed,
+            survived: monitor.crash.is_none(),
+            reached_goal: monitor.reached_at.is_some(),
+            time_to_goal_s: monitor.reached_at.map(r6),
+            flight_time_s: r6(state.t),
+            crash_reason: monitor.crash.as_ref().map(|c| c.0.clone()),
+            crash_time_s: monitor.crash.as_ref().map(|c| r6(c.1)),
+            interrupted_at_s: self.interrupted.map(r6),
+            collisions,
+            ground_contacts,
+            final_position_m: [
+                r6(state.pos_world.x),
+                r6(state.pos_world.y),
+                r6(state.pos_world.z),
+            ],
+            max_tilt_deg: r6(monitor.max_tilt().to_degrees()),
+            detector: self.detector_name.clone(),
+            detections: scored.detections,
+            false_positives: scored.false_positives,
+            false_positives_per_min: scored.false_positives_per_min,
+            poc_error_m: scored.poc_error_m,
+            recovered: recovery.collided().then(|| {
+                recovery
+                    .time_to_stable
+                    .is_some_and(|t| t <= RECOVERY_LIMIT_S)
+                    && monitor.crash.is_none()
+            }),
+            time_to_stable_s: recovery.time_to_stable.map(r6),
+            altitude_lost_m: recovery.collided().then_some(r6(recovery.altitude_lost)),
+            repeat_collisions: repeat_collisions(world.contacts()),
+            long_contacts_undetected: crate::outcome::long_contacts_undetected(
+                world.contacts(),
+                &self.detections.iter().map(|d| d.t).collect::<Vec<_>>(),
+                state.t,
+            ),
+            final_phase: self.offboard.phase().name().to_string(),
+            table_i: self.table_i.factors(),
+            steps: self.k,
+            rotors_broken: world
+                .rotor_breaks()
+                .iter()
+                .map(|b| {
+                    let (cause, normal_speed_mps) = match b.cause {
+                        BreakCause::Strike { normal_speed, .. } => {
+                            ("strike", Some(r6(normal_speed)))
+                        }
+                        BreakCause::Failure => ("failure", None),
+                    };
+                    BrokenRotor {
+                        rotor: b.rotor + 1,
+                        t_s: r6(b.t),
+                        cause,
+                        normal_speed_mps,
+                        thrust_fraction: b.thrust_fraction,
+                        height_m: r6(b.height_m),
+                        vz_mps: r6(b.vz_mps),
+                    }
+                })
+                .collect(),
+            fault: self.rotor_fault().map(|f| {
+                let broke = world.rotor_breaks();
+                FaultOutcome {
+                    rotor: f.rotor + 1,
+                    t_s: r6(f.t),
+                    loss: r6(f.loss),
+                    correct: broke.iter().any(|b| b.rotor == f.rotor),
+                    // From the named rotor's own break (none for a false fault).
+                    latency_s: broke
+                        .iter()
+                        .find(|b| b.rotor == f.rotor)
+                        .map(|b| r6(f.t - b.t))
+                        .filter(|l| *l >= 0.0),
+                    confirmed_s: match &self.on_vehicle {
+                        OnVehicle::LowLevel(o) => o.fault_confirmed().map(r6),
+                        OnVehicle::Velocity { .. } => None,
+                    },
+                    response_s: match &self.on_vehicle {
+                        OnVehicle::LowLevel(o) => o.fault_response_began().map(r6),
+                        OnVehicle::Velocity { .. } => None,
+                    },
+                    response_height_m: self.response_state.map(|s| r6(s.height_m)),
+                    response_vz_mps: self.response_state.map(|s| r6(s.vz_mps)),
+                    response_tilt_deg: self.response_state.map(|s| r6(s.tilt_deg)),
+                    response_yaw_rate_radps: self.response_state.map(|s| r6(s.yaw_rate_radps)),
+                }
+            }),
+            faults_withdrawn: self.faults_withdrawn().len(),
+            // A withdrawn declaration of a rotor not broken by then named an intact one.
+            false_faults_withdrawn: self
+                .faults_withdrawn()
+                .iter()
+                .filter(|f| {
+                    !world
+                        .rotor_breaks()
+                        .iter()
+                        .any(|b| b.rotor == f.rotor && b.t <= f.t)
+                })
+                .count(),
+            landing_speed_mps: world.rotor_breaks().first().and_then(|b| {
+                world
+                    .contacts()
+                    .iter()
+                    .find(|c| c.obstacle == 0 && c.t_start >= b.t)
+                    .map(|c| r6(c.normal_speed))
+            }),
+        }
+    }
+}
