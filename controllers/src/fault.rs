@@ -111,6 +111,23 @@ pub struct FaultConfig {
     /// none).
     #[serde(default)]
     pub reaction: Option<ReactionConfig>,
+    /// The response's attitude control on the two rotors beside the lost one, about the
+    /// airframe's spin ([`crate::spin`]; absent: the rate loop on the three rotors left).
+    #[serde(default)]
+    pub spin: Option<SpinConfig>,
+}
+
+/// The response's reduced-attitude LQR (`[controller.fault.spin]`): Bryson's rule, each state
+/// and the input weighted by one over the square of the largest value it should take.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpinConfig {
+    /// Largest roll/pitch rate to allow (rad/s).
+    pub max_rate_radps: f64,
+    /// Largest tilt of the thrust axis from the vertical to allow (degrees).
+    pub max_tilt_deg: f64,
+    /// Largest thrust difference between the two rotors to ask for (N).
+    pub max_thrust_difference_n: f64,
 }
 
 /// The fault detector's path for a blade gone (`[controller.fault.reaction]`). A motor drives
@@ -226,6 +243,20 @@ impl FaultConfig {
                 format!("a fraction from min_loss ({}) to 1", self.min_loss),
                 r.min_loss,
             )?;
+        }
+        if let Some(sp) = self.spin {
+            for (field, v) in [
+                ("spin.max_rate_radps", sp.max_rate_radps),
+                ("spin.max_tilt_deg", sp.max_tilt_deg),
+                ("spin.max_thrust_difference_n", sp.max_thrust_difference_n),
+            ] {
+                check(
+                    field,
+                    v.is_finite() && v > 0.0,
+                    "a finite number > 0".into(),
+                    v,
+                )?;
+            }
         }
         if let Some(q) = self.quiet {
             within_persistence("quiet.persistence_s", q.persistence_s)?;

@@ -30,6 +30,7 @@ pub mod poc;
 pub mod position;
 pub mod rate;
 pub mod recovery;
+pub mod spin;
 pub mod stack;
 
 pub use config::StackConfig;

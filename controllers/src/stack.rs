@@ -269,6 +269,11 @@ pub struct OnboardStack {
     fault_cfg: Option<crate::fault::FaultConfig>,
     /// The rotor given up after a fault, while the flight computer responds to it.
     lost: Option<usize>,
+    /// The response's attitude control on the two rotors left beside the lost one, where the
+    /// vehicle file configures it (`[controller.fault.spin]`).
+    spin: Option<crate::spin::SpinController>,
+    /// The rate loop's period (s).
+    rate_dt: f64,
     /// Height and vertical velocity of the latest mocap pose (m, m/s, world).
     vz: Option<(f64, f64)>,
     /// When the response to a fault began.
@@ -292,6 +297,8 @@ impl OnboardStack {
                 .map(|f| crate::fault::FaultDetector::new(f, &airframe)),
             fault_cfg: cfg.fault,
             lost: None,
+            spin: None,
+            rate_dt: 1.0 / cfg.rates.rate_hz,
             vz: None,
             responded_at: None,
             airframe,
@@ -389,6 +396,20 @@ impl OnboardStack {
                 };
                 let rotors = if down {
                     RotorCommand([self.airframe.thrust_min; 4])
+                } else if let Some(spin) = self.spin.as_mut() {
+                    let up_body = self
+                        .estimator
+                        .attitude()
+                        .map_or(Vector3::z(), |q| q.inverse() * Vector3::z());
+                    let step = if dt > 0.0 { dt } else { self.rate_dt };
+                    RotorCommand(spin.step(
+                        &self.airframe,
+                        thrust,
+                        &omega,
+                        &up_body,
+                        &self.telemetry.rotors.0,
+                        step,
+                    ))
                 } else {
                     self.mixer.mix_without(lost, thrust, &torque)
                 };
@@ -411,6 +432,10 @@ impl OnboardStack {
                 && let Some(fault) = f.fault()
             {
                 self.lost = Some(fault.rotor);
+                self.spin = self
+                    .fault_cfg
+                    .and_then(|c| c.spin)
+                    .map(|c| crate::spin::SpinController::new(&c, &self.airframe, fault.rotor));
                 self.responded_at = Some(t);
             }
         }

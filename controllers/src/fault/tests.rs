@@ -19,6 +19,7 @@ fn cfg() -> FaultConfig {
         descent_gain_per_s: 5.0,
         quiet: None,
         reaction: None,
+        spin: None,
     }
 }
 

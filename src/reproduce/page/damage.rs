@@ -96,9 +96,14 @@ pub(super) fn damage_section(r: &Results) -> String {
         .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == "onboard")
         .map(|e| &e.3);
     let mut md = format!(
-        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s (a touch can stall an intact propeller for as long), or its quiet persistence where no touch was felt (`[controller.fault.quiet]`, below), at any attitude, the flight computer gives up that rotor and yaw, holds the thrust axis on the other three and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s (a touch can stall an intact propeller for as long), or its quiet persistence where no touch was felt (`[controller.fault.quiet]`, below), at any attitude, the flight computer gives up that rotor and yaw, {how} and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
         p.damage.break_normal_speed_mps,
-        100.0 * p.damage.broken_thrust_fraction
+        100.0 * p.damage.broken_thrust_fraction,
+        how = if fault.and_then(|f| f.spin).is_some() {
+            "holds the thrust axis on the two rotors beside it, the one opposite stopped, by a reduced-attitude LQR about the spin their drag torques give the airframe (`[controller.fault.spin]`),"
+        } else {
+            "holds the thrust axis on the other three"
+        }
     );
     let bin = |x: &Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
     let on_rows = &d.envelope.rows;
