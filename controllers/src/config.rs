@@ -34,6 +34,41 @@ pub struct AirframeModel {
     pub rotor_radius: f64,
 }
 
+impl AirframeModel {
+    /// The rotors' angular momentum about body z at thrusts `thrusts` (N m s; 0 where their
+    /// spin is not modelled): `Σ s_i (I_p / sqrt(k_f)) sqrt(T_i)`.
+    pub fn rotor_momentum(&self, thrusts: &[f64; 4]) -> f64 {
+        (0..4)
+            .map(|i| {
+                self.rotor_spin[i]
+                    * self.rotor_momentum_per_sqrt_thrust
+                    * thrusts[i].max(0.0).sqrt()
+            })
+            .sum()
+    }
+}
+
+/// One step of Euler's equation under `torque` (N m, body), with the gyroscopic torque of the
+/// rotors' spin (`momentum`: `I_p / sqrt(k_f)`) at the thrusts `delivered`: the airframe of
+/// the controllers' unit tests.
+#[cfg(test)]
+pub(crate) fn euler_step(
+    af: &AirframeModel,
+    omega: &mut Vector3<f64>,
+    torque: Vector3<f64>,
+    delivered: &[f64; 4],
+    momentum: f64,
+    dt: f64,
+) {
+    let h: f64 = (0..4)
+        .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
+        .sum();
+    let j = af.inertia_diag;
+    let tau =
+        torque - omega.cross(&Vector3::new(0.0, 0.0, h)) - omega.cross(&j.component_mul(omega));
+    *omega += tau.component_div(&j) * dt;
+}
+
 /// The Crazyflie's nominal airframe (`vehicles/crazyflie2.toml`) without the rotors' spin, for
 /// the controllers' unit tests.
 #[cfg(test)]

@@ -117,8 +117,9 @@ impl SpinController {
 
     /// Rotor thrusts (N) for a collective `thrust` (N) at body rate `omega` (rad/s) with the
     /// world's vertical at `up_body` in the body frame, the rotors having been asked for
-    /// `last` (N) one step `dt` (s) ago. The lost rotor and the one opposite it get the
-    /// minimum; the thrust difference comes first, the collective takes what room is left.
+    /// `last` (N) one step `dt` (s) ago (the gain is kept over a step of no length). The lost
+    /// rotor and the one opposite it get the minimum; the thrust difference comes first, the
+    /// collective takes what room is left.
     pub fn step(
         &mut self,
         a: &AirframeModel,
@@ -128,13 +129,14 @@ impl SpinController {
         last: &[f64; 4],
         dt: f64,
     ) -> [f64; 4] {
-        let h: f64 = (0..4)
-            .map(|i| a.rotor_spin[i] * a.rotor_momentum_per_sqrt_thrust * last[i].max(0.0).sqrt())
-            .sum();
+        let h = a.rotor_momentum(last);
         let i = a.inertia_diag;
         let r = omega.z;
         let c = ((i.z - i.x) * r + h) / i.x;
-        if let Some(k) = gain(r, c, &self.e, &i, a.motor_tau, dt, self.weights) {
+        if let Some(k) = (dt > 0.0)
+            .then(|| gain(r, c, &self.e, &i, a.motor_tau, dt, self.weights))
+            .flatten()
+        {
             self.gain = k;
         }
         let k = self.gain;
@@ -159,7 +161,7 @@ mod tests {
     use nalgebra::{UnitQuaternion, Vector3};
 
     use super::*;
-    use crate::config::test_airframe;
+    use crate::config::{euler_step, test_airframe};
 
     const CFG: SpinConfig = SpinConfig {
         max_rate_radps: 30.0,
@@ -205,7 +207,6 @@ mod tests {
     fn fly(tilt_deg: f64, r0: f64, seconds: f64, mut ctl: Option<SpinController>) -> f64 {
         let mut a = test_airframe();
         a.rotor_momentum_per_sqrt_thrust = 7.4e-4;
-        let i = a.inertia_diag;
         let weight = a.mass * 9.81;
         let (sub, dt) = (20, 0.002);
         let h_dt = dt / sub as f64;
@@ -226,15 +227,12 @@ mod tests {
                     delivered[k] += (asked[k] - delivered[k]) * h_dt / a.motor_tau;
                 }
                 let mut tau = Vector3::zeros();
-                let mut h = 0.0;
                 for k in 0..4 {
                     tau += a.rotor_pos_body[k].cross(&Vector3::new(0.0, 0.0, delivered[k]));
                     tau.z -= a.rotor_spin[k] * a.yaw_moment_per_thrust * delivered[k];
-                    h += a.rotor_spin[k] * a.rotor_momentum_per_sqrt_thrust * delivered[k].sqrt();
                 }
-                let l = Vector3::new(i.x * w.x, i.y * w.y, i.z * w.z + h);
-                let dw = tau - w.cross(&l);
-                w += Vector3::new(dw.x / i.x, dw.y / i.y, dw.z / i.z) * h_dt;
+                let momentum = a.rotor_momentum_per_sqrt_thrust;
+                euler_step(&a, &mut w, tau, &delivered, momentum, h_dt);
                 q *= UnitQuaternion::from_scaled_axis(w * h_dt);
             }
             if step as f64 * dt >= seconds - 0.2 {

@@ -272,8 +272,6 @@ pub struct OnboardStack {
     /// The response's attitude control on the two rotors left beside the lost one, where the
     /// vehicle file configures it (`[controller.fault.spin]`).
     spin: Option<crate::spin::SpinController>,
-    /// The rate loop's period (s).
-    rate_dt: f64,
     /// Height and vertical velocity of the latest mocap pose (m, m/s, world).
     vz: Option<(f64, f64)>,
     /// When the response to a fault began.
@@ -298,7 +296,6 @@ impl OnboardStack {
             fault_cfg: cfg.fault,
             lost: None,
             spin: None,
-            rate_dt: 1.0 / cfg.rates.rate_hz,
             vz: None,
             responded_at: None,
             airframe,
@@ -401,14 +398,13 @@ impl OnboardStack {
                         .estimator
                         .attitude()
                         .map_or(Vector3::z(), |q| q.inverse() * Vector3::z());
-                    let step = if dt > 0.0 { dt } else { self.rate_dt };
                     RotorCommand(spin.step(
                         &self.airframe,
                         thrust,
                         &omega,
                         &up_body,
                         &self.telemetry.rotors.0,
-                        step,
+                        dt,
                     ))
                 } else {
                     self.mixer.mix_without(lost, thrust, &torque)

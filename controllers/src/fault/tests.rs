@@ -2,6 +2,7 @@
 //! tumble, and its quiet path with the accelerometer.
 
 use super::*;
+use crate::config::euler_step;
 
 fn airframe() -> AirframeModel {
     crate::config::test_airframe()
@@ -28,26 +29,6 @@ fn rotor_torque(af: &AirframeModel, delivered: &[f64; 4]) -> Vector2<f64> {
     (0..4)
         .map(|i| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x) * delivered[i])
         .sum()
-}
-
-/// One step of Euler's equation under `torque` (N m, body), with the gyroscopic torque of the
-/// rotors' spin (`momentum`: `I_p / sqrt(k_f)`) at the thrusts `delivered`, as the detector
-/// models it.
-fn euler_step(
-    af: &AirframeModel,
-    omega: &mut Vector3<f64>,
-    torque: Vector3<f64>,
-    delivered: &[f64; 4],
-    momentum: f64,
-    dt: f64,
-) {
-    let h: f64 = (0..4)
-        .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
-        .sum();
-    let j = af.inertia_diag;
-    let tau =
-        torque - omega.cross(&Vector3::new(0.0, 0.0, h)) - omega.cross(&j.component_mul(omega));
-    *omega += tau.component_div(&j) * dt;
 }
 
 /// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s

@@ -6,6 +6,7 @@ use super::{median_of, pct};
 use crate::reproduce::Results;
 use crate::sweep::output::Row;
 use crate::sweep::stats::{Rate, wilson};
+use statrs::statistics::{Data, OrderStatistics};
 
 /// A fault named within this long of its rotor's break counts for the goal (s).
 const NAMED_WITHIN_S: f64 = 0.1;
@@ -43,14 +44,17 @@ fn named_fast(x: &Row) -> bool {
             .is_some_and(|l| l <= NAMED_WITHIN_S)
 }
 
-/// Runs that survived and first touched the ground after the break under `limit` (m/s).
+/// Whether a run survived and first touched the ground after the break under `limit` (m/s).
+fn landed_below(x: &Row, limit: f64) -> bool {
+    x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit)
+}
+
+/// The runs that survived and first touched the ground after the break under `limit` (m/s).
 fn landed<'a>(rows: impl IntoIterator<Item = &'a Row>, limit: f64) -> Rate {
     let (mut k, mut n) = (0, 0);
     for x in rows {
         n += 1;
-        k += usize::from(
-            x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit),
-        );
+        k += usize::from(landed_below(x, limit));
     }
     wilson(k, n)
 }
@@ -180,11 +184,7 @@ pub(super) fn damage_section(r: &Results) -> String {
     if let Some(off) = off {
         md.push_str(&intact_paragraph(&one, &off.rows, limit));
     }
-    md.push_str(&reach_paragraph(
-        &one,
-        p,
-        landed(one.iter().copied(), limit),
-    ));
+    md.push_str(&reach_paragraph(&one, p, one_landed));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
     md
 }
@@ -233,8 +233,6 @@ fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one:
     let (r2, nr) = reachable("response", a2);
     let (r3, _) = reachable("response", a3);
     let median_at = |col: &str| fmt(median_of(one.iter().copied(), col), 2);
-    let landed_row =
-        |x: &Row| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit);
     // Landed, by the tilt when the response began (bins of 30 degrees).
     let by_tilt: Vec<String> = [(0.0, 30.0), (30.0, 60.0), (60.0, 90.0), (90.0, 180.1)]
         .iter()
@@ -246,7 +244,7 @@ fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one:
                         .is_some_and(|t| t >= lo && t < hi)
                 })
                 .collect();
-            let k = bin.iter().filter(|x| landed_row(x)).count();
+            let k = bin.iter().filter(|x| landed_below(x, limit)).count();
             format!("{lo:.0}-{:.0}°: {k} of {}", hi.min(180.0), bin.len())
         })
         .collect();
@@ -277,8 +275,6 @@ fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
         .iter()
         .filter_map(|x| Some((x.get("index")?, x)))
         .collect();
-    let landed_one =
-        |x: &Row| x.flag("survived") && x.num("landing_speed_mps").is_some_and(|v| v < limit);
     let intact: Vec<(&Row, &Row)> = one
         .iter()
         .filter_map(|x| Some((*x, *by_index.get(x.get("index")?)?)))
@@ -289,11 +285,11 @@ fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
         .collect();
     let both = intact_survived
         .iter()
-        .filter(|(on, _)| landed_one(on))
+        .filter(|(on, _)| landed_below(on, limit))
         .count();
     let landed_not_intact = intact
         .iter()
-        .filter(|(on, off)| landed_one(on) && !off.flag("survived"))
+        .filter(|(on, off)| landed_below(on, limit) && !off.flag("survived"))
         .count();
     let lost: Vec<&Row> = one
         .iter()
@@ -307,24 +303,21 @@ fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
                 .is_some_and(|c| c.starts_with("ground impact"))
         })
         .count();
-    let mut speeds: Vec<f64> = lost
+    let speeds: Vec<f64> = lost
         .iter()
         .filter_map(|x| x.num("landing_speed_mps"))
         .collect();
-    speeds.sort_by(f64::total_cmp);
-    let quartile = |q: usize| {
-        speeds
-            .get((speeds.len() * q / 4).min(speeds.len().saturating_sub(1)))
-            .map_or("-".into(), |v| fmt(*v, 2))
-    };
+    let median = median_of(lost.iter().copied(), "landing_speed_mps");
+    let mut speeds = Data::new(speeds);
+    let (q1, q3) = (speeds.lower_quartile(), speeds.upper_quartile());
     format!(
         "\nThe same impacts without damage (the runs of the envelope above with the same indexes, so the same seeds and the same approach): the intact Crazyflie survived {} of the {} runs that broke one propeller here; {both} of those landed with the propeller broken, and {landed_not_intact} more landed that the intact vehicle did not survive (it flies on and can strike again; a broken one only descends). Of the {} runs that broke one propeller and did not survive, {ground} ended in a ground impact; their first touch of the ground after the break came at a median of {} m/s (quartiles {} and {}), against the {limit} m/s limit.\n",
         pct(&wilson(intact_survived.len(), intact.len())),
         intact.len(),
         lost.len(),
-        quartile(2),
-        quartile(1),
-        quartile(3),
+        fmt(median, 2),
+        fmt(q1, 2),
+        fmt(q3, 2),
     )
 }
 
