@@ -26,7 +26,12 @@
 //! when one rotor explains the residual (direction within `max_angle_deg`) with a loss of at
 //! least `min_loss` of its signature for `persistence_s`, every conclusive step between
 //! explaining it (the spin-up of a stalled propeller, which the persistence outlasts, goes on
-//! whether a step shows it or not).
+//! whether a step shows it or not). Naming and keeping differ: a rotor is named when the
+//! residual lies within `max_angle_deg` of its signature, and it stays the candidate while the
+//! residual lies nearer its signature than either neighbour's (within 45°, halfway to the next
+//! arm), so that one step of a tumble's noise does not start the persistence over. A declared
+//! rotor is not withdrawn over steps that say nothing of it, even where another rotor explains
+//! the residual then: only a step of its own that shows it delivering withdraws it.
 //!
 //! The quiet path. A touch that stalls a propeller moves the airframe too. To take `ΔL` of
 //! spin from a propeller, or to keep its motor from giving it back, an obstacle must torque it
@@ -60,7 +65,11 @@
 //! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual with
 //! at least its `min_loss` of the signature, and whose yaw residual stays above the drag
 //! torque's less half that smallest motor torque at every such step for `persistence_s`, is
-//! declared; it is confirmed as any other.
+//! declared; it is confirmed as any other, or (with `confirm`) at once, where the body-z
+//! specific force does not fall short by more than the named rotor's whole thrust (`MAX_LOSS`
+//! of it, for the model's errors): two neighbouring propellers stalled at once, whose motors'
+//! reactions cancel about yaw, are the reaction test's blind spot, and the second one's thrust
+//! is missing too.
 
 use nalgebra::{Vector2, Vector3};
 use serde::Deserialize;
@@ -77,6 +86,11 @@ const MIN_ASKED: f64 = 0.5;
 /// Largest loss that names a rotor: a rotor cannot deliver less than nothing, and 30 % covers
 /// the model's errors in thrust and inertia. More is some other torque (a contact's).
 const MAX_LOSS: f64 = 1.3;
+
+/// Cosine of the largest angle between the residual and a candidate's signature that keeps it
+/// the candidate: 45°, halfway to a neighbouring arm's (90° away), so the residual still lies
+/// nearer that rotor than any other.
+const HOLD_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// Parameters of the rotor fault detector (`[controller.fault]` of a vehicle file).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
@@ -146,6 +160,12 @@ pub struct ReactionConfig {
     /// `min_loss`, at most 1): a stalled propeller this short drives its motor's reaction
     /// hardest.
     pub min_loss: f64,
+    /// Whether a declaration on this path is also the confirmation, where the body-z specific
+    /// force falls short by no more than the named rotor's whole thrust (`MAX_LOSS` of it, for
+    /// the model's errors): the flight computer responds without waiting out a touch's stall (needs the
+    /// quiet path's accelerometer record; default false).
+    #[serde(default)]
+    pub confirm: bool,
 }
 
 /// The fault detector's path where the accelerometer felt no touch (`[controller.fault.quiet]`).
@@ -243,6 +263,14 @@ impl FaultConfig {
                 format!("a fraction from min_loss ({}) to 1", self.min_loss),
                 r.min_loss,
             )?;
+            if r.confirm && self.quiet.is_none() {
+                return Err((
+                    "reaction.confirm",
+                    "expected false without [controller.fault.quiet]: the confirmation compares \
+                     the thrust's shortfall on body z from the quiet path's accelerometer record"
+                        .into(),
+                ));
+            }
         }
         if let Some(sp) = self.spin {
             for (field, v) in [
@@ -589,6 +617,12 @@ impl FaultDetector {
         cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
     }
 
+    /// Whether the candidate's fit (loss, cosine) keeps it the candidate: the loss as for
+    /// naming it, the residual nearer its signature than a neighbour's ([`HOLD_COS`]).
+    fn holds(&self, (loss, cos): (f64, f64)) -> bool {
+        cos >= HOLD_COS.min(self.cos_max) && loss >= self.cfg.min_loss && loss <= MAX_LOSS
+    }
+
     /// One step's fits (`None`: inconclusive for that rotor) carried into the candidate, the
     /// declaration and the confirmation.
     fn judge(
@@ -607,16 +641,17 @@ impl FaultDetector {
             })
             .max_by(|a, b| a.2.total_cmp(&b.2))
             .map(|b| (b.0, b.1));
-        // The candidate's own step, when it is conclusive and still explains the residual,
-        // carries it on; an inconclusive one neither carries it on nor breaks it, unless
-        // another rotor explains the residual.
+        // The candidate's own step, when it is conclusive and still holds it, carries it on;
+        // an inconclusive one neither carries it on nor breaks it, unless another rotor
+        // explains the residual and the candidate is not declared yet.
         let step = match self.candidate.map(|c| c.0) {
             Some(c) => match fits[c] {
-                Some(f) if self.explains(f) => Some((c, f.0)),
+                Some(f) if self.holds(f) => Some((c, f.0)),
                 Some(_) => {
                     self.withdraw();
                     best
                 }
+                None if self.fault.is_some() => return,
                 None => {
                     if best.is_some() {
                         self.withdraw();
@@ -647,12 +682,17 @@ impl FaultDetector {
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
-        let no_reaction = self.cfg.reaction.is_some_and(|r| {
-            self.unloaded
-                .is_some_and(|(c, s)| c == i && s >= since && t - s >= r.persistence_s - 1e-9)
-        });
+        let unloaded_since = self
+            .unloaded
+            .filter(|&(c, s)| c == i && s >= since)
+            .map(|(_, s)| s);
+        let no_reaction = self
+            .cfg
+            .reaction
+            .zip(unloaded_since)
+            .filter(|(r, s)| t - s >= r.persistence_s - 1e-9);
         if self.fault.is_none()
-            && (quiet || no_reaction || t - since >= self.cfg.persistence_s - 1e-9)
+            && (quiet || no_reaction.is_some() || t - since >= self.cfg.persistence_s - 1e-9)
         {
             self.fault = Some(RotorFault {
                 rotor: i,
@@ -660,7 +700,19 @@ impl FaultDetector {
                 loss: sum / f64::from(k),
             });
         }
-        if self.fault.is_some() && (quiet || t - since >= self.cfg.respond_after_s - 1e-9) {
+        // No reaction felt, and no more thrust missing on body z than this rotor's whole
+        // thrust (and the model's errors): no stalled propeller is being driven back, this
+        // one's or a neighbour's.
+        let reaction_confirms = no_reaction.is_some_and(|(r, s)| {
+            r.confirm
+                && self.touch.as_ref().is_some_and(|tt| {
+                    tt.shortfall_rise(s - self.cfg.window_s, t, 0.0)
+                        <= MAX_LOSS * modelled[i] / self.mass
+                })
+        });
+        if self.fault.is_some()
+            && (quiet || reaction_confirms || t - since >= self.cfg.respond_after_s - 1e-9)
+        {
             self.confirmed = Some(t);
         }
     }

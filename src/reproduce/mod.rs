@@ -129,6 +129,30 @@ fn no_fault_response(t: &mut toml::Table) -> Result<(), String> {
     Ok(())
 }
 
+/// The vehicle file with a declaration on the fault detector's reaction path answered at once
+/// (`[controller.fault] reaction.confirm = true`).
+fn reaction_confirms(t: &mut toml::Table) -> Result<(), String> {
+    t.get_mut("controller")
+        .and_then(|c| c.get_mut("fault"))
+        .and_then(|f| f.get_mut("reaction"))
+        .and_then(|r| r.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault] reaction path")?
+        .insert("confirm".into(), toml::Value::Boolean(true));
+    Ok(())
+}
+
+/// The damage-off envelopes flown with [`reaction_confirms`]: (scenario, results directory).
+pub const OFF_CONFIRMING: [(&str, &str); 2] = [
+    (
+        "envelope_cf_pole.toml",
+        "damage/envelope_pole_off_reaction_confirm",
+    ),
+    (
+        "envelope_cf_wall.toml",
+        "damage/envelope_wall_off_reaction_confirm",
+    ),
+];
+
 /// The window (in rate-loop steps) of the fault detector that names a fault at once.
 pub const AT_ONCE_WINDOW_STEPS: f64 = 2.0;
 
@@ -428,6 +452,12 @@ pub struct Damage {
     /// The motor failures with the fault named, and answered, at once
     /// ([`fault_named_at_once`]).
     pub motor_failure_at_once: Study,
+    /// The envelope with damage, a declaration on the reaction path answered at once
+    /// ([`reaction_confirms`]).
+    pub envelope_confirming: Study,
+    /// What that costs with damage off: the Crazyflie's pole and wall envelopes (on board)
+    /// flown with it.
+    pub off_confirming: [Study; 2],
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
     /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
@@ -570,6 +600,22 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
             10,
             fault_named_at_once,
         )?,
+        envelope_confirming: study_with_vehicle(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole_reaction_confirm",
+            (None, Some("onboard")),
+            40,
+            reaction_confirms,
+        )?,
+        off_confirming: {
+            let [(pole, pole_dir), (wall, wall_dir)] = OFF_CONFIRMING;
+            let on_board = (None, Some("onboard"));
+            [
+                study_with_vehicle(o, pole, pole_dir, on_board, 40, reaction_confirms)?,
+                study_with_vehicle(o, wall, wall_dir, on_board, 40, reaction_confirms)?,
+            ]
+        },
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
         failure: load(o, "cf_motor_failure.toml")?,
     };

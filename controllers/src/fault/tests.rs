@@ -136,9 +136,27 @@ fn hover_felt(
     push: impl Fn(f64) -> f64,
     momentum: f64,
 ) -> FaultDetector {
+    let mut fraction = [1.0; 4];
+    if let Some(i) = lost {
+        fraction[i] = 0.0;
+    }
+    hover_with(quiet_cfg(), at, fraction, lost.is_none(), push, momentum)
+}
+
+/// [`hover_felt`] with the detector's settings `cfg`: from `at` on, rotor i delivers
+/// `fraction[i]` of its command and, with `contact`, a contact's torque as large as rotor 0's
+/// thrust's turns the airframe. About yaw, the propellers' drag torques.
+fn hover_with(
+    cfg: FaultConfig,
+    at: f64,
+    fraction: [f64; 4],
+    contact: bool,
+    push: impl Fn(f64) -> f64,
+    momentum: f64,
+) -> FaultDetector {
     let mut af = airframe();
     af.rotor_momentum_per_sqrt_thrust = momentum;
-    let mut d = FaultDetector::new(quiet_cfg(), &af);
+    let mut d = FaultDetector::new(cfg, &af);
     let hover = af.mass * 9.81 / 4.0;
     let arm = |i: usize| Vector2::new(af.rotor_pos_body[i].y, -af.rotor_pos_body[i].x);
     let mut omega = Vector3::zeros();
@@ -147,19 +165,22 @@ fn hover_felt(
         let t = k as f64 * dt;
         let cmd = [hover; 4];
         let mut delivered = cmd;
-        let mut contact = Vector2::zeros();
+        let mut torque = Vector2::zeros();
         if t >= at {
-            match lost {
-                Some(i) => delivered[i] = 0.0,
-                None => contact = -arm(0) * hover,
+            delivered = std::array::from_fn(|i| cmd[i] * fraction[i]);
+            if contact {
+                torque = -arm(0) * hover;
             }
         }
         let felt = Vector3::new(push(t), 0.0, delivered.iter().sum::<f64>() / af.mass);
         d.on_accel(t, &felt);
         d.update(t, &omega, &cmd);
         // Euler's equation with the rotors' gyroscopic torque, as the detector models it.
-        let rotors = rotor_torque(&af, &delivered) + contact;
-        euler_step(&af, &mut omega, rotors.push(0.0), &delivered, momentum, dt);
+        let rotors = rotor_torque(&af, &delivered) + torque;
+        let yaw: f64 = (0..4)
+            .map(|i| -af.rotor_spin[i] * af.yaw_moment_per_thrust * delivered[i])
+            .sum();
+        euler_step(&af, &mut omega, rotors.push(yaw), &delivered, momentum, dt);
     }
     d
 }
@@ -275,6 +296,7 @@ fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
         reaction: Some(ReactionConfig {
             persistence_s: 0.02,
             min_loss: 0.85,
+            confirm: false,
         }),
         ..cfg()
     };
@@ -337,4 +359,171 @@ fn a_blade_gone_is_named_on_the_reaction_path_and_a_stalled_propeller_is_not() {
         let f = spin_up(i, true, false).expect("without the reaction it looks like a blade gone");
         assert!(f.t < 0.1 + 0.06, "at {}", f.t);
     }
+}
+
+/// The vehicle file's detector with the reaction path confirming.
+fn confirming_cfg() -> FaultConfig {
+    FaultConfig {
+        persistence_s: 0.06,
+        respond_after_s: 0.15,
+        reaction: Some(ReactionConfig {
+            persistence_s: 0.02,
+            min_loss: 0.85,
+            confirm: true,
+        }),
+        ..quiet_cfg()
+    }
+}
+
+#[test]
+fn a_blade_gone_after_a_touch_is_confirmed_on_the_reaction_path_unless_more_thrust_is_missing() {
+    // A touch 0.7 s before the loss shuts the quiet path (as above).
+    let touched = |t: f64| if (0.8..0.85).contains(&t) { 4.0 } else { 0.0 };
+    for i in 0..4 {
+        let mut fraction = [1.0; 4];
+        fraction[i] = 0.0;
+        // No motor's reaction and one rotor's thrust missing on body z: confirmed with the
+        // declaration, 20 ms after the residual's window.
+        let d = hover_with(confirming_cfg(), 1.5, fraction, false, touched, MOMENTUM);
+        let f = d.fault().expect("declared");
+        assert_eq!(f.rotor, i);
+        assert!(f.t <= 1.5 + 0.01 + 0.02 + 0.005, "declared at {}", f.t);
+        assert_eq!(d.confirmed(), Some(f.t));
+        // Without `confirm`, the same declaration waits out a touch's stall.
+        let mut cfg = confirming_cfg();
+        cfg.reaction = cfg.reaction.map(|r| ReactionConfig {
+            confirm: false,
+            ..r
+        });
+        let d = hover_with(cfg, 1.5, fraction, false, touched, MOMENTUM);
+        assert_eq!(d.fault().map(|f| f.rotor), Some(i));
+        assert!(
+            d.confirmed().is_some_and(|c| c >= 1.5 + 0.15),
+            "{:?}",
+            d.confirmed()
+        );
+        // A neighbour 45 % short as well (the residual 24 deg off rotor i's, so rotor i is
+        // still named): 1.45 rotors' thrust missing on body z, more than rotor i's 1.3 at
+        // most, so the reaction path declares but does not confirm.
+        fraction[(i + 1) % 4] = 0.55;
+        let d = hover_with(confirming_cfg(), 1.5, fraction, false, touched, MOMENTUM);
+        // (In the tumble that follows, uncontrolled, it is withdrawn later.)
+        let f = d
+            .withdrawn()
+            .first()
+            .copied()
+            .or(d.fault())
+            .expect("declared");
+        assert_eq!(f.rotor, i);
+        assert!(f.t <= 1.5 + 0.01 + 0.02 + 0.005, "declared at {}", f.t);
+        assert!(
+            d.confirmed().is_none_or(|c| c >= 1.5 + 0.15),
+            "{:?}",
+            d.confirmed()
+        );
+    }
+}
+
+#[test]
+fn a_reaction_path_that_confirms_needs_the_quiet_paths_record() {
+    let cfg = FaultConfig {
+        quiet: None,
+        ..confirming_cfg()
+    };
+    let (field, msg) = cfg.validate(500.0).expect_err("refused");
+    assert_eq!(field, "reaction.confirm");
+    assert!(msg.contains("[controller.fault.quiet]"), "{msg}");
+    assert_eq!(confirming_cfg().validate(500.0), Ok(()));
+}
+
+/// Hover on the detector's own model (no rotor momentum) until `until`: `schedule(t, hover)`
+/// gives the commands, the thrusts delivered and a further roll/pitch torque at `t`.
+fn fly_with(
+    af: &AirframeModel,
+    until: f64,
+    schedule: impl Fn(f64, f64) -> ([f64; 4], [f64; 4], Vector2<f64>),
+) -> FaultDetector {
+    let mut d = FaultDetector::new(cfg(), af);
+    let hover = af.mass * 9.81 / 4.0;
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for k in 0..=(until / dt).round() as usize {
+        let t = k as f64 * dt;
+        let (cmd, delivered, extra) = schedule(t, hover);
+        d.update(t, &omega, &cmd);
+        let tau = rotor_torque(af, &delivered) + extra;
+        omega.x += tau.x / af.inertia_diag.x * dt;
+        omega.y += tau.y / af.inertia_diag.y * dt;
+    }
+    d
+}
+
+/// Rotor 0 lost at 0.1 s; over 0.12-0.124 s (within its persistence) a torque across its
+/// signature turns the residual `angle_deg` off it, over the 10 ms window that holds the
+/// 4 ms pulse whole.
+fn lost_and_knocked(angle_deg: f64) -> FaultDetector {
+    let af = airframe();
+    let arm0 = Vector2::new(af.rotor_pos_body[0].y, -af.rotor_pos_body[0].x);
+    let across = Vector2::new(-arm0.y, arm0.x);
+    fly_with(&af, 0.3, |t, hover| {
+        let cmd = [hover; 4];
+        let mut delivered = cmd;
+        let mut extra = Vector2::zeros();
+        if t >= 0.1 {
+            delivered[0] = 0.0;
+        }
+        if (0.12..0.124 - 1e-9).contains(&t) {
+            // The window's mean holds 4 ms of it against 10 ms of the rotor's.
+            extra = across * hover * angle_deg.to_radians().tan() * 0.010 / 0.004;
+        }
+        (cmd, delivered, extra)
+    })
+}
+
+#[test]
+fn a_candidate_is_kept_while_the_residual_is_nearer_it_than_a_neighbour() {
+    // Named within 30 deg; kept at 40 deg (nearer rotor 0 than either neighbour, 90 deg
+    // away): declared after the window and the 30 ms persistence as without the knock.
+    let d = lost_and_knocked(40.0);
+    let f = d.fault().expect("declared");
+    assert_eq!(f.rotor, 0);
+    assert!(f.t <= 0.1 + 0.01 + 0.03 + 0.005, "declared at {}", f.t);
+    assert!(d.withdrawn().is_empty());
+    // At 55 deg the residual is nearer a neighbour's arm: the candidate is dropped, and the
+    // persistence starts over once the knock has left the window.
+    let f = lost_and_knocked(55.0).fault().expect("declared later");
+    assert_eq!(f.rotor, 0);
+    assert!(f.t >= 0.124 + 0.03, "declared at {}", f.t);
+}
+
+#[test]
+fn a_declared_rotor_is_not_withdrawn_over_steps_that_say_nothing_of_it() {
+    // Motors without lag, so that the commands are what the rotors are asked for at once.
+    let mut af = airframe();
+    af.motor_tau = 1e-4;
+    // Rotor 0 lost at 0.1 s and declared 40 ms later; over 0.15-0.2 s it is asked for 30 % of
+    // hover (too little to say anything of it), and over 0.15-0.18 s rotor 1 delivers nothing
+    // either, so rotor 1 explains the residual; from 0.2 s rotor 0 is asked for hover again.
+    let d = fly_with(&af, 0.3, |t, hover| {
+        let mut cmd = [hover; 4];
+        if (0.15..0.2).contains(&t) {
+            cmd[0] = 0.3 * hover;
+        }
+        let mut delivered = cmd;
+        if t >= 0.1 {
+            delivered[0] = 0.0;
+        }
+        if (0.15..0.18).contains(&t) {
+            delivered[1] = 0.0;
+        }
+        (cmd, delivered, Vector2::zeros())
+    });
+    let f = d.fault().expect("declared");
+    assert_eq!(f.rotor, 0);
+    assert!(f.t <= 0.1 + 0.01 + 0.03 + 0.005, "declared at {}", f.t);
+    assert!(d.withdrawn().is_empty(), "{:?}", d.withdrawn());
+    // Confirmed once rotor 0 explains the residual again, `respond_after_s` (0.1 s) after it
+    // first did.
+    let c = d.confirmed().expect("confirmed");
+    assert!((0.2..=0.215).contains(&c), "confirmed at {c}");
 }

@@ -185,8 +185,78 @@ pub(super) fn damage_section(r: &Results) -> String {
         md.push_str(&intact_paragraph(&one, &off.rows, limit));
     }
     md.push_str(&reach_paragraph(&one, p, one_landed));
+    md.push_str(&confirming_paragraph(
+        r,
+        confirm_s,
+        (one_landed, broken_landed),
+    ));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
     md
+}
+
+/// The reaction path's declaration answered at once (`reaction.confirm`): what it lands with
+/// damage on, against the shipped vehicle's `(broke one, broke any)` landed rates, and what its
+/// false answers change with damage off.
+fn confirming_paragraph(
+    r: &Results,
+    confirm_s: f64,
+    (one_before, any_before): (Rate, Rate),
+) -> String {
+    let d = &r.damage;
+    let limit = d.params.crash.ground_speed_mps;
+    let rows = &d.envelope_confirming.rows;
+    let one: Vec<&Row> = rows.iter().filter(|x| broke_one(x)).collect();
+    let named = wilson(one.iter().filter(|x| named_fast(x)).count(), one.len());
+    let one_landed = landed(one.iter().copied(), limit);
+    let any_landed = landed(rows.iter().filter(|x| broke(x)), limit);
+    let mut cost = Vec::new();
+    for ((file, dir), study) in crate::reproduce::OFF_CONFIRMING
+        .iter()
+        .zip(&d.off_confirming)
+    {
+        let Some(shipped) = r
+            .envelope
+            .iter()
+            .find(|e| e.0 == "Crazyflie" && e.2 == "onboard" && file.contains(e.1.as_str()))
+            .map(|e| &e.3)
+        else {
+            continue;
+        };
+        let by_index: std::collections::HashMap<&str, &Row> = shipped
+            .rows
+            .iter()
+            .filter_map(|x| Some((x.get("index")?, x)))
+            .collect();
+        let changed: Vec<(&Row, &Row)> = study
+            .rows
+            .iter()
+            .filter_map(|x| Some((x, *by_index.get(x.get("index")?)?)))
+            .filter(|(x, y)| !x.same_as(y))
+            .collect();
+        let survived = |with: bool| {
+            changed
+                .iter()
+                .filter(|(x, y)| if with { x } else { y }.flag("survived"))
+                .count()
+        };
+        cost.push(format!(
+            "`{file}` (`{dir}`): {} of {} rows differ, {} of them survived as shipped and {} with it",
+            changed.len(),
+            study.rows.len(),
+            survived(false),
+            survived(true),
+        ));
+    }
+    format!(
+        "
+Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, the declaration confirmed where the body-z specific force falls short by no more than the named rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs that broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
+        pct(&named),
+        pct(&one_landed),
+        pct(&one_before),
+        pct(&any_landed),
+        pct(&any_before),
+        cost.join("; "),
+    )
 }
 
 /// The slowest first ground touch a vertical motion can reach from height `h` (m) at vertical
