@@ -34,6 +34,7 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
         "## The viewer",
         "## Performance",
         "Quick run",
+        "Answering on the reaction path at once",
     ] {
         assert!(page.contains(section), "{section} missing");
     }
@@ -68,6 +69,9 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
         "pole_recovery",
         "pole_none",
         "pole_yaw_authority",
+        "damage/envelope_pole_reaction_confirm",
+        "damage/envelope_pole_off_reaction_confirm",
+        "damage/envelope_wall_off_reaction_confirm",
     ] {
         assert!(out.join(dir).join("runs.csv").is_file(), "{dir}");
         assert!(out.join(dir).join("summary.json").is_file(), "{dir}");

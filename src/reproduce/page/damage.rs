@@ -210,14 +210,14 @@ fn confirming_paragraph(
     let one_landed = landed(one.iter().copied(), limit);
     let any_landed = landed(rows.iter().filter(|x| broke(x)), limit);
     let mut cost = Vec::new();
-    for ((file, dir), study) in crate::reproduce::OFF_CONFIRMING
+    for ((obstacle, file, dir), study) in crate::reproduce::OFF_CONFIRMING
         .iter()
         .zip(&d.off_confirming)
     {
         let Some(shipped) = r
             .envelope
             .iter()
-            .find(|e| e.0 == "Crazyflie" && e.2 == "onboard" && file.contains(e.1.as_str()))
+            .find(|e| e.0 == "Crazyflie" && e.1 == *obstacle && e.2 == "onboard")
             .map(|e| &e.3)
         else {
             continue;
