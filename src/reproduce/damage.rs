@@ -1,0 +1,165 @@
+//! The broken-propeller studies: the damage envelope and the motor failures, with the fault
+//! response off, answered at once, or confirmed on the reaction path, and what the last costs
+//! with damage off.
+
+use super::{Options, Study, load, study, study_with_vehicle};
+use crate::config::Scenario;
+
+/// The broken-propeller studies.
+pub struct Damage {
+    /// `envelope_cf_pole_damage.toml` (the same runs as the pole envelope, damage on).
+    pub envelope: Study,
+    /// `cf_motor_failure.toml`: M1 fails in hover at 1 m.
+    pub motor_failure: Study,
+    /// The envelope with damage, the fault detected but not responded to.
+    pub envelope_no_response: Study,
+    /// The motor failures, the fault detected but not responded to.
+    pub motor_failure_no_response: Study,
+    /// The motor failures with the fault named, and answered, at once
+    /// ([`fault_named_at_once`]).
+    pub motor_failure_at_once: Study,
+    /// The envelope with damage, a declaration on the reaction path answered at once
+    /// ([`reaction_confirms`]).
+    pub envelope_confirming: Study,
+    /// What that costs with damage off: the Crazyflie's pole and wall envelopes (on board)
+    /// flown with it.
+    pub off_confirming: [Study; 2],
+    /// The vehicle's parameters (damage on).
+    pub params: fcr_sim::VehicleParams,
+    /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
+    pub failure: Scenario,
+}
+
+/// Fly the broken-propeller studies.
+pub(super) fn studies(o: &Options) -> Result<Damage, String> {
+    Ok(Damage {
+        envelope: study(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole",
+            None,
+            Some("onboard"),
+            40,
+        )?,
+        motor_failure: study(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure",
+            None,
+            None,
+            10,
+        )?,
+        envelope_no_response: study_with_vehicle(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole_no_response",
+            (None, Some("onboard")),
+            40,
+            no_fault_response,
+        )?,
+        motor_failure_no_response: study_with_vehicle(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure_no_response",
+            (None, None),
+            10,
+            no_fault_response,
+        )?,
+        motor_failure_at_once: study_with_vehicle(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure_at_once",
+            (None, None),
+            10,
+            fault_named_at_once,
+        )?,
+        envelope_confirming: study_with_vehicle(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole_reaction_confirm",
+            (None, Some("onboard")),
+            40,
+            reaction_confirms,
+        )?,
+        off_confirming: {
+            let [(_, pole, pole_dir), (_, wall, wall_dir)] = OFF_CONFIRMING;
+            let on_board = (None, Some("onboard"));
+            [
+                study_with_vehicle(o, pole, pole_dir, on_board, 40, reaction_confirms)?,
+                study_with_vehicle(o, wall, wall_dir, on_board, 40, reaction_confirms)?,
+            ]
+        },
+        params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
+        failure: load(o, "cf_motor_failure.toml")?,
+    })
+}
+
+/// The vehicle file with the flight computer's response to a rotor fault off (detection only).
+fn no_fault_response(t: &mut toml::Table) -> Result<(), String> {
+    t.get_mut("controller")
+        .and_then(|c| c.get_mut("fault"))
+        .and_then(|f| f.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault]")?
+        .insert("respond".into(), toml::Value::Boolean(false));
+    Ok(())
+}
+
+/// The vehicle file with a declaration on the fault detector's reaction path answered at once
+/// (`[controller.fault] reaction.confirm = true`).
+fn reaction_confirms(t: &mut toml::Table) -> Result<(), String> {
+    t.get_mut("controller")
+        .and_then(|c| c.get_mut("fault"))
+        .and_then(|f| f.get_mut("reaction"))
+        .and_then(|r| r.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault] reaction path")?
+        .insert("confirm".into(), toml::Value::Boolean(true));
+    Ok(())
+}
+
+/// The damage-off envelopes flown with [`reaction_confirms`]: (obstacle, scenario, results
+/// directory), each the Crazyflie's on-board envelope of [`super::ENVELOPE`] with that obstacle.
+pub const OFF_CONFIRMING: [(&str, &str, &str); 2] = [
+    (
+        "pole",
+        "envelope_cf_pole.toml",
+        "damage/envelope_pole_off_reaction_confirm",
+    ),
+    (
+        "wall",
+        "envelope_cf_wall.toml",
+        "damage/envelope_wall_off_reaction_confirm",
+    ),
+];
+
+/// The window (in rate-loop steps) of the fault detector that names a fault at once.
+pub const AT_ONCE_WINDOW_STEPS: f64 = 2.0;
+
+/// The vehicle file with a fault detector that names a fault as soon as it can and responds at
+/// once: a window of [`AT_ONCE_WINDOW_STEPS`] rate-loop steps, no persistence, no
+/// confirmation (and no quiet or reaction path). What the response could do if detection cost nothing.
+fn fault_named_at_once(t: &mut toml::Table) -> Result<(), String> {
+    let c = t
+        .get_mut("controller")
+        .and_then(|c| c.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller]")?;
+    let rate_hz = c
+        .get("rates")
+        .and_then(|r| r.get("rate_hz"))
+        .and_then(toml::Value::as_float)
+        .ok_or("the Crazyflie vehicle file has no controller.rates.rate_hz")?;
+    let f = c
+        .get_mut("fault")
+        .and_then(|f| f.as_table_mut())
+        .ok_or("the Crazyflie vehicle file has no [controller.fault]")?;
+    for (k, v) in [
+        ("window_s", AT_ONCE_WINDOW_STEPS / rate_hz),
+        ("persistence_s", 0.0),
+        ("respond_after_s", 0.0),
+    ] {
+        f.insert(k.into(), toml::Value::Float(v));
+    }
+    // Nothing to wait for: no quiet or reaction path either.
+    f.remove("quiet");
+    f.remove("reaction");
+    Ok(())
+}
