@@ -28,10 +28,11 @@
 //! explaining it (the spin-up of a stalled propeller, which the persistence outlasts, goes on
 //! whether a step shows it or not). Naming and keeping differ: a rotor is named when the
 //! residual lies within `max_angle_deg` of its signature, and it stays the candidate while the
-//! residual lies nearer its signature than either neighbour's (within 45°, halfway to the next
-//! arm), so that one step of a tumble's noise does not start the persistence over. A declared
-//! rotor is not withdrawn over steps that say nothing of it, even where another rotor explains
-//! the residual then: only a step of its own that shows it delivering withdraws it.
+//! residual lies within 45° of it (halfway to a neighbouring arm; `max_angle_deg` where that
+//! is wider) and no other rotor explains it, so that one step of a tumble's noise does not
+//! start the persistence over. A declared rotor is not withdrawn over steps that say nothing
+//! of it, even where another rotor explains the residual then: only a step of its own that
+//! shows it delivering withdraws it.
 //!
 //! The quiet path. A touch that stalls a propeller moves the airframe too. To take `ΔL` of
 //! spin from a propeller, or to keep its motor from giving it back, an obstacle must torque it
@@ -65,11 +66,12 @@
 //! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual with
 //! at least its `min_loss` of the signature, and whose yaw residual stays above the drag
 //! torque's less half that smallest motor torque at every such step for `persistence_s`, is
-//! declared; it is confirmed as any other, or (with `confirm`) at once, where the body-z
-//! specific force does not fall short by more than the named rotor's whole thrust (`MAX_LOSS`
-//! of it, for the model's errors): two neighbouring propellers stalled at once, whose motors'
-//! reactions cancel about yaw, are the reaction test's blind spot, and the second one's thrust
-//! is missing too.
+//! declared; it is confirmed as any other, or (with `confirm`) at the first step where its
+//! rotor has shown no motor's reaction for that persistence and the body-z specific force
+//! over those steps falls short by no more than the rotor's whole thrust (its mean over them;
+//! `MAX_LOSS` of it, for the model's errors): two neighbouring propellers
+//! stalled at once, whose motors' reactions cancel about yaw, are the reaction test's blind
+//! spot, and the second one's thrust is missing too.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -89,8 +91,8 @@ const MIN_ASKED: f64 = 0.5;
 const MAX_LOSS: f64 = 1.3;
 
 /// Cosine of the largest angle between the residual and a candidate's signature that keeps it
-/// the candidate: 45°, halfway to a neighbouring arm's (90° away), so the residual still lies
-/// nearer that rotor than any other.
+/// the candidate while no other rotor explains the residual: 45°, halfway to a neighbouring
+/// arm's (90° away at hover; in a tumble the spins' gyroscopic torques move the signatures).
 const HOLD_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
 /// A rotor declared faulty.
@@ -133,8 +135,9 @@ pub struct FaultDetector {
     /// propeller back with while it is that short of its hover thrust (N m; `None` without
     /// the path, or where the rotors' spin is not modelled).
     reaction: Option<(f64, f64)>,
-    /// (rotor, since): the candidate's steps since `since` all felt no motor's reaction.
-    unloaded: Option<(usize, f64)>,
+    /// (rotor, since, sum of its modelled thrust, steps): the candidate's steps since `since`
+    /// all felt no motor's reaction.
+    unloaded: Option<(usize, f64, f64, u32)>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
     lag: (f64, f64),
     cos_max: f64,
@@ -228,6 +231,7 @@ impl FaultDetector {
             self.withdrawn.push(f);
         }
         self.candidate = None;
+        self.unloaded = None;
     }
 
     /// When the declared fault was confirmed (it held `respond_after_s`), once it is.
@@ -392,8 +396,8 @@ impl FaultDetector {
         cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
     }
 
-    /// Whether the candidate's fit (loss, cosine) keeps it the candidate: the loss as for
-    /// naming it, the residual nearer its signature than a neighbour's ([`HOLD_COS`]).
+    /// Whether the candidate's fit (loss, cosine) can keep it the candidate: the loss as for
+    /// naming it, the residual within the wider of [`HOLD_COS`] and `max_angle_deg`.
     fn holds(&self, (loss, cos): (f64, f64)) -> bool {
         cos >= HOLD_COS.min(self.cos_max) && loss >= self.cfg.min_loss && loss <= MAX_LOSS
     }
@@ -421,7 +425,9 @@ impl FaultDetector {
         // explains the residual and the candidate is not declared yet.
         let step = match self.candidate.map(|c| c.0) {
             Some(c) => match fits[c] {
-                Some(f) if self.holds(f) => Some((c, f.0)),
+                // Between naming's angle and the hold's, only while no other rotor explains
+                // the residual: in a tumble two signatures can lie nearer than 90°.
+                Some(f) if self.explains(f) || (self.holds(f) && best.is_none()) => Some((c, f.0)),
                 Some(_) => {
                     self.withdraw();
                     best
@@ -442,8 +448,10 @@ impl FaultDetector {
         // No motor's reaction felt at any of the candidate's steps since: no motor is driving
         // a stalled propeller of that rotor back.
         self.unloaded = match self.unloaded {
-            Some((c, since)) if c == i && unloaded[i] => Some((c, since)),
-            _ if unloaded[i] => Some((i, t)),
+            Some((c, since, sum, n)) if c == i && unloaded[i] => {
+                Some((c, since, sum + modelled[i], n + 1))
+            }
+            _ if unloaded[i] => Some((i, t, modelled[i], 1)),
             _ => None,
         };
         let (since, sum, k, thrust) = match self.candidate {
@@ -457,15 +465,16 @@ impl FaultDetector {
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
+        // (since, the rotor's mean modelled thrust since) of the steps with no reaction felt.
         let unloaded_since = self
             .unloaded
-            .filter(|&(c, s)| c == i && s >= since)
-            .map(|(_, s)| s);
+            .filter(|&(c, s, ..)| c == i && s >= since)
+            .map(|(_, s, sum, n)| (s, sum / f64::from(n)));
         let no_reaction = self
             .cfg
             .reaction
             .zip(unloaded_since)
-            .filter(|(r, s)| t - s >= r.persistence_s - 1e-9);
+            .filter(|(r, (s, _))| t - s >= r.persistence_s - 1e-9);
         if self.fault.is_none()
             && (quiet || no_reaction.is_some() || t - since >= self.cfg.persistence_s - 1e-9)
         {
@@ -475,15 +484,15 @@ impl FaultDetector {
                 loss: sum / f64::from(k),
             });
         }
-        // No reaction felt, and no more thrust missing on body z than this rotor's whole
-        // thrust (and the model's errors): no stalled propeller is being driven back, this
-        // one's or a neighbour's.
-        let reaction_confirms = no_reaction.is_some_and(|(r, s)| {
+        // No reaction felt, and no more thrust missing on body z over those steps than this
+        // rotor's whole thrust (its mean over them, and the model's errors): no stalled
+        // propeller is being driven back, this one's or a neighbour's.
+        let reaction_confirms = no_reaction.is_some_and(|(r, (s, mean))| {
             r.confirm
-                && self.touch.as_ref().is_some_and(|tt| {
-                    tt.shortfall_rise(s - self.cfg.window_s, t, 0.0)
-                        <= MAX_LOSS * modelled[i] / self.mass
-                })
+                && self
+                    .touch
+                    .as_ref()
+                    .is_some_and(|tt| tt.shortfall_rise(s, t, 0.0) <= MAX_LOSS * mean / self.mass)
         });
         if self.fault.is_some()
             && (quiet || reaction_confirms || t - since >= self.cfg.respond_after_s - 1e-9)

@@ -82,7 +82,7 @@ pub(super) fn studies(o: &Options) -> Result<Damage, String> {
             reaction_confirms,
         )?,
         off_confirming: {
-            let [(_, pole, pole_dir), (_, wall, wall_dir)] = OFF_CONFIRMING;
+            let [(pole, pole_dir), (wall, wall_dir)] = OFF_CONFIRMING;
             let on_board = (None, Some("onboard"));
             [
                 study_with_vehicle(o, pole, pole_dir, on_board, 40, reaction_confirms)?,
@@ -116,16 +116,14 @@ fn reaction_confirms(t: &mut toml::Table) -> Result<(), String> {
     Ok(())
 }
 
-/// The damage-off envelopes flown with [`reaction_confirms`]: (obstacle, scenario, results
-/// directory), each the Crazyflie's on-board envelope of [`super::ENVELOPE`] with that obstacle.
-pub const OFF_CONFIRMING: [(&str, &str, &str); 2] = [
+/// The damage-off envelopes flown with [`reaction_confirms`]: (scenario, results directory),
+/// each compared with the on-board envelope of [`super::ENVELOPE`] from the same file.
+pub const OFF_CONFIRMING: [(&str, &str); 2] = [
     (
-        "pole",
         "envelope_cf_pole.toml",
         "damage/envelope_pole_off_reaction_confirm",
     ),
     (
-        "wall",
         "envelope_cf_wall.toml",
         "damage/envelope_wall_off_reaction_confirm",
     ),

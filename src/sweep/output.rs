@@ -321,11 +321,6 @@ impl Row {
         self.get(c) == Some("true")
     }
 
-    /// Whether `other` holds the same columns and values.
-    pub fn same_as(&self, other: &Row) -> bool {
-        self.columns == other.columns && self.line == other.line
-    }
-
     /// The row as a CSV line.
     pub fn line(&self) -> &str {
         &self.line

@@ -59,8 +59,8 @@ pub struct SpinConfig {
 /// it does; a blade gone leaves it nothing to drive. A rotor that explains the residual with
 /// a loss near the whole of its signature, and whose motor's reaction the gyro does not feel
 /// about yaw, is declared after `persistence_s`. The declaration is confirmed as any other,
-/// after `respond_after_s` (or on the quiet path), or with `confirm` at once where no more
-/// thrust is missing on body z than that rotor's.
+/// after `respond_after_s` (or on the quiet path), or with `confirm` as soon as its rotor has
+/// shown no reaction that long and no more thrust is missing on body z than that rotor's.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReactionConfig {
@@ -71,10 +71,11 @@ pub struct ReactionConfig {
     /// `min_loss`, at most 1): a stalled propeller this short drives its motor's reaction
     /// hardest.
     pub min_loss: f64,
-    /// Whether a declaration on this path is also the confirmation, where the body-z specific
-    /// force falls short by no more than the named rotor's whole thrust (`MAX_LOSS` of it, for
-    /// the model's errors): the flight computer responds without waiting out a touch's stall (needs the
-    /// quiet path's accelerometer record; default false).
+    /// Whether a pending declaration is confirmed once its rotor has shown no reaction for
+    /// `persistence_s`, where the body-z specific force over those steps falls short by no more
+    /// than the rotor's whole thrust (its mean over them; `MAX_LOSS` of it, for the model's
+    /// errors): the flight computer responds without waiting out a touch's stall
+    /// (needs the quiet path's accelerometer record; default false).
     #[serde(default)]
     pub confirm: bool,
 }

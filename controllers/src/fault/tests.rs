@@ -527,3 +527,73 @@ fn a_declared_rotor_is_not_withdrawn_over_steps_that_say_nothing_of_it() {
     let c = d.confirmed().expect("confirmed");
     assert!((0.2..=0.215).contains(&c), "confirmed at {c}");
 }
+
+/// A detector with the reaction path (20 ms, 85 %) on the Crazyflie's rotor momentum, its
+/// slow path 60 ms, fed rate steps of 2 ms through `judge` with the fits given: `fit(k)`
+/// the (loss, cosine) of each rotor at step k (`None`: inconclusive), `unloaded(k)` whether
+/// each showed no motor's reaction.
+fn judged(
+    steps: usize,
+    fit: impl Fn(usize) -> [Option<(f64, f64)>; 4],
+    unloaded: impl Fn(usize) -> [bool; 4],
+) -> FaultDetector {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+    let cfg = FaultConfig {
+        persistence_s: 0.06,
+        respond_after_s: 0.15,
+        reaction: Some(ReactionConfig {
+            persistence_s: 0.02,
+            min_loss: 0.85,
+            confirm: false,
+        }),
+        ..cfg()
+    };
+    let mut d = FaultDetector::new(cfg, &af);
+    let hover = af.mass * 9.81 / 4.0;
+    for k in 0..steps {
+        d.judge(k as f64 * 0.002, &fit(k), &unloaded(k), &[hover; 4]);
+    }
+    d
+}
+
+#[test]
+fn a_rotor_named_again_after_a_withdrawal_starts_its_reaction_streak_over() {
+    // Rotor 0 explains the residual with no reaction felt for 6 ms, then one step turns the
+    // residual 90 deg off it (the candidate is dropped), then it explains it again from step 4
+    // on: declared on the reaction path 20 ms later, not after the slow path's 60 ms.
+    let off = |k: usize| k == 3;
+    let d = judged(
+        30,
+        |k| {
+            let cos = if off(k) { 0.0 } else { 1.0 };
+            [Some((1.0, cos)), None, None, None]
+        },
+        |k| [!off(k), false, false, false],
+    );
+    let f = d.fault().expect("declared");
+    assert_eq!(f.rotor, 0);
+    assert!((f.t - (0.008 + 0.02)).abs() < 1e-9, "declared at {}", f.t);
+}
+
+#[test]
+fn beyond_naming_angle_a_candidate_is_kept_only_while_no_other_rotor_explains() {
+    // Rotor 0 named at step 0; from step 5 the residual lies 40 deg off it. With no other
+    // rotor explaining, it is kept and declared after the 60 ms persistence.
+    let c40 = 40f64.to_radians().cos();
+    let fits = |other: bool| {
+        move |k: usize| {
+            let c0 = if k >= 5 { c40 } else { 1.0 };
+            let c1 = if other && k >= 5 { 0.95 } else { 0.0 };
+            [Some((1.0, c0)), Some((1.0, c1)), None, None]
+        }
+    };
+    let d = judged(40, fits(false), |_| [false; 4]);
+    assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.06)));
+    // Where rotor 1 explains it then (within 30 deg), rotor 1 takes over from step 5 and is
+    // declared 60 ms after.
+    let d = judged(40, fits(true), |_| [false; 4]);
+    let f = d.fault().expect("declared");
+    assert_eq!(f.rotor, 1);
+    assert!((f.t - (0.01 + 0.06)).abs() < 1e-9, "declared at {}", f.t);
+}

@@ -210,16 +210,22 @@ fn confirming_paragraph(
     let one_landed = landed(one.iter().copied(), limit);
     let any_landed = landed(rows.iter().filter(|x| broke(x)), limit);
     let mut cost = Vec::new();
-    for ((obstacle, file, dir), study) in crate::reproduce::OFF_CONFIRMING
+    for ((file, dir), study) in crate::reproduce::OFF_CONFIRMING
         .iter()
         .zip(&d.off_confirming)
     {
-        let Some(shipped) = r
-            .envelope
+        // The shipped envelope flown from the same file with the detector on board.
+        let shipped = crate::reproduce::ENVELOPE
             .iter()
-            .find(|e| e.0 == "Crazyflie" && e.1 == *obstacle && e.2 == "onboard")
-            .map(|e| &e.3)
-        else {
+            .find(|e| e.2 == *file && e.3 == Some("onboard"))
+            .and_then(|e| {
+                r.envelope
+                    .iter()
+                    .find(|s| s.0 == e.0 && s.1 == e.1 && s.2 == "onboard")
+            })
+            .map(|s| &s.3);
+        let Some(shipped) = shipped else {
+            cost.push(format!("`{file}`: no shipped envelope to compare with"));
             continue;
         };
         let by_index: std::collections::HashMap<&str, &Row> = shipped
@@ -227,12 +233,12 @@ fn confirming_paragraph(
             .iter()
             .filter_map(|x| Some((x.get("index")?, x)))
             .collect();
-        let changed: Vec<(&Row, &Row)> = study
+        let matched: Vec<(&Row, &Row)> = study
             .rows
             .iter()
             .filter_map(|x| Some((x, *by_index.get(x.get("index")?)?)))
-            .filter(|(x, y)| !x.same_as(y))
             .collect();
+        let changed: Vec<&(&Row, &Row)> = matched.iter().filter(|(x, y)| x != y).collect();
         let survived = |with: bool| {
             changed
                 .iter()
@@ -242,14 +248,14 @@ fn confirming_paragraph(
         cost.push(format!(
             "`{file}` (`{dir}`): {} of {} rows differ, {} of them survived as shipped and {} with it",
             changed.len(),
-            study.rows.len(),
+            matched.len(),
             survived(false),
             survived(true),
         ));
     }
     format!(
         "
-Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, the declaration confirmed where the body-z specific force falls short by no more than the named rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs that broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
+Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, a declaration confirmed once its rotor has shown no motor's reaction for the path's persistence and the body-z specific force falls short by no more than that rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs that broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
         pct(&named),
         pct(&one_landed),
         pct(&one_before),
