@@ -8,7 +8,11 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 use super::{Results, Study, by_speed, configs};
 
 mod damage;
+mod flights;
+mod performance;
 use damage::{damage_figures, damage_section};
+use flights::{real_flights_section, tello_section};
+use performance::performance_section;
 
 /// The studies' scenario files, whose ranges the page quotes.
 const SD: &str = "study_detection.toml";
@@ -425,6 +429,30 @@ pub fn page(r: &Results) -> String {
         pct(&r.yaw.summary.survival),
         pct(&r.recovery.summary.survival)
     );
+    md.push_str(&detection_section(r));
+    md.push_str("\nThe paper's detector fires on the airframe vibration, which grows with thrust in hard manoeuvres (the paper saw the same: \"each erroneous result was triggered by this noise present in the horizontal plane\"); the paper measured 0.48/min over 8 minutes of gentler flight.\n\n## Table I\n\n");
+    md.push_str(&table_i_section(r));
+    md.push_str(&survival_section(r));
+    md.push_str(&crash_model_section(r));
+    md.push_str(&envelope_section(r));
+    md.push_str(&damage_section(r));
+    md.push_str(&tello_section(r));
+    md.push_str(&real_flights_section(r));
+    md.push_str(&reconstruction_section(r));
+    let _ = writeln!(
+        md,
+        "\n## The viewer\n\nThe head-on pole flight (`cf_pole_headon.toml`, seed 1) in the real Rerun viewer (under Xvfb), without recovery (`--detector none`) and with it:\n\n![crash](rerun_cf_pole_headon.png)\n\n![recovery](rerun_cf_pole_headon_recovery.png)\n\nA sweep's summary recording (`fcr sweep scenarios/envelope_cf_pole.toml --runs 600 --detector-data onboard --rerun FILE.rrd --rerun-runs none`): every run's path by outcome with its first contact point, outcome and detection latency against impact speed as points, each labelled with its run index for `fcr run SWEEP --sweep-run I --rerun ...`:\n\n![envelope](rerun_envelope_summary.png)\n\nScreenshots this run: {}.",
+        r.screenshots.join("; ")
+    );
+    md.push_str("\n## Calibration\n\nThe simulated IMU against the real flights and the published facts: [calibration.md](calibration.md).\n\n## Performance\n\n");
+    md.push_str(&performance_section(r));
+    md
+}
+
+/// The detection study against the paper's 16 flights, and the collision-free flights' false
+/// positives.
+fn detection_section(r: &Results) -> String {
+    let mut md = String::new();
     let _ = write!(
         md,
         "\n## Detection\n\nCrazyflie pole collisions at {} m/s, lateral offset {} cm, airframe yaw {}°, gusts {} m/s (`study_detection.toml`, {} runs per row), each detector on each data path, with `recovery = false`: the detector watches and is scored while the mission flies on, so every row sees the same flights and the same collisions. A collision is detected by a detection within 0.3 s of the first touch of the run's first collision; latency is from that touch to the flag (on the ground computer for the telemetry path, which receives the samples late and at the telemetry rate; on the flight computer on board). False positives come from the collision-free study below. The point of collision (eq. 4-6, with ε the propeller-tip radius) is scored at the first detection of each collision: its distance to the true first contact point, and the angle between the estimated and the true direction of the contact seen from the vehicle. The consistency detector pairs a horizontal push with the rotation onset it causes.\n\n",
@@ -467,7 +495,12 @@ pub fn page(r: &Results) -> String {
         let (k, m, rate, upper) = fp(f);
         let _ = writeln!(md, "| {label} | {m:.0} | {k} | {rate:.3} | {upper:.3} |");
     }
-    md.push_str("\nThe paper's detector fires on the airframe vibration, which grows with thrust in hard manoeuvres (the paper saw the same: \"each erroneous result was triggered by this noise present in the horizontal plane\"); the paper measured 0.48/min over 8 minutes of gentler flight.\n\n## Table I\n\n");
+    md
+}
+
+/// Table I from the pole sweep with recovery, and its goals.
+fn table_i_section(r: &Results) -> String {
+    let mut md = String::new();
     let (t1, _) = factors(&r.recovery.rows);
     md.push_str(
         t1.lines()
@@ -486,6 +519,12 @@ pub fn page(r: &Results) -> String {
         table_i_reading(&r.recovery.rows)
     );
     md.push_str(&table_i_goals(&r.recovery.rows));
+    md
+}
+
+/// Survival and goal against impact speed, with and without recovery.
+fn survival_section(r: &Results) -> String {
+    let mut md = String::new();
     md.push_str("\n## Survival and goal against impact speed\n\n![survival against impact speed](survival_vs_impact_speed.svg)\n\n| impact speed (m/s) | runs (recovery) | survival, recovery | survival, none | goal if survived, recovery | goal if survived, none |\n|---|---|---|---|---|---|\n");
     let rec = by_speed(&r.recovery.rows, SPEED_BIN_MPS);
     let none = by_speed(&r.none.rows, SPEED_BIN_MPS);
@@ -518,134 +557,6 @@ pub fn page(r: &Results) -> String {
         pct(&r.none.summary.survival),
         pct(&r.recovery.summary.goal_reached),
         pct(&r.none.summary.goal_reached)
-    );
-    md.push_str(&crash_model_section(r));
-    md.push_str(&envelope_section(r));
-    md.push_str(&damage_section(r));
-    md.push_str("\n## Tello at the wall (the paper's Fig. 9 and 10)\n\n![top views](tello_fig9.svg)\n\nStart (green), goal (black triangle), wall (grey), path (blue), detections (red crosses); seed 1 of each scenario.\n\n![acceleration and commands](tello_fig10.svg)\n\n| scenario | detections (s, test) | collisions | goal reached (s) | goal reached, seeds 1-5 |\n|---|---|---|---|---|\n");
-    for (name, _, out, _, reached) in &r.tello {
-        let dets: Vec<String> = out
-            .detections
-            .iter()
-            .map(|d| format!("{:.2} {}", d.t, d.test))
-            .collect();
-        let mut hits: Vec<f64> = out.collisions.iter().map(|c| c.t).collect();
-        hits.dedup_by(|a, b| (*a - *b).abs() < 0.2);
-        let _ = writeln!(
-            md,
-            "| {name} | {} | {} | {} | {reached}/5 |",
-            dets.join(", "),
-            hits.len(),
-            out.time_to_goal_s.map_or("-".into(), |t| format!("{t:.1}"))
-        );
-    }
-    md.push_str("\n## Real flights\n\n");
-    if r.real.is_empty() {
-        md.push_str(
-            "The real flight logs (`../shared/flight-logs`) are not present here: skipped.\n",
-        );
-    } else {
-        md.push_str(&format!("The real Crazyflie flights present (100 Hz telemetry) through `fcr detect`, scored against the impact times of `calibration_report::REAL_FLIGHTS` (the first sample of each impact's spike, read off the logs: a latency of 0 means the detector fires on that first sample, not that it beats the physics); armed flight is from {} s after take-off while above {} m.\n\n| flight | detector | detections | impact latency (ms) | false positives | armed flight (min) |\n|---|---|---|---|---|---|\n", crate::flight_log::ARMED_AFTER_TAKEOFF_S, crate::flight_log::ARMED_MIN_HEIGHT_M));
-        for (file, det, rep) in &r.real {
-            let t = rep.truth.as_ref();
-            let _ = writeln!(
-                md,
-                "| {file} | {det} | {} | {} | {} | {:.2} |",
-                rep.detections.len(),
-                t.and_then(|t| t.latencies_s.first().copied().flatten())
-                    .map_or("missed".into(), |l| format!("{:.0}", 1e3 * l)),
-                t.map_or(0, |t| t.false_positives),
-                rep.armed_minutes
-            );
-        }
-    }
-    md.push_str(&reconstruction_section(r));
-    let _ = writeln!(
-        md,
-        "\n## The viewer\n\nThe head-on pole flight (`cf_pole_headon.toml`, seed 1) in the real Rerun viewer (under Xvfb), without recovery (`--detector none`) and with it:\n\n![crash](rerun_cf_pole_headon.png)\n\n![recovery](rerun_cf_pole_headon_recovery.png)\n\nA sweep's summary recording (`fcr sweep scenarios/envelope_cf_pole.toml --runs 600 --detector-data onboard --rerun FILE.rrd --rerun-runs none`): every run's path by outcome with its first contact point, outcome and detection latency against impact speed as points, each labelled with its run index for `fcr run SWEEP --sweep-run I --rerun ...`:\n\n![envelope](rerun_envelope_summary.png)\n\nScreenshots this run: {}.",
-        r.screenshots.join("; ")
-    );
-    md.push_str("\n## Calibration\n\nThe simulated IMU against the real flights and the published facts: [calibration.md](calibration.md).\n\n## Performance\n\n");
-    let b = &r.bench;
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|c| {
-            c.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let _ = writeln!(
-        md,
-        "Measured on this run's machine ({cpu}, {cores} cores; timings vary from run to run), release build, `{}`:\n\n| measure | value | goal | |\n|---|---|---|---|\n| bare rapier step | {:.2} µs | | |\n| full closed-loop step | {:.2} µs | | |\n| ratio full / bare | {:.2} | <= 1.3 | {} |\n| real-time factor | {:.0}x | >= 100x | {} |\n| run saved to .rrd / headless | {:.2} | <= 2 | {} |",
-        b.scenario,
-        b.rapier_step_us,
-        b.full_step_us,
-        b.ratio,
-        met(b.ratio <= 1.3),
-        b.real_time_factor,
-        met(b.real_time_factor >= 100.0),
-        b.rrd_ratio,
-        met(b.rrd_ratio <= 2.0)
-    );
-    let _ = writeln!(
-        md,
-        "| the same steps with {} worlds in lockstep (as a sweep worker flies them), per world | bare {:.2} µs, full {:.2} µs: the full loop {:.2}x faster | | |",
-        b.lockstep_worlds, b.lockstep_rapier_step_us, b.lockstep_full_step_us, b.lockstep_speedup
-    );
-    if let [one, all, apart] = r.throughput.as_slice() {
-        let speedup = one.2 / all.2;
-        let ceiling = (apart.0 as f64 / apart.2) / (one.0 as f64 / one.2);
-        let _ = writeln!(
-            md,
-            "| sweep, {} runs of sweep_cf_pole, {} job | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s), {speedup:.2}x | >= 1.8x on 2 cores | {} |\n| {} independent one-job sweeps of {} runs side by side | {:.1} s, {ceiling:.2}x the one-job throughput | | |",
-            one.0,
-            one.1,
-            one.2,
-            one.0 as f64 / one.2,
-            one.3 as f64 / one.2 / 1e6,
-            all.1,
-            all.2,
-            all.0 as f64 / all.2,
-            all.3 as f64 / all.2 / 1e6,
-            met(speedup >= 1.8),
-            apart.1,
-            one.0,
-            apart.2
-        );
-        if speedup < 1.8 {
-            let share = speedup / ceiling;
-            let why = if share >= 0.95 {
-                "so the shortfall from the goal is the machine's (its cores slow each other down even for independent work), not the sweep's scheduling"
-            } else {
-                "so the sweep itself loses the rest (scheduling, the writer thread, the tail of the last runs)"
-            };
-            let _ = writeln!(
-                md,
-                "\nThe sweep's {speedup:.2}x is {:.0} % of what these cores give independent workers ({ceiling:.2}x for separate one-job sweeps side by side, each on its own thread), {why}.",
-                100.0 * share
-            );
-        }
-    }
-    md.push_str("\nThe full step adds to rapier's step the compliant contact model (contact geometry of each vehicle part against a nearby obstacle), the sensors with their noise draws at the physics rate, the flight stack, the detector, the supervisor and the ground-truth bookkeeping.\n");
-    let total: f64 = r
-        .detection
-        .iter()
-        .chain(&r.false_positives)
-        .chain([&r.recovery, &r.none, &r.yaw])
-        .map(|s| s.seconds)
-        .sum();
-    let _ = writeln!(
-        md,
-        "\nThe studies above took {total:.0} s of wall time for {} runs.",
-        r.detection
-            .iter()
-            .chain(&r.false_positives)
-            .chain([&r.recovery, &r.none, &r.yaw])
-            .map(|s| s.runs)
-            .sum::<usize>()
     );
     md
 }
