@@ -625,7 +625,7 @@ impl Flight {
                     self.motors.command(&onboard.rate_step(t).0);
                     if self.response_state.is_none() && onboard.fault_response_began().is_some() {
                         let s = self.world.state();
-                        let tilt = (s.q_world_body * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+                        let tilt = fcr_controllers::attitude::tilt(&s.q_world_body);
                         self.response_state = Some(ResponseState {
                             height_m: s.pos_world.z,
                             vz_mps: s.vel_world.z,

@@ -5,6 +5,12 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::config::{AttitudeGains, RateGains};
 use crate::pid::Pid;
 
+/// The tilt of attitude `q` (body to world): the angle of the body z axis from the world's
+/// vertical (rad, 0..π).
+pub fn tilt(q: &UnitQuaternion<f64>) -> f64 {
+    (q * Vector3::z()).z.clamp(-1.0, 1.0).acos()
+}
+
 /// Attitude loop, tilt first: the roll/pitch rate target turns the body's thrust axis onto the
 /// desired one by the shortest arc, and the yaw rate target turns the heading about it; each
 /// error times its gain is the body-rate target. Splitting them keeps a large yaw error (a

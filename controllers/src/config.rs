@@ -60,9 +60,11 @@ pub(crate) fn euler_step(
     momentum: f64,
     dt: f64,
 ) {
-    let h: f64 = (0..4)
-        .map(|i| af.rotor_spin[i] * momentum * delivered[i].sqrt())
-        .sum();
+    let h = AirframeModel {
+        rotor_momentum_per_sqrt_thrust: momentum,
+        ..af.clone()
+    }
+    .rotor_momentum(delivered);
     let j = af.inertia_diag;
     let tau =
         torque - omega.cross(&Vector3::new(0.0, 0.0, h)) - omega.cross(&j.component_mul(omega));

@@ -223,20 +223,20 @@ mod tests {
                 None => [0.0, weight / 2.0, 0.0, weight / 2.0],
             };
             for _ in 0..sub {
-                for k in 0..4 {
-                    delivered[k] += (asked[k] - delivered[k]) * h_dt / a.motor_tau;
+                for (d, asked) in delivered.iter_mut().zip(&asked) {
+                    *d += (asked - *d) * h_dt / a.motor_tau;
                 }
                 let mut tau = Vector3::zeros();
-                for k in 0..4 {
-                    tau += a.rotor_pos_body[k].cross(&Vector3::new(0.0, 0.0, delivered[k]));
-                    tau.z -= a.rotor_spin[k] * a.yaw_moment_per_thrust * delivered[k];
+                for (k, &d) in delivered.iter().enumerate() {
+                    tau += a.rotor_pos_body[k].cross(&Vector3::new(0.0, 0.0, d));
+                    tau.z -= a.rotor_spin[k] * a.yaw_moment_per_thrust * d;
                 }
                 let momentum = a.rotor_momentum_per_sqrt_thrust;
                 euler_step(&a, &mut w, tau, &delivered, momentum, h_dt);
                 q *= UnitQuaternion::from_scaled_axis(w * h_dt);
             }
             if step as f64 * dt >= seconds - 0.2 {
-                let tilt = (q * Vector3::z()).z.clamp(-1.0, 1.0).acos().to_degrees();
+                let tilt = crate::attitude::tilt(&q).to_degrees();
                 worst = worst.max(tilt);
             }
         }

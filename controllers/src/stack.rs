@@ -100,13 +100,12 @@ impl OffboardStack {
 
     /// What the ground computer observes of the vehicle now.
     fn observed(&self, m: &MocapSample) -> Observed {
-        let z = m.q_world_body * Vector3::z();
         let (_, _, yaw) = m.q_world_body.euler_angles();
         Observed {
             t: m.t,
             pos: m.pos_world,
             vel: m.vel_world,
-            tilt: z.z.clamp(-1.0, 1.0).acos(),
+            tilt: crate::attitude::tilt(&m.q_world_body),
             rate: self.gyro.norm(),
             yaw,
         }
@@ -330,7 +329,7 @@ impl OnboardStack {
     pub fn attitude_step(&mut self) {
         if let (Some(t), Some(q)) = (self.target, self.estimator.attitude()) {
             if let Some(s) = &self.schedule {
-                let tilt = (q * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+                let tilt = crate::attitude::tilt(&q);
                 let (kp, max_rate) = s.at(tilt);
                 self.attitude.gains.kp_rp = kp;
                 self.attitude.gains.max_rate_rp = max_rate;

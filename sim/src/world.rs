@@ -73,11 +73,12 @@ impl ObstacleSpec {
     /// Whether the straight path from `a` (excluded: the previous step's end, tested then) to
     /// `b` passes through the obstacle, tested at points at most `step` apart.
     pub fn crossed_by(&self, a: &Vector3<f64>, b: &Vector3<f64>, step: f64) -> bool {
-        let len = (b - a).norm();
-        if self.out_of_reach(a, len) {
-            return false;
-        }
-        let n = (len / step).ceil().clamp(1.0, 1e4) as usize;
+        !self.out_of_reach(a, (b - a).norm()) && self.sampled_crossing(a, b, step)
+    }
+
+    /// [`ObstacleSpec::crossed_by`] without its reach guard: every point tested.
+    fn sampled_crossing(&self, a: &Vector3<f64>, b: &Vector3<f64>, step: f64) -> bool {
+        let n = ((b - a).norm() / step).ceil().clamp(1.0, 1e4) as usize;
         (1..=n).any(|k| self.contains(&(a + (b - a) * (k as f64 / n as f64))))
     }
 
@@ -761,12 +762,6 @@ mod tests {
 
     use super::*;
 
-    /// The segment test without its reach guard: every sampled point tested.
-    fn crossed_by_every_point(o: &ObstacleSpec, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
-        let n = ((b - a).norm() / 0.002).ceil().clamp(1.0, 1e4) as usize;
-        (1..=n).any(|k| o.contains(&(a + (b - a) * (k as f64 / n as f64))))
-    }
-
     #[test]
     fn the_reach_guard_never_changes_whether_a_segment_crosses_an_obstacle() {
         let obstacle = |kind| ObstacleSpec {
@@ -809,7 +804,7 @@ mod tests {
                 let got = o.crossed_by(&a, &b, 0.002);
                 assert_eq!(
                     got,
-                    crossed_by_every_point(o, &a, &b),
+                    o.sampled_crossing(&a, &b, 0.002),
                     "{:?} {a} {b}",
                     o.kind
                 );

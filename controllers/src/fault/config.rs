@@ -100,18 +100,36 @@ pub struct QuietConfig {
     pub contact_mps2: f64,
 }
 
+/// A field's check: `Err((field, "expected ..., got v"))` unless `ok`.
+fn check(
+    field: &'static str,
+    ok: bool,
+    expected: String,
+    v: f64,
+) -> Result<(), (&'static str, String)> {
+    if ok {
+        Ok(())
+    } else {
+        Err((field, format!("expected {expected}, got {v}")))
+    }
+}
+
+/// The same check of several fields: each `ok(v)`, else `expected`.
+fn check_each(
+    fields: &[(&'static str, f64)],
+    ok: fn(f64) -> bool,
+    expected: &str,
+) -> Result<(), (&'static str, String)> {
+    fields
+        .iter()
+        .try_for_each(|&(field, v)| check(field, ok(v), expected.into(), v))
+}
+
 impl FaultConfig {
     /// Check the fields against the loop that runs the detector (`rate_hz`, the rate loop's
     /// rate): `(field, message)` of the first bad one.
     pub fn validate(&self, rate_hz: f64) -> Result<(), (&'static str, String)> {
         let step = 1.0 / rate_hz;
-        let check = |field: &'static str, ok: bool, expected: String, v: f64| {
-            if ok {
-                Ok(())
-            } else {
-                Err((field, format!("expected {expected}, got {v}")))
-            }
-        };
         // The window differences the gyro between its first and last samples: it needs one
         // rate step between two samples, and a rotor fault shows in tens of ms (longer windows
         // only hold memory and time).
@@ -136,18 +154,15 @@ impl FaultConfig {
             "0 < angle <= 90 degrees (neighbouring arms are 90 degrees apart)".into(),
             self.max_angle_deg,
         )?;
-        for (field, v) in [
-            ("persistence_s", self.persistence_s),
-            ("respond_after_s", self.respond_after_s),
-            ("descent_mps", self.descent_mps),
-        ] {
-            check(
-                field,
-                v.is_finite() && v >= 0.0,
-                "a finite number >= 0".into(),
-                v,
-            )?;
-        }
+        check_each(
+            &[
+                ("persistence_s", self.persistence_s),
+                ("respond_after_s", self.respond_after_s),
+                ("descent_mps", self.descent_mps),
+            ],
+            |v| v.is_finite() && v >= 0.0,
+            "a finite number >= 0",
+        )?;
         let g = self.descent_gain_per_s;
         check(
             "descent_gain_per_s",
@@ -155,6 +170,12 @@ impl FaultConfig {
             "a finite gain > 0 (1/s)".into(),
             g,
         )?;
+        self.validate_paths(step)
+    }
+
+    /// The checks of the faster paths (`[reaction]`, `[quiet]`) and of the response's
+    /// `[spin]`, the rate loop's step `step` (s).
+    fn validate_paths(&self, step: f64) -> Result<(), (&'static str, String)> {
         // The faster paths' persistences are the slow one's at most.
         let within_persistence = |field: &'static str, v: f64| {
             check(
@@ -185,18 +206,15 @@ impl FaultConfig {
             }
         }
         if let Some(sp) = self.spin {
-            for (field, v) in [
-                ("spin.max_rate_radps", sp.max_rate_radps),
-                ("spin.max_tilt_deg", sp.max_tilt_deg),
-                ("spin.max_thrust_difference_n", sp.max_thrust_difference_n),
-            ] {
-                check(
-                    field,
-                    v.is_finite() && v > 0.0,
-                    "a finite number > 0".into(),
-                    v,
-                )?;
-            }
+            check_each(
+                &[
+                    ("spin.max_rate_radps", sp.max_rate_radps),
+                    ("spin.max_tilt_deg", sp.max_tilt_deg),
+                    ("spin.max_thrust_difference_n", sp.max_thrust_difference_n),
+                ],
+                |v| v.is_finite() && v > 0.0,
+                "a finite number > 0",
+            )?;
         }
         if let Some(q) = self.quiet {
             within_persistence("quiet.persistence_s", q.persistence_s)?;

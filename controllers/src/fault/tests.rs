@@ -286,21 +286,26 @@ fn a_small_loss_and_no_loss_are_not_faults() {
 /// How long [`spin_up`]'s stalled propeller is held still (s).
 const HELD_S: f64 = 0.04;
 
-fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
-    let mut af = airframe();
-    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
-    let cfg = FaultConfig {
+/// The vehicle file's slow path (70 % for 60 ms, confirmed after 0.15 s) and reaction path
+/// (85 % for 20 ms), confirming on that path with `confirm`; no quiet path.
+fn reaction_cfg(confirm: bool) -> FaultConfig {
+    FaultConfig {
         min_loss: 0.7,
         persistence_s: 0.06,
         respond_after_s: 0.15,
         reaction: Some(ReactionConfig {
             persistence_s: 0.02,
             min_loss: 0.85,
-            confirm: false,
+            confirm,
         }),
         ..cfg()
-    };
-    let mut d = FaultDetector::new(cfg, &af);
+    }
+}
+
+fn spin_up(lost: usize, stalled: bool, reaction: bool) -> Option<RotorFault> {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+    let mut d = FaultDetector::new(reaction_cfg(false), &af);
     let hover = af.mass * 9.81 / 4.0;
     let mut omega = Vector3::zeros();
     let dt = 0.002;
@@ -361,17 +366,12 @@ fn a_blade_gone_is_named_on_the_reaction_path_and_a_stalled_propeller_is_not() {
     }
 }
 
-/// The vehicle file's detector with the reaction path confirming.
-fn confirming_cfg() -> FaultConfig {
+/// The vehicle file's detector with its quiet path, the reaction path confirming with
+/// `confirm`.
+fn confirming_cfg(confirm: bool) -> FaultConfig {
     FaultConfig {
-        persistence_s: 0.06,
-        respond_after_s: 0.15,
-        reaction: Some(ReactionConfig {
-            persistence_s: 0.02,
-            min_loss: 0.85,
-            confirm: true,
-        }),
-        ..quiet_cfg()
+        quiet: quiet_cfg().quiet,
+        ..reaction_cfg(confirm)
     }
 }
 
@@ -384,18 +384,27 @@ fn a_blade_gone_after_a_touch_is_confirmed_on_the_reaction_path_unless_more_thru
         fraction[i] = 0.0;
         // No motor's reaction and one rotor's thrust missing on body z: confirmed with the
         // declaration, 20 ms after the residual's window.
-        let d = hover_with(confirming_cfg(), 1.5, fraction, false, touched, MOMENTUM);
+        let d = hover_with(
+            confirming_cfg(true),
+            1.5,
+            fraction,
+            false,
+            touched,
+            MOMENTUM,
+        );
         let f = d.fault().expect("declared");
         assert_eq!(f.rotor, i);
         assert!(f.t <= 1.5 + 0.01 + 0.02 + 0.005, "declared at {}", f.t);
         assert_eq!(d.confirmed(), Some(f.t));
         // Without `confirm`, the same declaration waits out a touch's stall.
-        let mut cfg = confirming_cfg();
-        cfg.reaction = cfg.reaction.map(|r| ReactionConfig {
-            confirm: false,
-            ..r
-        });
-        let d = hover_with(cfg, 1.5, fraction, false, touched, MOMENTUM);
+        let d = hover_with(
+            confirming_cfg(false),
+            1.5,
+            fraction,
+            false,
+            touched,
+            MOMENTUM,
+        );
         assert_eq!(d.fault().map(|f| f.rotor), Some(i));
         assert!(
             d.confirmed().is_some_and(|c| c >= 1.5 + 0.15),
@@ -406,7 +415,14 @@ fn a_blade_gone_after_a_touch_is_confirmed_on_the_reaction_path_unless_more_thru
         // still named): 1.45 rotors' thrust missing on body z, more than rotor i's 1.3 at
         // most, so the reaction path declares but does not confirm.
         fraction[(i + 1) % 4] = 0.55;
-        let d = hover_with(confirming_cfg(), 1.5, fraction, false, touched, MOMENTUM);
+        let d = hover_with(
+            confirming_cfg(true),
+            1.5,
+            fraction,
+            false,
+            touched,
+            MOMENTUM,
+        );
         // (In the tumble that follows, uncontrolled, it is withdrawn later.)
         let f = d
             .withdrawn()
@@ -428,12 +444,12 @@ fn a_blade_gone_after_a_touch_is_confirmed_on_the_reaction_path_unless_more_thru
 fn a_reaction_path_that_confirms_needs_the_quiet_paths_record() {
     let cfg = FaultConfig {
         quiet: None,
-        ..confirming_cfg()
+        ..confirming_cfg(true)
     };
     let (field, msg) = cfg.validate(500.0).expect_err("refused");
     assert_eq!(field, "reaction.confirm");
     assert!(msg.contains("[controller.fault.quiet]"), "{msg}");
-    assert_eq!(confirming_cfg().validate(500.0), Ok(()));
+    assert_eq!(confirming_cfg(true).validate(500.0), Ok(()));
 }
 
 /// Hover on the detector's own model (no rotor momentum) until `until`: `schedule(t, hover)`
@@ -528,8 +544,8 @@ fn a_declared_rotor_is_not_withdrawn_over_steps_that_say_nothing_of_it() {
     assert!((0.2..=0.215).contains(&c), "confirmed at {c}");
 }
 
-/// A detector with the reaction path (20 ms, 85 %) on the Crazyflie's rotor momentum, its
-/// slow path 60 ms, fed rate steps of 2 ms through `judge` with the fits given: `fit(k)`
+/// A detector with the reaction path ([`reaction_cfg`]) on the Crazyflie's rotor momentum, fed
+/// rate steps of 2 ms through `judge` with the fits given: `fit(k)`
 /// the (loss, cosine) of each rotor at step k (`None`: inconclusive), `unloaded(k)` whether
 /// each showed no motor's reaction.
 fn judged(
@@ -539,17 +555,7 @@ fn judged(
 ) -> FaultDetector {
     let mut af = airframe();
     af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
-    let cfg = FaultConfig {
-        persistence_s: 0.06,
-        respond_after_s: 0.15,
-        reaction: Some(ReactionConfig {
-            persistence_s: 0.02,
-            min_loss: 0.85,
-            confirm: false,
-        }),
-        ..cfg()
-    };
-    let mut d = FaultDetector::new(cfg, &af);
+    let mut d = FaultDetector::new(reaction_cfg(false), &af);
     let hover = af.mass * 9.81 / 4.0;
     for k in 0..steps {
         d.judge(k as f64 * 0.002, &fit(k), &unloaded(k), &[hover; 4]);

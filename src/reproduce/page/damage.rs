@@ -81,6 +81,20 @@ pub(super) fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
     )
 }
 
+/// Each of `rows` with the row of `other` that has its `index` (the same seed and sampled
+/// values in a sweep of the same scenario), where there is one.
+fn same_index<'a>(
+    rows: impl Iterator<Item = &'a Row>,
+    other: &'a [Row],
+) -> Vec<(&'a Row, &'a Row)> {
+    let by_index: std::collections::HashMap<&str, &Row> = other
+        .iter()
+        .filter_map(|x| Some((x.get("index")?, x)))
+        .collect();
+    rows.filter_map(|x| Some((x, *by_index.get(x.get("index")?)?)))
+        .collect()
+}
+
 /// Rate as a table cell, `-` without trials.
 fn cell(x: Rate) -> String {
     if x.n == 0 { "-".into() } else { pct(&x) }
@@ -228,16 +242,7 @@ fn confirming_paragraph(
             cost.push(format!("`{file}`: no shipped envelope to compare with"));
             continue;
         };
-        let by_index: std::collections::HashMap<&str, &Row> = shipped
-            .rows
-            .iter()
-            .filter_map(|x| Some((x.get("index")?, x)))
-            .collect();
-        let matched: Vec<(&Row, &Row)> = study
-            .rows
-            .iter()
-            .filter_map(|x| Some((x, *by_index.get(x.get("index")?)?)))
-            .collect();
+        let matched = same_index(study.rows.iter(), &shipped.rows);
         let changed: Vec<&(&Row, &Row)> = matched.iter().filter(|(x, y)| x != y).collect();
         let survived = |with: bool| {
             changed
@@ -347,14 +352,7 @@ fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one:
 /// The runs that broke one propeller against the same runs (same seeds, the same approach) with
 /// damage off, and how the ones that did not land ended.
 fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
-    let by_index: std::collections::HashMap<&str, &Row> = off_rows
-        .iter()
-        .filter_map(|x| Some((x.get("index")?, x)))
-        .collect();
-    let intact: Vec<(&Row, &Row)> = one
-        .iter()
-        .filter_map(|x| Some((*x, *by_index.get(x.get("index")?)?)))
-        .collect();
+    let intact = same_index(one.iter().copied(), off_rows);
     let intact_survived: Vec<&(&Row, &Row)> = intact
         .iter()
         .filter(|(_, off)| off.flag("survived"))
