@@ -471,30 +471,7 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     eprintln!("broken propellers");
     let damage = damage::studies(o)?;
 
-    eprintln!("tello: the three wall orientations");
-    let mut tello = Vec::new();
-    for name in ["tello_wall_0", "tello_wall_30", "tello_wall_m30"] {
-        let sc = load(o, &format!("{name}.toml"))?;
-        let (out, tr) = trace(&sc, 1);
-        let reached = (1..=5)
-            .filter(|&s| crate::run(&sc, s, &mut crate::NoObserver).reached_goal)
-            .count();
-        tello.push((name.to_string(), sc, out, tr, reached));
-    }
-    let flights: Vec<_> = tello
-        .iter()
-        .map(|(n, sc, out, tr, _)| {
-            let title = format!("{} (wall yaw {})", n, wall_yaw_label(n));
-            (title, sc.clone(), out.clone(), tr.clone())
-        })
-        .collect();
-    figures::fig9(&o.out.join("tello_fig9.svg"), &flights)?;
-    figures::fig10(
-        &o.out.join("tello_fig10.svg"),
-        "tello_wall_0",
-        &tello[0].2,
-        &tello[0].3,
-    )?;
+    let tello = tello_flights(o)?;
     figures::speed_plot(
         &o.out.join("survival_vs_impact_speed.svg"),
         &by_speed(&recovery.rows, page::SPEED_BIN_MPS),
@@ -566,6 +543,39 @@ pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
         page::update_readme(readme, &page::readme_block(&results))?;
     }
     Ok(path)
+}
+
+/// The Tello at the wall in its three orientations: seed 1 of each flown and traced for the
+/// paper's Fig. 9 and 10 (written), and the goal reached over seeds 1-5.
+#[allow(clippy::type_complexity)]
+fn tello_flights(
+    o: &Options,
+) -> Result<Vec<(String, Scenario, crate::Outcome, Trace, usize)>, String> {
+    eprintln!("tello: the three wall orientations");
+    let mut tello = Vec::new();
+    for name in ["tello_wall_0", "tello_wall_30", "tello_wall_m30"] {
+        let sc = load(o, &format!("{name}.toml"))?;
+        let (out, tr) = trace(&sc, 1);
+        let reached = (1..=5)
+            .filter(|&s| crate::run(&sc, s, &mut crate::NoObserver).reached_goal)
+            .count();
+        tello.push((name.to_string(), sc, out, tr, reached));
+    }
+    let flights: Vec<_> = tello
+        .iter()
+        .map(|(n, sc, out, tr, _)| {
+            let title = format!("{} (wall yaw {})", n, wall_yaw_label(n));
+            (title, sc.clone(), out.clone(), tr.clone())
+        })
+        .collect();
+    figures::fig9(&o.out.join("tello_fig9.svg"), &flights)?;
+    figures::fig10(
+        &o.out.join("tello_fig10.svg"),
+        "tello_wall_0",
+        &tello[0].2,
+        &tello[0].3,
+    )?;
+    Ok(tello)
 }
 
 fn wall_yaw_label(name: &str) -> &'static str {
