@@ -697,6 +697,27 @@ fn a_velocity_command_vehicle_refuses_a_fault_detector() {
 }
 
 #[test]
+fn a_mocap_latency_beyond_the_estimators_history_is_refused() {
+    let path = std::path::Path::new("vehicles/crazyflie2.toml");
+    let text = std::fs::read_to_string(path).unwrap();
+    let gain = "mocap_attitude_gain = 0.05";
+    assert!(text.contains(gain));
+    let with = |latency: &str| text.replace(gain, &format!("{gain}\nmocap_latency_s = {latency}"));
+    assert!(fcr::config::parse_vehicle(path, with("0.018")).is_ok());
+    for bad in ["0.5", "-0.01"] {
+        let e = fcr::config::parse_vehicle(path, with(bad))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("crazyflie2.toml")
+                && e.contains("controller.estimator.mocap_latency_s")
+                && e.contains("[0, 0.1] s"),
+            "{bad}: {e}"
+        );
+    }
+}
+
+#[test]
 fn bench_reports_every_figure_as_a_positive_number() {
     let o = fcr(&["bench", "--steps", "3000", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));

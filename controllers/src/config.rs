@@ -154,6 +154,11 @@ pub struct RateGains {
 pub struct EstimatorGains {
     /// Fraction of the attitude error to a mocap sample corrected at each sample (0..1).
     pub mocap_attitude_gain: f64,
+    /// How old a mocap attitude is when it reaches the flight computer (s): each sample is
+    /// compared with the estimate of that age, not with the current one. 0: compared with the
+    /// current estimate.
+    #[serde(default)]
+    pub mocap_latency_s: f64,
 }
 
 /// Off-board velocity commands for a vehicle with a closed internal controller (Tello).

@@ -284,7 +284,8 @@ impl OnboardStack {
         let rates = cfg.body_rate.ok_or(MissingSection("body_rate"))?;
         let est = cfg.estimator.ok_or(MissingSection("estimator"))?;
         Ok(Self {
-            estimator: AttitudeEstimator::new(est.mocap_attitude_gain),
+            estimator: AttitudeEstimator::new(est.mocap_attitude_gain)
+                .with_latency(est.mocap_latency_s),
             attitude: AttitudeController { gains: att },
             schedule: cfg.attitude_schedule.clone(),
             rate: RateController::new(rates, airframe.inertia_diag),

@@ -225,6 +225,15 @@ impl Vehicle {
                         "expected a number in [0, 1]",
                     ));
                 }
+                if !(0.0..=fcr_controllers::estimator::MAX_LATENCY_S).contains(&e.mocap_latency_s) {
+                    return Err(self.error(
+                        "controller.estimator.mocap_latency_s",
+                        format!(
+                            "expected a latency in [0, {}] s",
+                            fcr_controllers::estimator::MAX_LATENCY_S
+                        ),
+                    ));
+                }
             }
             Interface::Velocity => {
                 if s.fault.is_some() {
