@@ -622,6 +622,11 @@ impl Flight {
                     onboard.attitude_step();
                 }
                 if every.rate.due(k) {
+                    if self.sc.fault_oracle
+                        && let Some(b) = self.world.rotor_breaks().first()
+                    {
+                        onboard.respond_to_lost_rotor(b.rotor, t);
+                    }
                     self.motors.command(&onboard.rate_step(t).0);
                     if self.response_state.is_none() && onboard.fault_response_began().is_some() {
                         let s = self.world.state();
@@ -764,6 +769,15 @@ impl Flight {
     pub fn rotor_fault(&self) -> Option<fcr_controllers::fault::RotorFault> {
         match &self.on_vehicle {
             OnVehicle::LowLevel(o) => o.rotor_fault(),
+            OnVehicle::Velocity { .. } => None,
+        }
+    }
+
+    /// When the flight computer began its response to a lost rotor (on the fault detector's
+    /// confirmation, or told by the scenario's `fault_oracle`).
+    pub fn fault_response_began(&self) -> Option<f64> {
+        match &self.on_vehicle {
+            OnVehicle::LowLevel(o) => o.fault_response_began(),
             OnVehicle::Velocity { .. } => None,
         }
     }

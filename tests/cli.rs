@@ -888,3 +888,22 @@ fn a_closed_stderr_ends_an_input_error_quietly_with_status_141() {
         .unwrap();
     assert_eq!(o.status.code(), Some(141), "{}", o.status);
 }
+
+#[test]
+fn a_fault_oracle_without_a_fault_response_is_refused() {
+    let path = std::path::Path::new("scenarios/tello_wall_0.toml");
+    let text = std::fs::read_to_string(path).unwrap().replacen(
+        "[start]",
+        "fault_oracle = true\n\n[start]",
+        1,
+    );
+    let e = fcr::config::parse_scenario(path, &text)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tello_wall_0.toml")
+            && e.contains("fault_oracle")
+            && e.contains("respond = true"),
+        "{e}"
+    );
+}

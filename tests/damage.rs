@@ -174,6 +174,50 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
     }
 }
 
+/// Told of the failure as it happens (the scenario's `fault_oracle`), the flight computer
+/// responds at the first rate-loop step from the failure on, and every seed lands slower than
+/// with the detector's answer 20 ms later: the fall those 20 ms add, g/4 from the one rotor's
+/// missing quarter of the thrust and the tilt the rotor opposite it gives meanwhile, is not
+/// taken back by the two rotors' 7 % of spare thrust.
+#[test]
+fn told_of_the_failure_at_once_the_response_begins_then_and_lands_slower() {
+    let detected = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
+    let text = std::fs::read_to_string(&detected.path).unwrap().replacen(
+        "[start]",
+        "fault_oracle = true\n\n[start]",
+        1,
+    );
+    let told = fcr::config::parse_scenario(&detected.path, &text).unwrap();
+    assert!(told.fault_oracle && !detected.fault_oracle);
+    let failure = told.motor_failure.expect("the scenario fails a motor");
+    let step = 1.0 / told.vehicle.stack.rates.rate_hz;
+    let limit = told.vehicle.params.crash.ground_speed_mps;
+    let fly = |sc: &fcr::Scenario, seed: u64| {
+        let mut f = Flight::new(sc, seed);
+        while !f.finished() {
+            f.step();
+        }
+        (f.fault_response_began(), f.outcome())
+    };
+    for seed in 1..=5 {
+        let (began, o) = fly(&told, seed);
+        let began = began.unwrap_or_else(|| panic!("seed {seed}: no response"));
+        assert!(
+            began >= failure.at_s - 1e-9 && began < failure.at_s + step + 1e-9,
+            "seed {seed}: response at {began} s, the failure at {} s",
+            failure.at_s
+        );
+        assert!(o.survived, "seed {seed}: {:?}", o.crash_reason);
+        let landing = o.landing_speed_mps.expect("landed");
+        let (_, late) = fly(&detected, seed);
+        let late = late.landing_speed_mps.expect("landed");
+        assert!(
+            landing < late && late < limit,
+            "seed {seed}: {landing} m/s told at once, {late} m/s detected"
+        );
+    }
+}
+
 /// With the fault named within a few ms and answered at once, or 20 ms after the failure, the
 /// three rotors left land the hover failure under the crash speed: the unbalanced momentum of
 /// their spin turns the tilt rate onto the diagonal they hold (the results page's

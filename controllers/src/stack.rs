@@ -427,12 +427,7 @@ impl OnboardStack {
                 && f.confirmed().is_some()
                 && let Some(fault) = f.fault()
             {
-                self.lost = Some(fault.rotor);
-                self.spin = self
-                    .fault_cfg
-                    .and_then(|c| c.spin)
-                    .map(|c| crate::spin::SpinController::new(&c, &self.airframe, fault.rotor));
-                self.responded_at = Some(t);
+                self.respond_to_lost_rotor(fault.rotor, t);
             }
         }
         self.telemetry = OnboardTelemetry {
@@ -442,6 +437,20 @@ impl OnboardStack {
             rotors,
         };
         rotors
+    }
+
+    /// The flight computer is told that `rotor` is lost at `t`, as if its fault detector had
+    /// confirmed it then: the response begins (where the vehicle file has it respond and none
+    /// has begun).
+    pub fn respond_to_lost_rotor(&mut self, rotor: usize, t: f64) {
+        if self.lost.is_none() && self.fault_cfg.is_some_and(|c| c.respond) {
+            self.lost = Some(rotor);
+            self.spin = self
+                .fault_cfg
+                .and_then(|c| c.spin)
+                .map(|c| crate::spin::SpinController::new(&c, &self.airframe, rotor));
+            self.responded_at = Some(t);
+        }
     }
 
     /// The attitude the flight computer believes.

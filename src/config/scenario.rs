@@ -40,6 +40,8 @@ struct ScenarioToml {
     detector_data: DetectorData,
     #[serde(default = "default_true")]
     recovery: bool,
+    #[serde(default)]
+    fault_oracle: bool,
     monte_carlo: Option<MonteCarloToml>,
     motor_failure: Option<MotorFailureToml>,
     damage: Option<DamageToml>,
@@ -334,6 +336,11 @@ pub struct Scenario {
     /// Whether detections reach the recovery supervisor (false: the detector only watches and
     /// is scored, the mission flies on; for studies of the detector alone).
     pub recovery: bool,
+    /// Whether the flight computer is told of a lost rotor (its first break, or the motor
+    /// failure) as it is lost, and responds at once: an oracle in place of the fault
+    /// detector's confirmation, to study the response apart from detection (the detector
+    /// still runs and is scored).
+    pub fault_oracle: bool,
     /// The Monte Carlo sweep definition, if any.
     pub monte_carlo: Option<MonteCarlo>,
     /// A motor that fails at a given time, without any collision.
@@ -460,8 +467,19 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             ),
         ));
     }
+    if t.fault_oracle && !vehicle.stack.fault.is_some_and(|f| f.respond) {
+        return Err(err(
+            "fault_oracle",
+            format!(
+                "expected false: the vehicle file `{}` has no fault response to tell of a lost \
+                 rotor ([controller.fault] with respond = true)",
+                vehicle.path.display()
+            ),
+        ));
+    }
     Ok(Scenario {
         motor_failure,
+        fault_oracle: t.fault_oracle,
         path: path.to_path_buf(),
         name,
         description: t.description,

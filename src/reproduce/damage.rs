@@ -24,6 +24,11 @@ pub struct Damage {
     /// What that costs with damage off: the Crazyflie's pole and wall envelopes (on board)
     /// flown with it.
     pub off_confirming: [Study; 2],
+    /// The envelope with damage, the flight computer told of the first break as it happens
+    /// (the scenario's `fault_oracle`): the response apart from detection.
+    pub envelope_oracle: Study,
+    /// The motor failures, told of the failure as it happens.
+    pub motor_failure_oracle: Study,
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
     /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
@@ -89,9 +94,38 @@ pub(super) fn studies(o: &Options) -> Result<Damage, String> {
                 study_with_vehicle(o, wall, wall_dir, on_board, 40, reaction_confirms)?,
             ]
         },
+        envelope_oracle: oracle_study(
+            o,
+            "envelope_cf_pole_damage.toml",
+            "damage/envelope_pole_oracle",
+            Some("onboard"),
+            40,
+        )?,
+        motor_failure_oracle: oracle_study(
+            o,
+            "cf_motor_failure.toml",
+            "damage/motor_failure_oracle",
+            None,
+            10,
+        )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
         failure: load(o, "cf_motor_failure.toml")?,
     })
+}
+
+/// Sweep `file` with the flight computer told of a lost rotor as it is lost
+/// (`fault_oracle = true`), the detector's data path overridden by `data`.
+fn oracle_study(
+    o: &Options,
+    file: &str,
+    dir: &str,
+    data: Option<&str>,
+    quick_runs: u64,
+) -> Result<Study, String> {
+    let mut sc = load(o, file)?;
+    crate::config::override_detector(&mut sc, None, data)?;
+    sc.fault_oracle = true;
+    super::run_study(o, sc, file, dir, quick_runs)
 }
 
 /// The vehicle file with the flight computer's response to a rotor fault off (detection only).

@@ -70,6 +70,10 @@ pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String>
         .into(),
     );
     put("recovery", sc.recovery.to_string());
+    // Only where set: the fingerprints of sweeps without it stay as they were.
+    if sc.fault_oracle {
+        put("fault_oracle", "true".into());
+    }
     put("shard", format!("{}/{}", shard.0, shard.1));
     put("program_version", env!("CARGO_PKG_VERSION").into());
     f

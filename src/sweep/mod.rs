@@ -97,6 +97,7 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     out.detector = sc.detector.clone();
     out.detector_onboard = sc.detector_onboard;
     out.recovery = sc.recovery;
+    out.fault_oracle = sc.fault_oracle;
     out.name = sc.name.clone();
     Ok(out)
 }

@@ -205,7 +205,56 @@ pub(super) fn damage_section(r: &Results) -> String {
         (one_landed, broken_landed),
     ));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
+    md.push_str(&oracle_paragraph(r, broken_landed));
     md
+}
+
+/// The response told of the lost rotor as it is lost (`fault_oracle`): what it lands after an
+/// impact, against the shipped vehicle's rate `any_before` over the runs that broke a
+/// propeller (the same runs: the flights are the same until the first break), by impact
+/// speed, and after the hover failure.
+fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
+    let d = &r.damage;
+    let limit = d.params.crash.ground_speed_mps;
+    let told = &d.envelope_oracle.rows;
+    let shipped = &d.envelope.rows;
+    let any = landed(told.iter().filter(|x| broke(x)), limit);
+    let one: Vec<&Row> = told.iter().filter(|x| broke_one(x)).collect();
+    let one_landed = landed(one.iter().copied(), limit);
+    let bin = |x: &Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
+    let mut bins = Vec::new();
+    for b in 0..=told.iter().filter_map(bin).max().unwrap_or(0) {
+        let of =
+            |rows: &[Row]| landed(rows.iter().filter(|x| broke(x) && bin(x) == Some(b)), limit);
+        let (with, without) = (of(told), of(shipped));
+        if with.n > 0 {
+            bins.push(format!(
+                "{:.1}-{:.1} m/s: {} of {} ({} as shipped)",
+                b as f64 * 0.5,
+                b as f64 * 0.5 + 0.5,
+                with.k,
+                with.n,
+                without.k
+            ));
+        }
+    }
+    let mf = &d.motor_failure_oracle.rows;
+    let v: Vec<f64> = mf
+        .iter()
+        .filter_map(|x| x.num("landing_speed_mps"))
+        .collect();
+    format!(
+        "
+Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those that broke one (responding at once, fewer break a second). Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {} m/s at the median ({} to {}); {} landed below {limit} m/s.\n",
+        pct(&any),
+        pct(&any_before),
+        pct(&one_landed),
+        bins.join("; "),
+        fmt(median_of(mf, "landing_speed_mps"), 2),
+        fmt(v.iter().copied().fold(f64::NAN, f64::min), 2),
+        fmt(v.iter().copied().fold(f64::NAN, f64::max), 2),
+        pct(&landed(mf, limit)),
+    )
 }
 
 /// The reaction path's declaration answered at once (`reaction.confirm`): what it lands with
