@@ -17,6 +17,14 @@
 //! model, linearised about the present yaw rate `r` and rotor momentum (the airframe's spin
 //! keeps growing, so the gain is scheduled on them). Rather than cancel the coupling, as a rate
 //! loop does with torque it has only one way about one axis, it uses it.
+//!
+//! Where the vehicle file gives it a limit (`max_opposite_thrust_n`), the rotor opposite the
+//! lost one is a second input: it alone gives torque about the other body axis, one way only
+//! (its thrust cannot pull). The two-input LQR of the same model with that rotor's lag asks
+//! for it; where it asks for thrust, the rotor gets it, and where it asks for none, the
+//! single-input gain flies, which knows that rotor gives nothing. Left on, its torque would
+//! tip a hovering airframe: the limit weighs it so that it stops a tumble an impact leaves
+//! about that axis, and then stops.
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
@@ -25,6 +33,10 @@ use crate::fault::SpinConfig;
 
 type M5 = SMatrix<f64, 5, 5>;
 type V5 = SVector<f64, 5>;
+type M6 = SMatrix<f64, 6, 6>;
+type V6 = SVector<f64, 6>;
+type B6 = SMatrix<f64, 6, 2>;
+type K6 = SMatrix<f64, 2, 6>;
 
 /// LQR weights `(rate, tilt, input)` from Bryson's rule.
 fn weights(cfg: &SpinConfig) -> (f64, f64, f64) {
@@ -36,26 +48,52 @@ fn weights(cfg: &SpinConfig) -> (f64, f64, f64) {
 }
 
 /// The discrete model `x' = A x + B u` over a step `dt` (explicit Euler: the fastest dynamics,
-/// the spin of 35 rad/s at most in the gyro's range, turn 0.07 rad in a 2 ms step).
+/// the spin of 35 rad/s at most in the gyro's range, turn 0.07 rad in a 2 ms step): the first
+/// five states of [`model2`] with the thrust difference alone.
 fn model(r: f64, c: f64, e: &Vector3<f64>, inertia: &Vector3<f64>, tau: f64, dt: f64) -> (M5, V5) {
-    let mut a = M5::zeros();
-    a[(0, 1)] = -c;
-    a[(0, 4)] = e.x / inertia.x;
-    a[(1, 0)] = c;
-    a[(1, 4)] = e.y / inertia.y;
-    a[(2, 1)] = -1.0;
-    a[(2, 3)] = r;
-    a[(3, 0)] = 1.0;
-    a[(3, 2)] = -r;
-    a[(4, 4)] = -1.0 / tau;
-    let mut b = V5::zeros();
-    b[4] = dt / tau;
-    (M5::identity() + a * dt, b)
+    let g = Vector3::zeros();
+    let (a, b) = model2(&Plant {
+        r,
+        c,
+        e,
+        g: &g,
+        inertia,
+        tau,
+        dt,
+    });
+    (
+        a.fixed_view::<5, 5>(0, 0).into_owned(),
+        b.fixed_view::<5, 1>(0, 0).into_owned(),
+    )
 }
 
-/// The LQR gain `k` (`u = -k · x`) of the model: the discrete Riccati equation solved by the
-/// structure-preserving doubling algorithm (quadratic convergence: a few tens of 5 x 5 steps),
-/// `None` if it does not settle (a model without a stabilising gain).
+/// The stabilising solution `P` of the discrete Riccati equation of `A = a0` with
+/// `G = B R^-1 B^T = g` and state weight `q`, by the structure-preserving doubling algorithm
+/// (quadratic convergence: a few tens of steps), `None` if it does not settle (a model
+/// without a stabilising gain).
+fn riccati<const N: usize>(
+    a0: SMatrix<f64, N, N>,
+    g: SMatrix<f64, N, N>,
+    q: SMatrix<f64, N, N>,
+) -> Option<SMatrix<f64, N, N>> {
+    let (mut a, mut g, mut h) = (a0, g, q);
+    for _ in 0..60 {
+        let inv = (SMatrix::<f64, N, N>::identity() + g * h).try_inverse()?;
+        let a_inv = a * inv;
+        let h_next = h + a.transpose() * h * inv * a;
+        let g_next = g + a_inv * g * a.transpose();
+        a = a_inv * a;
+        let change = (h_next - h).abs().max();
+        h = h_next;
+        g = g_next;
+        if change <= 1e-12 * h.abs().max() {
+            return Some(h);
+        }
+    }
+    None
+}
+
+/// The LQR gain `k` (`u = -k · x`) of the model, `None` where [`riccati`] has no solution.
 pub fn gain(
     r: f64,
     c: f64,
@@ -66,26 +104,85 @@ pub fn gain(
     w: (f64, f64, f64),
 ) -> Option<V5> {
     let (a0, b) = model(r, c, e, inertia, tau, dt);
-    let (mut a, mut g, mut h) = (
-        a0,
-        b * b.transpose() / w.2,
-        M5::from_diagonal(&V5::new(w.0, w.0, w.1, w.1, 0.0)),
-    );
-    for _ in 0..60 {
-        let inv = (M5::identity() + g * h).try_inverse()?;
-        let a_inv = a * inv;
-        let h_next = h + a.transpose() * h * inv * a;
-        let g_next = g + a_inv * g * a.transpose();
-        a = a_inv * a;
-        let change = (h_next - h).abs().max();
-        h = h_next;
-        g = g_next;
-        if change <= 1e-12 * h.abs().max() {
-            let pb = h * b;
-            return Some(a0.transpose() * pb / (w.2 + b.dot(&pb)));
-        }
-    }
-    None
+    let q = M5::from_diagonal(&V5::new(w.0, w.0, w.1, w.1, 0.0));
+    let p = riccati(a0, b * b.transpose() / w.2, q)?;
+    let pb = p * b;
+    Some(a0.transpose() * pb / (w.2 + b.dot(&pb)))
+}
+
+/// What the response's linear model is made of.
+struct Plant<'a> {
+    /// Yaw rate (rad/s).
+    r: f64,
+    /// The roll/pitch coupling `((I_z - I_x) r + h) / I_x` (rad/s).
+    c: f64,
+    /// Torque per newton of the side rotors' thrust difference (m, body frame).
+    e: &'a Vector3<f64>,
+    /// Torque per newton of the opposite rotor's thrust (m, body frame).
+    g: &'a Vector3<f64>,
+    /// Principal moments of inertia (kg m²).
+    inertia: &'a Vector3<f64>,
+    /// Motor time constant (s).
+    tau: f64,
+    /// Step (s).
+    dt: f64,
+}
+
+/// The model with the opposite rotor's thrust as a second input: the state
+/// `(p, q, n_x, n_y, u_delivered, f_delivered)`, the inputs `(u, f)`.
+fn model2(p: &Plant) -> (M6, B6) {
+    let Plant {
+        r,
+        c,
+        e,
+        g,
+        inertia,
+        tau,
+        dt,
+    } = *p;
+    let mut a = M6::zeros();
+    a[(0, 1)] = -c;
+    a[(0, 4)] = e.x / inertia.x;
+    a[(0, 5)] = g.x / inertia.x;
+    a[(1, 0)] = c;
+    a[(1, 4)] = e.y / inertia.y;
+    a[(1, 5)] = g.y / inertia.y;
+    a[(2, 1)] = -1.0;
+    a[(2, 3)] = r;
+    a[(3, 0)] = 1.0;
+    a[(3, 2)] = -r;
+    a[(4, 4)] = -1.0 / tau;
+    a[(5, 5)] = -1.0 / tau;
+    let mut b = B6::zeros();
+    b[(4, 0)] = dt / tau;
+    b[(5, 1)] = dt / tau;
+    (M6::identity() + a * dt, b)
+}
+
+/// The LQR gain of [`model2`] (`(u, f) = -K x`); `wf` weighs the opposite rotor's thrust.
+fn gain2(p: &Plant, w: (f64, f64, f64), wf: f64) -> Option<K6> {
+    let (a0, b) = model2(p);
+    let weights = nalgebra::Vector2::new(w.2, wf);
+    let r_inv = nalgebra::Matrix2::from_diagonal(&weights.map(|v| 1.0 / v));
+    let q = M6::from_diagonal(&V6::new(w.0, w.0, w.1, w.1, 0.0, 0.0));
+    let p = riccati(a0, b * r_inv * b.transpose(), q)?;
+    let pb = p * b;
+    let m = nalgebra::Matrix2::from_diagonal(&weights) + b.transpose() * pb;
+    Some(m.try_inverse()? * pb.transpose() * a0)
+}
+
+/// The rotor opposite the lost one as the response's second input.
+#[derive(Debug, Clone)]
+struct Opposite {
+    rotor: usize,
+    /// Torque per newton of its thrust (N m / N, body frame).
+    torque: Vector3<f64>,
+    /// Its LQR weight (1/N²).
+    weight: f64,
+    /// The last two-input gain.
+    gain: K6,
+    /// The thrust it delivers by now (N).
+    delivered: f64,
 }
 
 /// The response's attitude control after rotor `lost` is given up.
@@ -99,6 +196,10 @@ pub struct SpinController {
     gain: V5,
     /// The thrust difference the motors deliver by now (N), from the commands through their lag.
     delivered: f64,
+    /// The rotor opposite the lost one, where it works ([`SpinConfig::max_opposite_thrust_n`]):
+    /// its index, its torque per newton (body frame), its LQR weight, the last two-input gain
+    /// and the thrust it delivers by now (N).
+    opposite: Option<Opposite>,
 }
 
 impl SpinController {
@@ -112,14 +213,26 @@ impl SpinController {
             weights: weights(cfg),
             gain: V5::zeros(),
             delivered: 0.0,
+            opposite: cfg.max_opposite_thrust_n.map(|f| {
+                let rotor = (lost + 2) % 4;
+                let hub = a.rotor_pos_body[rotor];
+                Opposite {
+                    rotor,
+                    torque: Vector3::new(hub.y, -hub.x, 0.0),
+                    weight: f.powi(-2),
+                    gain: K6::zeros(),
+                    delivered: 0.0,
+                }
+            }),
         }
     }
 
     /// Rotor thrusts (N) for a collective `thrust` (N) at body rate `omega` (rad/s) with the
     /// world's vertical at `up_body` in the body frame, the rotors having been asked for
     /// `last` (N) one step `dt` (s) ago (the gain is kept over a step of no length). The lost
-    /// rotor and the one opposite it get the minimum; the thrust difference comes first, the
-    /// collective takes what room is left.
+    /// rotor gets the minimum, and the one opposite it too unless it is a second input; the
+    /// thrust difference comes first, then that rotor's thrust, and the two others' collective
+    /// takes what room is left.
     pub fn step(
         &mut self,
         a: &AirframeModel,
@@ -141,9 +254,13 @@ impl SpinController {
         }
         let k = self.gain;
         let x = V5::new(omega.x, omega.y, up_body.x, up_body.y, self.delivered);
-        let u = -k.dot(&x);
+        let mut u = -k.dot(&x);
+        let mut f_o = 0.0;
+        if let Some(two) = self.with_opposite(a, thrust, &x, (r, c), dt) {
+            (u, f_o) = two;
+        }
         let room = u.abs().min(a.thrust_max - a.thrust_min);
-        let f = thrust
+        let f = (thrust - f_o)
             .clamp(2.0 * a.thrust_min, 2.0 * a.thrust_max)
             .min(2.0 * a.thrust_max - room)
             .max(2.0 * a.thrust_min + room);
@@ -151,8 +268,48 @@ impl SpinController {
         let mut out = [a.thrust_min; 4];
         out[n1] = ((f + u) / 2.0).clamp(a.thrust_min, a.thrust_max);
         out[n2] = ((f - u) / 2.0).clamp(a.thrust_min, a.thrust_max);
-        self.delivered += (out[n1] - out[n2] - self.delivered) * (dt / a.motor_tau).min(1.0);
+        let lag = (dt / a.motor_tau).min(1.0);
+        if let Some(o) = self.opposite.as_mut() {
+            out[o.rotor] = f_o.max(a.thrust_min);
+            o.delivered += (out[o.rotor] - o.delivered) * lag;
+        }
+        self.delivered += (out[n1] - out[n2] - self.delivered) * lag;
         out
+    }
+}
+
+impl SpinController {
+    /// The thrust difference and the opposite rotor's thrust (N) of the two-input gain, at yaw
+    /// rate `r` and coupling `c`, from the single-input state `x` and the opposite rotor's
+    /// delivered thrust; `None` where there is no opposite rotor or that gain asks it for no
+    /// thrust (it cannot push the other way, and the single-input gain knows it has none).
+    fn with_opposite(
+        &mut self,
+        a: &AirframeModel,
+        thrust: f64,
+        x: &V5,
+        (r, c): (f64, f64),
+        dt: f64,
+    ) -> Option<(f64, f64)> {
+        let o = self.opposite.as_mut()?;
+        let plant = Plant {
+            r,
+            c,
+            e: &self.e,
+            g: &o.torque,
+            inertia: &a.inertia_diag,
+            tau: a.motor_tau,
+            dt,
+        };
+        if let Some(k) = (dt > 0.0)
+            .then(|| gain2(&plant, self.weights, o.weight))
+            .flatten()
+        {
+            o.gain = k;
+        }
+        let cmd = -o.gain * V6::new(x[0], x[1], x[2], x[3], x[4], o.delivered);
+        let f_o = cmd[1].min(a.thrust_max).min(thrust);
+        (f_o > a.thrust_min).then_some((cmd[0], f_o))
     }
 }
 
@@ -167,6 +324,7 @@ mod tests {
         max_rate_radps: 30.0,
         max_tilt_deg: 18.0,
         max_thrust_difference_n: 0.1,
+        max_opposite_thrust_n: None,
     };
 
     #[test]
@@ -204,14 +362,24 @@ mod tests {
     /// Euler's equation of the airframe on the two rotors beside lost rotor 0, with their drag
     /// torques, their angular momentum and the motors' lag, from a tilt of `tilt_deg` and a
     /// yaw rate of `r0`: the largest tilt over the last 0.2 s of `seconds`.
-    fn fly(tilt_deg: f64, r0: f64, seconds: f64, mut ctl: Option<SpinController>) -> f64 {
+    fn fly(tilt_deg: f64, r0: f64, seconds: f64, ctl: Option<SpinController>) -> f64 {
+        let q = UnitQuaternion::from_euler_angles(tilt_deg.to_radians(), 0.0, 0.0);
+        fly_from(q, Vector3::new(0.0, 0.0, r0), seconds, 0.2, ctl)
+    }
+
+    /// [`fly`] from attitude `q` at body rate `w`: the largest tilt over the last `last` s.
+    fn fly_from(
+        mut q: UnitQuaternion<f64>,
+        mut w: Vector3<f64>,
+        seconds: f64,
+        last: f64,
+        mut ctl: Option<SpinController>,
+    ) -> f64 {
         let mut a = test_airframe();
         a.rotor_momentum_per_sqrt_thrust = 7.4e-4;
         let weight = a.mass * 9.81;
         let (sub, dt) = (20, 0.002);
         let h_dt = dt / sub as f64;
-        let mut q = UnitQuaternion::from_euler_angles(tilt_deg.to_radians(), 0.0, 0.0);
-        let mut w = Vector3::new(0.0, 0.0, r0);
         let mut delivered = [0.0, weight / 2.0, 0.0, weight / 2.0];
         let mut asked = delivered;
         let mut worst: f64 = 0.0;
@@ -235,7 +403,7 @@ mod tests {
                 euler_step(&a, &mut w, tau, &delivered, momentum, h_dt);
                 q *= UnitQuaternion::from_scaled_axis(w * h_dt);
             }
-            if step as f64 * dt >= seconds - 0.2 {
+            if step as f64 * dt >= seconds - last {
                 let tilt = crate::attitude::tilt(&q).to_degrees();
                 worst = worst.max(tilt);
             }
@@ -256,5 +424,70 @@ mod tests {
         }
         // The same two rotors held at half the weight each do not.
         assert!(fly(20.0, -20.0, 1.0, None) > 20.0);
+    }
+
+    #[test]
+    fn the_two_input_gain_stabilises_the_linear_model_over_the_gyro_range() {
+        let a = test_airframe();
+        let torque = |k: usize| {
+            let hub = a.rotor_pos_body[k];
+            Vector3::new(hub.y, -hub.x, 0.0)
+        };
+        let (e, g) = (torque(1), torque(2));
+        let i = a.inertia_diag;
+        let dt = 0.002;
+        for r in [-34.0, -20.0, -5.0, 0.0, 5.0, 20.0, 34.0] {
+            for h in [0.0, 5e-4] {
+                let c = ((i.z - i.x) * r + h) / i.x;
+                let plant = Plant {
+                    r,
+                    c,
+                    e: &e,
+                    g: &g,
+                    inertia: &i,
+                    tau: a.motor_tau,
+                    dt,
+                };
+                let k = gain2(&plant, weights(&CFG), 0.05f64.powi(-2)).expect("a gain");
+                let (ad, bd) = model2(&plant);
+                let radius = (ad - bd * k)
+                    .complex_eigenvalues()
+                    .iter()
+                    .map(|z| z.norm())
+                    .fold(0.0, f64::max);
+                assert!(radius < 1.0, "r {r}, h {h}: spectral radius {radius}");
+            }
+        }
+    }
+
+    /// Lost rotor 0: the two rotors beside it (1 and 3) give torque about the 0-2 diagonal
+    /// only, and rotor 2 alone about the 1-3 diagonal, one way (`(1, 1) / sqrt 2` in the
+    /// body frame). A tumble about the 1-3 diagonal with no yaw rate yet, as an impact leaves
+    /// one, the side rotors reach only through their momentum's coupling; where rotor 2 pushes
+    /// against it, it stops it sooner. Against a tumble the other way it has nothing to give.
+    #[test]
+    fn the_opposite_rotor_stops_a_tumble_that_only_it_reaches() {
+        let a = test_airframe();
+        let axis = Vector3::new(1.0, 1.0, 0.0).normalize();
+        let with = SpinConfig {
+            max_opposite_thrust_n: Some(0.05),
+            ..CFG
+        };
+        let peak = |rate: f64, cfg: &SpinConfig| {
+            let ctl = SpinController::new(cfg, &a, 0);
+            fly_from(UnitQuaternion::identity(), axis * rate, 0.4, 0.4, Some(ctl))
+        };
+        for rate in [-5.0, -10.0, -15.0] {
+            // Against it: the peak tilt a fifth lower at least.
+            let (two, three) = (peak(rate, &CFG), peak(rate, &with));
+            assert!(three < 0.8 * two, "{rate} rad/s: {three} deg against {two}");
+            // The other way: as on two rotors.
+            let (two, three) = (peak(-rate, &CFG), peak(-rate, &with));
+            assert!(
+                (three - two).abs() < 0.5,
+                "{} rad/s: {three} deg against {two}",
+                -rate
+            );
+        }
     }
 }

@@ -52,6 +52,12 @@ pub struct SpinConfig {
     pub max_tilt_deg: f64,
     /// Largest thrust difference between the two rotors to ask for (N).
     pub max_thrust_difference_n: f64,
+    /// Largest thrust to ask of the rotor opposite the lost one (N; absent: it stays
+    /// stopped). It alone gives torque about the axis the two others cannot reach, one way
+    /// only: a second input of the LQR, weighted by this limit, used where that gain asks it
+    /// for thrust.
+    #[serde(default)]
+    pub max_opposite_thrust_n: Option<f64>,
 }
 
 /// The fault detector's path for a blade gone (`[controller.fault.reaction]`). A motor drives
@@ -215,6 +221,14 @@ impl FaultConfig {
                 |v| v.is_finite() && v > 0.0,
                 "a finite number > 0",
             )?;
+            if let Some(f) = sp.max_opposite_thrust_n {
+                check(
+                    "spin.max_opposite_thrust_n",
+                    f.is_finite() && f > 0.0,
+                    "a finite thrust > 0 (N)".into(),
+                    f,
+                )?;
+            }
         }
         if let Some(q) = self.quiet {
             within_persistence("quiet.persistence_s", q.persistence_s)?;

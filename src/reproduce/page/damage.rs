@@ -118,7 +118,14 @@ pub(super) fn damage_section(r: &Results) -> String {
         p.damage.break_normal_speed_mps,
         100.0 * p.damage.broken_thrust_fraction,
         how = if fault.and_then(|f| f.spin).is_some() {
-            "holds the thrust axis on the two rotors beside it, the one opposite stopped, by a reduced-attitude LQR about the spin their drag torques give the airframe (`[controller.fault.spin]`),"
+            if fault
+                .and_then(|f| f.spin)
+                .is_some_and(|s| s.max_opposite_thrust_n.is_some())
+            {
+                "holds the thrust axis on the two rotors beside it by a reduced-attitude LQR about the spin their drag torques give the airframe, with the rotor opposite it as a second input that pushes one way only, used where the LQR asks it for thrust and stopped otherwise (`[controller.fault.spin]`),"
+            } else {
+                "holds the thrust axis on the two rotors beside it, the one opposite stopped, by a reduced-attitude LQR about the spin their drag torques give the airframe (`[controller.fault.spin]`),"
+            }
         } else {
             "holds the thrust axis on the other three"
         }
