@@ -483,6 +483,13 @@ fn bad_fault_detector_fields_name_their_line() {
             "quiet.horizon_s",
             "at least respond_after_s (0.15 s)",
         ),
+        // The response's inline table.
+        (
+            "max_opposite_thrust_n = 0.05 }",
+            "max_opposite_thrust_n = -0.05 }",
+            "spin.max_opposite_thrust_n",
+            "a finite thrust > 0 (N)",
+        ),
     ] {
         let s = Scratch::new();
         s.edit_vehicle(from, to);
