@@ -185,6 +185,12 @@ struct Opposite {
     delivered: f64,
 }
 
+/// The torque per newton of rotor `k`'s thrust (m, body frame): `hub × ẑ`.
+fn torque_per_newton(a: &AirframeModel, k: usize) -> Vector3<f64> {
+    let hub = a.rotor_pos_body[k];
+    Vector3::new(hub.y, -hub.x, 0.0)
+}
+
 /// The response's attitude control after rotor `lost` is given up.
 #[derive(Debug, Clone)]
 pub struct SpinController {
@@ -196,9 +202,8 @@ pub struct SpinController {
     gain: V5,
     /// The thrust difference the motors deliver by now (N), from the commands through their lag.
     delivered: f64,
-    /// The rotor opposite the lost one, where it works ([`SpinConfig::max_opposite_thrust_n`]):
-    /// its index, its torque per newton (body frame), its LQR weight, the last two-input gain
-    /// and the thrust it delivers by now (N).
+    /// The rotor opposite the lost one, where it is a second input
+    /// ([`SpinConfig::max_opposite_thrust_n`]).
     opposite: Option<Opposite>,
 }
 
@@ -206,19 +211,17 @@ impl SpinController {
     /// The controller for the loss of rotor `lost` (0-based) on airframe `a`.
     pub fn new(cfg: &SpinConfig, a: &AirframeModel, lost: usize) -> Self {
         let neighbours = ((lost + 1) % 4, (lost + 3) % 4);
-        let hub = a.rotor_pos_body[neighbours.0];
         Self {
             neighbours,
-            e: Vector3::new(hub.y, -hub.x, 0.0),
+            e: torque_per_newton(a, neighbours.0),
             weights: weights(cfg),
             gain: V5::zeros(),
             delivered: 0.0,
             opposite: cfg.max_opposite_thrust_n.map(|f| {
                 let rotor = (lost + 2) % 4;
-                let hub = a.rotor_pos_body[rotor];
                 Opposite {
                     rotor,
-                    torque: Vector3::new(hub.y, -hub.x, 0.0),
+                    torque: torque_per_newton(a, rotor),
                     weight: f.powi(-2),
                     gain: K6::zeros(),
                     delivered: 0.0,
@@ -330,10 +333,7 @@ mod tests {
     #[test]
     fn the_gain_stabilises_the_linear_model_over_the_gyro_range() {
         let a = test_airframe();
-        let e = {
-            let hub = a.rotor_pos_body[1];
-            Vector3::new(hub.y, -hub.x, 0.0)
-        };
+        let e = torque_per_newton(&a, 1);
         let i = a.inertia_diag;
         let dt = 0.002;
         for r in [-34.0, -20.0, -5.0, 5.0, 20.0, 34.0] {
@@ -429,11 +429,7 @@ mod tests {
     #[test]
     fn the_two_input_gain_stabilises_the_linear_model_over_the_gyro_range() {
         let a = test_airframe();
-        let torque = |k: usize| {
-            let hub = a.rotor_pos_body[k];
-            Vector3::new(hub.y, -hub.x, 0.0)
-        };
-        let (e, g) = (torque(1), torque(2));
+        let (e, g) = (torque_per_newton(&a, 1), torque_per_newton(&a, 2));
         let i = a.inertia_diag;
         let dt = 0.002;
         for r in [-34.0, -20.0, -5.0, 0.0, 5.0, 20.0, 34.0] {

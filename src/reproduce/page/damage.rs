@@ -100,6 +100,21 @@ fn cell(x: Rate) -> String {
     if x.n == 0 { "-".into() } else { pct(&x) }
 }
 
+/// The 0.5 m/s bin of a run's measured impact speed (bin `b` holds `[0.5 b, 0.5 b + 0.5)`).
+fn speed_bin(x: &Row) -> Option<i64> {
+    x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64)
+}
+
+/// Median, smallest and largest of a column, to two decimals.
+fn spread(rows: &[Row], col: &str) -> (String, String, String) {
+    let v: Vec<f64> = rows.iter().filter_map(|x| x.num(col)).collect();
+    (
+        fmt(median_of(rows, col), 2),
+        fmt(v.iter().copied().fold(f64::NAN, f64::min), 2),
+        fmt(v.iter().copied().fold(f64::NAN, f64::max), 2),
+    )
+}
+
 /// Broken propellers: the pole envelope with damage off and on, by impact speed, and motor
 /// failures in hover.
 pub(super) fn damage_section(r: &Results) -> String {
@@ -117,29 +132,25 @@ pub(super) fn damage_section(r: &Results) -> String {
         "\n## Broken propellers\n\nThe pole envelope of the Crazyflie (`envelope_cf_pole_damage.toml`: the runs of `envelope_cf_pole.toml`, the same seeds, with the consistency detector on board) with propeller damage on: a propeller whose first touch of the pole (or of the ground) comes at {} m/s normal speed or faster at the contact point breaks and delivers {:.0} % of its thrust from then on (assumed: the vehicle file's `[damage]`). The on-board fault detector (`[controller.fault]`) names the rotor from the gyro and the rotor commands; once the fault has held {confirm_s} s (a touch can stall an intact propeller for as long), or its quiet persistence where no touch was felt (`[controller.fault.quiet]`, below), at any attitude, the flight computer gives up that rotor and yaw, {how} and descends. A landing counts below the crash speed when the run survived and its first ground touch after the break came under {limit} m/s. Bins of 0.5 m/s of the measured impact speed; damage off is the envelope above.\n\n| impact speed (m/s) | collided | survival, damage off | survival, damage on | propeller broken | fault named right (of broken) | within 100 ms | median latency (ms) | median landing speed of broken (m/s) |\n|---|---|---|---|---|---|---|---|---|\n",
         p.damage.break_normal_speed_mps,
         100.0 * p.damage.broken_thrust_fraction,
-        how = if fault.and_then(|f| f.spin).is_some() {
-            if fault
-                .and_then(|f| f.spin)
-                .is_some_and(|s| s.max_opposite_thrust_n.is_some())
-            {
+        how = match fault.and_then(|f| f.spin).map(|s| s.max_opposite_thrust_n) {
+            Some(Some(_)) => {
                 "holds the thrust axis on the two rotors beside it by a reduced-attitude LQR about the spin their drag torques give the airframe, with the rotor opposite it as a second input that pushes one way only, used where the LQR asks it for thrust and stopped otherwise (`[controller.fault.spin]`),"
-            } else {
+            }
+            Some(None) => {
                 "holds the thrust axis on the two rotors beside it, the one opposite stopped, by a reduced-attitude LQR about the spin their drag torques give the airframe (`[controller.fault.spin]`),"
             }
-        } else {
-            "holds the thrust axis on the other three"
+            None => "holds the thrust axis on the other three",
         }
     );
-    let bin = |x: &Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
     let on_rows = &d.envelope.rows;
     let survival = |v: &[&Row]| wilson(v.iter().filter(|x| x.flag("survived")).count(), v.len());
-    for b in 0..=on_rows.iter().filter_map(bin).max().unwrap_or(0) {
-        let on: Vec<&Row> = on_rows.iter().filter(|x| bin(x) == Some(b)).collect();
+    for b in 0..=on_rows.iter().filter_map(speed_bin).max().unwrap_or(0) {
+        let on: Vec<&Row> = on_rows.iter().filter(|x| speed_bin(x) == Some(b)).collect();
         if on.is_empty() {
             continue;
         }
         let off_b: Vec<&Row> = off
-            .map(|s| s.rows.iter().filter(|x| bin(x) == Some(b)).collect())
+            .map(|s| s.rows.iter().filter(|x| speed_bin(x) == Some(b)).collect())
             .unwrap_or_default();
         let broken: Vec<&Row> = on.iter().copied().filter(|x| broke(x)).collect();
         let right: Vec<&Row> = broken
@@ -228,11 +239,14 @@ fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
     let any = landed(told.iter().filter(|x| broke(x)), limit);
     let one: Vec<&Row> = told.iter().filter(|x| broke_one(x)).collect();
     let one_landed = landed(one.iter().copied(), limit);
-    let bin = |x: &Row| x.num("impact_speed_mps").map(|v| (v / 0.5).floor() as i64);
     let mut bins = Vec::new();
-    for b in 0..=told.iter().filter_map(bin).max().unwrap_or(0) {
-        let of =
-            |rows: &[Row]| landed(rows.iter().filter(|x| broke(x) && bin(x) == Some(b)), limit);
+    for b in 0..=told.iter().filter_map(speed_bin).max().unwrap_or(0) {
+        let of = |rows: &[Row]| {
+            landed(
+                rows.iter().filter(|x| broke(x) && speed_bin(x) == Some(b)),
+                limit,
+            )
+        };
         let (with, without) = (of(told), of(shipped));
         if with.n > 0 {
             bins.push(format!(
@@ -246,20 +260,14 @@ fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
         }
     }
     let mf = &d.motor_failure_oracle.rows;
-    let v: Vec<f64> = mf
-        .iter()
-        .filter_map(|x| x.num("landing_speed_mps"))
-        .collect();
+    let (land, land_min, land_max) = spread(mf, "landing_speed_mps");
     format!(
         "
-Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those that broke one (responding at once, fewer break a second). Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {} m/s at the median ({} to {}); {} landed below {limit} m/s.\n",
+Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those that broke one (responding at once, fewer break a second). Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {land} m/s at the median ({land_min} to {land_max}); {} landed below {limit} m/s.\n",
         pct(&any),
         pct(&any_before),
         pct(&one_landed),
         bins.join("; "),
-        fmt(median_of(mf, "landing_speed_mps"), 2),
-        fmt(v.iter().copied().fold(f64::NAN, f64::min), 2),
-        fmt(v.iter().copied().fold(f64::NAN, f64::max), 2),
         pct(&landed(mf, limit)),
     )
 }
@@ -489,15 +497,6 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
     let weight = p.body.mass_kg * g;
     let spin_accel = p.motor.yaw_moment_per_thrust_m * 2.0 * p.motor.thrust_max_n / inertia[2];
     let margin = 2.0 * p.motor.thrust_max_n / weight - 1.0;
-    // Median, smallest and largest of a column.
-    let spread = |rows: &[Row], col: &str| {
-        let v: Vec<f64> = rows.iter().filter_map(|x| x.num(col)).collect();
-        (
-            fmt(median_of(rows, col), 2),
-            fmt(v.iter().copied().fold(f64::NAN, f64::min), 2),
-            fmt(v.iter().copied().fold(f64::NAN, f64::max), 2),
-        )
-    };
     let lat_max = mf
         .iter()
         .filter_map(|x| x.num("fault_latency_s"))
