@@ -128,6 +128,12 @@ pub struct BrokenRotor {
     pub cause: &'static str,
     /// The strike's normal speed at the contact point (m/s; strikes only).
     pub normal_speed_mps: Option<f64>,
+    /// The obstacle struck, by name (`ground` for the ground; strikes only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub obstacle: Option<String>,
+    /// Whether the strike was on the ground (a landing or a crash, not the impact).
+    #[serde(skip)]
+    pub on_ground: bool,
     /// Fraction of its thrust it delivers from then on.
     pub thrust_fraction: f64,
     /// Height of the center of mass when it broke (m).

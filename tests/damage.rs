@@ -325,3 +325,76 @@ fn a_failed_rotor_keeps_neither_its_thrust_nor_its_spin() {
         "failed {a:?}, stopped {b:?}"
     );
 }
+
+/// A vehicle that does not answer its failed motor falls from its 1 m hover and strikes the
+/// ground at well over the breaking speed: the propeller that breaks there is listed with the
+/// ground as what it struck, and `runs.csv` counts it apart, so that a run's own loss (the
+/// impact's, or here the failure's) is told from what its crash broke afterwards.
+#[test]
+fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let vehicle = std::fs::read_to_string("vehicles/crazyflie2.toml").unwrap();
+    assert!(vehicle.contains("\nrespond = true\n"));
+    std::fs::write(
+        dir.path().join("v.toml"),
+        vehicle.replacen("\nrespond = true\n", "\nrespond = false\n", 1),
+    )
+    .unwrap();
+    let scenario = std::fs::read_to_string("scenarios/cf_motor_failure.toml").unwrap();
+    assert!(scenario.contains("vehicle = \"../vehicles/crazyflie2.toml\""));
+    let path = dir.path().join("s.toml");
+    std::fs::write(
+        &path,
+        scenario.replacen(
+            "vehicle = \"../vehicles/crazyflie2.toml\"",
+            "vehicle = \"v.toml\"",
+            1,
+        ) + "\n[damage]\nenabled = true\n",
+    )
+    .unwrap();
+    let sc = load_scenario(&path).unwrap();
+    let failure = sc.motor_failure.expect("the scenario fails a motor");
+    let mut f = Flight::new(&sc, sc.seed);
+    while !f.finished() {
+        f.step();
+    }
+    let o = f.outcome();
+    assert!(!o.survived, "{:?}", o.crash_reason);
+    assert_eq!(o.rotors_broken.len(), 2, "{:?}", o.rotors_broken);
+    let (lost, struck) = (&o.rotors_broken[0], &o.rotors_broken[1]);
+    assert_eq!((lost.rotor, lost.cause), (failure.rotor + 1, "failure"));
+    assert!(lost.obstacle.is_none() && !lost.on_ground);
+    assert_eq!(struck.cause, "strike");
+    assert_eq!(struck.obstacle.as_deref(), Some("ground"));
+    assert!(struck.on_ground);
+    let speed = struck.normal_speed_mps.unwrap();
+    assert!(speed >= sc.vehicle.params.damage.break_normal_speed_mps);
+
+    let out = dir.path().join("sweep");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args([
+            "sweep",
+            path.to_str().unwrap(),
+            "--runs",
+            "1",
+            "--jobs",
+            "1",
+        ])
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let text = std::fs::read_to_string(out.join("runs.csv")).unwrap();
+    let mut lines = text.lines().map(|l| l.split(',').collect::<Vec<_>>());
+    let header = lines.next().unwrap();
+    let row = lines.next().unwrap();
+    let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
+    assert_eq!(col("rotors_broken_on_ground"), "1");
+    // The sweep's run 0 flies its own seed: it too breaks a propeller only in its crash.
+    assert_eq!(col("rotors_broken"), "2");
+}

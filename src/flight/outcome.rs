@@ -68,17 +68,24 @@ impl Flight {
                 .rotor_breaks()
                 .iter()
                 .map(|b| {
-                    let (cause, normal_speed_mps) = match b.cause {
-                        BreakCause::Strike { normal_speed, .. } => {
-                            ("strike", Some(r6(normal_speed)))
-                        }
-                        BreakCause::Failure => ("failure", None),
+                    let (cause, normal_speed_mps, obstacle) = match b.cause {
+                        BreakCause::Strike {
+                            normal_speed,
+                            obstacle,
+                        } => (
+                            "strike",
+                            Some(r6(normal_speed)),
+                            Some(world.obstacle(obstacle).name.clone()),
+                        ),
+                        BreakCause::Failure => ("failure", None, None),
                     };
                     BrokenRotor {
                         rotor: b.rotor + 1,
                         t_s: r6(b.t),
                         cause,
                         normal_speed_mps,
+                        obstacle,
+                        on_ground: matches!(b.cause, BreakCause::Strike { obstacle: 0, .. }),
                         thrust_fraction: b.thrust_fraction,
                         height_m: r6(b.height_m),
                         vz_mps: r6(b.vz_mps),

@@ -261,7 +261,7 @@ fn goals(r: &Results) -> String {
     let (named, failure_landed, broken_landed) = damage_figures(r);
     for (what, target, rate) in [
         (
-            "broken rotor named right within 100 ms of the break (pole envelope, damage on, runs that broke one propeller)",
+            "broken rotor named right within 100 ms of the break (pole envelope, damage on, runs whose impact broke one propeller)",
             0.95,
             named,
         ),
@@ -271,7 +271,7 @@ fn goals(r: &Results) -> String {
             failure_landed,
         ),
         (
-            "after an impact that breaks one: landed below the crash speed (pole envelope, damage on, runs that broke one propeller)",
+            "after an impact that breaks one: landed below the crash speed (pole envelope, damage on, runs whose impact broke one propeller)",
             0.80,
             broken_landed,
         ),

@@ -49,9 +49,10 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// whether it is one that broke, its latency from the first break, and the normal speed of the
 /// first ground touch after that break, and the declarations withdrawn that had named a rotor
 /// not broken then; the height and vertical velocity of the center of mass at the first break
-/// and when the fault response began, with the tilt and yaw rate then. Sweeps without either
-/// keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 14] = [
+/// and when the fault response began, with the tilt and yaw rate then; and how many of the
+/// broken rotors broke on the ground (a landing or a crash after the impact: the others are the
+/// impact's, or the scenario's failure). Sweeps without either keep the columns they had.
+pub const DAMAGE_COLUMNS: [&str; 15] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -66,6 +67,7 @@ pub const DAMAGE_COLUMNS: [&str; 14] = [
     "response_vz_mps",
     "response_tilt_deg",
     "response_yaw_rate_radps",
+    "rotors_broken_on_ground",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -174,6 +176,13 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                     .fault
                     .as_ref()
                     .and_then(|x| x.response_yaw_rate_radps)));
+                f.push(
+                    o.rotors_broken
+                        .iter()
+                        .filter(|b| b.on_ground)
+                        .count()
+                        .to_string(),
+                );
             }
         }
     }

@@ -32,10 +32,12 @@ fn broke(x: &Row) -> bool {
     broken_count(x) > 0
 }
 
-/// The goals' runs: one propeller broken, so that "the right rotor" is one rotor and three are
-/// left to fly on.
+/// The goals' runs: the impact broke one propeller, so that "the right rotor" is one rotor and
+/// three are left to fly on. Propellers broken on the ground later (in a crash, or a landing)
+/// are what the response led to, so they do not take a run out: counting every break would
+/// drop the crashes that broke a second propeller on the ground and keep the landings.
 fn broke_one(x: &Row) -> bool {
-    broken_count(x) == 1
+    broken_count(x) - x.num("rotors_broken_on_ground").map_or(0, |n| n as usize) == 1
 }
 
 fn named_fast(x: &Row) -> bool {
@@ -201,9 +203,16 @@ pub(super) fn damage_section(r: &Results) -> String {
             )
         })
         .collect();
+    let on_ground = |x: &Row| x.num("rotors_broken_on_ground").is_some_and(|n| n > 0.0);
+    let ground_runs = on_rows.iter().filter(|x| on_ground(x)).count();
+    let ground_landed = on_rows
+        .iter()
+        .filter(|x| on_ground(x) && landed_below(x, limit))
+        .count();
+    let ground_one = one.iter().filter(|x| on_ground(x)).count();
     let _ = write!(
         md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}. The goals count the runs that broke one propeller: there the right rotor is one rotor, and three are left to fly on. Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}; {ground_runs} runs broke one or more on the ground after the impact ({ground_landed} of them below the crash speed). The goals count the runs whose impact broke one propeller: there the right rotor is one rotor, and three are left to fly on. A propeller broken on the ground later, in the crash or the landing the response led to, does not take a run out of them ({ground_one} of them did so). Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
         on_rows.len(),
         per_count.join(", "),
         pct(&one_right),
@@ -263,7 +272,7 @@ fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
     let (land, land_min, land_max) = spread(mf, "landing_speed_mps");
     format!(
         "
-Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those that broke one (responding at once, fewer break a second). Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {land} m/s at the median ({land_min} to {land_max}); {} landed below {limit} m/s.\n",
+Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those whose impact broke one. Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {land} m/s at the median ({land_min} to {land_max}); {} landed below {limit} m/s.\n",
         pct(&any),
         pct(&any_before),
         pct(&one_landed),
