@@ -240,6 +240,9 @@ impl Flight {
                     thrust_acc: fcr_controllers::GRAVITY,
                     q_world_body: q0,
                 });
+                if sc.fault_oracle {
+                    onboard.respond_only_when_told();
+                }
                 (
                     OffboardStack::attitude(&v.stack, sc.mission.clone()).expect("validated stack"),
                     OnVehicle::LowLevel(Box::new(onboard)),
@@ -624,6 +627,7 @@ impl Flight {
                 if every.rate.due(k) {
                     if self.sc.fault_oracle
                         && let Some(b) = self.world.rotor_breaks().first()
+                        && t >= b.t + self.sc.fault_oracle_delay_s - 1e-9
                     {
                         onboard.respond_to_lost_rotor(b.rotor, t);
                     }

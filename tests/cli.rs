@@ -914,3 +914,41 @@ fn a_fault_oracle_without_a_fault_response_is_refused() {
         "{e}"
     );
 }
+
+#[test]
+fn a_fault_oracle_delay_needs_the_oracle_and_a_delay_within_the_run() {
+    let path = std::path::Path::new("scenarios/cf_motor_failure.toml");
+    let base = std::fs::read_to_string(path).unwrap();
+    for (keys, expected) in [
+        (
+            "fault_oracle_delay_s = 0.05",
+            "without `fault_oracle = true`",
+        ),
+        (
+            "fault_oracle = true\nfault_oracle_delay_s = -0.01",
+            "got -0.01",
+        ),
+        (
+            "fault_oracle = true\nfault_oracle_delay_s = 6.0",
+            "under the run's 6 s",
+        ),
+    ] {
+        let text = base.replacen("[start]", &format!("{keys}\n\n[start]"), 1);
+        let e = fcr::config::parse_scenario(path, &text)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("cf_motor_failure.toml")
+                && e.contains("fault_oracle_delay_s")
+                && e.contains(expected),
+            "{keys}: {e}"
+        );
+    }
+    let text = base.replacen(
+        "[start]",
+        "fault_oracle = true\nfault_oracle_delay_s = 0.05\n\n[start]",
+        1,
+    );
+    let sc = fcr::config::parse_scenario(path, &text).unwrap();
+    assert_eq!(sc.fault_oracle_delay_s, 0.05);
+}

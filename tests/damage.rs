@@ -398,3 +398,32 @@ fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
     // The sweep's run 0 flies its own seed: it too breaks a propeller only in its crash.
     assert_eq!(col("rotors_broken"), "2");
 }
+
+/// Told of the failure `fault_oracle_delay_s` after it, the flight computer responds at the first
+/// rate-loop step from then on, and not before.
+#[test]
+fn a_delayed_oracle_starts_the_response_its_delay_after_the_failure() {
+    let base = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
+    let text = std::fs::read_to_string(&base.path).unwrap().replacen(
+        "[start]",
+        "fault_oracle = true\nfault_oracle_delay_s = 0.05\n\n[start]",
+        1,
+    );
+    let sc = fcr::config::parse_scenario(&base.path, &text).unwrap();
+    let failure = sc.motor_failure.expect("the scenario fails a motor");
+    let step = 1.0 / sc.vehicle.stack.rates.rate_hz;
+    for seed in 1..=3 {
+        let mut f = Flight::new(&sc, seed);
+        while !f.finished() {
+            f.step();
+        }
+        let began = f
+            .fault_response_began()
+            .unwrap_or_else(|| panic!("seed {seed}: no response"));
+        let due = failure.at_s + 0.05;
+        assert!(
+            began >= due - 1e-9 && began < due + step + 1e-9,
+            "seed {seed}: response at {began} s, due at {due} s"
+        );
+    }
+}

@@ -275,6 +275,9 @@ pub struct OnboardStack {
     vz: Option<(f64, f64)>,
     /// When the response to a fault began.
     responded_at: Option<f64>,
+    /// Whether the fault detector's confirmation starts the response (false: only being told,
+    /// [`OnboardStack::respond_to_lost_rotor`], does).
+    detector_responds: bool,
 }
 
 impl OnboardStack {
@@ -298,6 +301,7 @@ impl OnboardStack {
             spin: None,
             vz: None,
             responded_at: None,
+            detector_responds: true,
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
@@ -423,6 +427,7 @@ impl OnboardStack {
             // rate onto the axis they hold, do better than the nominal loop asking the lost
             // rotor for thrust it cannot give.
             if self.lost.is_none()
+                && self.detector_responds
                 && self.fault_cfg.is_some_and(|c| c.respond)
                 && f.confirmed().is_some()
                 && let Some(fault) = f.fault()
@@ -437,6 +442,12 @@ impl OnboardStack {
             rotors,
         };
         rotors
+    }
+
+    /// Respond to a lost rotor only when told of it ([`OnboardStack::respond_to_lost_rotor`]),
+    /// not on the fault detector's confirmation: the detector still runs and names rotors.
+    pub fn respond_only_when_told(&mut self) {
+        self.detector_responds = false;
     }
 
     /// The flight computer is told that `rotor` is lost at `t`, as if its fault detector had

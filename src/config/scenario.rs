@@ -42,6 +42,8 @@ struct ScenarioToml {
     recovery: bool,
     #[serde(default)]
     fault_oracle: bool,
+    #[serde(default)]
+    fault_oracle_delay_s: f64,
     monte_carlo: Option<MonteCarloToml>,
     motor_failure: Option<MotorFailureToml>,
     damage: Option<DamageToml>,
@@ -341,6 +343,9 @@ pub struct Scenario {
     /// detector's confirmation, to study the response apart from detection (the detector
     /// still runs and is scored).
     pub fault_oracle: bool,
+    /// How long after the loss the oracle tells the flight computer (s; 0: at once): the
+    /// response as a detector of that latency would start it.
+    pub fault_oracle_delay_s: f64,
     /// The Monte Carlo sweep definition, if any.
     pub monte_carlo: Option<MonteCarlo>,
     /// A motor that fails at a given time, without any collision.
@@ -477,9 +482,29 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
             ),
         ));
     }
+    if t.fault_oracle_delay_s != 0.0 {
+        let d = t.fault_oracle_delay_s;
+        if !t.fault_oracle {
+            return Err(err(
+                "fault_oracle_delay_s",
+                "expected no delay without `fault_oracle = true`: it delays the oracle's answer"
+                    .into(),
+            ));
+        }
+        if !(d.is_finite() && d > 0.0 && d < t.duration_s) {
+            return Err(err(
+                "fault_oracle_delay_s",
+                format!(
+                    "expected a delay of at least 0 s and under the run's {} s, got {d}",
+                    t.duration_s
+                ),
+            ));
+        }
+    }
     Ok(Scenario {
         motor_failure,
         fault_oracle: t.fault_oracle,
+        fault_oracle_delay_s: t.fault_oracle_delay_s,
         path: path.to_path_buf(),
         name,
         description: t.description,

@@ -27,6 +27,9 @@ pub struct Damage {
     /// The envelope with damage, the flight computer told of the first break as it happens
     /// (the scenario's `fault_oracle`): the response apart from detection.
     pub envelope_oracle: Study,
+    /// The envelope with damage, told of the first break [`ORACLE_DELAYS_S`] after it (the
+    /// scenario's `fault_oracle_delay_s`): how fast a detector must answer.
+    pub envelope_oracle_delayed: Vec<(f64, Study)>,
     /// The motor failures, told of the failure as it happens.
     pub motor_failure_oracle: Study,
     /// The vehicle's parameters (damage on).
@@ -100,31 +103,55 @@ pub(super) fn studies(o: &Options) -> Result<Damage, String> {
             "damage/envelope_pole_oracle",
             Some("onboard"),
             40,
+            0.0,
         )?,
+        envelope_oracle_delayed: ORACLE_DELAYS_S
+            .iter()
+            .map(|&d| {
+                let dir = format!("damage/envelope_pole_oracle_{:.0}ms", d * 1e3);
+                let study = oracle_study(
+                    o,
+                    "envelope_cf_pole_damage.toml",
+                    &dir,
+                    Some("onboard"),
+                    40,
+                    d,
+                );
+                study.map(|s| (d, s))
+            })
+            .collect::<Result<_, _>>()?,
         motor_failure_oracle: oracle_study(
             o,
             "cf_motor_failure.toml",
             "damage/motor_failure_oracle",
             None,
             10,
+            0.0,
         )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
         failure: load(o, "cf_motor_failure.toml")?,
     })
 }
 
-/// Sweep `file` with the flight computer told of a lost rotor as it is lost
-/// (`fault_oracle = true`), the detector's data path overridden by `data`.
+/// The delays of the oracle's answer after the break that the results page flies: up to the
+/// Crazyflie's `respond_after_s` (0.15 s), when its detector answers after an impact.
+pub const ORACLE_DELAYS_S: [f64; 4] = [0.025, 0.05, 0.1, 0.15];
+
+/// Sweep `file` with the flight computer told of a lost rotor `delay_s` after it is lost
+/// (`fault_oracle = true`, `fault_oracle_delay_s`), the detector's data path overridden by
+/// `data`.
 fn oracle_study(
     o: &Options,
     file: &str,
     dir: &str,
     data: Option<&str>,
     quick_runs: u64,
+    delay_s: f64,
 ) -> Result<Study, String> {
     let mut sc = load(o, file)?;
     crate::config::override_detector(&mut sc, None, data)?;
     sc.fault_oracle = true;
+    sc.fault_oracle_delay_s = delay_s;
     super::run_study(o, sc, file, dir, quick_runs)
 }
 

@@ -74,6 +74,9 @@ pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String>
     if sc.fault_oracle {
         put("fault_oracle", "true".into());
     }
+    if sc.fault_oracle_delay_s != 0.0 {
+        put("fault_oracle_delay_s", sc.fault_oracle_delay_s.to_string());
+    }
     put("shard", format!("{}/{}", shard.0, shard.1));
     put("program_version", env!("CARGO_PKG_VERSION").into());
     f

@@ -98,6 +98,7 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
     out.detector_onboard = sc.detector_onboard;
     out.recovery = sc.recovery;
     out.fault_oracle = sc.fault_oracle;
+    out.fault_oracle_delay_s = sc.fault_oracle_delay_s;
     out.name = sc.name.clone();
     Ok(out)
 }

@@ -62,8 +62,8 @@ fn landed<'a>(rows: impl IntoIterator<Item = &'a Row>, limit: f64) -> Rate {
 }
 
 /// What the broken-propeller studies measured for the goals: (breaks named right within
-/// 100 ms, of the runs that broke one propeller; motor failures landed below the crash speed;
-/// runs that broke one propeller in the impact landed below it).
+/// 100 ms, of the runs whose impact broke one propeller; motor failures landed below the crash speed;
+/// runs whose impact broke one propeller landed below it).
 pub(super) fn damage_figures(r: &Results) -> (Rate, Rate, Rate) {
     let limit = r.damage.params.crash.ground_speed_mps;
     let broken: Vec<&Row> = r
@@ -232,7 +232,7 @@ pub(super) fn damage_section(r: &Results) -> String {
         (one_landed, broken_landed),
     ));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
-    md.push_str(&oracle_paragraph(r, broken_landed));
+    md.push_str(&oracle_paragraph(r, broken_landed, confirm_s));
     md
 }
 
@@ -240,7 +240,7 @@ pub(super) fn damage_section(r: &Results) -> String {
 /// impact, against the shipped vehicle's rate `any_before` over the runs that broke a
 /// propeller (the same runs: the flights are the same until the first break), by impact
 /// speed, and after the hover failure.
-fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
+fn oracle_paragraph(r: &Results, any_before: Rate, confirm_s: f64) -> String {
     let d = &r.damage;
     let limit = d.params.crash.ground_speed_mps;
     let told = &d.envelope_oracle.rows;
@@ -268,14 +268,28 @@ fn oracle_paragraph(r: &Results, any_before: Rate) -> String {
             ));
         }
     }
+    let mut delayed = vec![format!("at once {}", pct(&one_landed))];
+    for (delay, study) in &d.envelope_oracle_delayed {
+        let rate = landed(study.rows.iter().filter(|x| broke_one(x)), limit);
+        delayed.push(format!("{:.0} ms {}", delay * 1e3, pct(&rate)));
+    }
+    let shipped_one: Vec<&Row> = shipped.iter().filter(|x| broke_one(x)).collect();
+    let named_latency: Vec<f64> = shipped_one
+        .iter()
+        .filter(|x| x.flag("fault_correct"))
+        .filter_map(|x| x.num("fault_latency_s"))
+        .collect();
+    let named_median = format!("{:.0}", crate::sweep::stats::median(named_latency) * 1e3);
     let mf = &d.motor_failure_oracle.rows;
     let (land, land_min, land_max) = spread(mf, "landing_speed_mps");
     format!(
         "
-Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those whose impact broke one. Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {land} m/s at the median ({land_min} to {land_max}); {} landed below {limit} m/s.\n",
+Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the flight computer responds at the first rate-loop step from the first break, in place of the fault detector's confirmation; the detector still runs): the response apart from detection. After an impact (`damage/envelope_pole_oracle`), {} of the runs that broke a propeller landed below the crash speed ({} as shipped; the flights are the same until the first break), {} of those whose impact broke one. Told later (`fault_oracle_delay_s`, `damage/envelope_pole_oracle_*ms`), landed of the runs whose impact broke one, by the delay from the break: {}; as shipped {}, where the detector names the broken rotor {named_median} ms after the break at the median and, after an impact, answers once the rotor has held {confirm_s} s. Landed of the runs that broke a propeller, by impact speed: {}. In the hover failure (`damage/motor_failure_oracle`): landing speed {land} m/s at the median ({land_min} to {land_max}); {} landed below {limit} m/s.\n",
         pct(&any),
         pct(&any_before),
         pct(&one_landed),
+        delayed.join(", "),
+        pct(&landed(shipped_one.iter().copied(), limit)),
         bins.join("; "),
         pct(&landed(mf, limit)),
     )
@@ -333,7 +347,7 @@ fn confirming_paragraph(
     }
     format!(
         "
-Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, a declaration confirmed once its rotor has shown no motor's reaction for the path's persistence and the body-z specific force falls short by no more than that rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs that broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
+Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, a declaration confirmed once its rotor has shown no motor's reaction for the path's persistence and the body-z specific force falls short by no more than that rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs whose impact broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
         pct(&named),
         pct(&one_landed),
         pct(&one_before),
@@ -355,7 +369,7 @@ fn slowest_touchdown(h: f64, vz: f64, a: f64) -> f64 {
     }
 }
 
-/// How many of the runs that broke one propeller any response could still have landed below
+/// How many of the runs whose impact broke one propeller any response could still have landed below
 /// the crash speed: from the state at the break, and when the response began, with the vehicle
 /// upright at once and the remaining rotors' thrust, two of them (what holds the vehicle at
 /// hover on the rotors left) or all three at their limit (no attitude holds that; a bound).
@@ -407,7 +421,7 @@ fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one:
         .filter_map(|x| x.num("response_yaw_rate_radps").map(f64::abs))
         .collect();
     format!(
-        "\nWhat any response could still reach: upright at once, with the thrust of the two rotors that hold the vehicle at hover on the rotors left (2 x {} N: {:.2} m/s² up beyond gravity) or of all three at their limit ({:.2} m/s²; no attitude holds that, so a bound), the slowest first touch of the ground from the center of mass's height (less the body's {} m half height) and vertical speed. At the break (a median of {} m up, {} m/s vertical): {b2} of {nb} runs that broke one propeller could land below {limit} m/s with two rotors' thrust, {b3} with three's. When the response began (a median of {} m up, {} m/s; {nr} runs answered): {r2} with two, {r3} with three; {} landed. Landed, by the body's tilt from the vertical when the response began, {}; the body yaw rate then was {} rad/s at the median.\n",
+        "\nWhat any response could still reach: upright at once, with the thrust of the two rotors that hold the vehicle at hover on the rotors left (2 x {} N: {:.2} m/s² up beyond gravity) or of all three at their limit ({:.2} m/s²; no attitude holds that, so a bound), the slowest first touch of the ground from the center of mass's height (less the body's {} m half height) and vertical speed. At the break (a median of {} m up, {} m/s vertical): {b2} of {nb} runs whose impact broke one propeller could land below {limit} m/s with two rotors' thrust, {b3} with three's. When the response began (a median of {} m up, {} m/s; {nr} runs answered): {r2} with two, {r3} with three; {} landed. Landed, by the body's tilt from the vertical when the response began, {}; the body yaw rate then was {} rad/s at the median.\n",
         p.motor.thrust_max_n,
         a2,
         a3,
@@ -422,7 +436,7 @@ fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one:
     )
 }
 
-/// The runs that broke one propeller against the same runs (same seeds, the same approach) with
+/// The runs whose impact broke one propeller against the same runs (same seeds, the same approach) with
 /// damage off, and how the ones that did not land ended.
 fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
     let intact = same_index(one.iter().copied(), off_rows);
@@ -458,7 +472,7 @@ fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
     let mut speeds = Data::new(speeds);
     let (q1, q3) = (speeds.lower_quartile(), speeds.upper_quartile());
     format!(
-        "\nThe same impacts without damage (the runs of the envelope above with the same indexes, so the same seeds and the same approach): the intact Crazyflie survived {} of the {} runs that broke one propeller here; {both} of those landed with the propeller broken, and {landed_not_intact} more landed that the intact vehicle did not survive (it flies on and can strike again; a broken one only descends). Of the {} runs that broke one propeller and did not survive, {ground} ended in a ground impact; their first touch of the ground after the break came at a median of {} m/s (quartiles {} and {}), against the {limit} m/s limit.\n",
+        "\nThe same impacts without damage (the runs of the envelope above with the same indexes, so the same seeds and the same approach): the intact Crazyflie survived {} of the {} runs whose impact broke one propeller here; {both} of those landed with the propeller broken, and {landed_not_intact} more landed that the intact vehicle did not survive (it flies on and can strike again; a broken one only descends). Of the {} runs whose impact broke one propeller and did not survive, {ground} ended in a ground impact; their first touch of the ground after the break came at a median of {} m/s (quartiles {} and {}), against the {limit} m/s limit.\n",
         pct(&wilson(intact_survived.len(), intact.len())),
         intact.len(),
         lost.len(),
