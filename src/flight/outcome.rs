@@ -67,30 +67,7 @@ impl Flight {
             rotors_broken: world
                 .rotor_breaks()
                 .iter()
-                .map(|b| {
-                    let (cause, normal_speed_mps, obstacle) = match b.cause {
-                        BreakCause::Strike {
-                            normal_speed,
-                            obstacle,
-                        } => (
-                            "strike",
-                            Some(r6(normal_speed)),
-                            Some(world.obstacle(obstacle).name.clone()),
-                        ),
-                        BreakCause::Failure => ("failure", None, None),
-                    };
-                    BrokenRotor {
-                        rotor: b.rotor + 1,
-                        t_s: r6(b.t),
-                        cause,
-                        normal_speed_mps,
-                        obstacle,
-                        on_ground: matches!(b.cause, BreakCause::Strike { obstacle: 0, .. }),
-                        thrust_fraction: b.thrust_fraction,
-                        height_m: r6(b.height_m),
-                        vz_mps: r6(b.vz_mps),
-                    }
-                })
+                .map(|b| broken(world, b))
                 .collect(),
             fault: self.rotor_fault().map(|f| {
                 let broke = world.rotor_breaks();
@@ -139,5 +116,31 @@ impl Flight {
                     .map(|c| r6(c.normal_speed))
             }),
         }
+    }
+}
+
+/// A rotor break as the outcome lists it.
+fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor {
+    let (cause, normal_speed_mps, obstacle) = match b.cause {
+        BreakCause::Strike {
+            normal_speed,
+            obstacle,
+        } => (
+            "strike",
+            Some(r6(normal_speed)),
+            Some(world.obstacle(obstacle).name.clone()),
+        ),
+        BreakCause::Failure => ("failure", None, None),
+    };
+    BrokenRotor {
+        rotor: b.rotor + 1,
+        t_s: r6(b.t),
+        cause,
+        normal_speed_mps,
+        obstacle,
+        on_ground: matches!(b.cause, BreakCause::Strike { obstacle: 0, .. }),
+        thrust_fraction: b.thrust_fraction,
+        height_m: r6(b.height_m),
+        vz_mps: r6(b.vz_mps),
     }
 }

@@ -37,7 +37,7 @@ fn broke(x: &Row) -> bool {
 /// are what the response led to, so they do not take a run out: counting every break would
 /// drop the crashes that broke a second propeller on the ground and keep the landings.
 fn broke_one(x: &Row) -> bool {
-    broken_count(x) - x.num("rotors_broken_on_ground").map_or(0, |n| n as usize) == 1
+    broken_count(x).saturating_sub(x.num("rotors_broken_on_ground").map_or(0, |n| n as usize)) == 1
 }
 
 fn named_fast(x: &Row) -> bool {
@@ -212,7 +212,7 @@ pub(super) fn damage_section(r: &Results) -> String {
     let ground_one = one.iter().filter(|x| on_ground(x)).count();
     let _ = write!(
         md,
-        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}; {ground_runs} runs broke one or more on the ground after the impact ({ground_landed} of them below the crash speed). The goals count the runs whose impact broke one propeller: there the right rotor is one rotor, and three are left to fly on. A propeller broken on the ground later, in the crash or the landing the response led to, does not take a run out of them ({ground_one} of them did so). Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
+        "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}; {ground_runs} runs broke one or more on the ground after the impact ({ground_landed} of them landed below the crash speed). The goals count the runs whose impact broke one propeller: there the right rotor is one rotor, and three are left to fly on. A propeller broken on the ground later, in the crash or the landing the response led to, does not take a run out of them ({ground_one} of them broke more on the ground). Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
         on_rows.len(),
         per_count.join(", "),
         pct(&one_right),
@@ -576,7 +576,24 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{fmt, slowest_touchdown};
+    use super::{broke_one, fmt, slowest_touchdown};
+    use crate::sweep::output::Row;
+
+    #[test]
+    fn a_propeller_broken_on_the_ground_keeps_a_run_among_those_whose_impact_broke_one() {
+        let row = |broken: &str, on_ground: &str| {
+            Row::from_pairs(&[
+                ("rotors_broken", broken.into()),
+                ("rotors_broken_on_ground", on_ground.into()),
+            ])
+        };
+        assert!(broke_one(&row("1", "0")));
+        assert!(broke_one(&row("2", "1")));
+        assert!(broke_one(&row("4", "3")));
+        assert!(!broke_one(&row("2", "0")));
+        assert!(!broke_one(&row("1", "1")));
+        assert!(!broke_one(&row("0", "0")));
+    }
 
     #[test]
     fn a_value_that_rounds_to_zero_has_no_sign() {
