@@ -189,7 +189,13 @@ fn a_velocity_command_vehicle_refuses_a_fault_detector() {
 #[test]
 fn a_mocap_latency_beyond_the_estimators_history_is_refused() {
     let path = std::path::Path::new("vehicles/crazyflie2.toml");
-    let text = std::fs::read_to_string(path).unwrap();
+    // The file without a latency of its own (if it sets one), then with the one under test.
+    let text: String = std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("mocap_latency_s"))
+        .map(|l| format!("{l}\n"))
+        .collect();
     let gain = "mocap_attitude_gain = 0.05";
     assert!(text.contains(gain));
     let with = |latency: &str| text.replace(gain, &format!("{gain}\nmocap_latency_s = {latency}"));
