@@ -228,37 +228,7 @@ impl Flight {
             stream(seed, Stream::Vibration),
         );
         let mut mocap = Mocap::new(p.mocap, dt, stream(seed, Stream::Mocap));
-        // The vehicle was flying before the run starts: the on-board side holds a level hover.
-        let (mut offboard, mut on_vehicle) = match p.interface {
-            Interface::LowLevel => {
-                let mut onboard = OnboardStack::new(
-                    &v.stack,
-                    sc.nominal_airframe.clone().unwrap_or_else(|| v.airframe()),
-                )
-                .expect("validated stack");
-                onboard.on_command(&AttitudeTarget {
-                    thrust_acc: fcr_controllers::GRAVITY,
-                    q_world_body: q0,
-                });
-                if sc.fault_oracle {
-                    onboard.respond_only_when_told();
-                }
-                (
-                    OffboardStack::attitude(&v.stack, sc.mission.clone()).expect("validated stack"),
-                    OnVehicle::LowLevel(Box::new(onboard)),
-                )
-            }
-            Interface::Velocity => (
-                OffboardStack::velocity(&v.stack, sc.mission.clone()).expect("validated stack"),
-                OnVehicle::Velocity {
-                    internal: InternalController::new(p).expect("validated internal controller"),
-                    target: VelocityTarget {
-                        vel_world: Vector3::zeros(),
-                        yaw_rate: 0.0,
-                    },
-                },
-            ),
-        };
+        let (mut offboard, mut on_vehicle) = stacks(sc, q0);
         let epsilon = p.epsilon();
         if detector.is_some() {
             offboard = offboard.with_recovery(v.recovery, epsilon);
@@ -809,5 +779,42 @@ fn mocap_msg(r: &MocapReading) -> MocapSample {
         pos_world: r.pos_world,
         vel_world: r.vel_world,
         q_world_body: r.q_world_body,
+    }
+}
+
+/// The off-board and on-vehicle stacks of scenario `sc`, the vehicle at attitude `q0`: it was
+/// flying before the run starts, so the on-board side holds a level hover.
+fn stacks(sc: &Scenario, q0: UnitQuaternion<f64>) -> (OffboardStack, OnVehicle) {
+    let v = &sc.vehicle;
+    let p = &v.params;
+    match p.interface {
+        Interface::LowLevel => {
+            let mut onboard = OnboardStack::new(
+                &v.stack,
+                sc.nominal_airframe.clone().unwrap_or_else(|| v.airframe()),
+            )
+            .expect("validated stack");
+            onboard.on_command(&AttitudeTarget {
+                thrust_acc: fcr_controllers::GRAVITY,
+                q_world_body: q0,
+            });
+            if sc.fault_oracle {
+                onboard.respond_only_when_told();
+            }
+            (
+                OffboardStack::attitude(&v.stack, sc.mission.clone()).expect("validated stack"),
+                OnVehicle::LowLevel(Box::new(onboard)),
+            )
+        }
+        Interface::Velocity => (
+            OffboardStack::velocity(&v.stack, sc.mission.clone()).expect("validated stack"),
+            OnVehicle::Velocity {
+                internal: InternalController::new(p).expect("validated internal controller"),
+                target: VelocityTarget {
+                    vel_world: Vector3::zeros(),
+                    yaw_rate: 0.0,
+                },
+            },
+        ),
     }
 }
