@@ -108,24 +108,55 @@ impl Vehicle {
 
     fn validate_stack(&self) -> Result<(), InputError> {
         let s = &self.stack;
-        let pos = |field: &str, v: f64| -> Result<(), InputError> {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(self.error(field, format!("expected a finite number > 0, got {v}")))
-            }
-        };
-        let d = &self.detector;
-        let nonneg = |field: &str, v: f64| -> Result<(), InputError> {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(self.error(field, format!("expected a finite number >= 0, got {v}")))
-            }
-        };
-        nonneg("detector.refractory_s", d.refractory_s)?;
+        self.non_negative("detector.refractory_s", self.detector.refractory_s)?;
         // Each detector checks its own table.
-        fcr_controllers::detector::validate(d).map_err(|(field, msg)| self.error(&field, msg))?;
+        fcr_controllers::detector::validate(&self.detector)
+            .map_err(|(field, msg)| self.error(&field, msg))?;
+        self.validate_recovery()?;
+        self.positive("controller.rates.offboard_hz", s.rates.offboard_hz)?;
+        self.positive("controller.rates.attitude_hz", s.rates.attitude_hz)?;
+        self.positive("controller.rates.rate_hz", s.rates.rate_hz)?;
+        match self.params.interface {
+            Interface::LowLevel => self.validate_low_level_stack(),
+            Interface::Velocity => {
+                if s.fault.is_some() {
+                    return Err(self.error(
+                        "controller.fault",
+                        "rotor fault detection runs in the on-board rate loop of a low-level vehicle; a velocity-command vehicle has none (remove [controller.fault])",
+                    ));
+                }
+                let Some(v) = &s.velocity else {
+                    return Err(self.error(
+                        "controller",
+                        "a velocity-command vehicle needs a [controller.velocity] table",
+                    ));
+                };
+                self.positive("controller.velocity.kp", v.kp)?;
+                self.positive("controller.velocity.kp_yaw", v.kp_yaw)
+            }
+        }
+    }
+
+    /// `Ok` where `v` is a finite number > 0, else an error naming `field`.
+    fn positive(&self, field: &str, v: f64) -> Result<(), InputError> {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(self.error(field, format!("expected a finite number > 0, got {v}")))
+        }
+    }
+
+    /// `Ok` where `v` is a finite number >= 0, else an error naming `field`.
+    fn non_negative(&self, field: &str, v: f64) -> Result<(), InputError> {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.error(field, format!("expected a finite number >= 0, got {v}")))
+        }
+    }
+
+    /// The `[recovery]` table: its gains, times and distances, and ρ0 beyond ε.
+    fn validate_recovery(&self) -> Result<(), InputError> {
         let r = &self.recovery;
         for (field, v) in [
             ("recovery.stable_tilt_rad", r.stable_tilt_rad),
@@ -141,7 +172,7 @@ impl Vehicle {
             ("recovery.replan_timeout_s", r.replan_timeout_s),
             ("recovery.land_speed_mps", r.land_speed_mps),
         ] {
-            pos(field, v)?;
+            self.positive(field, v)?;
         }
         for (field, v) in [
             ("recovery.stable_hold_s", r.stable_hold_s),
@@ -151,7 +182,7 @@ impl Vehicle {
             ("recovery.join_m", r.join_m),
             ("recovery.stuck_progress_m", r.stuck_progress_m),
         ] {
-            nonneg(field, v)?;
+            self.non_negative(field, v)?;
         }
         if r.rho0_m <= self.params.epsilon() {
             return Err(self.error(
@@ -162,95 +193,78 @@ impl Vehicle {
                 ),
             ));
         }
-        pos("controller.rates.offboard_hz", s.rates.offboard_hz)?;
-        pos("controller.rates.attitude_hz", s.rates.attitude_hz)?;
-        pos("controller.rates.rate_hz", s.rates.rate_hz)?;
-        match self.params.interface {
-            Interface::LowLevel => {
-                for (name, present) in [
-                    ("position", s.position.is_some()),
-                    ("attitude", s.attitude.is_some()),
-                    ("body_rate", s.body_rate.is_some()),
-                    ("estimator", s.estimator.is_some()),
-                ] {
-                    if !present {
-                        return Err(self.error(
-                            "controller",
-                            format!("a low-level vehicle needs a [controller.{name}] table"),
-                        ));
-                    }
-                }
-                let p = s.position.unwrap();
-                let r = s.body_rate.unwrap();
-                for (table, g) in [
-                    ("controller.position.xy", &p.xy),
-                    ("controller.position.z", &p.z),
-                    ("controller.body_rate.roll", &r.roll),
-                    ("controller.body_rate.pitch", &r.pitch),
-                    ("controller.body_rate.yaw", &r.yaw),
-                ] {
-                    g.validate()
-                        .map_err(|(field, msg)| self.error(&format!("{table}.{field}"), msg))?;
-                }
-                let a = s.attitude.unwrap();
-                for (field, v) in [
-                    ("controller.attitude.kp_rp", a.kp_rp),
-                    ("controller.attitude.kp_yaw", a.kp_yaw),
-                    ("controller.attitude.max_rate_rp", a.max_rate_rp),
-                    ("controller.attitude.max_rate_yaw", a.max_rate_yaw),
-                ] {
-                    pos(field, v)?;
-                }
-                pos("controller.position.max_error_m", p.max_error_m)?;
-                if !(p.max_tilt_deg > 0.0 && p.max_tilt_deg < 90.0) {
-                    return Err(self.error(
-                        "controller.position.max_tilt_deg",
-                        "expected 0 < tilt < 90 degrees",
-                    ));
-                }
-                if let Some(sched) = &s.attitude_schedule {
-                    sched.validate().map_err(|(field, msg)| {
-                        self.error(&format!("controller.attitude_schedule.{field}"), msg)
-                    })?;
-                }
-                if let Some(f) = &s.fault {
-                    f.validate(s.rates.rate_hz).map_err(|(field, msg)| {
-                        self.error(&format!("controller.fault.{field}"), msg)
-                    })?;
-                }
-                let e = s.estimator.unwrap();
-                if !(0.0..=1.0).contains(&e.mocap_attitude_gain) {
-                    return Err(self.error(
-                        "controller.estimator.mocap_attitude_gain",
-                        "expected a number in [0, 1]",
-                    ));
-                }
-                if !(0.0..=fcr_controllers::estimator::MAX_LATENCY_S).contains(&e.mocap_latency_s) {
-                    return Err(self.error(
-                        "controller.estimator.mocap_latency_s",
-                        format!(
-                            "expected a latency in [0, {}] s",
-                            fcr_controllers::estimator::MAX_LATENCY_S
-                        ),
-                    ));
-                }
+        Ok(())
+    }
+
+    /// A low-level vehicle's tables: position, attitude, body-rate and estimator present and
+    /// valid, and the optional attitude schedule and fault detector.
+    fn validate_low_level_stack(&self) -> Result<(), InputError> {
+        let s = &self.stack;
+        for (name, present) in [
+            ("position", s.position.is_some()),
+            ("attitude", s.attitude.is_some()),
+            ("body_rate", s.body_rate.is_some()),
+            ("estimator", s.estimator.is_some()),
+        ] {
+            if !present {
+                return Err(self.error(
+                    "controller",
+                    format!("a low-level vehicle needs a [controller.{name}] table"),
+                ));
             }
-            Interface::Velocity => {
-                if s.fault.is_some() {
-                    return Err(self.error(
-                        "controller.fault",
-                        "rotor fault detection runs in the on-board rate loop of a low-level vehicle; a velocity-command vehicle has none (remove [controller.fault])",
-                    ));
-                }
-                let Some(v) = &s.velocity else {
-                    return Err(self.error(
-                        "controller",
-                        "a velocity-command vehicle needs a [controller.velocity] table",
-                    ));
-                };
-                pos("controller.velocity.kp", v.kp)?;
-                pos("controller.velocity.kp_yaw", v.kp_yaw)?;
-            }
+        }
+        let p = s.position.unwrap();
+        let r = s.body_rate.unwrap();
+        for (table, g) in [
+            ("controller.position.xy", &p.xy),
+            ("controller.position.z", &p.z),
+            ("controller.body_rate.roll", &r.roll),
+            ("controller.body_rate.pitch", &r.pitch),
+            ("controller.body_rate.yaw", &r.yaw),
+        ] {
+            g.validate()
+                .map_err(|(field, msg)| self.error(&format!("{table}.{field}"), msg))?;
+        }
+        let a = s.attitude.unwrap();
+        for (field, v) in [
+            ("controller.attitude.kp_rp", a.kp_rp),
+            ("controller.attitude.kp_yaw", a.kp_yaw),
+            ("controller.attitude.max_rate_rp", a.max_rate_rp),
+            ("controller.attitude.max_rate_yaw", a.max_rate_yaw),
+        ] {
+            self.positive(field, v)?;
+        }
+        self.positive("controller.position.max_error_m", p.max_error_m)?;
+        if !(p.max_tilt_deg > 0.0 && p.max_tilt_deg < 90.0) {
+            return Err(self.error(
+                "controller.position.max_tilt_deg",
+                "expected 0 < tilt < 90 degrees",
+            ));
+        }
+        if let Some(sched) = &s.attitude_schedule {
+            sched.validate().map_err(|(field, msg)| {
+                self.error(&format!("controller.attitude_schedule.{field}"), msg)
+            })?;
+        }
+        if let Some(f) = &s.fault {
+            f.validate(s.rates.rate_hz)
+                .map_err(|(field, msg)| self.error(&format!("controller.fault.{field}"), msg))?;
+        }
+        let e = s.estimator.unwrap();
+        if !(0.0..=1.0).contains(&e.mocap_attitude_gain) {
+            return Err(self.error(
+                "controller.estimator.mocap_attitude_gain",
+                "expected a number in [0, 1]",
+            ));
+        }
+        if !(0.0..=fcr_controllers::estimator::MAX_LATENCY_S).contains(&e.mocap_latency_s) {
+            return Err(self.error(
+                "controller.estimator.mocap_latency_s",
+                format!(
+                    "expected a latency in [0, {}] s",
+                    fcr_controllers::estimator::MAX_LATENCY_S
+                ),
+            ));
         }
         Ok(())
     }
