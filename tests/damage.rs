@@ -174,6 +174,17 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
     }
 }
 
+/// `cf_motor_failure.toml` with the top-level `keys` added.
+fn motor_failure_with(keys: &str) -> fcr::Scenario {
+    let path = Path::new("scenarios/cf_motor_failure.toml");
+    let text = std::fs::read_to_string(path).unwrap().replacen(
+        "[start]",
+        &format!("{keys}\n\n[start]"),
+        1,
+    );
+    fcr::config::parse_scenario(path, &text).unwrap()
+}
+
 /// Told of the failure as it happens (the scenario's `fault_oracle`), the flight computer
 /// responds at the first rate-loop step from the failure on, and every seed lands slower than
 /// with the detector's answer 20 ms later: the fall those 20 ms add, g/4 from the one rotor's
@@ -182,12 +193,7 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
 #[test]
 fn told_of_the_failure_at_once_the_response_begins_then_and_lands_slower() {
     let detected = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
-    let text = std::fs::read_to_string(&detected.path).unwrap().replacen(
-        "[start]",
-        "fault_oracle = true\n\n[start]",
-        1,
-    );
-    let told = fcr::config::parse_scenario(&detected.path, &text).unwrap();
+    let told = motor_failure_with("fault_oracle = true");
     assert!(told.fault_oracle && !detected.fault_oracle);
     let failure = told.motor_failure.expect("the scenario fails a motor");
     let step = 1.0 / told.vehicle.stack.rates.rate_hz;
@@ -403,13 +409,7 @@ fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
 /// rate-loop step from then on, and not before.
 #[test]
 fn a_delayed_oracle_starts_the_response_its_delay_after_the_failure() {
-    let base = load_scenario(Path::new("scenarios/cf_motor_failure.toml")).unwrap();
-    let text = std::fs::read_to_string(&base.path).unwrap().replacen(
-        "[start]",
-        "fault_oracle = true\nfault_oracle_delay_s = 0.05\n\n[start]",
-        1,
-    );
-    let sc = fcr::config::parse_scenario(&base.path, &text).unwrap();
+    let sc = motor_failure_with("fault_oracle = true\nfault_oracle_delay_s = 0.05");
     let failure = sc.motor_failure.expect("the scenario fails a motor");
     let step = 1.0 / sc.vehicle.stack.rates.rate_hz;
     for seed in 1..=3 {

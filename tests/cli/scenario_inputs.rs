@@ -346,15 +346,20 @@ fn a_name_clashing_with_a_default_name_points_at_the_written_one() {
     );
 }
 
-#[test]
-fn a_fault_oracle_without_a_fault_response_is_refused() {
-    let path = std::path::Path::new("scenarios/tello_wall_0.toml");
+/// The scenario file at `path` with the top-level `keys` added, parsed.
+fn parse_with(path: &Path, keys: &str) -> Result<fcr::Scenario, fcr::error::InputError> {
     let text = std::fs::read_to_string(path).unwrap().replacen(
         "[start]",
-        "fault_oracle = true\n\n[start]",
+        &format!("{keys}\n\n[start]"),
         1,
     );
-    let e = fcr::config::parse_scenario(path, &text)
+    fcr::config::parse_scenario(path, &text)
+}
+
+#[test]
+fn a_fault_oracle_without_a_fault_response_is_refused() {
+    let path = Path::new("scenarios/tello_wall_0.toml");
+    let e = parse_with(path, "fault_oracle = true")
         .unwrap_err()
         .to_string();
     assert!(
@@ -367,8 +372,7 @@ fn a_fault_oracle_without_a_fault_response_is_refused() {
 
 #[test]
 fn a_fault_oracle_delay_needs_the_oracle_and_a_delay_within_the_run() {
-    let path = std::path::Path::new("scenarios/cf_motor_failure.toml");
-    let base = std::fs::read_to_string(path).unwrap();
+    let path = Path::new("scenarios/cf_motor_failure.toml");
     for (keys, expected) in [
         (
             "fault_oracle_delay_s = 0.05",
@@ -383,10 +387,7 @@ fn a_fault_oracle_delay_needs_the_oracle_and_a_delay_within_the_run() {
             "under the run's 6 s",
         ),
     ] {
-        let text = base.replacen("[start]", &format!("{keys}\n\n[start]"), 1);
-        let e = fcr::config::parse_scenario(path, &text)
-            .unwrap_err()
-            .to_string();
+        let e = parse_with(path, keys).unwrap_err().to_string();
         assert!(
             e.contains("cf_motor_failure.toml")
                 && e.contains("fault_oracle_delay_s")
@@ -394,11 +395,6 @@ fn a_fault_oracle_delay_needs_the_oracle_and_a_delay_within_the_run() {
             "{keys}: {e}"
         );
     }
-    let text = base.replacen(
-        "[start]",
-        "fault_oracle = true\nfault_oracle_delay_s = 0.05\n\n[start]",
-        1,
-    );
-    let sc = fcr::config::parse_scenario(path, &text).unwrap();
+    let sc = parse_with(path, "fault_oracle = true\nfault_oracle_delay_s = 0.05").unwrap();
     assert_eq!(sc.fault_oracle_delay_s, 0.05);
 }

@@ -28,6 +28,11 @@ fn broken_count(x: &Row) -> usize {
     x.num("rotors_broken").map_or(0, |n| n as usize)
 }
 
+/// Of those, the ones broken on the ground (in the crash or the landing after the impact).
+fn broken_on_ground(x: &Row) -> usize {
+    x.num("rotors_broken_on_ground").map_or(0, |n| n as usize)
+}
+
 fn broke(x: &Row) -> bool {
     broken_count(x) > 0
 }
@@ -37,7 +42,7 @@ fn broke(x: &Row) -> bool {
 /// are what the response led to, so they do not take a run out: counting every break would
 /// drop the crashes that broke a second propeller on the ground and keep the landings.
 fn broke_one(x: &Row) -> bool {
-    broken_count(x).saturating_sub(x.num("rotors_broken_on_ground").map_or(0, |n| n as usize)) == 1
+    broken_count(x).saturating_sub(broken_on_ground(x)) == 1
 }
 
 fn named_fast(x: &Row) -> bool {
@@ -203,13 +208,13 @@ pub(super) fn damage_section(r: &Results) -> String {
             )
         })
         .collect();
-    let on_ground = |x: &Row| x.num("rotors_broken_on_ground").is_some_and(|n| n > 0.0);
-    let ground_runs = on_rows.iter().filter(|x| on_ground(x)).count();
+    let on_ground = |x: &&Row| broken_on_ground(x) > 0;
+    let ground_runs = on_rows.iter().filter(on_ground).count();
     let ground_landed = on_rows
         .iter()
         .filter(|x| on_ground(x) && landed_below(x, limit))
         .count();
-    let ground_one = one.iter().filter(|x| on_ground(x)).count();
+    let ground_one = one.iter().copied().filter(on_ground).count();
     let _ = write!(
         md,
         "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}; {ground_runs} runs broke one or more on the ground after the impact ({ground_landed} of them landed below the crash speed). The goals count the runs whose impact broke one propeller: there the right rotor is one rotor, and three are left to fly on. A propeller broken on the ground later, in the crash or the landing the response led to, does not take a run out of them ({ground_one} of them broke more on the ground). Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
@@ -232,15 +237,25 @@ pub(super) fn damage_section(r: &Results) -> String {
         (one_landed, broken_landed),
     ));
     md.push_str(&failure_paragraph(r, failures_landed, confirm_s));
-    md.push_str(&oracle_paragraph(r, broken_landed, confirm_s));
+    md.push_str(&oracle_paragraph(
+        r,
+        &one,
+        (one_landed, broken_landed),
+        confirm_s,
+    ));
     md
 }
 
-/// The response told of the lost rotor as it is lost (`fault_oracle`): what it lands after an
-/// impact, against the shipped vehicle's rate `any_before` over the runs that broke a
-/// propeller (the same runs: the flights are the same until the first break), by impact
-/// speed, and after the hover failure.
-fn oracle_paragraph(r: &Results, any_before: Rate, confirm_s: f64) -> String {
+/// The response told of the lost rotor as it is lost (`fault_oracle`), and told later: what it
+/// lands after an impact, against the shipped vehicle's runs whose impact broke one
+/// (`shipped_one`) and its `(broke one, broke any)` landed rates (the same runs: the flights
+/// are the same until the first break), by impact speed, and after the hover failure.
+fn oracle_paragraph(
+    r: &Results,
+    shipped_one: &[&Row],
+    (one_before, any_before): (Rate, Rate),
+    confirm_s: f64,
+) -> String {
     let d = &r.damage;
     let limit = d.params.crash.ground_speed_mps;
     let told = &d.envelope_oracle.rows;
@@ -273,7 +288,6 @@ fn oracle_paragraph(r: &Results, any_before: Rate, confirm_s: f64) -> String {
         let rate = landed(study.rows.iter().filter(|x| broke_one(x)), limit);
         delayed.push(format!("{:.0} ms {}", delay * 1e3, pct(&rate)));
     }
-    let shipped_one: Vec<&Row> = shipped.iter().filter(|x| broke_one(x)).collect();
     let named_latency: Vec<f64> = shipped_one
         .iter()
         .filter(|x| x.flag("fault_correct"))
@@ -289,7 +303,7 @@ Told of the lost rotor as it is lost (the scenario's `fault_oracle = true`: the 
         pct(&any_before),
         pct(&one_landed),
         delayed.join(", "),
-        pct(&landed(shipped_one.iter().copied(), limit)),
+        pct(&one_before),
         bins.join("; "),
         pct(&landed(mf, limit)),
     )
