@@ -21,18 +21,21 @@
 //! two parts cancelling in a tumble) the step says nothing of that rotor: it neither carries a
 //! declaration on nor breaks it.
 //!
-//! A collision also leaves a residual (the contact's torque), but for the contact's duration
-//! only, 10-40 ms on these airframes, and in the direction of the blow: a fault is declared
-//! when one rotor explains the residual (direction within `max_angle_deg`) with a loss of at
-//! least `min_loss` of its signature for `persistence_s`, every conclusive step between
-//! explaining it (the spin-up of a stalled propeller, which the persistence outlasts, goes on
-//! whether a step shows it or not). Naming and keeping differ: a rotor is named when the
-//! residual lies within `max_angle_deg` of its signature, and it stays the candidate while the
-//! residual lies within 45° of it (halfway to a neighbouring arm; `max_angle_deg` where that
-//! is wider) and no other rotor explains it, so that one step of a tumble's noise does not
-//! start the persistence over. A declared rotor is not withdrawn over steps that say nothing
-//! of it, even where another rotor explains the residual then: only a step of its own that
-//! shows it delivering withdraws it.
+//! A collision also leaves a residual (the contact's torque), but for the contact's duration only,
+//! 10-40 ms on these airframes, and in the direction of the blow: a fault is declared when one
+//! rotor explains the residual (direction within `max_angle_deg`) with a loss of at least
+//! `min_loss` of its signature for `persistence_s`, every conclusive step between explaining it
+//! (the spin-up of a stalled propeller, which the persistence outlasts, goes on whether a step
+//! shows it or not). The persistence runs on over steps that say nothing of the candidate: in a
+//! tumble the rate loop can ask a lost rotor for too little to show anything for a hundred
+//! milliseconds, and it is declared at such a step once the persistence has passed. Its
+//! confirmation waits for a step of its own that still shows it missing: a stalled propeller spins
+//! up over those steps too. Naming and keeping differ: a rotor is named when the residual lies
+//! within `max_angle_deg` of its signature, and it stays the candidate while the residual lies
+//! within 45° of it (halfway to a neighbouring arm; `max_angle_deg` where that is wider) and no
+//! other rotor explains it, so that one step of a tumble's noise does not start the persistence
+//! over. A declared rotor is not withdrawn over steps that say nothing of it, even where another
+//! rotor explains the residual then: only a step of its own that shows it delivering withdraws it.
 //!
 //! The quiet path. A touch that stalls a propeller moves the airframe too. To take `ΔL` of
 //! spin from a propeller, or to keep its motor from giving it back, an obstacle must torque it
@@ -391,6 +394,43 @@ impl FaultDetector {
                 >= 0.5 * self.cfg.min_loss * thrust / self.mass
     }
 
+    /// The reaction path's streak of rotor `i`, the candidate since `since`, once it has held
+    /// its persistence at `t`: the reaction path's config and (the streak's start, the rotor's
+    /// mean modelled thrust over its steps). Every conclusive step of the rotor's since the
+    /// start felt no motor's reaction.
+    fn no_reaction(&self, i: usize, since: f64, t: f64) -> Option<(ReactionConfig, (f64, f64))> {
+        let unloaded_since = self
+            .unloaded
+            .filter(|&(c, s, ..)| c == i && s >= since)
+            .map(|(_, s, sum, n)| (s, sum / f64::from(n)));
+        self.cfg
+            .reaction
+            .zip(unloaded_since)
+            .filter(|(r, (s, _))| t - s >= r.persistence_s - 1e-9)
+    }
+
+    /// Declare the candidate at `t` where it has held its persistence (or the reaction path's),
+    /// every conclusive step between explaining the residual; nothing once a rotor is declared.
+    fn declare_if_held(&mut self, t: f64) {
+        if let Some((i, since, ..)) = self.candidate
+            && (self.no_reaction(i, since, t).is_some()
+                || t - since >= self.cfg.persistence_s - 1e-9)
+        {
+            self.declare(t);
+        }
+    }
+
+    /// Declare the candidate at `t`, with its mean loss; nothing once a rotor is declared.
+    fn declare(&mut self, t: f64) {
+        if let (None, Some((rotor, _, sum, k, _))) = (self.fault, self.candidate) {
+            self.fault = Some(RotorFault {
+                rotor,
+                t,
+                loss: sum / f64::from(k),
+            });
+        }
+    }
+
     /// Whether a rotor's fit (loss, cosine) explains the residual.
     fn explains(&self, (loss, cos): (f64, f64)) -> bool {
         cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
@@ -436,6 +476,10 @@ impl FaultDetector {
                 None => {
                     if best.is_some() {
                         self.withdraw();
+                    } else {
+                        // A step that says nothing of the candidate does not stop its
+                        // persistence: it is declared once that has passed.
+                        self.declare_if_held(t);
                     }
                     best
                 }
@@ -465,24 +509,11 @@ impl FaultDetector {
         // the residual until now, that could have taken the spin it is missing: no touch
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
-        // (since, the rotor's mean modelled thrust since) of the steps with no reaction felt.
-        let unloaded_since = self
-            .unloaded
-            .filter(|&(c, s, ..)| c == i && s >= since)
-            .map(|(_, s, sum, n)| (s, sum / f64::from(n)));
-        let no_reaction = self
-            .cfg
-            .reaction
-            .zip(unloaded_since)
-            .filter(|(r, (s, _))| t - s >= r.persistence_s - 1e-9);
-        if self.fault.is_none()
-            && (quiet || no_reaction.is_some() || t - since >= self.cfg.persistence_s - 1e-9)
-        {
-            self.fault = Some(RotorFault {
-                rotor: i,
-                t,
-                loss: sum / f64::from(k),
-            });
+        let no_reaction = self.no_reaction(i, since, t);
+        if quiet {
+            self.declare(t);
+        } else {
+            self.declare_if_held(t);
         }
         // No reaction felt, and no more thrust missing on body z over those steps than this
         // rotor's whole thrust (its mean over them, and the model's errors): no stalled
