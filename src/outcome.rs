@@ -140,6 +140,12 @@ pub struct BrokenRotor {
     pub height_m: f64,
     /// Vertical velocity then (m/s, up positive).
     pub vz_mps: f64,
+    /// How long after the break the vehicle stayed on obstacles other than the ground (s): the
+    /// contacts under way then, and each that began within the contact record's hold
+    /// (`fcr_sim::contact::END_HOLD_S`) of the last one's end; to the end of the run where one
+    /// lasts that long. 0 where none was under way. The fault detector's residual holds the
+    /// contact's torque that long.
+    pub contact_after_s: f64,
 }
 
 /// A rotor the on-board fault detector declared faulty.

@@ -375,6 +375,8 @@ fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
     assert!(struck.on_ground);
     let speed = struck.normal_speed_mps.unwrap();
     assert!(speed >= sc.vehicle.params.damage.break_normal_speed_mps);
+    // No obstacle but the ground: nothing holds the vehicle after either break.
+    assert_eq!((lost.contact_after_s, struck.contact_after_s), (0.0, 0.0));
 
     let out = dir.path().join("sweep");
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_fcr"))
@@ -401,6 +403,7 @@ fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
     let row = lines.next().unwrap();
     let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
     assert_eq!(col("rotors_broken_on_ground"), "1");
+    assert_eq!(col("break_contact_s"), "0");
     // The sweep's run 0 flies its own seed: it too breaks a propeller only in its crash.
     assert_eq!(col("rotors_broken"), "2");
 }
@@ -426,4 +429,53 @@ fn a_delayed_oracle_starts_the_response_its_delay_after_the_failure() {
             "seed {seed}: response at {began} s, due at {due} s"
         );
     }
+}
+
+/// A propeller that breaks on a pole: the outcome says how long the vehicle stayed on the pole
+/// after the break, at least the struck propeller's own contact, which began at the break, and
+/// no later than the end of the last contact with the pole that began within that span.
+#[test]
+fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
+    let path = Path::new("scenarios/cf_pole_propeller.toml");
+    let text = std::fs::read_to_string(path)
+        .unwrap()
+        .replacen("cruise_speed_mps = 1.0", "cruise_speed_mps = 2.5", 1)
+        .replacen("[start]", "[damage]\nenabled = true\n\n[start]", 1);
+    let sc = fcr::config::parse_scenario(path, &text).unwrap();
+    let mut f = Flight::new(&sc, sc.seed);
+    while !f.finished() {
+        f.step();
+    }
+    let o = f.outcome();
+    let b = o
+        .rotors_broken
+        .iter()
+        .find(|b| b.obstacle.as_deref() == Some("pole"))
+        .expect("a propeller broke on the pole");
+    let on_pole: Vec<_> = o
+        .collisions
+        .iter()
+        .filter(|c| c.obstacle == "pole")
+        .collect();
+    let own = on_pole
+        .iter()
+        .find(|c| (c.t - b.t_s).abs() < 1e-9 && c.part == format!("rotor{}", b.rotor - 1))
+        .expect("the strike's own contact began at the break");
+    let own_end = own.duration_s.expect("the contact ended");
+    assert!(
+        b.contact_after_s >= own_end - 1e-9,
+        "{} < {own_end}",
+        b.contact_after_s
+    );
+    let latest = on_pole
+        .iter()
+        .filter(|c| c.t <= b.t_s + b.contact_after_s + 1e-9)
+        .map(|c| c.t + c.duration_s.unwrap_or(f64::INFINITY) - b.t_s)
+        .fold(0.0, f64::max);
+    assert!(
+        b.contact_after_s <= latest + 1e-9,
+        "{} > {latest}",
+        b.contact_after_s
+    );
+    assert!(b.contact_after_s < 0.5, "{}", b.contact_after_s);
 }

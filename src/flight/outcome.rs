@@ -1,5 +1,6 @@
 //! A flight's outcome: what the run did, from the world's record and the stacks' state.
 
+use fcr_sim::contact::END_HOLD_S;
 use fcr_sim::world::BreakCause;
 
 use super::{Flight, OnVehicle};
@@ -142,5 +143,30 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
         thrust_fraction: b.thrust_fraction,
         height_m: r6(b.height_m),
         vz_mps: r6(b.vz_mps),
+        contact_after_s: r6(on_obstacles_after(world, b.t)),
     }
+}
+
+/// How long after `t` the vehicle stayed on obstacles other than the ground (s): the contacts
+/// under way at `t`, chained through each that began within [`END_HOLD_S`] of the last one's
+/// end (a contact still on counts to now).
+fn on_obstacles_after(world: &fcr_sim::World, t: f64) -> f64 {
+    let now = world.tick() as f64 * world.dt();
+    let mut spans: Vec<(f64, f64)> = world
+        .contacts()
+        .iter()
+        .filter(|c| c.obstacle != 0)
+        .map(|c| (c.t_start, c.t_end.unwrap_or(now)))
+        .filter(|&(_, end)| end >= t - 1e-9)
+        .collect();
+    spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut end = None::<f64>;
+    for (start, stop) in spans {
+        let reach = end.unwrap_or(t);
+        if start > reach + END_HOLD_S + 1e-9 || (end.is_none() && start > t + 1e-9) {
+            break;
+        }
+        end = Some(reach.max(stop));
+    }
+    end.map_or(0.0, |e| e - t)
 }

@@ -52,7 +52,7 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// and when the fault response began, with the tilt and yaw rate then; and how many of the
 /// broken rotors broke on the ground (a landing or a crash after the impact: the others are the
 /// impact's, or the scenario's failure). Sweeps without either keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 15] = [
+pub const DAMAGE_COLUMNS: [&str; 16] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -68,6 +68,7 @@ pub const DAMAGE_COLUMNS: [&str; 15] = [
     "response_tilt_deg",
     "response_yaw_rate_radps",
     "rotors_broken_on_ground",
+    "break_contact_s",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -183,6 +184,7 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                         .count()
                         .to_string(),
                 );
+                f.push(opt(first.map(|b| b.contact_after_s)));
             }
         }
     }

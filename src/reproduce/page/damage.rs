@@ -227,6 +227,9 @@ pub(super) fn damage_section(r: &Results) -> String {
         pct(&broken_landed),
         pct(&broken_landed_without),
     );
+    if let Some(f) = fault {
+        md.push_str(&contact_paragraph(&one, &f));
+    }
     if let Some(off) = off {
         md.push_str(&intact_paragraph(&one, &off.rows, limit));
     }
@@ -244,6 +247,50 @@ pub(super) fn damage_section(r: &Results) -> String {
         confirm_s,
     ));
     md
+}
+
+/// How long the contact after the break hides the lost rotor from the fault detector, and how
+/// soon after its end the detector named the rotor, in the runs whose impact broke one.
+fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> String {
+    let contact: Vec<f64> = one
+        .iter()
+        .filter_map(|x| x.num("break_contact_s"))
+        .collect();
+    let n = contact.len();
+    let mut data = Data::new(contact.clone());
+    let ms = |x: f64| fmt(1e3 * x, 0);
+    // The earliest a name can come once the contact has left the residual's window: the
+    // window, then the reaction path's persistence (the slow path's where there is none).
+    let persistence = f.reaction.map_or(f.persistence_s, |r| r.persistence_s);
+    let after = f.window_s + persistence;
+    let in_time = contact
+        .iter()
+        .filter(|&&c| c + after <= NAMED_WITHIN_S + 1e-9)
+        .count();
+    let named_soon = one
+        .iter()
+        .filter(|x| {
+            x.flag("fault_correct")
+                && x.num("fault_latency_s")
+                    .zip(x.num("break_contact_s"))
+                    .is_some_and(|(l, c)| l - c <= after + 1e-9)
+        })
+        .count();
+    format!(
+        "
+The contact hides the loss for a while. While the vehicle is on the pole the residual holds the contact's torque: a rotor can be named once the detector's {} ms window has left the contact behind and the rotor has held the reaction path's {} ms persistence, {} ms after the contact's end at the earliest. After the break, the vehicle stayed on the pole for a median of {} ms (quartiles {} and {}; 95th percentile {} ms; `break_contact_s`) in the {n} runs whose impact broke one propeller. In {} of them the contact ended early enough for a name within {} ms of the break; the detector named the right rotor within {} ms of the contact's end in {}.\n",
+        ms(f.window_s),
+        ms(persistence),
+        ms(after),
+        ms(data.median()),
+        ms(data.lower_quartile()),
+        ms(data.upper_quartile()),
+        ms(data.percentile(95)),
+        pct(&wilson(in_time, n)),
+        ms(NAMED_WITHIN_S),
+        ms(after),
+        pct(&wilson(named_soon, n)),
+    )
 }
 
 /// The response told of the lost rotor as it is lost (`fault_oracle`), and told later: what it
