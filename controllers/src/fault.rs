@@ -26,11 +26,7 @@
 //! rotor explains the residual (direction within `max_angle_deg`) with a loss of at least
 //! `min_loss` of its signature for `persistence_s`, every conclusive step between explaining it
 //! (the spin-up of a stalled propeller, which the persistence outlasts, goes on whether a step
-//! shows it or not). The persistence runs on over steps that say nothing of the candidate: in a
-//! tumble the rate loop can ask a lost rotor for too little to show anything for a hundred
-//! milliseconds, and it is declared at such a step once the persistence has passed. Its
-//! confirmation waits for a step of its own that still shows it missing: a stalled propeller spins
-//! up over those steps too. Naming and keeping differ: a rotor is named when the residual lies
+//! shows it or not). Naming and keeping differ: a rotor is named when the residual lies
 //! within `max_angle_deg` of its signature, and it stays the candidate while the residual lies
 //! within 45° of it (halfway to a neighbouring arm; `max_angle_deg` where that is wider) and no
 //! other rotor explains it, so that one step of a tumble's noise does not start the persistence
@@ -69,7 +65,11 @@
 //! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual with
 //! at least its `min_loss` of the signature, and whose yaw residual stays above the drag
 //! torque's less half that smallest motor torque at every such step for `persistence_s`, is
-//! declared; it is confirmed as any other, or (with `confirm`) at the first step where its
+//! declared. Steps that say nothing of the rotor do not break that streak (in a tumble the rate
+//! loop can ask a lost rotor for too little to show anything for a hundred milliseconds): it is
+//! declared at such a step once the persistence has passed. The slow path is not: a stalled
+//! propeller spins up over those steps, so it needs a step that still shows the loss. A
+//! declaration is confirmed as any other, or (with `confirm`) at the first step where its
 //! rotor has shown no motor's reaction for that persistence and the body-z specific force
 //! over those steps falls short by no more than the rotor's whole thrust (its mean over them;
 //! `MAX_LOSS` of it, for the model's errors): two neighbouring propellers
@@ -409,12 +409,12 @@ impl FaultDetector {
             .filter(|(r, (s, _))| t - s >= r.persistence_s - 1e-9)
     }
 
-    /// Declare the candidate at `t` where it has held its persistence (or the reaction path's),
-    /// every conclusive step between explaining the residual; nothing once a rotor is declared.
-    fn declare_if_held(&mut self, t: f64) {
+    /// Declare the candidate at `t` where its reaction path's streak has held (every
+    /// conclusive step of its since the streak began felt no motor's reaction); nothing once a
+    /// rotor is declared.
+    fn declare_if_unloaded(&mut self, t: f64) {
         if let Some((i, since, ..)) = self.candidate
-            && (self.no_reaction(i, since, t).is_some()
-                || t - since >= self.cfg.persistence_s - 1e-9)
+            && self.no_reaction(i, since, t).is_some()
         {
             self.declare(t);
         }
@@ -477,9 +477,9 @@ impl FaultDetector {
                     if best.is_some() {
                         self.withdraw();
                     } else {
-                        // A step that says nothing of the candidate does not stop its
-                        // persistence: it is declared once that has passed.
-                        self.declare_if_held(t);
+                        // A step that says nothing of the candidate does not break the
+                        // reaction path's streak: it is declared once that has held.
+                        self.declare_if_unloaded(t);
                     }
                     best
                 }
@@ -510,10 +510,8 @@ impl FaultDetector {
         // stalled it.
         let quiet = self.rules_out_a_touch(since, t, thrust);
         let no_reaction = self.no_reaction(i, since, t);
-        if quiet {
+        if quiet || no_reaction.is_some() || t - since >= self.cfg.persistence_s - 1e-9 {
             self.declare(t);
-        } else {
-            self.declare_if_held(t);
         }
         // No reaction felt, and no more thrust missing on body z over those steps than this
         // rotor's whole thrust (its mean over them, and the model's errors): no stalled

@@ -605,19 +605,24 @@ fn beyond_naming_angle_a_candidate_is_kept_only_while_no_other_rotor_explains() 
 }
 
 #[test]
-fn a_candidates_persistence_runs_on_over_steps_that_say_nothing_of_it() {
-    // Rotor 0 explains the residual over steps 0-4 (8 ms), then every step is inconclusive
-    // for every rotor (asked for too little, say, in a tumble): declared once the 60 ms
-    // persistence has passed since it was named, at the step that says nothing.
+fn a_reaction_streak_runs_on_over_steps_that_say_nothing_of_its_rotor() {
+    // Rotor 0 explains the residual over steps 0-4 (8 ms) with no motor's reaction felt, then
+    // every step is inconclusive for every rotor (asked for too little, say, in a tumble):
+    // declared on the reaction path's 20 ms, at a step that says nothing.
     let fits = |k: usize| [(k <= 4).then_some((1.0, 1.0)), None, None, None];
-    let d = judged(40, fits, |_| [false; 4]);
-    assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.06)));
-    // With no motor's reaction felt at its conclusive steps, on the reaction path's 20 ms.
     let d = judged(40, fits, |k| [k <= 4, false, false, false]);
     assert_eq!(d.fault().map(|f| f.rotor), Some(0));
     assert!((d.fault().unwrap().t - 0.02).abs() < 1e-9);
     // Not confirmed over such steps: confirmation asks for a step of its own that still
     // shows it missing once `respond_after_s` has passed.
-    let d = judged(200, fits, |_| [false; 4]);
+    let d = judged(200, fits, |k| [k <= 4, false, false, false]);
     assert!(d.fault().is_some() && d.confirmed().is_none());
+    // With a motor's reaction felt, time alone declares nothing: a stalled propeller spins up
+    // over the steps that say nothing of it, and the slow path needs a step that still shows
+    // its loss once its persistence has passed.
+    let d = judged(200, fits, |_| [false; 4]);
+    assert!(d.fault().is_none());
+    let later = |k: usize| [(k <= 4 || k == 50).then_some((1.0, 1.0)), None, None, None];
+    let d = judged(200, later, |_| [false; 4]);
+    assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.1)));
 }
