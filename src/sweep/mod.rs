@@ -285,8 +285,11 @@ pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
 
 /// Flights each sweep worker keeps in lockstep. rapier's fixed cost per step is shared among
 /// them: a free body costs 1.7 us a step alone, 0.25 us among 32 and 0.22 us among 64 (on the
-/// reference machine); 32 keeps most of the gain and a worker's flights in a few MB of cache.
-pub const LOCKSTEP_FLIGHTS: usize = 32;
+/// reference machine). Measured on whole sweeps (`python/benchmarks/throughput.py --before`:
+/// 1000 runs of `sweep_cf_pole`, 2 jobs, best of 4, interleaved), 64 runs 1.07 times as many
+/// world-steps a second as 32, and 128 0.94 times as many as 64: past 64 the flights' state
+/// outgrows the cores' caches.
+pub const LOCKSTEP_FLIGHTS: usize = 64;
 
 /// Fly the runs `next_run` hands out, up to `width` at a time in one [`Flights`] lockstep,
 /// reporting each as it ends (an input error at once). Every run is the one [`run_one`] flies.
