@@ -286,9 +286,9 @@ pub fn run_one(sc: &Scenario, i: u64) -> RunResult {
 /// Flights each sweep worker keeps in lockstep. rapier's fixed cost per step is shared among
 /// them: a free body costs 1.7 us a step alone, 0.25 us among 32 and 0.22 us among 64 (on the
 /// reference machine). Measured on whole sweeps (`python/benchmarks/throughput.py --before`:
-/// 1000 runs of `sweep_cf_pole`, 2 jobs, best of 4, interleaved), 64 runs 1.07 times as many
-/// world-steps a second as 32, and 128 0.94 times as many as 64: past 64 the flights' state
-/// outgrows the cores' caches.
+/// 1000 runs of `sweep_cf_pole`, 2 jobs, best of 3 to 6, interleaved), 64 ran 1.02 to 1.07
+/// times as many world-steps a second as 32 in four measurements, and 128 0.94 and 0.95 times as
+/// many as 64 in two: past 64 the flights' state outgrows the cores' caches.
 pub const LOCKSTEP_FLIGHTS: usize = 64;
 
 /// Fly the runs `next_run` hands out, up to `width` at a time in one [`Flights`] lockstep,
