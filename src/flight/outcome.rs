@@ -160,13 +160,15 @@ fn on_obstacles_after(world: &fcr_sim::World, t: f64) -> f64 {
         .filter(|&(_, end)| end >= t - 1e-9)
         .collect();
     spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The first must be under way at `t`; each later one must begin within the hold of the
+    // span so far.
     let mut end = None::<f64>;
     for (start, stop) in spans {
-        let reach = end.unwrap_or(t);
-        if start > reach + END_HOLD_S + 1e-9 || (end.is_none() && start > t + 1e-9) {
+        let latest_start = end.map_or(t, |e| e + END_HOLD_S);
+        if start > latest_start + 1e-9 {
             break;
         }
-        end = Some(reach.max(stop));
+        end = Some(end.unwrap_or(t).max(stop));
     }
     end.map_or(0.0, |e| e - t)
 }

@@ -181,13 +181,7 @@ pub(super) fn damage_section(r: &Results) -> String {
             fmt(median_of(broken.iter().copied(), "landing_speed_mps"), 2),
         );
     }
-    let false_faults = on_rows
-        .iter()
-        .filter(|x| x.get("fault_correct") == Some("false"))
-        .count();
-    let withdrawn_of = |x: &&Row| x.num("false_faults_withdrawn").unwrap_or(0.0);
-    let withdrawn_runs = on_rows.iter().filter(|x| withdrawn_of(x) > 0.0).count();
-    let withdrawn: f64 = on_rows.iter().map(|x| withdrawn_of(&x)).sum();
+    let (false_faults, withdrawn_runs, withdrawn) = false_faults(on_rows);
     let (named_one, failures_landed, one_landed) = damage_figures(r);
     let without = &d.envelope_no_response.rows;
     let broken_landed = landed(on_rows.iter().filter(|x| broke(x)), limit);
@@ -198,16 +192,6 @@ pub(super) fn damage_section(r: &Results) -> String {
         one.iter().filter(|x| x.flag("fault_correct")).count(),
         one.len(),
     );
-    let per_count: Vec<String> = (1..=4)
-        .map(|k| {
-            let v: Vec<&Row> = on_rows.iter().filter(|x| broken_count(x) == k).collect();
-            format!(
-                "{k} in {} ({} survived)",
-                v.len(),
-                v.iter().filter(|x| x.flag("survived")).count()
-            )
-        })
-        .collect();
     let on_ground = |x: &&Row| broken_on_ground(x) > 0;
     let ground_runs = on_rows.iter().filter(on_ground).count();
     let ground_landed = on_rows
@@ -219,7 +203,7 @@ pub(super) fn damage_section(r: &Results) -> String {
         md,
         "\nFalse faults (a rotor named that did not break) with damage on: {false_faults} of {} runs at the end of the run; {withdrawn_runs} runs named an intact rotor for a while ({withdrawn} declarations, withdrawn before they were confirmed, so the flight went on unchanged). Propellers broken per run: {}; {ground_runs} runs broke one or more on the ground after the impact ({ground_landed} of them landed below the crash speed). The goals count the runs whose impact broke one propeller: there the right rotor is one rotor, and three are left to fly on. A propeller broken on the ground later, in the crash or the landing the response led to, does not take a run out of them ({ground_one} of them broke more on the ground). Of those, the fault was named right in {}, within 100 ms of the break in {}; {} landed below the crash speed with the response, {} with the fault detected but not responded to (`damage/envelope_pole_no_response`, the vehicle file's `respond = false`). Of all the runs that broke a propeller, {} landed below it with the response, {} without.\n",
         on_rows.len(),
-        per_count.join(", "),
+        per_count(on_rows),
         pct(&one_right),
         pct(&named_one),
         pct(&one_landed),
@@ -249,6 +233,33 @@ pub(super) fn damage_section(r: &Results) -> String {
     md
 }
 
+/// False faults of `rows`: the runs that end with an intact rotor declared, the runs that
+/// declared one for a while, and those declarations (withdrawn before they were confirmed).
+fn false_faults(rows: &[Row]) -> (usize, usize, f64) {
+    let at_end = rows
+        .iter()
+        .filter(|x| x.get("fault_correct") == Some("false"))
+        .count();
+    let withdrawn_of = |x: &Row| x.num("false_faults_withdrawn").unwrap_or(0.0);
+    let runs = rows.iter().filter(|x| withdrawn_of(x) > 0.0).count();
+    (at_end, runs, rows.iter().map(withdrawn_of).sum())
+}
+
+/// Runs of `rows` by the propellers they broke, 1 to 4, with how many of each survived.
+fn per_count(rows: &[Row]) -> String {
+    (1..=4)
+        .map(|k| {
+            let v: Vec<&Row> = rows.iter().filter(|x| broken_count(x) == k).collect();
+            format!(
+                "{k} in {} ({} survived)",
+                v.len(),
+                v.iter().filter(|x| x.flag("survived")).count()
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
 /// How long the contact after the break hides the lost rotor from the fault detector, and how
 /// soon after its end the detector named the rotor, in the runs whose impact broke one.
 fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> String {
@@ -257,7 +268,6 @@ fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> S
         .filter_map(|x| x.num("break_contact_s"))
         .collect();
     let n = contact.len();
-    let mut data = Data::new(contact.clone());
     let ms = |x: f64| fmt(1e3 * x, 0);
     // The earliest a name can come once the contact has left the residual's window: the
     // window, then the reaction path's persistence (the slow path's where there is none).
@@ -267,6 +277,7 @@ fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> S
         .iter()
         .filter(|&&c| c + after <= NAMED_WITHIN_S + 1e-9)
         .count();
+    let mut data = Data::new(contact);
     let named_soon = one
         .iter()
         .filter(|x| {
@@ -277,8 +288,7 @@ fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> S
         })
         .count();
     format!(
-        "
-The contact hides the loss for a while. While the vehicle is on the pole the residual holds the contact's torque: a rotor can be named once the detector's {} ms window has left the contact behind and the rotor has held the reaction path's {} ms persistence, {} ms after the contact's end at the earliest. After the break, the vehicle stayed on the pole for a median of {} ms (quartiles {} and {}; 95th percentile {} ms; `break_contact_s`) in the {n} runs whose impact broke one propeller. In {} of them the contact ended early enough for a name within {} ms of the break; the detector named the right rotor within {} ms of the contact's end in {}.\n",
+        "\nThe contact hides the loss for a while. While the vehicle is on the pole the residual holds the contact's torque: a rotor can be named once the detector's {} ms window has left the contact behind and the rotor has held the reaction path's {} ms persistence, {} ms after the contact's end at the earliest. After the break, the vehicle stayed on the pole for a median of {} ms (quartiles {} and {}; 95th percentile {} ms; `break_contact_s`) in the {n} runs whose impact broke one propeller. In {} of them the contact ended early enough for a name within {} ms of the break; the detector named the right rotor within {} ms of the contact's end in {}.\n",
         ms(f.window_s),
         ms(persistence),
         ms(after),
