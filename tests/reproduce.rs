@@ -35,6 +35,7 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
         "## Performance",
         "Quick run",
         "Answering on the reaction path at once",
+        "The wall (`envelope_cf_wall_damage.toml`",
     ] {
         assert!(page.contains(section), "{section} missing");
     }
@@ -72,6 +73,8 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
         "damage/envelope_pole_reaction_confirm",
         "damage/envelope_pole_off_reaction_confirm",
         "damage/envelope_wall_off_reaction_confirm",
+        "damage/envelope_wall",
+        "damage/envelope_wall_oracle",
     ] {
         assert!(out.join(dir).join("runs.csv").is_file(), "{dir}");
         assert!(out.join(dir).join("summary.json").is_file(), "{dir}");

@@ -1,6 +1,6 @@
-//! The broken-propeller studies: the damage envelope and the motor failures, with the fault
+//! The broken-propeller studies: the pole damage envelope and the motor failures, with the fault
 //! response off, answered at once, or confirmed on the reaction path, and what the last costs
-//! with damage off.
+//! with damage off; the wall damage envelope, as shipped and with the flight computer told.
 
 use super::{Options, Study, load, study, study_with_vehicle};
 use crate::config::Scenario;
@@ -32,6 +32,10 @@ pub struct Damage {
     pub envelope_oracle_delayed: Vec<(f64, Study)>,
     /// The motor failures, told of the failure as it happens.
     pub motor_failure_oracle: Study,
+    /// `envelope_cf_wall_damage.toml` (the same runs as the wall envelope, damage on).
+    pub wall: Study,
+    /// The wall envelope with damage, the flight computer told of the first break as it happens.
+    pub wall_oracle: Study,
     /// The vehicle's parameters (damage on).
     pub params: fcr_sim::VehicleParams,
     /// `cf_motor_failure.toml` itself (the failure, the height, the stack's fault settings).
@@ -128,10 +132,22 @@ pub(super) fn studies(o: &Options) -> Result<Damage, String> {
             10,
             0.0,
         )?,
+        wall: study(o, WALL, "damage/envelope_wall", None, Some("onboard"), 40)?,
+        wall_oracle: oracle_study(
+            o,
+            WALL,
+            "damage/envelope_wall_oracle",
+            Some("onboard"),
+            40,
+            0.0,
+        )?,
         params: load(o, "envelope_cf_pole_damage.toml")?.vehicle.params,
         failure: load(o, "cf_motor_failure.toml")?,
     })
 }
+
+/// The wall envelope with damage on.
+const WALL: &str = "envelope_cf_wall_damage.toml";
 
 /// The delays of the oracle's answer after the break that the results page flies: up to the
 /// Crazyflie's `respond_after_s` (0.15 s), when its detector answers after an impact.

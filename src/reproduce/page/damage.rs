@@ -2,6 +2,8 @@
 
 use std::fmt::Write as _;
 
+mod wall;
+
 use super::{median_of, pct};
 use crate::reproduce::Results;
 use crate::sweep::output::Row;
@@ -230,6 +232,7 @@ pub(super) fn damage_section(r: &Results) -> String {
         (one_landed, broken_landed),
         confirm_s,
     ));
+    md.push_str(&wall::wall_paragraph(r));
     md
 }
 
