@@ -179,6 +179,92 @@ fn columns(
     Ok((req, POSE.iter().map(|n| find(n)).collect()))
 }
 
+/// How far a logged quaternion's norm may be from 1: four decimals of each component (as the
+/// real logs carry) leave it within 2e-4; 1 % is a rotation, more is not one.
+const MAX_QUATERNION_NORM_ERROR: f64 = 0.01;
+
+/// The longest line a flight log may have (bytes): a row of its 18 numbers takes about 150. A
+/// file with no line end (a device, a binary) is an error, not an unbounded read.
+const MAX_LINE_BYTES: usize = 1 << 20;
+
+/// `inner` with each CRLF line end read as LF (a lone CR is kept), and no line longer than
+/// [`MAX_LINE_BYTES`]. The CSV reader takes either line end, but counts a record's line one
+/// short in a CRLF file: its position is taken before the LF that ends the line above. Real
+/// exports are CRLF, and an error must name the line an editor shows.
+struct CrlfAsLf<R> {
+    inner: R,
+    /// Bytes since the last LF.
+    line: usize,
+    raw: Vec<u8>,
+    out: Vec<u8>,
+    at: usize,
+    /// A CR that ended the last read, held until the next byte says whether an LF follows.
+    held_cr: bool,
+    eof: bool,
+}
+
+impl<R: std::io::Read> CrlfAsLf<R> {
+    fn new(inner: R) -> Self {
+        Self {
+            inner,
+            line: 0,
+            raw: vec![0; 64 * 1024],
+            out: Vec::with_capacity(64 * 1024),
+            at: 0,
+            held_cr: false,
+            eof: false,
+        }
+    }
+
+    fn refill(&mut self) -> std::io::Result<()> {
+        self.out.clear();
+        self.at = 0;
+        let n = loop {
+            match self.inner.read(&mut self.raw) {
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                r => break r?,
+            }
+        };
+        if n == 0 {
+            self.eof = true;
+            if std::mem::take(&mut self.held_cr) {
+                self.out.push(b'\r');
+            }
+            return Ok(());
+        }
+        for &b in &self.raw[..n] {
+            if std::mem::take(&mut self.held_cr) && b != b'\n' {
+                self.out.push(b'\r');
+            }
+            if b == b'\r' {
+                self.held_cr = true;
+            } else {
+                self.out.push(b);
+            }
+            self.line = if b == b'\n' { 0 } else { self.line + 1 };
+            if self.line > MAX_LINE_BYTES {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("a line longer than {MAX_LINE_BYTES} bytes: not a CSV flight log"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for CrlfAsLf<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        while self.at == self.out.len() && !self.eof {
+            self.refill()?;
+        }
+        let n = (self.out.len() - self.at).min(buf.len());
+        buf[..n].copy_from_slice(&self.out[self.at..self.at + n]);
+        self.at += n;
+        Ok(n)
+    }
+}
+
 /// Read a flight log from any reader; `path` names it in errors.
 pub fn read_from(path: &Path, input: impl std::io::Read) -> Result<Vec<LogRow>, InputError> {
     read_columns(path, input).map(|(rows, _)| rows)
@@ -194,7 +280,7 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(true)
         .trim(csv::Trim::All)
-        .from_reader(input);
+        .from_reader(CrlfAsLf::new(input));
     let headers = rdr
         .headers()
         .map_err(|e| InputError::file(path, format!("cannot read the header row: {e}")))?
@@ -285,7 +371,18 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
                     p[k] = value(c, name, true)?;
                 }
                 // Some exporters write a zero quaternion for a lost pose: no attitude, no pose.
+                // Any other must be a rotation: its norm 1 but for the rounding of its digits.
                 let q_norm = p[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+                if q_norm >= 1e-6 && (q_norm - 1.0).abs() > MAX_QUATERNION_NORM_ERROR {
+                    return Err(err(
+                        line,
+                        cols[3] + 1,
+                        "qw",
+                        format!(
+                            "the quaternion (qw, qx, qy, qz) has norm {q_norm:.4}: expected a unit quaternion (norm 1 within {MAX_QUATERNION_NORM_ERROR}), or all zeros for a lost pose"
+                        ),
+                    ));
+                }
                 if p.iter().any(|x| x.is_nan()) || q_norm < 1e-6 {
                     None
                 } else {
@@ -304,6 +401,12 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
             thrust_acc: v[7],
             pose,
         });
+    }
+    if rows.is_empty() {
+        return Err(InputError::file(
+            path,
+            "the log has a header and no samples: expected at least one row",
+        ));
     }
     Ok((rows, pose.is_some()))
 }
@@ -479,5 +582,26 @@ mod tests {
         assert!(same(&a, &b));
         assert_eq!(repeated_times(&b), 1);
         assert_eq!(b[2].accel[2], 9.6);
+    }
+
+    #[test]
+    fn an_error_names_the_same_line_in_a_crlf_file_as_in_an_lf_one() {
+        let plain = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,9.8\n0.01,0,0,9.8,0,0,0,9.8\n0.02,0,zz,9.8,0,0,0,9.8\n";
+        for text in [plain.to_string(), plain.replace('\n', "\r\n")] {
+            let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+            assert_eq!(
+                (e.location, e.field.as_deref()),
+                (Some((4, 3)), Some("ay")),
+                "{e}"
+            );
+        }
+        // Line ends split across reads, and a lone CR kept as the reader takes it.
+        let mut r = CrlfAsLf::new(std::io::Read::chain(&b"a\r"[..], &b"\nb\rc\r"[..]));
+        let mut got = Vec::new();
+        std::io::Read::read_to_end(&mut r, &mut got).unwrap();
+        assert_eq!(got, b"a\nb\rc\r");
+        // A file with no line end is refused, not read without end.
+        let e = read_from(Path::new("zeros"), std::io::repeat(0)).unwrap_err();
+        assert!(e.to_string().contains("longer than"), "{e}");
     }
 }

@@ -58,9 +58,10 @@ fn main() -> ExitCode {
 
 /// A closed stdout (`fcr run ... | head`) or stderr ends the process quietly with the status a
 /// shell gives a pipe's writer (141), as other command-line tools do, instead of a panic on the
-/// next print; every file is written before the results are printed. SIGPIPE itself stays ignored: the
-/// Rerun client writes to its socket with `writev`, which raises it, and a viewer that goes
-/// away must cost a warning, not the run.
+/// next print; any other failed print (a full disk) is an error, exit 1. Every file is written
+/// before the results are printed. SIGPIPE itself stays ignored: the Rerun client writes to its
+/// socket with `writev`, which raises it, and a viewer that goes away must cost a warning, not
+/// the run.
 fn quiet_on_closed_stdout() {
     let default = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
@@ -70,11 +71,18 @@ fn quiet_on_closed_stdout() {
             .map(String::as_str)
             .or_else(|| info.payload().downcast_ref::<&str>().copied())
             .unwrap_or("");
-        let to_a_pipe = ["failed printing to stdout", "failed printing to stderr"]
+        let print_failed = ["failed printing to stdout", "failed printing to stderr"]
             .iter()
             .any(|p| message.starts_with(p));
-        if to_a_pipe && message.contains("os error 32") {
+        if print_failed && message.contains("os error 32") {
             std::process::exit(141);
+        }
+        // Any other failed print (a full disk, an I/O error): the output that cannot be
+        // written, said on stderr where it still can be, and exit 1 (every file is written).
+        if print_failed {
+            use std::io::Write as _;
+            let _ = writeln!(std::io::stderr(), "error: {message}");
+            std::process::exit(1);
         }
         default(info);
     }));

@@ -249,6 +249,52 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
             "a point of collision without an attitude: {d}"
         );
     }
+    // A quaternion that is no rotation is refused at its line; a header with no samples, an
+    // impact time outside the log and one named twice are input errors too.
+    // The first sample with a pose, its qw made 5.
+    let (k, posed) = text
+        .lines()
+        .enumerate()
+        .skip(1)
+        .find(|(_, l)| {
+            l.split(',')
+                .nth(q[0])
+                .is_some_and(|c| c.parse::<f64>().is_ok_and(f64::is_finite))
+        })
+        .unwrap();
+    let mut f: Vec<String> = posed.split(',').map(str::to_string).collect();
+    f[q[0]] = "5".into();
+    let scaled: String = text
+        .lines()
+        .enumerate()
+        .map(|(j, l)| if j == k { f.join(",") } else { l.to_string() } + "\n")
+        .collect();
+    let sq = dir.path().join("sq.csv");
+    std::fs::write(&sq, scaled).unwrap();
+    let o = detect(&sq, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains(&format!("sq.csv:{}:{}", k + 1, q[0] + 1))
+            && err.contains("expected a unit quaternion"),
+        "{err}"
+    );
+    let empty = dir.path().join("empty.csv");
+    std::fs::write(&empty, "t,ax,ay,az,gx,gy,gz,thrust_acc\n").unwrap();
+    let o = detect(&empty, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("no samples"),
+        "{err}"
+    );
+    for (truth, expect) in [("1000", "outside the log"), ("2.0,2.0", "named twice")] {
+        let o = detect(&log, &["--truth", truth]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            o.status.code() == Some(2) && err.contains("--truth") && err.contains(expect),
+            "{truth}: {err}"
+        );
+    }
 }
 
 #[test]

@@ -52,10 +52,10 @@ fn one_and_two_jobs_give_identical_runs() {
     let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
     sweep(&a, &["--jobs", "1"]);
     sweep(&b, &["--jobs", "2"]);
-    // More jobs than runs: one worker per run, the same rows (thousands of idle workers once
-    // took seconds each to start).
+    // More jobs than runs (the most a sweep takes): one worker per run, the same rows
+    // (thousands of idle workers once took seconds each to start).
     let c = tmp.path().join("c");
-    sweep(&c, &["--jobs", "100000"]);
+    sweep(&c, &["--jobs", "1024"]);
     let ra = sorted_rows(&a);
     assert_eq!(ra.len(), 25);
     assert_eq!(ra, sorted_rows(&b));
@@ -737,4 +737,106 @@ fn a_run_holds_its_varied_values_and_the_files_otherwise() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("monte_carlo.runs"), "{e}");
+}
+
+#[test]
+fn a_merge_never_replaces_a_sweep_and_takes_only_rows_a_fingerprint_names() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = |n: &str| tmp.path().join(n);
+    let (s1, s2, whole) = (p("s1"), p("s2"), p("whole"));
+    sweep_runs(&s1, "6", &["--shard", "1/2"]);
+    sweep_runs(&s2, "6", &["--shard", "2/2"]);
+    sweep_runs(&whole, "4", &[]);
+    let merge = |dirs: &[&Path], out: &Path| {
+        let mut a = vec!["merge".to_string()];
+        a.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
+        a.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
+        let o = fcr(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    // Into a sweep's own directory: refused, its rows kept.
+    let before = sorted_rows(&whole);
+    let (code, err) = merge(&[&s1, &s2], &whole);
+    assert!(
+        code == Some(2) && err.contains("a sweep's own rows"),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&whole), before);
+    // Into a new directory, then again as if more shards had finished: the earlier merge of
+    // the same sweep is replaced.
+    let m = p("m");
+    for _ in 0..2 {
+        let (code, err) = merge(&[&s1, &s2], &m);
+        assert_eq!(code, Some(0), "{err}");
+        assert_eq!(sorted_rows(&m).len(), 7);
+    }
+    // A directory named twice, and rows no fingerprint names: refused.
+    let (code, err) = merge(&[&s1, &s1], &p("twice"));
+    assert!(
+        code == Some(2) && err.contains("the same directory"),
+        "{err}"
+    );
+    std::fs::remove_file(s2.join("fingerprint.json")).unwrap();
+    let (code, err) = merge(&[&s1, &s2], &p("unknown"));
+    assert!(
+        code == Some(2) && err.contains("has no fingerprint.json"),
+        "{err}"
+    );
+    // A directory a live sweep writes (this test's process holds the lock): refused at once.
+    std::fs::write(
+        m.join(".lock"),
+        format!("host {}\npid {}\n", hostname(), std::process::id()),
+    )
+    .unwrap();
+    let (code, err) = merge(&[&s1], &m);
+    assert!(
+        code == Some(2) && err.contains(&format!("pid {}", std::process::id())),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&m).len(), 7);
+    // An --out that is a file.
+    std::fs::write(p("a-file"), "x").unwrap();
+    let (code, err) = merge(&[&s1], &p("a-file"));
+    assert!(
+        code == Some(2) && err.contains("--out") && err.contains("is a file"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_resume_refuses_a_row_twice_or_with_another_seed_naming_its_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let a = tmp.path().join("a");
+    sweep_runs(&a, "4", &[]);
+    let csv = a.join("runs.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    // The second row again at the end; the third with its seed changed.
+    let twice = format!("{text}{}\n", lines[2]);
+    let mut cells: Vec<String> = lines[3].split(',').map(str::to_string).collect();
+    cells[1] = "12345".into();
+    let mut reseeded: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
+    reseeded[3] = cells.join(",");
+    let reseeded = reseeded.join("\n") + "\n";
+    for (bad, expect) in [(twice, ":6: run"), (reseeded, ":4: run")] {
+        std::fs::write(&csv, &bad).unwrap();
+        let err = resume_refused(&a);
+        assert!(
+            err.contains(expect) && err.contains("mend or remove"),
+            "{err}"
+        );
+        assert!(
+            err.contains("appears a second time")
+                || err.contains("holds seed `12345`, not this sweep's"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&csv).unwrap(),
+            bad,
+            "rows untouched"
+        );
+    }
 }

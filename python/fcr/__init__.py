@@ -45,13 +45,17 @@ def _path(p: str | os.PathLike) -> str:
     return os.fspath(p)
 
 
-def _whole(name: str, v: Any, least: int, optional: bool = True) -> None:
-    """``v`` is a whole number >= ``least`` (or None where ``optional``): else a ValueError
-    naming ``name``, not an overflow deep in the conversion."""
+#: The most worker threads a sweep takes (the command line's limit too).
+MAX_JOBS = 1024
+
+
+def _whole(name: str, v: Any, least: int, optional: bool = True, most: int = 2**64 - 1) -> None:
+    """``v`` is a whole number from ``least`` to ``most`` (or None where ``optional``): else a
+    ValueError naming ``name``, not an overflow deep in the conversion."""
     if v is None and optional:
         return
-    if isinstance(v, bool) or not isinstance(v, int) or v < least:
-        raise ValueError(f"{name}: expected a whole number >= {least}, got {v!r}")
+    if isinstance(v, bool) or not isinstance(v, int) or not least <= v <= most:
+        raise ValueError(f"{name}: expected a whole number from {least} to {most}, got {v!r}")
 
 
 def run(path: str | os.PathLike, seed: int | None = None, detector: Any = None,
@@ -88,8 +92,8 @@ def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
     pandas DataFrame when pandas is installed, else a list of dicts. A Python detector (pass a
     class for detectors with state) holds the GIL while it runs, so the runs then share one
     core's worth of Python."""
-    _whole("runs", runs, 1)
-    _whole("jobs", jobs, 0, optional=False)
+    _whole("runs", runs, 1, most=100_000_000)
+    _whole("jobs", jobs, 0, optional=False, most=MAX_JOBS)
     columns, rows = _fcr.sweep_rows(_path(path), runs, jobs, detector, overrides)
     records = [{c: _value(v) for c, v in zip(columns, row)} for row in rows]
     try:

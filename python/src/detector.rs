@@ -163,14 +163,29 @@ impl DetectorChoice {
                 "detector: expected a built-in name, a callable f(t, accel, gyro), or an object with on_imu(t, accel, gyro)",
             ));
         }
+        // Its `name`, else its function's or class's: the name the outcome's detections carry,
+        // which must not pass for a built-in detector's.
         let name = match inst.getattr("name") {
-            Ok(n) if n.extract::<String>().is_ok() => n.extract::<String>()?,
-            _ => inst
+            Ok(n) => n.extract::<String>().map_err(|_| {
+                PyValueError::new_err(format!(
+                    "detector.name: expected a string, got {}",
+                    n.get_type()
+                        .name()
+                        .map_or_else(|_| "?".into(), |t| t.to_string())
+                ))
+            })?,
+            Err(e) if !e.is_instance_of::<pyo3::exceptions::PyAttributeError>(py) => return Err(e),
+            Err(_) => inst
                 .getattr("__name__")
                 .or_else(|_| inst.get_type().getattr("__name__"))
                 .and_then(|n| n.extract::<String>())
                 .unwrap_or_else(|_| "python".into()),
         };
+        if name == "none" || fcr_controllers::detector::names().contains(&name.as_str()) {
+            return Err(PyValueError::new_err(format!(
+                "detector.name: `{name}` is a built-in detector's name; give the Python detector another, so that its detections cannot pass for the built-in one's"
+            )));
+        }
         let d = PyDetector {
             thrust: method && inst.hasattr("on_thrust_command")?,
             obj: inst.clone().unbind(),

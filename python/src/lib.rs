@@ -119,8 +119,9 @@ fn load(
     scenario_with_overrides(&sc, &pairs).map_err(|e| scenario_error(py, &e))
 }
 
-/// Ticks stepped between two looks at Ctrl-C (100 s of flight at 1 kHz).
-const STEP_CHUNK: u64 = 100_000;
+/// Ticks stepped between two looks at Ctrl-C: about 4 s of flight at 1 kHz, a few ms of
+/// computing (giving up and taking back the GIL between them costs microseconds).
+const STEP_CHUNK: u64 = 4096;
 
 /// The scenario at `path` with the overrides and a built-in detector choice applied, and the
 /// choice.
@@ -140,20 +141,22 @@ fn outcome_json(f: &Flight) -> String {
     serde_json::to_string(&f.outcome()).expect("outcome serializes")
 }
 
-/// Fly `f` to its end, or until `stop` is set (looked at every [`STOP_EVERY`] ticks).
-fn fly_to_end(f: &mut Flight, stop: &AtomicBool) {
-    let mut k = 0u64;
-    while !f.finished() {
+/// The most worker threads a sweep takes, as on the command line.
+const MAX_JOBS: usize = 1024;
+
+/// Fly `f` to its end, or until `stop` is set (looked at every tick: a Python detector can
+/// make a tick last as long as it likes). With `raised`, a Python detector's error ends the
+/// flight at once and sets `stop` (the other flights of a sweep stop too: its error is the
+/// answer).
+fn fly_to_end(f: &mut Flight, stop: &AtomicBool, raised: Option<&Raised>) {
+    while !f.finished() && !stop.load(Ordering::Relaxed) {
         f.step();
-        k += 1;
-        if k.is_multiple_of(STOP_EVERY) && stop.load(Ordering::Relaxed) {
+        if raised.is_some_and(|r| r.lock().is_ok_and(|e| e.is_some())) {
+            stop.store(true, Ordering::Relaxed);
             return;
         }
     }
 }
-
-/// Ticks between two looks at a stop request (a few ms of flight computing).
-const STOP_EVERY: u64 = 1024;
 
 /// Run `work` on a thread of its own while this one waits with the GIL released, looking for
 /// Ctrl-C (Python sees signals on the main thread only) every 50 ms; on one, set `stop`, wait
@@ -209,8 +212,9 @@ fn run_json(
     let raised = Raised::default();
     let mut f = choice.flight(py, &sc, seed, &raised)?;
     let stop = AtomicBool::new(false);
+    let watch = choice.is_python().then_some(&raised);
     let out = interruptible(py, &stop, || {
-        fly_to_end(&mut f, &stop);
+        fly_to_end(&mut f, &stop, watch);
         outcome_json(&f)
     })?;
     take_raised(&raised)?;
@@ -231,12 +235,22 @@ fn sweep_rows(
 ) -> PyResult<(Vec<String>, Vec<Vec<String>>)> {
     let (sc, choice) = prepare(py, &path, detector, overrides)?;
     not_varied(&sc, overrides)?;
+    if overrides.is_some_and(|o| o.contains("seed").unwrap_or(false)) {
+        return Err(ScenarioError::new_err(
+            "override `seed`: a sweep's runs take their seeds from the scenario's monte_carlo.base_seed (run i's from it and i), not from `seed`; override `monte_carlo.base_seed` instead",
+        ));
+    }
     let Some(mc) = sc.monte_carlo.clone() else {
         return Err(ScenarioError::new_err(format!(
             "{}: a sweep needs a [monte_carlo] table",
             path.display()
         )));
     };
+    if jobs > MAX_JOBS {
+        return Err(PyValueError::new_err(format!(
+            "jobs: expected 0 (one per core) to {MAX_JOBS} worker threads, got {jobs}"
+        )));
+    }
     let n = runs.unwrap_or(mc.runs);
     if n == 0 || n > fcr::config::MAX_RUNS {
         return Err(PyValueError::new_err(format!(
@@ -261,7 +275,7 @@ fn sweep_rows(
                 };
                 match f {
                     Ok(mut f) => {
-                        fly_to_end(&mut f, &stop);
+                        fly_to_end(&mut f, &stop, choice.is_python().then_some(&raised));
                         Ok(f.outcome())
                     }
                     Err(e) => {
@@ -287,17 +301,13 @@ fn sweep_rows(
             .num_threads(jobs)
             .build()
             .map_err(|e| e.to_string())?;
+        // Only the rows flown are kept, in run order: nothing is set aside for the runs asked
+        // for before they fly. After a stop, the runs left are not flown (and no row is
+        // returned).
         Ok(pool.install(|| {
             (0..n)
                 .into_par_iter()
-                // After a stop, the runs left are not flown (the rows are not returned).
-                .map(|i| {
-                    if stop.load(Ordering::Relaxed) {
-                        Vec::new()
-                    } else {
-                        fields(&one(i), damage)
-                    }
-                })
+                .filter_map(|i| (!stop.load(Ordering::Relaxed)).then(|| fields(&one(i), damage)))
                 .collect()
         }))
     })?;
@@ -401,6 +411,12 @@ impl FlightCore {
         let (mut sc, choice) = prepare(py, &path, detector, overrides)?;
         let seed = seed.unwrap_or(sc.seed);
         if monte_carlo {
+            if sc.monte_carlo.is_none() {
+                return Err(ScenarioError::new_err(format!(
+                    "monte_carlo=True: {} has no [monte_carlo] table to draw from",
+                    path.display()
+                )));
+            }
             not_varied(&sc, overrides)?;
             sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
         }

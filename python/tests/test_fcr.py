@@ -6,6 +6,7 @@ import math
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -94,6 +95,30 @@ def test_a_python_detector_error_is_raised():
     with pytest.raises(ZeroDivisionError, match="late"):
         f.step(100_000)
     assert 0.5 < f.t < 0.6 and not f.finished
+
+    # So it does in a run, however long the flight: a day of hover ends at the error.
+    t0 = time.perf_counter()
+    with pytest.raises(ZeroDivisionError, match="late"):
+        fcr.run("scenarios/cf_hover.toml", detector=late, duration_s=86400.0)
+    assert time.perf_counter() - t0 < 5.0
+
+    # A Python detector may not pass for a built-in one, and its name is a string.
+    class Impostor:
+        name = "consistency"
+        def on_imu(self, t, accel, gyro):
+            return False
+    with pytest.raises(ValueError, match="built-in detector's name"):
+        fcr.run("scenarios/cf_hover.toml", detector=Impostor)
+    class Numbered(Impostor):
+        name = 7
+    with pytest.raises(ValueError, match="detector.name: expected a string"):
+        fcr.run("scenarios/cf_hover.toml", detector=Numbered)
+
+    # A sweep's seeds are its base seed's: a `seed` override would be ignored.
+    with pytest.raises(fcr.ScenarioError, match="override `seed`"):
+        fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, seed=3)
+    with pytest.raises(fcr.ScenarioError, match="no \\[monte_carlo\\] table"):
+        fcr.Flight("scenarios/cf_hover.toml", monte_carlo=True)
 
 
 def test_a_sweep_is_the_cli_sweep(tmp_path):
@@ -363,7 +388,7 @@ def test_ctrl_c_stops_a_long_run_and_a_sweep():
         with pytest.raises(KeyboardInterrupt):
             call()
         timer.join()
-    with pytest.raises(ValueError, match="expected 1 to 100000000 runs"):
+    with pytest.raises(ValueError, match="runs: expected a whole number from 1 to 100000000"):
         fcr.sweep("scenarios/sweep_cf_pole.toml", runs=100_000_001)
 
 
@@ -400,6 +425,8 @@ def test_counts_and_thrusts_out_of_range_name_their_argument_and_the_env_is_regi
         (lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=-3), "runs"),
         (lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, jobs=-1), "jobs"),
         (lambda: fcr.Flight("scenarios/cf_hover.toml").step(None), "n"),
+        (lambda: fcr.run("scenarios/cf_hover.toml", seed=2**64), "seed"),
+        (lambda: fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, jobs=2000), "jobs"),
     ):
         with pytest.raises(ValueError, match=f"{name}: expected a whole number"):
             call()

@@ -12,8 +12,8 @@ use super::input_error;
 pub struct Args {
     /// Scenario file (default: scenarios/cf_pole_headon.toml).
     pub scenario: Option<PathBuf>,
-    /// Steps to time for each measurement (over all its rounds).
-    #[arg(long, default_value_t = 200_000)]
+    /// Steps to time for each measurement (over all its rounds), 1000 to 100000000.
+    #[arg(long, default_value_t = 200_000, value_parser = clap::value_parser!(u64).range(1000..=100_000_000))]
     pub steps: u64,
     /// Print one JSON object on stdout.
     #[arg(long)]
@@ -33,7 +33,7 @@ pub fn main(args: Args) -> ExitCode {
             Ok(s) => s,
             Err(e) => return input_error(e),
         };
-        let r = fcr::bench::bench(&sc, steps.max(1000));
+        let r = fcr::bench::bench(&sc, steps);
         if json {
             println!("{}", serde_json::to_string(&r).expect("report serializes"));
         } else {

@@ -5,12 +5,16 @@ use std::process::ExitCode;
 
 use super::{EXIT_RUN, input_error};
 
+/// Where the real flight logs are looked for when `--logs` is not given.
+const DEFAULT_LOGS: &str = "../shared/flight-logs";
+
 /// Compare the simulated IMU with real flight logs; writes a Markdown report.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Directory of the real flight logs.
-    #[arg(long, default_value = "../shared/flight-logs")]
-    pub logs: PathBuf,
+    /// Directory of the real flight logs (default: ../shared/flight-logs, where the report
+    /// goes without them when absent).
+    #[arg(long)]
+    pub logs: Option<PathBuf>,
     /// Directory of the bundled scenarios.
     #[arg(long, default_value = "scenarios")]
     pub scenarios: PathBuf,
@@ -27,6 +31,31 @@ pub fn main(args: Args) -> ExitCode {
         out,
     } = args;
     {
+        let logs = match logs {
+            // Named, the logs must be there.
+            Some(l) if !l.is_dir() => {
+                eprintln!(
+                    "error: --logs {}: {}; expected the directory of the real flight logs",
+                    l.display(),
+                    if l.exists() {
+                        "is not a directory"
+                    } else {
+                        "not found"
+                    }
+                );
+                return ExitCode::from(super::EXIT_INPUT);
+            }
+            Some(l) => l,
+            None => {
+                let l = PathBuf::from(DEFAULT_LOGS);
+                if !l.is_dir() {
+                    eprintln!(
+                        "warning: no real flight logs at {DEFAULT_LOGS}: the report shows the simulation and the published values only (--logs DIR to compare with logs)"
+                    );
+                }
+                l
+            }
+        };
         let sim = match fcr::calibration_report::simulate(&scenarios) {
             Ok(s) => s,
             Err(e) => return input_error(e),

@@ -70,6 +70,27 @@ pub fn main(args: Args) -> ExitCode {
             eprintln!("error: --truth: expected finite impact times (s), got {t}");
             return ExitCode::from(EXIT_INPUT);
         }
+        // Each impact once, within the log: a time outside it can only be missed, and a time
+        // named twice would be scored twice on one detection.
+        if let Some(truth) = &truth {
+            let (first, last) = (rows[0].t, rows[rows.len() - 1].t);
+            if let Some(t) = truth.iter().find(|t| **t < first || **t > last) {
+                eprintln!(
+                    "error: --truth: impact time {t} s lies outside the log {} ({first} to {last} s)",
+                    log.display()
+                );
+                return ExitCode::from(EXIT_INPUT);
+            }
+            let mut sorted = truth.clone();
+            sorted.sort_by(f64::total_cmp);
+            if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+                eprintln!(
+                    "error: --truth: impact time {} s named twice: expected each impact once",
+                    w[0]
+                );
+                return ExitCode::from(EXIT_INPUT);
+            }
+        }
         if let Err(m) = fcr::config::check_detector_for(&name, &v.detector) {
             eprintln!("error: --detector: {m}");
             return ExitCode::from(EXIT_INPUT);

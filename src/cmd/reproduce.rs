@@ -20,8 +20,8 @@ pub struct Args {
     /// A few runs per study: checks the pipeline in seconds; the numbers mean nothing.
     #[arg(long)]
     pub quick: bool,
-    /// Worker threads (default: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Worker threads, at most 1024 (default 0: one per core).
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1024))]
     pub jobs: usize,
     /// README whose results block is rewritten.
     #[arg(long, default_value = "README.md")]
@@ -43,6 +43,13 @@ pub fn main(args: Args) -> ExitCode {
         no_readme,
     } = args;
     {
+        if !scenarios.is_dir() {
+            eprintln!(
+                "error: --scenarios {}: not a directory; expected the directory of the bundled scenarios",
+                scenarios.display()
+            );
+            return ExitCode::from(super::EXIT_INPUT);
+        }
         stop_sweep_on_ctrl_c();
         let opts = fcr::reproduce::Options {
             out,

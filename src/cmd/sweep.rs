@@ -16,8 +16,8 @@ pub struct Args {
     /// Number of runs (default: the table's `runs`).
     #[arg(long)]
     pub runs: Option<u64>,
-    /// Worker threads (default: one per core).
-    #[arg(long, default_value_t = 0)]
+    /// Worker threads, at most 1024 (default 0: one per core).
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1024))]
     pub jobs: usize,
     /// Output directory.
     #[arg(long, default_value = "sweep")]

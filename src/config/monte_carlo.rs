@@ -16,7 +16,10 @@ pub(super) struct MonteCarloToml {
 }
 
 #[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(
+    deny_unknown_fields,
+    expecting = "a distribution table: { dist = \"uniform\", min = .., max = .. }, { dist = \"normal\", mean = .., std = .. } or { dist = \"choice\", values = [..] }"
+)]
 pub(super) struct DistToml {
     dist: String,
     min: Option<f64>,
@@ -79,6 +82,32 @@ fn distribution(path: &str, d: &DistToml) -> Result<Dist, String> {
             Ok(())
         }
     };
+    // A key the distribution does not use is a mistake (a bound meant for another kind, or a
+    // misspelt kind): say so rather than ignore it.
+    let used: &[&str] = match d.dist.as_str() {
+        "uniform" => &["min", "max"],
+        "normal" => &["mean", "std", "min", "max"],
+        "choice" => &["values"],
+        _ => &["min", "max", "mean", "std", "values"],
+    };
+    for (name, given) in [
+        ("min", d.min.is_some()),
+        ("max", d.max.is_some()),
+        ("mean", d.mean.is_some()),
+        ("std", d.std.is_some()),
+        ("values", d.values.is_some()),
+    ] {
+        if given && !used.contains(&name) {
+            return Err(format!(
+                "`{path}`: the {} distribution has no `{name}` (it takes {})",
+                d.dist,
+                used.iter()
+                    .map(|u| format!("`{u}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        }
+    }
     let dist = match d.dist.as_str() {
         "uniform" => {
             let (min, max) = (need(d.min, "min")?, need(d.max, "max")?);

@@ -186,9 +186,12 @@ pub fn placement(
     let course = a.course_deg.to_radians();
     let yaw = yaw_change(rows, req.impact_t);
     match req.offset {
+        Some(s) if !s.is_finite() => Err(format!(
+            "--offset: expected a finite lateral offset of the pole (m), got {s}"
+        )),
         Some(s) => placement_at(p, heading, course, req.radius, s)
             .map(|pl| (pl, "--offset".to_string(), yaw))
-            .ok_or_else(|| format!("a pole at lateral offset {s} m misses the vehicle")),
+            .ok_or_else(|| format!("--offset: a pole at lateral offset {s} m misses the vehicle")),
         None => {
             // Friction of a rotor on a default obstacle (the scenario's pole keeps the defaults).
             let mu = (p.contact.rotor.friction * crate::config::DEFAULT_OBSTACLE_FRICTION).sqrt();

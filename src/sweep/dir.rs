@@ -150,12 +150,26 @@ fn write_fingerprint(dir: &Path, f: &BTreeMap<String, String>) -> Result<(), Str
 }
 
 /// Check that the directories to merge hold shards of one sweep (their fingerprints agree but
-/// for the shard) and write the common fingerprint to `out`. Directories without one (written
-/// before fingerprints) are taken as they are.
+/// for the shard) and write the common fingerprint to `out`. A directory with no fingerprint is
+/// refused (nothing says which sweep wrote its rows, as on `--resume`), and so is a directory
+/// named twice. `out` may hold the output of an earlier merge of the same sweep (merging again
+/// as shards finish replaces it); a sweep's own rows, or another sweep's merge, it must not.
 pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
+    let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
+    for d in dirs {
+        let Ok(c) = d.canonicalize() else { continue };
+        if let Some((_, first)) = seen.iter().find(|(s, _)| *s == c) {
+            return Err(format!(
+                "{} and {} are the same directory: name each shard once",
+                first.display(),
+                d.display()
+            ));
+        }
+        seen.push((c, d));
+    }
     // Writing into one of the inputs would replace its rows with the merge.
     if let Ok(o) = out.canonicalize()
-        && let Some(d) = dirs.iter().find(|d| d.canonicalize().is_ok_and(|c| c == o))
+        && let Some((_, d)) = seen.iter().find(|(c, _)| *c == o)
     {
         return Err(format!(
             "--out {} is one of the directories to merge: choose another",
@@ -168,7 +182,10 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
     let mut shards = std::collections::BTreeSet::new();
     for d in dirs {
         let Some(f) = read_fingerprint(d)? else {
-            continue;
+            return Err(format!(
+                "{}: has no {FINGERPRINT}: nothing says which sweep wrote its rows, so they cannot be merged with others (run its sweep again, or --resume it with the scenario that wrote it)",
+                d.display()
+            ));
         };
         // A merged directory's fingerprint says `merged`: no shard of a split.
         if let Some((k, n)) = f.get("shard").and_then(|s| super::parse_shard(s).ok()) {
@@ -212,11 +229,37 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
             );
         }
     }
-    if let Some((_, mut f)) = first {
-        f.insert("shard".into(), "merged".into());
-        write_fingerprint(out, &f)?;
+    let Some((_, mut f)) = first else {
+        return Err("nothing to merge".into());
+    };
+    f.insert("shard".into(), "merged".into());
+    if out.join("runs.csv").exists() {
+        let earlier = read_fingerprint(out)?;
+        let same_merge = earlier.as_ref().is_some_and(|e| {
+            e.get("shard").map(String::as_str) == Some("merged")
+                && differences(e, &f, &[]).is_empty()
+        });
+        if !same_merge {
+            let what = match &earlier {
+                None => "rows with no fingerprint".to_string(),
+                Some(e) if e.get("shard").map(String::as_str) == Some("merged") => {
+                    format!(
+                        "the merge of another sweep (it differs in {})",
+                        differences(e, &f, &[]).join("; ")
+                    )
+                }
+                Some(e) => format!(
+                    "a sweep's own rows (shard {})",
+                    e.get("shard").map_or("?", String::as_str)
+                ),
+            };
+            return Err(format!(
+                "--out {} holds {what}: a merge would replace them; choose a new directory (an earlier merge of the same shards is replaced)",
+                out.display()
+            ));
+        }
     }
-    Ok(())
+    write_fingerprint(out, &f)
 }
 
 /// The lock of a sweep directory, released when dropped.

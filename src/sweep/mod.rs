@@ -257,6 +257,14 @@ pub fn sweep_run(sc: &Scenario, i: u64) -> Result<(Scenario, u64), String> {
     if sc.monte_carlo.is_none() {
         return Err("the scenario has no [monte_carlo] table".into());
     }
+    // Runs are indexed from 0 and a sweep holds at most MAX_RUNS of them.
+    if i >= crate::config::MAX_RUNS {
+        return Err(format!(
+            "run {i} is in no sweep: expected an index from 0 to {} (a sweep holds at most {} runs)",
+            crate::config::MAX_RUNS - 1,
+            crate::config::MAX_RUNS
+        ));
+    }
     let (seed, params) = draw(sc, i);
     let s = scenario_with(sc, &params).map_err(|e| e.to_string())?;
     Ok((s, seed))
@@ -555,8 +563,15 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         ))
     })?;
     let runs = opts.runs.unwrap_or(mc.runs);
-    std::fs::create_dir_all(&opts.out)
-        .map_err(|e| SweepError::Setup(format!("cannot create {}: {e}", opts.out.display())))?;
+    if opts.out.exists() && !opts.out.is_dir() {
+        return Err(SweepError::Setup(format!(
+            "--out {}: is a file; expected a directory for the sweep",
+            opts.out.display()
+        )));
+    }
+    std::fs::create_dir_all(&opts.out).map_err(|e| {
+        SweepError::Setup(format!("--out: cannot create {}: {e}", opts.out.display()))
+    })?;
     // One writer at a time, and only the sweep that made the directory.
     let _lock = dir::DirLock::take(&opts.out).map_err(SweepError::Setup)?;
     let has_rows = opts.out.join("runs.csv").exists();
@@ -570,6 +585,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         &names,
         output::damage_columns(sc),
         opts.resume,
+        |i| run_seed(mc.base_seed, i),
     )
     .map_err(SweepError::Setup)?;
     let (k, n) = opts.shard;

@@ -202,12 +202,14 @@ pub struct RunsFile {
 impl RunsFile {
     /// Open `path` for a sweep with these parameter columns. A new file gets the header; an
     /// existing one needs `resume`, must have the same header, and loses a partly written last
-    /// row (a sweep killed mid-write).
+    /// row (a sweep killed mid-write). Its rows must be this sweep's: each run once, with the
+    /// seed `seed_of` its index.
     pub fn open(
         path: &Path,
         params: &[String],
         damage: bool,
         resume: bool,
+        seed_of: impl Fn(u64) -> u64,
     ) -> Result<Self, String> {
         let want = header(params, damage).join(",");
         let mut done = HashSet::new();
@@ -233,9 +235,22 @@ impl RunsFile {
                 }
                 None => {}
             }
-            for l in lines {
-                if let Some(i) = l.split(',').next().and_then(|s| s.parse().ok()) {
-                    done.insert(i);
+            // The first row that is not this sweep's (refused once every row reads).
+            let mut foreign = None;
+            for (k, l) in lines.enumerate() {
+                let mut cells = l.split(',');
+                let Some(i) = cells.next().and_then(|s| s.parse::<u64>().ok()) else {
+                    continue;
+                };
+                let at = format!("{}:{}: run {i}", path.display(), k + 2);
+                let seed_want = seed_of(i);
+                let seed = cells.next().unwrap_or("");
+                if !done.insert(i) {
+                    foreign.get_or_insert(format!("{at} appears a second time"));
+                } else if seed.parse::<u64>().ok() != Some(seed_want) {
+                    foreign.get_or_insert(format!(
+                        "{at} holds seed `{seed}`, not this sweep's {seed_want}"
+                    ));
                 }
             }
             let f = std::fs::OpenOptions::new()
@@ -250,10 +265,12 @@ impl RunsFile {
                     .map_err(|e| format!("{}: {e}", path.display()))?;
             }
             // Every row kept must be one the summary can read, before any run is added to them.
+            let mend = "the rows of a sweep to resume must be as this tool wrote them: mend or remove that row";
             if complete > 0 {
-                read_runs(path).map_err(|e| {
-                    format!("{e}; the rows of a sweep to resume must be as this tool wrote them: mend or remove that row")
-                })?;
+                read_runs(path).map_err(|e| format!("{e}; {mend}"))?;
+            }
+            if let Some(f) = foreign {
+                return Err(format!("{f}; {mend}"));
             }
         } else {
             std::fs::write(path, format!("{want}\n"))
@@ -434,7 +451,16 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     if dirs.is_empty() {
         return Err("nothing to merge".into());
     }
+    if out.exists() && !out.is_dir() {
+        return Err(format!(
+            "--out {}: is a file; expected a directory for the merged sweep",
+            out.display()
+        ));
+    }
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
+    // Held until the merge is written: a sweep that writes `out` refuses to start meanwhile,
+    // and the merge refuses a directory a sweep is writing.
+    let _lock = super::dir::DirLock::take(out)?;
     super::dir::check_merge(dirs, out)?;
     let mut names: Option<Vec<String>> = None;
     let mut damage: Option<bool> = None;
@@ -487,7 +513,6 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             max + 1 - all.len() as u64
         );
     }
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     let h = header(&names, damage.unwrap_or(false));
     let mut text = h.join(",") + "\n";
     for r in all.values() {

@@ -1,5 +1,6 @@
 //! The `fcr` binary: output contracts, determinism, and clear errors for bad input.
 
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -350,4 +351,65 @@ fn a_closed_stderr_ends_an_input_error_quietly_with_status_141() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(141), "{}", o.status);
+}
+
+/// An output that cannot be written (a full disk) is an error, exit 1, with a message: not a
+/// panic (101). Files are written before anything is printed.
+#[test]
+fn a_full_stdout_is_an_error_not_a_panic() {
+    let Ok(full) = std::fs::OpenOptions::new().write(true).open("/dev/full") else {
+        let _ = writeln!(std::io::stderr(), "SKIPPED: no /dev/full on this machine");
+        return;
+    };
+    let o = Command::new(env!("CARGO_BIN_EXE_fcr"))
+        .args(["check", "scenarios/cf_hover.toml"])
+        .stdout(full)
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{}: {err}", o.status);
+    assert!(
+        err.contains("error: failed printing to stdout") && !err.contains("panicked"),
+        "{err}"
+    );
+}
+
+/// Flags out of their range are input errors, named: a run index no sweep holds, a bench of no
+/// steps, flight logs named where there are none.
+#[test]
+fn flags_out_of_range_are_input_errors() {
+    for (args, expect) in [
+        (
+            vec![
+                "run",
+                "scenarios/sweep_cf_pole.toml",
+                "--sweep-run",
+                "100000000",
+            ],
+            "expected an index from 0 to 99999999",
+        ),
+        (
+            vec!["bench", "scenarios/cf_hover.toml", "--steps", "0"],
+            "--steps",
+        ),
+        (
+            vec!["calibrate", "--logs", "no/such/logs", "--out", "/dev/null"],
+            "--logs no/such/logs: not found",
+        ),
+        (
+            vec![
+                "reproduce",
+                "--quick",
+                "--scenarios",
+                "no/such/dir",
+                "--no-readme",
+            ],
+            "--scenarios no/such/dir: not a directory",
+        ),
+    ] {
+        let o = fcr(&args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
 }

@@ -294,6 +294,15 @@ fn hostile_numbers_in_sweep_tables_and_missions_are_input_errors() {
             r#""monte_carlo.base_seed" = { dist = "choice", values = [1, 2] }"#,
             "cannot be varied",
         ),
+        // A key the distribution does not take, and a number where a table belongs.
+        (
+            r#""mission.cruise_speed_mps" = { dist = "uniform", min = 0.5, max = 1.0, values = [1.0] }"#,
+            "the uniform distribution has no `values`",
+        ),
+        (
+            r#""mission.cruise_speed_mps" = 5.0"#,
+            "expected a distribution table",
+        ),
     ] {
         let p = s.write("mc.toml", &mc(vary));
         assert_input_error(&p, &["mc.toml:", "monte_carlo.vary", expect]);
