@@ -185,4 +185,33 @@ fn bad_input_is_refused_with_exit_2() {
         !out.join("compare.json").exists(),
         "nothing written for bad input"
     );
+    // Mocap 5 km out: the approach it gives is beyond what a scenario may hold, and the error
+    // names the log and the field, not the scenario it would have written (which is not).
+    let text = std::fs::read_to_string(&log).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let x = header.split(',').position(|c| c == "x").unwrap();
+    let far: String = std::iter::once(header.to_string())
+        .chain(lines.map(|l| {
+            let mut f: Vec<String> = l.split(',').map(str::to_string).collect();
+            if let Ok(v) = f[x].parse::<f64>() {
+                f[x] = (v + 5000.0).to_string();
+            }
+            f.join(",")
+        }))
+        .map(|l| l + "\n")
+        .collect();
+    let far_log = dir.path().join("far.csv");
+    std::fs::write(&far_log, far).unwrap();
+    let far_out = dir.path().join("far");
+    let o = reconstruct(&far_log, "0.6", "0.03", &far_out, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("far.csv")
+            && err.contains("start.position_m")
+            && !err.contains("far/scenario.toml"),
+        "{err}"
+    );
+    assert!(!far_out.join("scenario.toml").exists());
 }

@@ -411,12 +411,6 @@ impl FlightCore {
         let (mut sc, choice) = prepare(py, &path, detector, overrides)?;
         let seed = seed.unwrap_or(sc.seed);
         if monte_carlo {
-            if sc.monte_carlo.is_none() {
-                return Err(ScenarioError::new_err(format!(
-                    "monte_carlo=True: {} has no [monte_carlo] table to draw from",
-                    path.display()
-                )));
-            }
             not_varied(&sc, overrides)?;
             sc = scenario_for_seed(&sc, seed).map_err(|e| scenario_error(py, &e))?;
         }

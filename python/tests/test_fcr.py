@@ -117,8 +117,6 @@ def test_a_python_detector_error_is_raised():
     # A sweep's seeds are its base seed's: a `seed` override would be ignored.
     with pytest.raises(fcr.ScenarioError, match="override `seed`"):
         fcr.sweep("scenarios/sweep_cf_pole.toml", runs=2, seed=3)
-    with pytest.raises(fcr.ScenarioError, match="no \\[monte_carlo\\] table"):
-        fcr.Flight("scenarios/cf_hover.toml", monte_carlo=True)
 
 
 def test_a_sweep_is_the_cli_sweep(tmp_path):

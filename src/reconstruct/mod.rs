@@ -392,9 +392,23 @@ pub fn reconstruct(
         &vehicle_rel.to_string_lossy().replace('\\', "/"),
         &vehicle.detector.default,
     );
+    // Checked before it is written: what it refuses came from the log (its mocap before the
+    // impact) or the vehicle file, and the error names them, not a file the user never wrote.
+    let sc = crate::config::parse_scenario(&scenario_path, &text).map_err(|e| {
+        if e.file != scenario_path {
+            // The vehicle file's own error, at its line.
+            return Failure::Input(e.to_string());
+        }
+        Failure::Input(format!(
+            "{}: the approach before --impact {} cannot be flown with {}: the rebuilt scenario's {}{}",
+            req.log.display(),
+            req.impact_t,
+            req.vehicle.display(),
+            e.field.as_deref().map_or_else(String::new, |f| format!("`{f}`: ")),
+            e.message
+        ))
+    })?;
     std::fs::write(&scenario_path, &text).map_err(|e| wr(e, &scenario_path))?;
-    let sc = crate::config::load_scenario(&scenario_path)
-        .map_err(|e| Failure::Input(format!("the rebuilt scenario does not load: {e}")))?;
     let log_path = out.join("flight.csv");
     let mut writer =
         crate::flight_log::FlightLogWriter::create(&log_path).map_err(|e| wr(e, &log_path))?;
