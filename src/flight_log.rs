@@ -187,32 +187,38 @@ const MAX_QUATERNION_NORM_ERROR: f64 = 0.01;
 /// file with no line end (a device, a binary) is an error, not an unbounded read.
 const MAX_LINE_BYTES: usize = 1 << 20;
 
-/// `inner` with each CRLF line end read as LF (a lone CR is kept), and no line longer than
-/// [`MAX_LINE_BYTES`]. The CSV reader takes either line end, but counts a record's line one
-/// short in a CRLF file: its position is taken before the LF that ends the line above. Real
-/// exports are CRLF, and an error must name the line an editor shows.
+/// `inner` with each line end read as LF (CRLF, and a lone CR as old exporters write it), and
+/// no line longer than [`MAX_LINE_BYTES`]. The CSV reader takes any of them, but counts lines by
+/// their LFs and takes a record's position before the LF that ends the line above it: in a
+/// CRLF file it names a line one short, in a CR one line 1. Real exports are CRLF, and an error
+/// must name the line an editor shows.
 struct CrlfAsLf<R> {
     inner: R,
-    /// Bytes since the last LF.
+    /// The line being read (1-based) and its bytes so far.
     line: usize,
+    line_bytes: usize,
     raw: Vec<u8>,
     out: Vec<u8>,
     at: usize,
-    /// A CR that ended the last read, held until the next byte says whether an LF follows.
-    held_cr: bool,
+    /// The last byte read was a CR (read as LF): an LF right after it ends no other line.
+    after_cr: bool,
     eof: bool,
+    /// A line too long, reported once the bytes before it are read.
+    too_long: Option<std::io::Error>,
 }
 
 impl<R: std::io::Read> CrlfAsLf<R> {
     fn new(inner: R) -> Self {
         Self {
             inner,
-            line: 0,
+            line: 1,
+            line_bytes: 0,
             raw: vec![0; 64 * 1024],
             out: Vec::with_capacity(64 * 1024),
             at: 0,
-            held_cr: false,
+            after_cr: false,
             eof: false,
+            too_long: None,
         }
     }
 
@@ -227,26 +233,32 @@ impl<R: std::io::Read> CrlfAsLf<R> {
         };
         if n == 0 {
             self.eof = true;
-            if std::mem::take(&mut self.held_cr) {
-                self.out.push(b'\r');
-            }
             return Ok(());
         }
         for &b in &self.raw[..n] {
-            if std::mem::take(&mut self.held_cr) && b != b'\n' {
-                self.out.push(b'\r');
-            }
-            if b == b'\r' {
-                self.held_cr = true;
-            } else {
-                self.out.push(b);
-            }
-            self.line = if b == b'\n' { 0 } else { self.line + 1 };
-            if self.line > MAX_LINE_BYTES {
-                return Err(std::io::Error::new(
-                    std::io::ErrorKind::InvalidData,
-                    format!("a line longer than {MAX_LINE_BYTES} bytes: not a CSV flight log"),
-                ));
+            let after_cr = std::mem::replace(&mut self.after_cr, b == b'\r');
+            match b {
+                b'\n' if after_cr => continue,
+                b'\n' | b'\r' => {
+                    self.out.push(b'\n');
+                    self.line += 1;
+                    self.line_bytes = 0;
+                }
+                _ => {
+                    self.out.push(b);
+                    self.line_bytes += 1;
+                    if self.line_bytes > MAX_LINE_BYTES {
+                        self.too_long = Some(std::io::Error::new(
+                            std::io::ErrorKind::InvalidData,
+                            format!(
+                                "line {} is longer than {MAX_LINE_BYTES} bytes: not a CSV flight log",
+                                self.line
+                            ),
+                        ));
+                        self.eof = true;
+                        return Ok(());
+                    }
+                }
             }
         }
         Ok(())
@@ -257,6 +269,11 @@ impl<R: std::io::Read> std::io::Read for CrlfAsLf<R> {
     fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
         while self.at == self.out.len() && !self.eof {
             self.refill()?;
+        }
+        if self.at == self.out.len()
+            && let Some(e) = self.too_long.take()
+        {
+            return Err(e);
         }
         let n = (self.out.len() - self.at).min(buf.len());
         buf[..n].copy_from_slice(&self.out[self.at..self.at + n]);
@@ -290,9 +307,11 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
     let mut last_t = f64::NEG_INFINITY;
     let mut first_t: Option<f64> = None;
     for rec in rdr.records() {
-        let rec = rec.map_err(|e| {
-            let line = e.position().map_or(0, |p| p.line());
-            err(line, 1, "row", format!("malformed CSV row: {e}"))
+        let rec = rec.map_err(|e| match e.position() {
+            Some(p) => err(p.line(), 1, "row", format!("malformed CSV row: {e}")),
+            // A read error (the line too long for a log) carries no position: its message
+            // names the line.
+            None => InputError::file(path, format!("cannot read the rows: {e}")),
         })?;
         let line = rec.position().map_or(0, |p| p.line());
         let value = |col: usize, name: &str, allow_nan: bool| -> Result<f64, InputError> {
@@ -403,10 +422,12 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
         });
     }
     if rows.is_empty() {
-        return Err(InputError::file(
-            path,
-            "the log has a header and no samples: expected at least one row",
-        ));
+        return Err(InputError {
+            file: path.to_path_buf(),
+            location: Some((2, 1)),
+            field: None,
+            message: "the log has a header and no samples: expected at least one row".into(),
+        });
     }
     Ok((rows, pose.is_some()))
 }
@@ -595,13 +616,30 @@ mod tests {
                 "{e}"
             );
         }
-        // Line ends split across reads, and a lone CR kept as the reader takes it.
+        // Line ends split across reads, and lone CRs (old exporters' line ends) read as LF: the
+        // same line named in a CR file too.
         let mut r = CrlfAsLf::new(std::io::Read::chain(&b"a\r"[..], &b"\nb\rc\r"[..]));
         let mut got = Vec::new();
         std::io::Read::read_to_end(&mut r, &mut got).unwrap();
-        assert_eq!(got, b"a\nb\rc\r");
+        assert_eq!(got, b"a\nb\nc\n");
+        let e = read_from(Path::new("log.csv"), plain.replace('\n', "\r").as_bytes()).unwrap_err();
+        assert_eq!(
+            (e.location, e.field.as_deref()),
+            (Some((4, 3)), Some("ay")),
+            "{e}"
+        );
         // A file with no line end is refused, not read without end.
         let e = read_from(Path::new("zeros"), std::io::repeat(0)).unwrap_err();
-        assert!(e.to_string().contains("longer than"), "{e}");
+        assert!(e.to_string().contains("line 1 is longer than"), "{e}");
+        // An error on a line before the long one is the one named.
+        let long = format!("{plain}{}\n", "1".repeat(MAX_LINE_BYTES + 1));
+        let e = read_from(Path::new("log.csv"), long.as_bytes()).unwrap_err();
+        assert_eq!(e.location, Some((4, 3)), "{e}");
+        let long = format!(
+            "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,9.8\n{}\n",
+            "1".repeat(MAX_LINE_BYTES + 1)
+        );
+        let e = read_from(Path::new("log.csv"), long.as_bytes()).unwrap_err();
+        assert!(e.to_string().contains("line 3 is longer than"), "{e}");
     }
 }

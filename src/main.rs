@@ -58,8 +58,8 @@ fn main() -> ExitCode {
 
 /// A closed stdout (`fcr run ... | head`) or stderr ends the process quietly with the status a
 /// shell gives a pipe's writer (141), as other command-line tools do, instead of a panic on the
-/// next print; any other failed print (a full disk) is an error, exit 1. Every file is written
-/// before the results are printed. SIGPIPE itself stays ignored: the Rerun client writes to its
+/// next print; any other failed print to stdout (a full disk) is an error, exit 1. Every file
+/// is written before the results are printed. SIGPIPE itself stays ignored: the Rerun client writes to its
 /// socket with `writev`, which raises it, and a viewer that goes away must cost a warning, not
 /// the run.
 fn quiet_on_closed_stdout() {
@@ -77,9 +77,10 @@ fn quiet_on_closed_stdout() {
         if print_failed && message.contains("os error 32") {
             std::process::exit(141);
         }
-        // Any other failed print (a full disk, an I/O error): the output that cannot be
-        // written, said on stderr where it still can be, and exit 1 (every file is written).
-        if print_failed {
+        // Any other failed print of the results (stdout on a full disk): said on stderr, exit
+        // 1; every file is written before the results are printed. (The progress lines a sweep
+        // writes to stderr ignore a failed write: the sweep goes on.)
+        if message.starts_with("failed printing to stdout") {
             use std::io::Write as _;
             let _ = writeln!(std::io::stderr(), "error: {message}");
             std::process::exit(1);

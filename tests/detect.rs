@@ -287,7 +287,11 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
         o.status.code() == Some(2) && err.contains("no samples"),
         "{err}"
     );
-    for (truth, expect) in [("1000", "outside the log"), ("2.0,2.0", "named twice")] {
+    for (truth, expect) in [
+        ("1000", "outside the log"),
+        ("2.0,2.0", "expected each impact once"),
+        ("2.0,2.1", "less than the 0.3 s apart"),
+    ] {
         let o = detect(&log, &["--truth", truth]);
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(

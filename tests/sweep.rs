@@ -773,6 +773,49 @@ fn a_merge_never_replaces_a_sweep_and_takes_only_rows_a_fingerprint_names() {
         assert_eq!(code, Some(0), "{err}");
         assert_eq!(sorted_rows(&m).len(), 7);
     }
+    // The merge of another sweep (its scenario's speed range edited) is not replaced.
+    let edited = p("edited.toml");
+    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
+    std::fs::write(
+        &edited,
+        std::fs::read_to_string(SCENARIO)
+            .unwrap()
+            .replace("max = 2.5", "max = 1.0")
+            .replace(
+                "\"../vehicles/crazyflie2.toml\"",
+                &format!("{:?}", vehicle.display().to_string()),
+            ),
+    )
+    .unwrap();
+    let other = p("other");
+    let o = fcr(&[
+        "sweep",
+        edited.to_str().unwrap(),
+        "--runs",
+        "2",
+        "--out",
+        other.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (code, err) = merge(&[&other], &m);
+    assert!(
+        code == Some(2) && err.contains("the merge of another sweep") && err.contains("max: 1.0"),
+        "{err}"
+    );
+    assert_eq!(sorted_rows(&m).len(), 7);
+    // A shard's last row cut short (its sweep still writing, or killed) is left out, with a
+    // warning, not read as a row.
+    let torn = p("torn");
+    sweep_runs(&torn, "6", &["--shard", "2/2"]);
+    let csv = torn.join("runs.csv");
+    let text = std::fs::read_to_string(&csv).unwrap();
+    std::fs::write(&csv, &text[..text.len() - 4]).unwrap();
+    let (code, err) = merge(&[&s1, &torn], &p("m_torn"));
+    assert!(code == Some(0) && err.contains("cut short"), "{err}");
+    assert_eq!(sorted_rows(&p("m_torn")).len(), 6);
+    // A nonexistent input is named as one.
+    let (code, err) = merge(&[&s1, &p("s9")], &p("m9"));
+    assert!(code == Some(2) && err.contains("s9: not found"), "{err}");
     // A directory named twice, and rows no fingerprint names: refused.
     let (code, err) = merge(&[&s1, &s1], &p("twice"));
     assert!(
@@ -821,7 +864,13 @@ fn a_resume_refuses_a_row_twice_or_with_another_seed_naming_its_line() {
     let mut reseeded: Vec<String> = lines.iter().map(|l| l.to_string()).collect();
     reseeded[3] = cells.join(",");
     let reseeded = reseeded.join("\n") + "\n";
-    for (bad, expect) in [(twice, ":6: run"), (reseeded, ":4: run")] {
+    // A refused resume leaves the file as it was, a last row cut short included.
+    let torn = |t: &str| format!("{t}{}", &lines[1][..10]);
+    for (bad, expect) in [
+        (torn(&twice), ":6: run"),
+        (twice, ":6: run"),
+        (reseeded, ":4: run"),
+    ] {
         std::fs::write(&csv, &bad).unwrap();
         let err = resume_refused(&a);
         assert!(

@@ -45,8 +45,9 @@ def _path(p: str | os.PathLike) -> str:
     return os.fspath(p)
 
 
-#: The most worker threads a sweep takes (the command line's limit too).
-MAX_JOBS = 1024
+#: The most worker threads and runs a sweep takes (the command line's limits too).
+MAX_JOBS = _fcr.MAX_JOBS
+MAX_RUNS = _fcr.MAX_RUNS
 
 
 def _whole(name: str, v: Any, least: int, optional: bool = True, most: int = 2**64 - 1) -> None:
@@ -92,7 +93,7 @@ def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
     pandas DataFrame when pandas is installed, else a list of dicts. A Python detector (pass a
     class for detectors with state) holds the GIL while it runs, so the runs then share one
     core's worth of Python."""
-    _whole("runs", runs, 1, most=100_000_000)
+    _whole("runs", runs, 1, most=MAX_RUNS)
     _whole("jobs", jobs, 0, optional=False, most=MAX_JOBS)
     columns, rows = _fcr.sweep_rows(_path(path), runs, jobs, detector, overrides)
     records = [{c: _value(v) for c, v in zip(columns, row)} for row in rows]

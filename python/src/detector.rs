@@ -14,7 +14,8 @@ fn intern(name: &str) -> &'static str {
     n
 }
 
-/// The first error a Python detector raised in a flight (the flight goes on without it).
+/// The first error a Python detector raised in a flight: the flight stops at once, and the call
+/// that flew it raises it.
 pub(crate) type Raised = Arc<Mutex<Option<PyErr>>>;
 
 /// A detector written in Python: a callable `f(t, accel, gyro)` per IMU sample, or an object
@@ -183,7 +184,7 @@ impl DetectorChoice {
         };
         if name == "none" || fcr_controllers::detector::names().contains(&name.as_str()) {
             return Err(PyValueError::new_err(format!(
-                "detector.name: `{name}` is a built-in detector's name; give the Python detector another, so that its detections cannot pass for the built-in one's"
+                "detector: its name `{name}` (its `name` attribute, else its function's or class's name) is a built-in detector's; give it another (a `name` attribute), so that its detections cannot pass for the built-in one's"
             )));
         }
         let d = PyDetector {

@@ -119,7 +119,7 @@ fn load(
     scenario_with_overrides(&sc, &pairs).map_err(|e| scenario_error(py, &e))
 }
 
-/// Ticks stepped between two looks at Ctrl-C: about 4 s of flight at 1 kHz, a few ms of
+/// Ticks stepped between two looks at Ctrl-C: about 4 s of flight at 1 kHz, some 20 ms of
 /// computing (giving up and taking back the GIL between them costs microseconds).
 const STEP_CHUNK: u64 = 4096;
 
@@ -142,7 +142,7 @@ fn outcome_json(f: &Flight) -> String {
 }
 
 /// The most worker threads a sweep takes, as on the command line.
-const MAX_JOBS: usize = 1024;
+const MAX_JOBS: usize = fcr::sweep::MAX_JOBS;
 
 /// Fly `f` to its end, or until `stop` is set (looked at every tick: a Python detector can
 /// make a tick last as long as it likes). With `raised`, a Python detector's error ends the
@@ -660,6 +660,8 @@ impl FlightCore {
 fn _fcr(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ScenarioError", m.py().get_type::<ScenarioError>())?;
     m.add("OBS_LEN", OBS_LEN)?;
+    m.add("MAX_JOBS", MAX_JOBS)?;
+    m.add("MAX_RUNS", fcr::config::MAX_RUNS)?;
     m.add_function(wrap_pyfunction!(run_json, m)?)?;
     m.add_function(wrap_pyfunction!(sweep_rows, m)?)?;
     m.add_class::<FlightCore>()?;

@@ -11,8 +11,9 @@ const DEFAULT_LOGS: &str = "../shared/flight-logs";
 /// Compare the simulated IMU with real flight logs; writes a Markdown report.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Directory of the real flight logs (default: ../shared/flight-logs, where the report
-    /// goes without them when absent).
+    /// Directory of the real flight logs (default: ../shared/flight-logs; when that is absent
+    /// the report leaves the real flights out, and a --logs that names no directory is an
+    /// error).
     #[arg(long)]
     pub logs: Option<PathBuf>,
     /// Directory of the bundled scenarios.

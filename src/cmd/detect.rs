@@ -81,12 +81,15 @@ pub fn main(args: Args) -> ExitCode {
                 );
                 return ExitCode::from(EXIT_INPUT);
             }
+            // A detection scores the impacts it follows within the window: two impacts closer
+            // than that would be scored on one detection.
+            let window = fcr::outcome::DETECTION_WINDOW_S;
             let mut sorted = truth.clone();
             sorted.sort_by(f64::total_cmp);
-            if let Some(w) = sorted.windows(2).find(|w| w[0] == w[1]) {
+            if let Some(w) = sorted.windows(2).find(|w| w[1] - w[0] < window) {
                 eprintln!(
-                    "error: --truth: impact time {} s named twice: expected each impact once",
-                    w[0]
+                    "error: --truth: impact times {} and {} s are less than the {window} s apart that a detection is matched to an impact in (one detection would score both): expected each impact once, {window} s or more apart",
+                    w[0], w[1]
                 );
                 return ExitCode::from(EXIT_INPUT);
             }

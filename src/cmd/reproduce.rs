@@ -14,14 +14,16 @@ pub struct Args {
     /// Directory of the bundled scenarios.
     #[arg(long, default_value = "scenarios")]
     pub scenarios: PathBuf,
-    /// Directory of the real flight logs (skipped when absent).
-    #[arg(long, default_value = "../shared/flight-logs")]
-    pub logs: PathBuf,
+    /// Directory of the real flight logs (default: ../shared/flight-logs; the real flights are
+    /// left out of the page when that is absent, and a --logs that names no directory is an
+    /// error).
+    #[arg(long)]
+    pub logs: Option<PathBuf>,
     /// A few runs per study: checks the pipeline in seconds; the numbers mean nothing.
     #[arg(long)]
     pub quick: bool,
     /// Worker threads, at most 1024 (default 0: one per core).
-    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1024))]
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=fcr::sweep::MAX_JOBS as u64))]
     pub jobs: usize,
     /// README whose results block is rewritten.
     #[arg(long, default_value = "README.md")]
@@ -50,6 +52,22 @@ pub fn main(args: Args) -> ExitCode {
             );
             return ExitCode::from(super::EXIT_INPUT);
         }
+        let logs = match logs {
+            Some(l) if !l.is_dir() => {
+                eprintln!(
+                    "error: --logs {}: {}; expected the directory of the real flight logs",
+                    l.display(),
+                    if l.exists() {
+                        "is not a directory"
+                    } else {
+                        "not found"
+                    }
+                );
+                return ExitCode::from(super::EXIT_INPUT);
+            }
+            Some(l) => l,
+            None => PathBuf::from("../shared/flight-logs"),
+        };
         stop_sweep_on_ctrl_c();
         let opts = fcr::reproduce::Options {
             out,

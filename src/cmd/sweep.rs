@@ -17,7 +17,7 @@ pub struct Args {
     #[arg(long)]
     pub runs: Option<u64>,
     /// Worker threads, at most 1024 (default 0: one per core).
-    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=1024))]
+    #[arg(long, default_value_t = 0, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(0..=fcr::sweep::MAX_JOBS as u64))]
     pub jobs: usize,
     /// Output directory.
     #[arg(long, default_value = "sweep")]

@@ -18,7 +18,7 @@ pub(super) struct MonteCarloToml {
 #[derive(Deserialize)]
 #[serde(
     deny_unknown_fields,
-    expecting = "a distribution table: { dist = \"uniform\", min = .., max = .. }, { dist = \"normal\", mean = .., std = .. } or { dist = \"choice\", values = [..] }"
+    expecting = "a distribution table: { dist = \"uniform\", min = .., max = .. }, { dist = \"normal\", mean = .., std = .., min = .. (optional), max = .. (optional) } or { dist = \"choice\", values = [..] }"
 )]
 pub(super) struct DistToml {
     dist: String,

@@ -149,15 +149,25 @@ fn write_fingerprint(dir: &Path, f: &BTreeMap<String, String>) -> Result<(), Str
     std::fs::write(&path, text).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-/// Check that the directories to merge hold shards of one sweep (their fingerprints agree but
-/// for the shard) and write the common fingerprint to `out`. A directory with no fingerprint is
-/// refused (nothing says which sweep wrote its rows, as on `--resume`), and so is a directory
-/// named twice. `out` may hold the output of an earlier merge of the same sweep (merging again
-/// as shards finish replaces it); a sweep's own rows, or another sweep's merge, it must not.
-pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
+/// Check the directories to merge by their paths alone: each a directory, named once, and
+/// `out` none of them (that would replace its rows with the merge).
+pub fn check_merge_paths(dirs: &[&Path], out: &Path) -> Result<(), String> {
     let mut seen: Vec<(PathBuf, &Path)> = Vec::new();
     for d in dirs {
-        let Ok(c) = d.canonicalize() else { continue };
+        if !d.is_dir() {
+            return Err(format!(
+                "{}: {}; expected a sweep directory to merge",
+                d.display(),
+                if d.exists() {
+                    "is not a directory"
+                } else {
+                    "not found"
+                }
+            ));
+        }
+        let c = d
+            .canonicalize()
+            .map_err(|e| format!("{}: {e}", d.display()))?;
         if let Some((_, first)) = seen.iter().find(|(s, _)| *s == c) {
             return Err(format!(
                 "{} and {} are the same directory: name each shard once",
@@ -167,7 +177,6 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
         }
         seen.push((c, d));
     }
-    // Writing into one of the inputs would replace its rows with the merge.
     if let Ok(o) = out.canonicalize()
         && let Some((_, d)) = seen.iter().find(|(c, _)| *c == o)
     {
@@ -176,6 +185,15 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
             d.display()
         ));
     }
+    Ok(())
+}
+
+/// Check that the directories to merge hold shards of one sweep (their fingerprints agree but
+/// for the shard) and write the common fingerprint to `out`. A directory with no fingerprint is
+/// refused (nothing says which sweep wrote its rows, as on `--resume`). `out` may hold the
+/// output of an earlier merge of the same sweep (merging again as shards finish replaces it);
+/// a sweep's own rows, or another sweep's merge, it must not.
+pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
     let mut first: Option<(PathBuf, BTreeMap<String, String>)> = None;
     // Shards seen, and the split they come from (k of n).
     let mut split: Option<(PathBuf, u64)> = None;
@@ -183,7 +201,7 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
     for d in dirs {
         let Some(f) = read_fingerprint(d)? else {
             return Err(format!(
-                "{}: has no {FINGERPRINT}: nothing says which sweep wrote its rows, so they cannot be merged with others (run its sweep again, or --resume it with the scenario that wrote it)",
+                "{}: has no {FINGERPRINT}: nothing says which sweep wrote its rows, so they cannot be merged with others (fly that shard again into a new directory)",
                 d.display()
             ));
         };
@@ -325,7 +343,7 @@ impl DirLock {
                         continue;
                     }
                     return Err(format!(
-                        "{} is being written by another sweep ({}); wait for it, or choose another --out (if that sweep was killed on another host, delete {})",
+                        "{} is being written by another sweep or merge ({}); wait for it, or choose another --out (if it was killed on another host, delete {})",
                         dir.display(),
                         held.trim().replace('\n', ", "),
                         path.display()

@@ -19,7 +19,7 @@ pub mod stats_rate {
     pub use super::stats::Rate;
 }
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
@@ -358,6 +358,10 @@ fn workers(asked: usize, runs: u64) -> usize {
     asked.min(usize::try_from(runs).unwrap_or(usize::MAX).max(1))
 }
 
+/// The most worker threads a sweep takes (`--jobs`): far more than the cores of any machine,
+/// few enough that a mistyped count fails at once rather than starting a hundred thousand.
+pub const MAX_JOBS: usize = 1024;
+
 /// How to run a sweep.
 #[derive(Debug, Clone)]
 pub struct SweepOptions {
@@ -644,7 +648,11 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
                         && sel.picks(&r)
                         && let Err(e) = record(sc, &r, sink)
                     {
-                        eprintln!("warning: Rerun recording of run {}: {e}", r.index);
+                        let _ = writeln!(
+                            std::io::stderr(),
+                            "warning: Rerun recording of run {}: {e}",
+                            r.index
+                        );
                     }
                     let _ = tx.send(r);
                 });
@@ -723,7 +731,13 @@ impl Progress {
                 let step = (self.total / 10).max(1);
                 if d.is_multiple_of(step) || d == self.total {
                     let rate = d as f64 / self.start.elapsed().as_secs_f64().max(1e-9);
-                    eprintln!("{d}/{} runs, {rate:.1} runs/s", self.total);
+                    // A progress line that cannot be written (stderr on a full disk) is not
+                    // worth the sweep: the rows and the reports still are.
+                    let _ = writeln!(
+                        std::io::stderr(),
+                        "{d}/{} runs, {rate:.1} runs/s",
+                        self.total
+                    );
                 }
             }
         }

@@ -222,8 +222,9 @@ impl RunsFile {
             }
             let bytes =
                 std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-            let complete = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
-            let text = String::from_utf8_lossy(&bytes[..complete]).into_owned();
+            let (kept, _) = complete_rows(&bytes);
+            let complete = kept.len();
+            let text = String::from_utf8_lossy(kept).into_owned();
             let mut lines = text.lines();
             match lines.next() {
                 Some(h) if h == want => {}
@@ -235,24 +236,33 @@ impl RunsFile {
                 }
                 None => {}
             }
-            // The first row that is not this sweep's (refused once every row reads).
-            let mut foreign = None;
+            // Every row kept must be one the summary can read and one this sweep wrote (each
+            // run once, with its index's seed), before the file is touched.
+            let mend = "the rows of a sweep to resume must be as this tool wrote them: mend or remove that row";
+            if complete > 0 {
+                read_runs_from(path, kept).map_err(|e| format!("{e}; {mend}"))?;
+            }
             for (k, l) in lines.enumerate() {
                 let mut cells = l.split(',');
                 let Some(i) = cells.next().and_then(|s| s.parse::<u64>().ok()) else {
                     continue;
                 };
-                let at = format!("{}:{}: run {i}", path.display(), k + 2);
-                let seed_want = seed_of(i);
                 let seed = cells.next().unwrap_or("");
-                if !done.insert(i) {
-                    foreign.get_or_insert(format!("{at} appears a second time"));
+                let seed_want = seed_of(i);
+                let foreign = if !done.insert(i) {
+                    "appears a second time".to_string()
                 } else if seed.parse::<u64>().ok() != Some(seed_want) {
-                    foreign.get_or_insert(format!(
-                        "{at} holds seed `{seed}`, not this sweep's {seed_want}"
-                    ));
-                }
+                    format!("holds seed `{seed}`, not this sweep's {seed_want}")
+                } else {
+                    continue;
+                };
+                return Err(format!(
+                    "{}:{}: run {i} {foreign}; {mend}",
+                    path.display(),
+                    k + 2
+                ));
             }
+            // A row cut short (a sweep killed while it wrote) is dropped and flown again.
             let f = std::fs::OpenOptions::new()
                 .write(true)
                 .open(path)
@@ -263,14 +273,6 @@ impl RunsFile {
                 drop(f);
                 std::fs::write(path, format!("{want}\n"))
                     .map_err(|e| format!("{}: {e}", path.display()))?;
-            }
-            // Every row kept must be one the summary can read, before any run is added to them.
-            let mend = "the rows of a sweep to resume must be as this tool wrote them: mend or remove that row";
-            if complete > 0 {
-                read_runs(path).map_err(|e| format!("{e}; {mend}"))?;
-            }
-            if let Some(f) = foreign {
-                return Err(format!("{f}; {mend}"));
             }
         } else {
             std::fs::write(path, format!("{want}\n"))
@@ -364,22 +366,12 @@ impl std::ops::Index<&str> for Row {
     }
 }
 
-/// A reader of the `runs.csv` at `path`, and its header.
-fn open_runs(path: &Path) -> Result<(csv::Reader<std::fs::File>, Vec<String>), String> {
-    let mut rdr =
-        csv::Reader::from_path(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let h: Vec<String> = rdr
+/// The header of `runs.csv` text (nothing where it has none).
+fn header_of(bytes: &[u8]) -> Vec<String> {
+    csv::Reader::from_reader(bytes)
         .headers()
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .iter()
-        .map(String::from)
-        .collect();
-    Ok((rdr, h))
-}
-
-/// Whether the `runs.csv` at `path` carries the damage columns.
-fn runs_have_damage_columns(path: &Path) -> Result<bool, String> {
-    Ok(has_damage_columns(&open_runs(path)?.1))
+        .map(|h| h.iter().map(String::from).collect())
+        .unwrap_or_default()
 }
 
 /// Whether a `runs.csv` header ends with the damage columns.
@@ -403,7 +395,30 @@ const FLAG_COLUMNS: [&str; 5] = [
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
-    let (mut rdr, h) = open_runs(path)?;
+    let file =
+        std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    read_runs_from(path, std::io::BufReader::new(file))
+}
+
+/// The bytes of `runs.csv` up to its last line end, and whether a row after it was cut short
+/// (a sweep writing it, or killed while it wrote).
+fn complete_rows(bytes: &[u8]) -> (&[u8], bool) {
+    let end = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    (&bytes[..end], end < bytes.len())
+}
+
+/// [`read_runs`] of the text of `runs.csv` read from `input`; `path` names it in errors.
+fn read_runs_from(
+    path: &Path,
+    input: impl std::io::Read,
+) -> Result<(Vec<String>, Vec<Row>), String> {
+    let mut rdr = csv::Reader::from_reader(input);
+    let h: Vec<String> = rdr
+        .headers()
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .iter()
+        .map(String::from)
+        .collect();
     let damage = if has_damage_columns(&h) {
         DAMAGE_COLUMNS.len()
     } else {
@@ -457,6 +472,7 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             out.display()
         ));
     }
+    super::dir::check_merge_paths(dirs, out)?;
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     // Held until the merge is written: a sweep that writes `out` refuses to start meanwhile,
     // and the merge refuses a directory a sweep is writing.
@@ -467,8 +483,24 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
     for d in dirs {
         let path = d.join("runs.csv");
-        let (n, rows) = read_runs(&path)?;
-        let has = runs_have_damage_columns(&path)?;
+        let bytes =
+            std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        if let Ok(held) = std::fs::read_to_string(d.join(super::dir::LOCK)) {
+            eprintln!(
+                "warning: {} is being written ({}): the rows it holds now are merged; merge again once its sweep ends",
+                d.display(),
+                held.trim().replace('\n', ", ")
+            );
+        }
+        let (kept, torn) = complete_rows(&bytes);
+        if torn {
+            eprintln!(
+                "warning: {}: its last row is cut short (its sweep is writing it, or was killed): left out; resume that sweep, then merge again",
+                path.display()
+            );
+        }
+        let (n, rows) = read_runs_from(&path, kept)?;
+        let has = has_damage_columns(&header_of(kept));
         match damage {
             None => damage = Some(has),
             Some(first) if first != has => {

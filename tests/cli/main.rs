@@ -390,7 +390,21 @@ fn flags_out_of_range_are_input_errors() {
         ),
         (
             vec!["bench", "scenarios/cf_hover.toml", "--steps", "0"],
-            "--steps",
+            "0 is not in 1000..=100000000",
+        ),
+        (
+            vec!["sweep", "scenarios/sweep_cf_pole.toml", "--jobs", "1025"],
+            "1025 is not in 0..=1024",
+        ),
+        (
+            vec![
+                "reproduce",
+                "--quick",
+                "--logs",
+                "no/such/logs",
+                "--no-readme",
+            ],
+            "--logs no/such/logs: not found",
         ),
         (
             vec!["calibrate", "--logs", "no/such/logs", "--out", "/dev/null"],

@@ -1,6 +1,9 @@
 //! The wall envelope with damage on, beside the pole's.
 
-use super::{broke, broke_one, fmt, landed, landed_below, named_fast, same_index};
+use super::{
+    broke, broke_one, broken_count, broken_on_ground, fmt, landed, landed_below, named_fast,
+    same_index,
+};
 use crate::reproduce::Results;
 use crate::reproduce::page::{median_of, pct};
 use crate::sweep::output::Row;
@@ -20,7 +23,16 @@ pub(super) fn wall_paragraph(r: &Results) -> String {
     let rows = &d.wall.rows;
     let one = impact_broke_one(rows);
     let pole = impact_broke_one(&d.envelope.rows);
-    let oracle = impact_broke_one(&d.wall_oracle.rows);
+    let in_impact = rows
+        .iter()
+        .filter(|x| broken_count(x) > broken_on_ground(x))
+        .count();
+    // The same runs told at the break (paired by index: the same seeds and approach).
+    let oracle = same_index(one.iter().copied(), &d.wall_oracle.rows);
+    let oracle_landed = oracle
+        .iter()
+        .filter(|(_, o)| landed_below(o, limit))
+        .count();
     let right: Vec<&Row> = one
         .iter()
         .copied()
@@ -47,18 +59,19 @@ pub(super) fn wall_paragraph(r: &Results) -> String {
     let lost: Vec<&Row> = one
         .iter()
         .copied()
-        .filter(|x| !landed_below(x, limit))
+        .filter(|x| !x.flag("survived"))
         .collect();
     format!(
-        "\nThe wall (`envelope_cf_wall_damage.toml`: the runs of `envelope_cf_wall.toml`, the same seeds, with the consistency detector on board, damage and response as above): {} of {} runs broke a propeller, {} of them in the impact one. Of those, the fault was named right in {}, within 100 ms of the break in {} ({} ms at the median); {} landed below the crash speed, {} with the flight computer told at the break (`damage/envelope_wall_oracle`); {intact}. After a wall impact the response began a median {} m up, at {} m/s vertical and {}° of tilt (the pole's: {} m, {} m/s, {}°), the contact after the break lasted {} ms at the median (the pole's: {} ms), and the runs that did not land first touched the ground at a median of {} m/s.\n",
+        "\nThe wall (`envelope_cf_wall_damage.toml`: the runs of `envelope_cf_wall.toml`, the same seeds, with the consistency detector on board, damage and response as above): {} of {} runs broke a propeller, {in_impact} of them in the impact, {} exactly one there. Of those {}, the fault was named right in {}, within 100 ms of the break in {} ({} ms at the median); {} landed below the crash speed, {} with the flight computer told at the break (`damage/envelope_wall_oracle`, the same runs by index); {intact}. After a wall impact the response began a median {} m up, at {} m/s vertical and {}° of tilt (the pole's: {} m, {} m/s, {}°), the contact after the break lasted {} ms at the median (the pole's: {} ms), and the runs that did not survive first touched the ground at a median of {} m/s.\n",
         rows.iter().filter(|x| broke(x)).count(),
         rows.len(),
+        one.len(),
         one.len(),
         pct(&wilson(right.len(), one.len())),
         pct(&wilson(fast, one.len())),
         fmt(1e3 * median_of(right.iter().copied(), "fault_latency_s"), 0),
         pct(&landed(one.iter().copied(), limit)),
-        pct(&landed(oracle.iter().copied(), limit)),
+        pct(&wilson(oracle_landed, oracle.len())),
         at(&one, "response_height_m", 2),
         at(&one, "response_vz_mps", 2),
         at(&one, "response_tilt_deg", 0),
