@@ -5,9 +5,6 @@ use std::process::ExitCode;
 
 use super::{EXIT_RUN, input_error};
 
-/// Where the real flight logs are looked for when `--logs` is not given.
-const DEFAULT_LOGS: &str = "../shared/flight-logs";
-
 /// Compare the simulated IMU with real flight logs; writes a Markdown report.
 #[derive(clap::Args)]
 pub struct Args {
@@ -32,31 +29,16 @@ pub fn main(args: Args) -> ExitCode {
         out,
     } = args;
     {
-        let logs = match logs {
-            // Named, the logs must be there.
-            Some(l) if !l.is_dir() => {
-                eprintln!(
-                    "error: --logs {}: {}; expected the directory of the real flight logs",
-                    l.display(),
-                    if l.exists() {
-                        "is not a directory"
-                    } else {
-                        "not found"
-                    }
-                );
-                return ExitCode::from(super::EXIT_INPUT);
-            }
-            Some(l) => l,
-            None => {
-                let l = PathBuf::from(DEFAULT_LOGS);
-                if !l.is_dir() {
-                    eprintln!(
-                        "warning: no real flight logs at {DEFAULT_LOGS}: the report shows the simulation and the published values only (--logs DIR to compare with logs)"
-                    );
-                }
-                l
-            }
+        let logs = match super::logs_dir(logs) {
+            Ok(l) => l,
+            Err(code) => return code,
         };
+        if !logs.is_dir() {
+            eprintln!(
+                "warning: no real flight logs at {}: the report shows the simulation and the published values only (--logs DIR to compare with logs)",
+                logs.display()
+            );
+        }
         let sim = match fcr::calibration_report::simulate(&scenarios) {
             Ok(s) => s,
             Err(e) => return input_error(e),

@@ -30,6 +30,30 @@ fn apply_detector(
     })
 }
 
+/// Where the real flight logs are looked for when `--logs` is not given.
+const DEFAULT_LOGS: &str = "../shared/flight-logs";
+
+/// The real flight logs' directory: `--logs` must name one; without it, [`DEFAULT_LOGS`]
+/// (which may be absent: the reports then leave the real flights out).
+fn logs_dir(logs: Option<std::path::PathBuf>) -> Result<std::path::PathBuf, ExitCode> {
+    match logs {
+        Some(l) if !l.is_dir() => {
+            eprintln!(
+                "error: --logs {}: {}; expected the directory of the real flight logs",
+                l.display(),
+                if l.exists() {
+                    "is not a directory"
+                } else {
+                    "not found"
+                }
+            );
+            Err(ExitCode::from(EXIT_INPUT))
+        }
+        Some(l) => Ok(l),
+        None => Ok(DEFAULT_LOGS.into()),
+    }
+}
+
 fn input_error(e: fcr::InputError) -> ExitCode {
     eprintln!("error: {e}");
     ExitCode::from(EXIT_INPUT)

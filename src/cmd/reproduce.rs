@@ -52,21 +52,9 @@ pub fn main(args: Args) -> ExitCode {
             );
             return ExitCode::from(super::EXIT_INPUT);
         }
-        let logs = match logs {
-            Some(l) if !l.is_dir() => {
-                eprintln!(
-                    "error: --logs {}: {}; expected the directory of the real flight logs",
-                    l.display(),
-                    if l.exists() {
-                        "is not a directory"
-                    } else {
-                        "not found"
-                    }
-                );
-                return ExitCode::from(super::EXIT_INPUT);
-            }
-            Some(l) => l,
-            None => PathBuf::from("../shared/flight-logs"),
+        let logs = match super::logs_dir(logs) {
+            Ok(l) => l,
+            Err(code) => return code,
         };
         stop_sweep_on_ctrl_c();
         let opts = fcr::reproduce::Options {
