@@ -107,7 +107,7 @@ def test_a_python_detector_error_is_raised():
         name = "consistency"
         def on_imu(self, t, accel, gyro):
             return False
-    with pytest.raises(ValueError, match="built-in detector's name"):
+    with pytest.raises(ValueError, match="is a built-in detector's"):
         fcr.run("scenarios/cf_hover.toml", detector=Impostor)
     class Numbered(Impostor):
         name = 7
