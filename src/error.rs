@@ -31,8 +31,34 @@ impl fmt::Display for InputError {
         if let Some(field) = &self.field {
             write!(f, "field `{field}`: ")?;
         }
-        write!(f, "{}", self.message)
+        write!(f, "{}", compact_numbers(&self.message))
     }
+}
+
+/// `message` with every number written out in more than 20 digits (a float such as 1e300 that
+/// `{}` prints in full, 301 digits) in scientific notation. Whole numbers up to 20 digits (a
+/// seed, a `u64`) stay as they are.
+fn compact_numbers(message: &str) -> std::borrow::Cow<'_, str> {
+    let is_num = |c: char| c.is_ascii_digit() || c == '.';
+    let long = |t: &str| t.chars().filter(char::is_ascii_digit).count() > 20;
+    if !message.split(|c: char| !is_num(c)).any(long) {
+        return message.into();
+    }
+    let mut out = String::with_capacity(message.len());
+    let mut rest = message;
+    while let Some(start) = rest.find(|c: char| c.is_ascii_digit()) {
+        out.push_str(&rest[..start]);
+        let tail = &rest[start..];
+        let end = tail.find(|c: char| !is_num(c)).unwrap_or(tail.len());
+        let token = &tail[..end];
+        match token.parse::<f64>() {
+            Ok(v) if long(token) => out.push_str(&format!("{v:e}")),
+            _ => out.push_str(token),
+        }
+        rest = &tail[end..];
+    }
+    out.push_str(rest);
+    out.into()
 }
 
 impl std::error::Error for InputError {}
@@ -321,6 +347,20 @@ mod tests {
     use super::*;
 
     const TEXT: &str = "name = \"x\"\n[body]\nmass_kg = -1.0\ninertia = [1, 2, 3]\n\n[[obstacles]]\nradius_m = 0.1\n\n[[obstacles]]\nradius_m = 0.0\n";
+
+    #[test]
+    fn a_number_of_hundreds_of_digits_is_written_short_and_a_seed_is_kept() {
+        let huge = format!("expected a finite number within ±1000 m, got {}", 1e300);
+        assert!(huge.len() > 300);
+        assert_eq!(
+            compact_numbers(&huge),
+            "expected a finite number within ±1000 m, got 1e300"
+        );
+        let seed = "run 3 holds seed 18446744073709551615, at 0.25 s";
+        assert_eq!(compact_numbers(seed), seed);
+        let e = InputError::file(Path::new("a.toml"), format!("got -{}", 2.5e40));
+        assert_eq!(e.to_string(), "a.toml: got -2.5e40");
+    }
 
     #[test]
     fn locates_dotted_paths() {
