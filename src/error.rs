@@ -89,7 +89,14 @@ impl InputError {
     pub fn from_toml(file: &Path, text: &str, e: &toml::de::Error) -> Self {
         let span = e.span();
         let field = span.as_ref().and_then(|s| path_at(text, s.start));
-        let message = e.message().trim().to_string();
+        let mut message = e.message().trim().to_string();
+        // The parser says "duplicate key" at the key's second place: name the key.
+        if message == "duplicate key"
+            && let Some(s) = &span
+            && let Some(key) = text.get(s.clone()).map(str::trim).filter(|k| !k.is_empty())
+        {
+            message = format!("the key `{key}` is given twice: expected each key once in a table");
+        }
         Self {
             file: file.to_path_buf(),
             location: span.map(|s| line_col(text, s.start)),
@@ -347,6 +354,15 @@ mod tests {
     use super::*;
 
     const TEXT: &str = "name = \"x\"\n[body]\nmass_kg = -1.0\ninertia = [1, 2, 3]\n\n[[obstacles]]\nradius_m = 0.1\n\n[[obstacles]]\nradius_m = 0.0\n";
+
+    #[test]
+    fn a_duplicate_key_is_named() {
+        let text = "seed = 1\nduration_s = 2.0\nseed = 2\n";
+        let e = toml::from_str::<toml::Table>(text).unwrap_err();
+        let e = InputError::from_toml(Path::new("a.toml"), text, &e);
+        assert_eq!(e.location, Some((3, 1)), "{e}");
+        assert!(e.message.contains("the key `seed` is given twice"), "{e}");
+    }
 
     #[test]
     fn a_number_of_hundreds_of_digits_is_written_short_and_a_seed_is_kept() {

@@ -213,5 +213,8 @@ fn bad_input_is_refused_with_exit_2() {
             && !err.contains("far/scenario.toml"),
         "{err}"
     );
-    assert!(!far_out.join("scenario.toml").exists());
+    assert!(
+        !far_out.exists(),
+        "nothing written, not the directory either"
+    );
 }

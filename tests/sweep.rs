@@ -828,6 +828,10 @@ fn a_merge_never_replaces_a_sweep_and_takes_only_rows_a_fingerprint_names() {
         code == Some(2) && err.contains("has no fingerprint.json"),
         "{err}"
     );
+    assert!(
+        !p("unknown").exists(),
+        "a refused merge leaves no directory behind"
+    );
     // A directory a live sweep writes (this test's process holds the lock): refused at once.
     std::fs::write(
         m.join(".lock"),

@@ -382,6 +382,7 @@ pub fn reconstruct(
     let wr = |e: std::io::Error, what: &Path| {
         Failure::Run(format!("cannot write {}: {e}", what.display()))
     };
+    let created = !out.exists();
     std::fs::create_dir_all(out).map_err(|e| wr(e, out))?;
     let vehicle_rel = relative_path(out, &req.vehicle);
     let scenario_path = out.join("scenario.toml");
@@ -395,6 +396,10 @@ pub fn reconstruct(
     // Checked before it is written: what it refuses came from the log (its mocap before the
     // impact) or the vehicle file, and the error names them, not a file the user never wrote.
     let sc = crate::config::parse_scenario(&scenario_path, &text).map_err(|e| {
+        // Nothing is written for an approach that cannot be flown: not the directory either.
+        if created {
+            let _ = std::fs::remove_dir(out);
+        }
         if e.file != scenario_path {
             // The vehicle file's own error, at its line.
             return Failure::Input(e.to_string());

@@ -473,11 +473,22 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
         ));
     }
     super::dir::check_merge_paths(dirs, out)?;
+    let created = !out.exists();
     std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     // Held until the merge is written: a sweep that writes `out` refuses to start meanwhile,
     // and the merge refuses a directory a sweep is writing.
-    let _lock = super::dir::DirLock::take(out)?;
-    super::dir::check_merge(dirs, out)?;
+    let lock = super::dir::DirLock::take(out);
+    let checked = lock.and_then(|l| super::dir::check_merge(dirs, out).map(|()| l));
+    let _lock = match checked {
+        Ok(l) => l,
+        Err(e) => {
+            // A directory made for a merge refused: not left behind (empty, the lock gone).
+            if created {
+                let _ = std::fs::remove_dir(out);
+            }
+            return Err(e);
+        }
+    };
     let mut names: Option<Vec<String>> = None;
     let mut damage: Option<bool> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
