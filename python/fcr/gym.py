@@ -27,6 +27,7 @@ the cores), with Gymnasium's next-step autoreset.
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -65,6 +66,14 @@ def _check_overrides(overrides: dict, reserved: dict) -> None:
             raise TypeError(f"{k}: not an argument of this environment: {why}")
 
 
+def _check_max_speed(max_speed: Any) -> None:
+    """``max_speed`` is a number in (0, MAX_SPEED]: else a ValueError naming it."""
+    if isinstance(max_speed, bool) or not isinstance(max_speed, numbers.Real) or not (
+        0 < max_speed <= MAX_SPEED
+    ):
+        raise ValueError(f"max_speed: expected a number with 0 < max_speed <= {MAX_SPEED:g} m/s, got {max_speed!r}")
+
+
 def _spaces(max_speed: float):
     obs = spaces.Box(_OBS_LOW, _OBS_HIGH, dtype=np.float64)
     act = spaces.Box(-max_speed, max_speed, shape=(3,), dtype=np.float64)
@@ -95,8 +104,7 @@ class RecoveryEnv(gym.Env):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if action not in ("velocity", "attitude"):
             raise ValueError(f"action: expected 'velocity' or 'attitude', got {action!r}")
-        if not 0 < max_speed <= MAX_SPEED:
-            raise ValueError(f"max_speed: expected 0 < max_speed <= {MAX_SPEED:g} m/s, got {max_speed}")
+        _check_max_speed(max_speed)
         if not 0 < max_tilt < np.pi / 2:
             raise ValueError(f"max_tilt: expected 0 < max_tilt < pi/2 rad, got {max_tilt}")
         _check_overrides(overrides, _RESERVED)
@@ -199,10 +207,9 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
                  **overrides: Any):
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
-        if num_envs < 1:
-            raise ValueError(f"num_envs: expected >= 1, got {num_envs}")
-        if not 0 < max_speed <= MAX_SPEED:
-            raise ValueError(f"max_speed: expected 0 < max_speed <= {MAX_SPEED:g} m/s, got {max_speed}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
+            raise ValueError(f"num_envs: expected a whole number >= 1, got {num_envs!r}")
+        _check_max_speed(max_speed)
         self.scenario = str(scenario)
         self.mode = mode
         self.num_envs = num_envs

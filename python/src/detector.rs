@@ -182,9 +182,11 @@ impl DetectorChoice {
                 .and_then(|n| n.extract::<String>())
                 .unwrap_or_else(|_| "python".into()),
         };
-        if name == "none" || fcr_controllers::detector::names().contains(&name.as_str()) {
+        let test = fcr_controllers::detector::Test::BUILT_IN_NAMES.contains(&name.as_str());
+        if test || name == "none" || fcr_controllers::detector::names().contains(&name.as_str()) {
             return Err(PyValueError::new_err(format!(
-                "detector: its name `{name}` (its `name` attribute, else its function's or class's name) is a built-in detector's; give it another (a `name` attribute), so that its detections cannot pass for the built-in one's"
+                "detector: its name `{name}` (its `name` attribute, else its function's or class's name) is a built-in {}'s; give it another (a `name` attribute), so that its detections cannot pass for the built-in one's",
+                if test { "test" } else { "detector" }
             )));
         }
         let d = PyDetector {

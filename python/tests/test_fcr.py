@@ -109,6 +109,10 @@ def test_a_python_detector_error_is_raised():
             return False
     with pytest.raises(ValueError, match="is a built-in detector's"):
         fcr.run("scenarios/cf_hover.toml", detector=Impostor)
+    class TestImpostor(Impostor):
+        name = "xy"
+    with pytest.raises(ValueError, match="is a built-in test's"):
+        fcr.run("scenarios/cf_hover.toml", detector=TestImpostor)
     class Numbered(Impostor):
         name = 7
     with pytest.raises(ValueError, match="detector.name: expected a string"):
@@ -403,6 +407,10 @@ def test_the_env_refuses_what_its_spaces_do_not_hold():
     # Every action of the space is one the flight computer takes.
     with pytest.raises(ValueError, match="max_speed"):
         RecoveryEnv("scenarios/cf_hover.toml", max_speed=1e4)
+    with pytest.raises(ValueError, match="max_speed: expected a number"):
+        RecoveryEnv("scenarios/cf_hover.toml", max_speed="fast")
+    with pytest.raises(ValueError, match="num_envs: expected a whole number"):
+        RecoveryVectorEnv("scenarios/cf_hover.toml", "2")
     # The flight's own arguments are the env's, not scenario overrides.
     with pytest.raises(TypeError, match="seed: not an argument"):
         RecoveryEnv("scenarios/sweep_cf_pole.toml", seed=5)

@@ -48,6 +48,11 @@ pub enum Test {
 }
 
 impl Test {
+    /// The built-in tests' names ([`Test::name`] of every test but [`Test::Named`]): a
+    /// detector from outside must not pass for one of them.
+    pub const BUILT_IN_NAMES: [&'static str; 5] =
+        ["xy", "z", "xy+rotation", "xy-hard", "yaw-torque"];
+
     /// Short name used in outputs.
     pub fn name(self) -> &'static str {
         match self {
@@ -302,6 +307,18 @@ impl Refractory {
 mod tests {
     use super::*;
     use nalgebra::Vector3;
+
+    #[test]
+    fn the_built_in_test_names_are_the_tests_names() {
+        let all = [
+            Test::Xy,
+            Test::Z,
+            Test::XyRotation,
+            Test::XyHard,
+            Test::YawTorque,
+        ];
+        assert_eq!(all.map(Test::name), Test::BUILT_IN_NAMES);
+    }
 
     fn paper() -> PaperDetector {
         PaperDetector::new(
