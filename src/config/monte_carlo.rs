@@ -169,6 +169,37 @@ fn distribution(path: &str, d: &DistToml) -> Result<Dist, String> {
 /// Integer fields of a scenario file that `[monte_carlo.vary]` may name.
 const INTEGER_PATHS: [&str; 1] = ["motor_failure.rotor"];
 
+/// Line and column of the key `path` in the scenario's `[monte_carlo.vary]` table (quoted or
+/// bare), if it is written there as one entry a line.
+fn entry_at(text: &str, path: &str) -> Option<(usize, usize)> {
+    let mut offset = 0;
+    let mut in_vary = false;
+    for line in text.split_inclusive('\n') {
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            in_vary = trimmed
+                .trim_end()
+                .strip_prefix('[')
+                .and_then(|t| t.split(']').next())
+                .is_some_and(|h| h.trim() == "monte_carlo.vary");
+        } else if in_vary {
+            let key = [format!("\"{path}\""), format!("'{path}'"), path.to_string()]
+                .into_iter()
+                .find(|k| {
+                    trimmed
+                        .strip_prefix(k.as_str())
+                        .is_some_and(|rest| rest.trim_start().starts_with('='))
+                });
+            if key.is_some() {
+                let col = offset + (line.len() - trimmed.len());
+                return Some(crate::error::line_col(text, col));
+            }
+        }
+        offset += line.len();
+    }
+    None
+}
+
 /// Most runs a sweep may ask for.
 pub const MAX_RUNS: u64 = 100_000_000;
 
@@ -191,6 +222,14 @@ pub(super) fn monte_carlo(
     let mut vary = Vec::new();
     for (path, d) in &mc.vary {
         let field = "monte_carlo.vary";
+        // At the entry's own line where it can be found (its key quoted, as dotted paths are).
+        let err = |f: &str, m: String| {
+            let mut e = err(f, m);
+            if let Some(at) = entry_at(text, path) {
+                e.location = Some(at);
+            }
+            e
+        };
         if path == "seed" || path.starts_with("monte_carlo") {
             return Err(err(
                 field,

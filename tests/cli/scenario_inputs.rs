@@ -307,6 +307,14 @@ fn hostile_numbers_in_sweep_tables_and_missions_are_input_errors() {
         let p = s.write("mc.toml", &mc(vary));
         assert_input_error(&p, &["mc.toml:", "monte_carlo.vary", expect]);
     }
+    // A refused entry is located at its own line, not at the table's header.
+    let text = mc(r#""mission.cruise_speed_mps" = { dist = "uniform", min = 2.0, max = 1.0 }"#);
+    let line = 1 + text
+        .lines()
+        .position(|l| l.starts_with("\"mission.cruise_speed_mps\""))
+        .unwrap();
+    let p = s.write("mc.toml", &text);
+    assert_input_error(&p, &[&format!("mc.toml:{line}:1:"), "max 1 is below min 2"]);
     let p = s.write(
         "yaw.toml",
         &SCENARIO.replace(
