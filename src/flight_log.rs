@@ -16,6 +16,11 @@ use std::path::{Path, PathBuf};
 use crate::closed_loop::{Observer, TickView};
 use crate::error::InputError;
 
+mod lines;
+use lines::CrlfAsLf;
+#[cfg(test)]
+use lines::MAX_LINE_BYTES;
+
 /// Mocap pose and velocity of a row (world frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogPose {
@@ -183,103 +188,42 @@ fn columns(
 /// real logs carry) leave it within 2e-4; 1 % is a rotation, more is not one.
 const MAX_QUATERNION_NORM_ERROR: f64 = 0.01;
 
-/// The longest line a flight log may have (bytes): a row of its 18 numbers takes about 150. A
-/// file with no line end (a device, a binary) is an error, not an unbounded read.
-const MAX_LINE_BYTES: usize = 1 << 20;
-
-/// `inner` with each line end read as LF (CRLF, and a lone CR as old exporters write it), and
-/// no line longer than [`MAX_LINE_BYTES`]. The CSV reader takes any of them, but counts lines by
-/// their LFs and takes a record's position before the LF that ends the line above it: in a
-/// CRLF file it names a line one short, in a CR one line 1. Real exports are CRLF, and an error
-/// must name the line an editor shows.
-struct CrlfAsLf<R> {
-    inner: R,
-    /// The line being read (1-based) and its bytes so far.
-    line: usize,
-    line_bytes: usize,
-    raw: Vec<u8>,
-    out: Vec<u8>,
-    at: usize,
-    /// The last byte read was a CR (read as LF): an LF right after it ends no other line.
-    after_cr: bool,
-    eof: bool,
-    /// A line too long, reported once the bytes before it are read.
-    too_long: Option<std::io::Error>,
+/// The number in a row's cell (`None`: the row ended before it), or what is wrong with it. NaN
+/// (any case) is a number where `allow_nan`; an infinity never is.
+fn cell(text: Option<&str>, allow_nan: bool) -> Result<f64, String> {
+    let text = text.ok_or("the row is shorter than the header")?;
+    let v: f64 = if text.eq_ignore_ascii_case("nan") {
+        f64::NAN
+    } else {
+        text.parse()
+            .map_err(|_| format!("expected a number, got `{text}`"))?
+    };
+    if v.is_nan() && !allow_nan {
+        return Err("expected a finite number, got NaN".into());
+    }
+    if v.is_infinite() {
+        return Err(format!("expected a finite number, got {text}"));
+    }
+    Ok(v)
 }
 
-impl<R: std::io::Read> CrlfAsLf<R> {
-    fn new(inner: R) -> Self {
-        Self {
-            inner,
-            line: 1,
-            line_bytes: 0,
-            raw: vec![0; 64 * 1024],
-            out: Vec::with_capacity(64 * 1024),
-            at: 0,
-            after_cr: false,
-            eof: false,
-            too_long: None,
-        }
+/// The pose of a row's mocap cells (x y z, qw qx qy qz, vx vy vz): none where a cell is NaN or
+/// the quaternion is all zeros (some exporters write that for a lost pose); an error where the
+/// quaternion is no rotation (its norm 1 but for the rounding of its digits).
+fn pose_from(p: &[f64; 10]) -> Result<Option<LogPose>, String> {
+    let q_norm = p[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
+    if q_norm >= 1e-6 && (q_norm - 1.0).abs() > MAX_QUATERNION_NORM_ERROR {
+        return Err(format!(
+            "the quaternion (qw, qx, qy, qz) has norm {q_norm:.4}: expected a unit quaternion (norm 1 within {MAX_QUATERNION_NORM_ERROR}), or all zeros for a lost pose"
+        ));
     }
-
-    fn refill(&mut self) -> std::io::Result<()> {
-        self.out.clear();
-        self.at = 0;
-        let n = loop {
-            match self.inner.read(&mut self.raw) {
-                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-                r => break r?,
-            }
-        };
-        if n == 0 {
-            self.eof = true;
-            return Ok(());
-        }
-        for &b in &self.raw[..n] {
-            let after_cr = std::mem::replace(&mut self.after_cr, b == b'\r');
-            match b {
-                b'\n' if after_cr => continue,
-                b'\n' | b'\r' => {
-                    self.out.push(b'\n');
-                    self.line += 1;
-                    self.line_bytes = 0;
-                }
-                _ => {
-                    self.out.push(b);
-                    self.line_bytes += 1;
-                    if self.line_bytes > MAX_LINE_BYTES {
-                        self.too_long = Some(std::io::Error::new(
-                            std::io::ErrorKind::InvalidData,
-                            format!(
-                                "line {} is longer than {MAX_LINE_BYTES} bytes: not a CSV flight log",
-                                self.line
-                            ),
-                        ));
-                        self.eof = true;
-                        return Ok(());
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-}
-
-impl<R: std::io::Read> std::io::Read for CrlfAsLf<R> {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        while self.at == self.out.len() && !self.eof {
-            self.refill()?;
-        }
-        if self.at == self.out.len()
-            && let Some(e) = self.too_long.take()
-        {
-            return Err(e);
-        }
-        let n = (self.out.len() - self.at).min(buf.len());
-        buf[..n].copy_from_slice(&self.out[self.at..self.at + n]);
-        self.at += n;
-        Ok(n)
-    }
+    Ok(
+        (!(p.iter().any(|x| x.is_nan()) || q_norm < 1e-6)).then(|| LogPose {
+            pos: [p[0], p[1], p[2]],
+            q_wxyz: [p[3], p[4], p[5], p[6]],
+            vel: [p[7], p[8], p[9]],
+        }),
+    )
 }
 
 /// Read a flight log from any reader; `path` names it in errors.
@@ -314,44 +258,8 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
             None => InputError::file(path, format!("cannot read the rows: {e}")),
         })?;
         let line = rec.position().map_or(0, |p| p.line());
-        let value = |col: usize, name: &str, allow_nan: bool| -> Result<f64, InputError> {
-            let text = rec.get(col).ok_or_else(|| {
-                err(
-                    line,
-                    col + 1,
-                    name,
-                    "the row is shorter than the header".into(),
-                )
-            })?;
-            let v: f64 = if text.eq_ignore_ascii_case("nan") {
-                f64::NAN
-            } else {
-                text.parse().map_err(|_| {
-                    err(
-                        line,
-                        col + 1,
-                        name,
-                        format!("expected a number, got `{text}`"),
-                    )
-                })?
-            };
-            if v.is_nan() && !allow_nan {
-                return Err(err(
-                    line,
-                    col + 1,
-                    name,
-                    "expected a finite number, got NaN".into(),
-                ));
-            }
-            if v.is_infinite() {
-                return Err(err(
-                    line,
-                    col + 1,
-                    name,
-                    format!("expected a finite number, got {text}"),
-                ));
-            }
-            Ok(v)
+        let value = |col: usize, name: &str, allow_nan: bool| {
+            cell(rec.get(col), allow_nan).map_err(|m| err(line, col + 1, name, m))
         };
         let mut v = [0.0; 8];
         for (i, name) in REQUIRED.iter().enumerate() {
@@ -389,28 +297,7 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
                 for (k, (&c, name)) in cols.iter().zip(POSE).enumerate() {
                     p[k] = value(c, name, true)?;
                 }
-                // Some exporters write a zero quaternion for a lost pose: no attitude, no pose.
-                // Any other must be a rotation: its norm 1 but for the rounding of its digits.
-                let q_norm = p[3..7].iter().map(|x| x * x).sum::<f64>().sqrt();
-                if q_norm >= 1e-6 && (q_norm - 1.0).abs() > MAX_QUATERNION_NORM_ERROR {
-                    return Err(err(
-                        line,
-                        cols[3] + 1,
-                        "qw",
-                        format!(
-                            "the quaternion (qw, qx, qy, qz) has norm {q_norm:.4}: expected a unit quaternion (norm 1 within {MAX_QUATERNION_NORM_ERROR}), or all zeros for a lost pose"
-                        ),
-                    ));
-                }
-                if p.iter().any(|x| x.is_nan()) || q_norm < 1e-6 {
-                    None
-                } else {
-                    Some(LogPose {
-                        pos: [p[0], p[1], p[2]],
-                        q_wxyz: [p[3], p[4], p[5], p[6]],
-                        vel: [p[7], p[8], p[9]],
-                    })
-                }
+                pose_from(&p).map_err(|m| err(line, cols[3] + 1, "qw", m))?
             }
         };
         rows.push(LogRow {

@@ -382,38 +382,8 @@ pub fn reconstruct(
     let wr = |e: std::io::Error, what: &Path| {
         Failure::Run(format!("cannot write {}: {e}", what.display()))
     };
-    let created = !out.exists();
-    std::fs::create_dir_all(out).map_err(|e| wr(e, out))?;
-    let vehicle_rel = relative_path(out, &req.vehicle);
-    let scenario_path = out.join("scenario.toml");
-    let text = scenario_text(
-        req,
-        &a,
-        base,
-        &vehicle_rel.to_string_lossy().replace('\\', "/"),
-        &vehicle.detector.default,
-    );
-    // Checked before it is written: what it refuses came from the log (its mocap before the
-    // impact) or the vehicle file, and the error names them, not a file the user never wrote.
-    let sc = crate::config::parse_scenario(&scenario_path, &text).map_err(|e| {
-        // Nothing is written for an approach that cannot be flown: not the directory either.
-        if created {
-            let _ = std::fs::remove_dir(out);
-        }
-        if e.file != scenario_path {
-            // The vehicle file's own error, at its line.
-            return Failure::Input(e.to_string());
-        }
-        Failure::Input(format!(
-            "{}: the approach before --impact {} cannot be flown with {}: the rebuilt scenario's {}{}",
-            req.log.display(),
-            req.impact_t,
-            req.vehicle.display(),
-            e.field.as_deref().map_or_else(String::new, |f| format!("`{f}`: ")),
-            e.message
-        ))
-    })?;
-    std::fs::write(&scenario_path, &text).map_err(|e| wr(e, &scenario_path))?;
+    let sc = write_scenario(req, &a, base, &vehicle.detector.default)?;
+
     let log_path = out.join("flight.csv");
     let mut writer =
         crate::flight_log::FlightLogWriter::create(&log_path).map_err(|e| wr(e, &log_path))?;
@@ -495,6 +465,52 @@ pub fn reconstruct(
         .map_err(|e| Failure::Run(format!("--rerun: {e}")))?;
     }
     Ok(report)
+}
+
+/// Write `OUT/scenario.toml`, the approach `a` into a pole at `base`, and the scenario it
+/// loads as. It is checked before it is written: what it refuses came from the log (its mocap
+/// before the impact) or the vehicle file, and the error names them, not a file the user never
+/// wrote; nothing is written then, not the directory either.
+fn write_scenario(
+    req: &Request,
+    a: &Approach,
+    base: [f64; 2],
+    detector: &str,
+) -> Result<crate::Scenario, Failure> {
+    let out = &req.out;
+    let wr = |e: std::io::Error, what: &Path| {
+        Failure::Run(format!("cannot write {}: {e}", what.display()))
+    };
+    let created = !out.exists();
+    std::fs::create_dir_all(out).map_err(|e| wr(e, out))?;
+    let vehicle_rel = relative_path(out, &req.vehicle);
+    let scenario_path = out.join("scenario.toml");
+    let text = scenario_text(
+        req,
+        a,
+        base,
+        &vehicle_rel.to_string_lossy().replace('\\', "/"),
+        detector,
+    );
+    let sc = crate::config::parse_scenario(&scenario_path, &text).map_err(|e| {
+        if created {
+            let _ = std::fs::remove_dir(out);
+        }
+        if e.file != scenario_path {
+            // The vehicle file's own error, at its line.
+            return Failure::Input(e.to_string());
+        }
+        Failure::Input(format!(
+            "{}: the approach before --impact {} cannot be flown with {}: the rebuilt scenario's {}{}",
+            req.log.display(),
+            req.impact_t,
+            req.vehicle.display(),
+            e.field.as_deref().map_or_else(String::new, |f| format!("`{f}`: ")),
+            e.message
+        ))
+    })?;
+    std::fs::write(&scenario_path, &text).map_err(|e| wr(e, &scenario_path))?;
+    Ok(sc)
 }
 
 #[cfg(test)]

@@ -557,6 +557,57 @@ impl From<SweepError> for String {
     }
 }
 
+/// The sweep's `--out` directory, made where it is missing, with its lock: one writer at a
+/// time, and only the sweep that made the directory.
+fn take_out_dir(out: &Path) -> Result<dir::DirLock, String> {
+    if out.exists() && !out.is_dir() {
+        return Err(format!(
+            "--out {}: is a file; expected a directory for the sweep",
+            out.display()
+        ));
+    }
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("--out: cannot create {}: {e}", out.display()))?;
+    dir::DirLock::take(out)
+}
+
+/// `runs.csv` of the sweep in `opts.out`, its fingerprint written or checked: new, or the
+/// rows of a resume, none beyond the `runs` asked for (they would be summarized with them).
+fn open_runs_file(
+    sc: &Scenario,
+    mc: &MonteCarlo,
+    opts: &SweepOptions,
+    runs: u64,
+) -> Result<RunsFile, SweepError> {
+    let path = opts.out.join("runs.csv");
+    let has_rows = path.exists();
+    if opts.resume || !has_rows {
+        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard), has_rows)
+            .map_err(SweepError::Setup)?;
+    }
+    let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
+    let file = RunsFile::open(
+        &path,
+        &names,
+        output::damage_columns(sc),
+        opts.resume,
+        |i| run_seed(mc.base_seed, i),
+    )
+    .map_err(SweepError::Setup)?;
+    if let Some(&max) = file.done.iter().filter(|&&i| i >= runs).max() {
+        let asked = match opts.runs {
+            Some(r) => format!("--runs {r}"),
+            None => format!("the scenario's {} runs", mc.runs),
+        };
+        return Err(SweepError::Setup(format!(
+            "{} holds runs up to index {max}, beyond {asked}: resume with --runs {} or more, or choose another --out",
+            path.display(),
+            max + 1
+        )));
+    }
+    Ok(file)
+}
+
 /// Run (or resume) a sweep; returns the runs done in this call (fewer than asked when
 /// [`STOP`] was set) and the world-steps they simulated.
 pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
@@ -567,48 +618,13 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         ))
     })?;
     let runs = opts.runs.unwrap_or(mc.runs);
-    if opts.out.exists() && !opts.out.is_dir() {
-        return Err(SweepError::Setup(format!(
-            "--out {}: is a file; expected a directory for the sweep",
-            opts.out.display()
-        )));
-    }
-    std::fs::create_dir_all(&opts.out).map_err(|e| {
-        SweepError::Setup(format!("--out: cannot create {}: {e}", opts.out.display()))
-    })?;
-    // One writer at a time, and only the sweep that made the directory.
-    let _lock = dir::DirLock::take(&opts.out).map_err(SweepError::Setup)?;
-    let has_rows = opts.out.join("runs.csv").exists();
-    if opts.resume || !has_rows {
-        dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard), has_rows)
-            .map_err(SweepError::Setup)?;
-    }
-    let names: Vec<String> = mc.vary.iter().map(|(p, _)| p.clone()).collect();
-    let mut file = RunsFile::open(
-        &opts.out.join("runs.csv"),
-        &names,
-        output::damage_columns(sc),
-        opts.resume,
-        |i| run_seed(mc.base_seed, i),
-    )
-    .map_err(SweepError::Setup)?;
+    let _lock = take_out_dir(&opts.out).map_err(SweepError::Setup)?;
+    let mut file = open_runs_file(sc, mc, opts, runs)?;
     let (k, n) = opts.shard;
     // The runs to do are never listed: memory stays flat in the run count.
     let in_shard = |i: u64| i % n == k - 1;
     let shard_runs = if runs >= k { (runs - k) / n + 1 } else { 0 };
     let done = std::mem::take(&mut file.done);
-    // Rows beyond the runs asked for would be summarized with them.
-    if let Some(&max) = done.iter().filter(|&&i| i >= runs).max() {
-        let asked = match opts.runs {
-            Some(r) => format!("--runs {r}"),
-            None => format!("the scenario's {} runs", mc.runs),
-        };
-        return Err(SweepError::Setup(format!(
-            "{} holds runs up to index {max}, beyond {asked}: resume with --runs {} or more, or choose another --out",
-            opts.out.join("runs.csv").display(),
-            max + 1
-        )));
-    }
     let already = done.iter().filter(|&&i| i < runs && in_shard(i)).count() as u64;
     // The shard's runs in order, handed out one at a time to the workers.
     let next = std::sync::atomic::AtomicU64::new(0);

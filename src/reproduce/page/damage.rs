@@ -47,6 +47,14 @@ fn broke_one(x: &Row) -> bool {
     broken_count(x).saturating_sub(broken_on_ground(x)) == 1
 }
 
+/// Those of `rows` whose fault was named right (at any time).
+fn named_right<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
+    rows.iter()
+        .copied()
+        .filter(|x| x.flag("fault_correct"))
+        .collect()
+}
+
 fn named_fast(x: &Row) -> bool {
     x.flag("fault_correct")
         && x.num("fault_latency_s")
@@ -162,11 +170,7 @@ pub(super) fn damage_section(r: &Results) -> String {
             .map(|s| s.rows.iter().filter(|x| speed_bin(x) == Some(b)).collect())
             .unwrap_or_default();
         let broken: Vec<&Row> = on.iter().copied().filter(|x| broke(x)).collect();
-        let right: Vec<&Row> = broken
-            .iter()
-            .copied()
-            .filter(|x| x.flag("fault_correct"))
-            .collect();
+        let right = named_right(&broken);
         let fast = right.iter().filter(|x| named_fast(x)).count();
         let _ = writeln!(
             md,

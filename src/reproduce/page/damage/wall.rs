@@ -2,7 +2,7 @@
 
 use super::{
     broke, broke_one, broken_count, broken_on_ground, fmt, landed, landed_below, named_fast,
-    same_index,
+    named_right, same_index,
 };
 use crate::reproduce::Results;
 use crate::reproduce::page::{median_of, pct};
@@ -33,11 +33,7 @@ pub(super) fn wall_paragraph(r: &Results) -> String {
         .iter()
         .filter(|(_, o)| landed_below(o, limit))
         .count();
-    let right: Vec<&Row> = one
-        .iter()
-        .copied()
-        .filter(|x| x.flag("fault_correct"))
-        .collect();
+    let right = named_right(&one);
     let fast = one.iter().filter(|x| named_fast(x)).count();
     let off = r
         .envelope
