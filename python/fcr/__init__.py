@@ -59,6 +59,29 @@ def _whole(name: str, v: Any, least: int, optional: bool = True, most: int = 2**
         raise ValueError(f"{name}: expected a whole number from {least} to {most}, got {v!r}")
 
 
+def _numbers(name: str, v: Any, n: int) -> list[float]:
+    """``v`` (a sequence of ``n`` numbers) as floats: else a ValueError or TypeError naming
+    ``name`` and what was expected."""
+    try:
+        items = list(v)
+    except TypeError:
+        raise TypeError(f"{name}: expected a sequence of {n} numbers, got {v!r}") from None
+    if len(items) != n:
+        raise ValueError(f"{name}: expected {n} numbers, got {len(items)}: {v!r}")
+    try:
+        return [float(x) for x in items]
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected {n} numbers, got {v!r}") from None
+
+
+def _number(name: str, v: Any) -> float:
+    """``v`` as a float: else a ValueError naming ``name``."""
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: expected a number, got {v!r}") from None
+
+
 def run(path: str | os.PathLike, seed: int | None = None, detector: Any = None,
         **overrides: Any) -> dict:
     """Fly the scenario at ``path`` once; the outcome with the fields of ``fcr run --json``.
@@ -140,10 +163,11 @@ class Flight:
         return self._core.detections()
 
     def command_velocity(self, velocity, yaw: float = 0.0) -> None:
-        self._core.command_velocity([float(v) for v in velocity], float(yaw))
+        self._core.command_velocity(_numbers("velocity", velocity, 3), _number("yaw", yaw))
 
     def command_attitude(self, thrust_acc: float, attitude_wxyz) -> None:
-        self._core.command_attitude(float(thrust_acc), [float(q) for q in attitude_wxyz])
+        self._core.command_attitude(_number("thrust_acc", thrust_acc),
+                                    _numbers("attitude_wxyz", attitude_wxyz, 4))
 
     def release(self) -> None:
         self._core.release()

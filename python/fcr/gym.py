@@ -119,8 +119,9 @@ class RecoveryEnv(gym.Env):
                 np.array([2 * 9.81, max_tilt, max_tilt]),
                 dtype=np.float64,
             )
-        # Load once now: a bad file fails here, not at the first reset.
-        probe = Flight(self.scenario, **overrides)
+        # Load once now, as reset draws it: a bad file, or an override of a field the
+        # scenario's [monte_carlo.vary] draws, fails here, not at the first reset.
+        probe = Flight(self.scenario, monte_carlo=True, **overrides)
         if action == "attitude":
             # A velocity-command vehicle refuses attitude commands: say so now.
             probe.command_attitude(9.81, [1.0, 0.0, 0.0, 0.0])
@@ -222,7 +223,8 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         self.single_observation_space, self.single_action_space = _spaces(max_speed)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        probe = Flight(self.scenario, **overrides)
+        # As its episodes are drawn: a refused override fails here, not at the first reset.
+        probe = Flight(self.scenario, monte_carlo=True, **overrides)
         self.ticks = max(1, round(probe.physics_hz / probe.control_hz))
         self._batch = None
         self._autoreset = np.zeros(num_envs, dtype=bool)

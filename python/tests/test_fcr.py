@@ -182,6 +182,19 @@ def test_a_flight_steps_observes_and_takes_commands():
         f.command_attitude(9.8, [0, 0, 0, 0])
     with pytest.raises(ValueError, match="velocity commands only"):
         fcr.Flight("scenarios/tello_wall_0.toml").command_attitude(9.8, [1, 0, 0, 0])
+    # A command of the wrong shape or type names the argument and what it takes.
+    with pytest.raises(ValueError, match=r"velocity: expected 3 numbers, got 2"):
+        f.command_velocity([0.0, 1.0])
+    with pytest.raises(TypeError, match=r"velocity: expected a sequence of 3 numbers, got 5"):
+        f.command_velocity(5)
+    with pytest.raises(ValueError, match=r"velocity: expected 3 numbers, got 'abc'"):
+        f.command_velocity("abc")
+    with pytest.raises(ValueError, match=r"yaw: expected a number, got 'x'"):
+        f.command_velocity([0.0, 0.0, 0.0], yaw="x")
+    with pytest.raises(ValueError, match=r"attitude_wxyz: expected 4 numbers, got 3"):
+        f.command_attitude(9.8, [1, 0, 0])
+    with pytest.raises(ValueError, match=r"thrust_acc: expected a number, got None"):
+        f.command_attitude(None, [1, 0, 0, 0])
     while not f.step(1000):
         pass
     assert f.outcome()["steps"] == f.outcome()["steps"] and f.finished
@@ -416,6 +429,12 @@ def test_the_env_refuses_what_its_spaces_do_not_hold():
         RecoveryEnv("scenarios/sweep_cf_pole.toml", seed=5)
     with pytest.raises(TypeError, match="detector: not an argument"):
         RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, detector=lambda t, a, g: 0.0)
+    # An override of a field each episode's draw replaces is refused when the env is made.
+    varied = {"mission.cruise_speed_mps": 1.0}
+    with pytest.raises(fcr.ScenarioError, match=r"override `mission.cruise_speed_mps`.*monte_carlo.vary"):
+        RecoveryEnv("scenarios/sweep_cf_pole.toml", **varied)
+    with pytest.raises(fcr.ScenarioError, match=r"override `mission.cruise_speed_mps`.*monte_carlo.vary"):
+        RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, **varied)
     # Start and goal at opposite ends of the 1000 m range: the observation is in the space.
     far = RecoveryEnv("scenarios/cf_hover.toml", mode="full",
                       **{"start.position_m": [-999.0, 0.0, 1.0], "mission.goal_m": [999.0, 0.0, 1.0]})
