@@ -5,7 +5,8 @@ World-steps per second: one vehicle's world advanced one physics step. For fcr, 
 radio link, the flight and recovery stack, 1 kHz) with `--jobs` workers, its world-steps summed
 from the rows it wrote (flight time x physics rate). For crazyflow 0.4.0, `Sim(n_worlds=64)` on the
 CPU stepped 1000 steps per call (500 Hz, its default; JAX uses every core; dynamics only: no
-sensors, no contact response). Each measurement is the best of `--repeat`, interleaved.
+sensors, no contact response). The measurements alternate over `--repeat` rounds; each is
+printed as the median and the range of its rounds (the machine's speed drifts between them).
 
     python python/benchmarks/throughput.py [--crazyflow PYTHON] [--fcr target/release/fcr]
         [--before OLD_FCR] [--runs 1000] [--jobs 2]
@@ -21,6 +22,7 @@ import argparse
 import csv
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -86,28 +88,40 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
+    if a.repeat < 1 or a.runs < 1 or a.jobs < 1:
+        sys.exit(f"--repeat, --runs and --jobs: expected whole numbers >= 1, got {a.repeat}, {a.runs}, {a.jobs}")
     a.fcr = os.path.abspath(a.fcr)
     if not os.path.exists(a.fcr):
         sys.exit(f"{a.fcr}: no such binary (cargo build --release)")
-    best = {"fcr": 0.0, "before": 0.0, "crazyflow": 0.0}
+    got = {"fcr": [], "before": [], "crazyflow": []}
     freq = None
     for _ in range(a.repeat):
-        best["fcr"] = max(best["fcr"], fcr_sweep(a.fcr, a.runs, a.jobs))
+        got["fcr"].append(fcr_sweep(a.fcr, a.runs, a.jobs))
         if a.before:
-            best["before"] = max(best["before"], fcr_sweep(os.path.abspath(a.before), a.runs, a.jobs, a.before_dir))
+            got["before"].append(fcr_sweep(os.path.abspath(a.before), a.runs, a.jobs, a.before_dir))
         if a.crazyflow:
             cf = crazyflow(a.crazyflow, 3)
-            best["crazyflow"] = max(best["crazyflow"], cf["world_steps_per_s"])
+            got["crazyflow"].append(cf["world_steps_per_s"])
             freq = cf["freq_hz"]
-    print(f"machine: {os.cpu_count()} cores; best of {a.repeat}, interleaved")
-    print(f"fcr sweep, {a.runs} runs of sweep_cf_pole, {a.jobs} jobs   {best['fcr'] / 1e6:6.2f} M world-steps/s")
-    if a.before:
-        print(f"the same with {a.before}   {best['before'] / 1e6:6.2f} M world-steps/s"
-              f"  (now {best['fcr'] / best['before']:.2f}x)")
-    if a.crazyflow:
-        print(f"crazyflow 0.4.0, 64 worlds, CPU, {freq} Hz   {best['crazyflow'] / 1e6:6.2f} M world-steps/s"
-              f"  (fcr / crazyflow {best['fcr'] / best['crazyflow']:.2f})")
 
+    def figure(xs: list[float]) -> str:
+        """Median, and the range of the rounds (M world-steps/s)."""
+        return (f"{statistics.median(xs) / 1e6:6.2f} M world-steps/s"
+                f" (rounds {min(xs) / 1e6:.2f}-{max(xs) / 1e6:.2f})")
+
+    def ratio(x: str, y: str) -> str:
+        """x over y: of the medians, and of the best rounds."""
+        mx, my = statistics.median(got[x]), statistics.median(got[y])
+        return f"{mx / my:.2f} of the medians, {max(got[x]) / max(got[y]):.2f} of the best rounds"
+
+    print(f"machine: {os.cpu_count()} cores; {a.repeat} interleaved rounds, median and range"
+          " (crazyflow: each round the best of 3 calls after its compile)")
+    print(f"fcr sweep, {a.runs} runs of sweep_cf_pole, {a.jobs} jobs   {figure(got['fcr'])}")
+    if a.before:
+        print(f"the same with {a.before}   {figure(got['before'])}  (now/before {ratio('fcr', 'before')})")
+    if a.crazyflow:
+        print(f"crazyflow 0.4.0, 64 worlds, CPU, {freq} Hz   {figure(got['crazyflow'])}")
+        print(f"fcr / crazyflow   {ratio('fcr', 'crazyflow')}")
 
 if __name__ == "__main__":
     main()
