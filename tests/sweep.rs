@@ -582,6 +582,32 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(sorted_rows(&merged), rows);
+    // A shard whose damage columns were cut off by hand (its fingerprint says the same sweep)
+    // does not merge with one that has them.
+    let p = s2.join("runs.csv");
+    let cut = fcr::sweep::output::DAMAGE_COLUMNS.len();
+    let text: String = std::fs::read_to_string(&p)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f[..f.len() - cut].join(",") + "\n"
+        })
+        .collect();
+    std::fs::write(&p, text).unwrap();
+    let o = fcr(&[
+        "merge",
+        "--out",
+        tmp.path().join("mixed").to_str().unwrap(),
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains("lacks the damage columns and the first directory's has them"),
+        "{err}"
+    );
     // A sweep without damage keeps the columns it had.
     let plain = tmp.path().join("plain");
     sweep(&plain, &[]);

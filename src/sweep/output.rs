@@ -366,14 +366,6 @@ impl std::ops::Index<&str> for Row {
     }
 }
 
-/// The header of `runs.csv` text (nothing where it has none).
-fn header_of(bytes: &[u8]) -> Vec<String> {
-    csv::Reader::from_reader(bytes)
-        .headers()
-        .map(|h| h.iter().map(String::from).collect())
-        .unwrap_or_default()
-}
-
 /// Whether a `runs.csv` header ends with the damage columns.
 fn has_damage_columns(h: &[String]) -> bool {
     h.len() >= DAMAGE_COLUMNS.len()
@@ -397,7 +389,17 @@ const FLAG_COLUMNS: [&str; 5] = [
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
     let file =
         std::fs::File::open(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    read_runs_from(path, std::io::BufReader::new(file))
+    read_runs_from(path, std::io::BufReader::new(file)).map(|r| (r.params, r.rows))
+}
+
+/// What [`read_runs_from`] reads of a `runs.csv`.
+struct Runs {
+    /// Its parameter columns.
+    params: Vec<String>,
+    /// Its rows, sorted by index.
+    rows: Vec<Row>,
+    /// Whether it has the damage columns.
+    damage: bool,
 }
 
 /// The bytes of `runs.csv` up to its last line end, and whether a row after it was cut short
@@ -407,11 +409,9 @@ fn complete_rows(bytes: &[u8]) -> (&[u8], bool) {
     (&bytes[..end], end < bytes.len())
 }
 
-/// [`read_runs`] of the text of `runs.csv` read from `input`; `path` names it in errors.
-fn read_runs_from(
-    path: &Path,
-    input: impl std::io::Read,
-) -> Result<(Vec<String>, Vec<Row>), String> {
+/// [`read_runs`] of the text of `runs.csv` read from `input`, and whether it has the damage
+/// columns; `path` names it in errors.
+fn read_runs_from(path: &Path, input: impl std::io::Read) -> Result<Runs, String> {
     let mut rdr = csv::Reader::from_reader(input);
     let h: Vec<String> = rdr
         .headers()
@@ -419,12 +419,8 @@ fn read_runs_from(
         .iter()
         .map(String::from)
         .collect();
-    let damage = if has_damage_columns(&h) {
-        DAMAGE_COLUMNS.len()
-    } else {
-        0
-    };
-    let tail = OUTCOME_COLUMNS.len() + damage;
+    let damage = has_damage_columns(&h);
+    let tail = OUTCOME_COLUMNS.len() + if damage { DAMAGE_COLUMNS.len() } else { 0 };
     if h.len() < 2 + tail || h[0] != "index" || h[1] != "seed" {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
@@ -458,7 +454,11 @@ fn read_runs_from(
         }
         rows.insert(i, row);
     }
-    Ok((params, rows.into_values().collect()))
+    Ok(Runs {
+        params,
+        rows: rows.into_values().collect(),
+        damage,
+    })
 }
 
 /// Merge the `runs.csv` of several directories into `out`, sorted by index.
@@ -510,8 +510,11 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
                 path.display()
             );
         }
-        let (n, rows) = read_runs_from(&path, kept)?;
-        let has = has_damage_columns(&header_of(kept));
+        let Runs {
+            params: n,
+            rows,
+            damage: has,
+        } = read_runs_from(&path, kept)?;
         match damage {
             None => damage = Some(has),
             Some(first) if first != has => {
