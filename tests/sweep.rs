@@ -1,50 +1,13 @@
 //! Monte Carlo sweeps: reproducible across thread counts and shards, resumable after a kill.
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-fn fcr(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_fcr"))
-        .args(args)
-        .output()
-        .expect("fcr runs")
-}
-
-const SCENARIO: &str = "scenarios/sweep_cf_pole.toml";
-
-/// The rows of a runs.csv, sorted by index (the file holds them in order of completion).
-fn sorted_rows(dir: &Path) -> Vec<String> {
-    let text = std::fs::read_to_string(dir.join("runs.csv")).unwrap();
-    let mut lines = text.lines();
-    let header = lines.next().unwrap().to_string();
-    let mut rows: Vec<(u64, String)> = lines
-        .map(|l| (l.split(',').next().unwrap().parse().unwrap(), l.to_string()))
-        .collect();
-    rows.sort();
-    std::iter::once(header)
-        .chain(rows.into_iter().map(|r| r.1))
-        .collect()
-}
-
-fn sweep(dir: &Path, extra: &[&str]) {
-    sweep_runs(dir, "24", extra);
-}
-
-/// A sweep of `runs` runs of [`SCENARIO`] into `dir` that must succeed.
-fn sweep_runs(dir: &Path, runs: &str, extra: &[&str]) {
-    let mut args = vec![
-        "sweep",
-        SCENARIO,
-        "--runs",
-        runs,
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    let o = fcr(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
+use common::fcr;
+use common::sweeps::{SCENARIO, hostname, sorted_rows, sweep, sweep_runs};
 
 #[test]
 fn one_and_two_jobs_give_identical_runs() {
@@ -108,67 +71,6 @@ fn a_sweep_run_flies_again_exactly_with_sweep_run() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("no [monte_carlo] table"));
     let o = fcr(&["run", SCENARIO, "--sweep-run", "0", "--seed", "3"]);
     assert_eq!(o.status.code(), Some(2));
-}
-
-#[test]
-fn merged_shards_equal_the_unsharded_sweep() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (all, s1, s2, merged) = (
-        tmp.path().join("all"),
-        tmp.path().join("s1"),
-        tmp.path().join("s2"),
-        tmp.path().join("m"),
-    );
-    sweep(&all, &[]);
-    sweep(&s1, &["--shard", "1/2"]);
-    sweep(&s2, &["--shard", "2/2"]);
-    assert_eq!(sorted_rows(&s1).len() + sorted_rows(&s2).len(), 26);
-    let o = fcr(&[
-        "merge",
-        s1.to_str().unwrap(),
-        s2.to_str().unwrap(),
-        "--out",
-        merged.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(sorted_rows(&merged), sorted_rows(&all));
-    assert_eq!(
-        std::fs::read_to_string(merged.join("summary.json")).unwrap(),
-        {
-            // The unsharded directory's summary, from the same sorted rows.
-            let o = fcr(&[
-                "merge",
-                all.to_str().unwrap(),
-                "--out",
-                tmp.path().join("all2").to_str().unwrap(),
-            ]);
-            assert!(o.status.success());
-            std::fs::read_to_string(tmp.path().join("all2/summary.json")).unwrap()
-        }
-    );
-    let merge = |dirs: &[&Path], out: &Path| {
-        let mut a = vec!["merge".to_string()];
-        a.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
-        a.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
-        fcr(&a.iter().map(String::as_str).collect::<Vec<_>>())
-    };
-    // One shard alone merges, and says what is missing.
-    let o = merge(&[&s1], &tmp.path().join("half"));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success() && err.contains("missing 2/2"), "{err}");
-    // The output is not one of the inputs: that would replace its rows.
-    let o = merge(&[&s1, &s2], &s2);
-    assert!(!o.status.success());
-    assert_eq!(sorted_rows(&s1).len() + sorted_rows(&s2).len(), 26);
-    // Shards of different splits do not merge.
-    let s3 = tmp.path().join("s3");
-    sweep(&s3, &["--shard", "1/3"]);
-    let o = merge(&[&s1, &s3], &tmp.path().join("mixed"));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        !o.status.success() && err.contains("different splits"),
-        "{err}"
-    );
 }
 
 /// `fcr sweep` of 60 runs into `dir`.
@@ -501,123 +403,6 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
     assert_eq!(sorted_rows(&dir).len(), 9);
 }
 
-fn hostname() -> String {
-    String::from_utf8(Command::new("hostname").output().unwrap().stdout)
-        .unwrap()
-        .trim()
-        .to_string()
-}
-
-#[test]
-fn damage_sweeps_carry_the_damage_columns_and_merge() {
-    let tmp = tempfile::tempdir().unwrap();
-    let (all, s1, s2, merged) = (
-        tmp.path().join("all"),
-        tmp.path().join("s1"),
-        tmp.path().join("s2"),
-        tmp.path().join("merged"),
-    );
-    let run = |dir: &Path, extra: &[&str]| {
-        let mut args = vec![
-            "sweep",
-            "scenarios/cf_motor_failure.toml",
-            "--runs",
-            "6",
-            "--out",
-            dir.to_str().unwrap(),
-        ];
-        args.extend_from_slice(extra);
-        let o = fcr(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    };
-    run(&all, &[]);
-    run(&s1, &["--shard", "1/2"]);
-    run(&s2, &["--shard", "2/2"]);
-    let rows = sorted_rows(&all);
-    let header: Vec<&str> = rows[0].split(',').collect();
-    assert_eq!(
-        &header[header.len() - fcr::sweep::output::DAMAGE_COLUMNS.len()..],
-        &fcr::sweep::output::DAMAGE_COLUMNS[..],
-        "{header:?}"
-    );
-    assert_eq!(
-        header[2], "start.yaw_deg",
-        "the parameter column is read as one"
-    );
-    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
-    for r in &rows[1..] {
-        let f: Vec<&str> = r.split(',').collect();
-        assert_eq!(f.len(), header.len());
-        assert_eq!(f[col("rotors_broken")], "1", "{r}");
-        assert_eq!(f[col("fault_rotor")], "1", "{r}");
-        assert_eq!(f[col("fault_correct")], "true", "{r}");
-        assert!(f[col("landing_speed_mps")].parse::<f64>().unwrap() > 0.0);
-        // A motor failure in hover: nothing else names a rotor.
-        assert_eq!(f[col("false_faults_withdrawn")], "0", "{r}");
-        // It fails in hover at 1 m; a quarter of the thrust gone, the airframe sinks at g/4
-        // until the answer, which comes within tens of milliseconds, near level.
-        let num = |c: &str| f[col(c)].parse::<f64>().unwrap();
-        assert!((num("break_height_m") - 1.0).abs() < 0.01, "{r}");
-        assert!(num("break_vz_mps").abs() < 0.01, "{r}");
-        let latency = num("fault_latency_s");
-        let sink = fcr_sim::GRAVITY / 4.0 * latency;
-        assert!(
-            (num("response_vz_mps") + sink).abs() < 0.3 * sink,
-            "sank {} m/s, g/4 over {latency} s is {sink}: {r}",
-            -num("response_vz_mps")
-        );
-        assert!((0.98..1.01).contains(&num("response_height_m")), "{r}");
-        assert!(num("response_tilt_deg") < 10.0, "{r}");
-        assert!(num("response_yaw_rate_radps").is_finite(), "{r}");
-    }
-    let (params, read) = fcr::sweep::read_runs(&all.join("runs.csv")).unwrap();
-    assert_eq!(params, vec!["start.yaw_deg".to_string()]);
-    assert_eq!(read.len(), 6);
-    let o = fcr(&[
-        "merge",
-        "--out",
-        merged.to_str().unwrap(),
-        s1.to_str().unwrap(),
-        s2.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert_eq!(sorted_rows(&merged), rows);
-    // A shard whose damage columns were cut off by hand (its fingerprint says the same sweep)
-    // does not merge with one that has them.
-    let p = s2.join("runs.csv");
-    let cut = fcr::sweep::output::DAMAGE_COLUMNS.len();
-    let text: String = std::fs::read_to_string(&p)
-        .unwrap()
-        .lines()
-        .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
-            f[..f.len() - cut].join(",") + "\n"
-        })
-        .collect();
-    std::fs::write(&p, text).unwrap();
-    let o = fcr(&[
-        "merge",
-        "--out",
-        tmp.path().join("mixed").to_str().unwrap(),
-        s1.to_str().unwrap(),
-        s2.to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        o.status.code() == Some(2)
-            && err.contains("lacks the damage columns and the first directory's has them"),
-        "{err}"
-    );
-    // A sweep without damage keeps the columns it had.
-    let plain = tmp.path().join("plain");
-    sweep(&plain, &[]);
-    let h = sorted_rows(&plain)[0].clone();
-    assert!(
-        !h.contains("rotors_broken") && h.ends_with("response_angle_z"),
-        "{h}"
-    );
-}
-
 #[test]
 fn a_whole_number_is_varied_only_over_whole_values() {
     let tmp = tempfile::tempdir().unwrap();
@@ -689,33 +474,6 @@ fn a_run_refused_for_its_drawn_values_names_the_line_the_user_wrote() {
     assert_eq!(n, 8);
 }
 
-#[test]
-fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
-    let tmp = tempfile::tempdir().unwrap();
-    let a = tmp.path().join("a");
-    sweep(&a, &[]);
-    let p = a.join("runs.csv");
-    let text = std::fs::read_to_string(&p).unwrap();
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    let h: Vec<&str> = lines[0].split(',').collect();
-    let col = h.iter().position(|c| *c == "survived").unwrap();
-    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
-    f[col] = "maybe".into();
-    lines[1] = f.join(",");
-    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
-    let o = fcr(&[
-        "merge",
-        a.to_str().unwrap(),
-        "--out",
-        tmp.path().join("m").to_str().unwrap(),
-    ]);
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        o.status.code() == Some(2) && err.contains("`survived`") && err.contains("maybe"),
-        "{err}"
-    );
-}
-
 /// A run's scenario: the varied values in it and nothing else changed, whatever the sweeps
 /// read before it on the same thread (the files' tables are kept per thread and text).
 #[test]
@@ -763,120 +521,6 @@ fn a_run_holds_its_varied_values_and_the_files_otherwise() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("monte_carlo.runs"), "{e}");
-}
-
-#[test]
-fn a_merge_never_replaces_a_sweep_and_takes_only_rows_a_fingerprint_names() {
-    let tmp = tempfile::tempdir().unwrap();
-    let p = |n: &str| tmp.path().join(n);
-    let (s1, s2, whole) = (p("s1"), p("s2"), p("whole"));
-    sweep_runs(&s1, "6", &["--shard", "1/2"]);
-    sweep_runs(&s2, "6", &["--shard", "2/2"]);
-    sweep_runs(&whole, "4", &[]);
-    let merge = |dirs: &[&Path], out: &Path| {
-        let mut a = vec!["merge".to_string()];
-        a.extend(dirs.iter().map(|d| d.to_str().unwrap().to_string()));
-        a.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
-        let o = fcr(&a.iter().map(String::as_str).collect::<Vec<_>>());
-        (
-            o.status.code(),
-            String::from_utf8_lossy(&o.stderr).into_owned(),
-        )
-    };
-    // Into a sweep's own directory: refused, its rows kept.
-    let before = sorted_rows(&whole);
-    let (code, err) = merge(&[&s1, &s2], &whole);
-    assert!(
-        code == Some(2) && err.contains("a sweep's own rows"),
-        "{err}"
-    );
-    assert_eq!(sorted_rows(&whole), before);
-    // Into a new directory, then again as if more shards had finished: the earlier merge of
-    // the same sweep is replaced.
-    let m = p("m");
-    for _ in 0..2 {
-        let (code, err) = merge(&[&s1, &s2], &m);
-        assert_eq!(code, Some(0), "{err}");
-        assert_eq!(sorted_rows(&m).len(), 7);
-    }
-    // The merge of another sweep (its scenario's speed range edited) is not replaced.
-    let edited = p("edited.toml");
-    let vehicle = std::fs::canonicalize("vehicles/crazyflie2.toml").unwrap();
-    std::fs::write(
-        &edited,
-        std::fs::read_to_string(SCENARIO)
-            .unwrap()
-            .replace("max = 2.5", "max = 1.0")
-            .replace(
-                "\"../vehicles/crazyflie2.toml\"",
-                &format!("{:?}", vehicle.display().to_string()),
-            ),
-    )
-    .unwrap();
-    let other = p("other");
-    let o = fcr(&[
-        "sweep",
-        edited.to_str().unwrap(),
-        "--runs",
-        "2",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (code, err) = merge(&[&other], &m);
-    assert!(
-        code == Some(2) && err.contains("the merge of another sweep") && err.contains("max: 1.0"),
-        "{err}"
-    );
-    assert_eq!(sorted_rows(&m).len(), 7);
-    // A shard's last row cut short (its sweep still writing, or killed) is left out, with a
-    // warning, not read as a row.
-    let torn = p("torn");
-    sweep_runs(&torn, "6", &["--shard", "2/2"]);
-    let csv = torn.join("runs.csv");
-    let text = std::fs::read_to_string(&csv).unwrap();
-    std::fs::write(&csv, &text[..text.len() - 4]).unwrap();
-    let (code, err) = merge(&[&s1, &torn], &p("m_torn"));
-    assert!(code == Some(0) && err.contains("cut short"), "{err}");
-    assert_eq!(sorted_rows(&p("m_torn")).len(), 6);
-    // A nonexistent input is named as one.
-    let (code, err) = merge(&[&s1, &p("s9")], &p("m9"));
-    assert!(code == Some(2) && err.contains("s9: not found"), "{err}");
-    // A directory named twice, and rows no fingerprint names: refused.
-    let (code, err) = merge(&[&s1, &s1], &p("twice"));
-    assert!(
-        code == Some(2) && err.contains("the same directory"),
-        "{err}"
-    );
-    std::fs::remove_file(s2.join("fingerprint.json")).unwrap();
-    let (code, err) = merge(&[&s1, &s2], &p("unknown"));
-    assert!(
-        code == Some(2) && err.contains("has no fingerprint.json"),
-        "{err}"
-    );
-    assert!(
-        !p("unknown").exists(),
-        "a refused merge leaves no directory behind"
-    );
-    // A directory a live sweep writes (this test's process holds the lock): refused at once.
-    std::fs::write(
-        m.join(".lock"),
-        format!("host {}\npid {}\n", hostname(), std::process::id()),
-    )
-    .unwrap();
-    let (code, err) = merge(&[&s1], &m);
-    assert!(
-        code == Some(2) && err.contains(&format!("pid {}", std::process::id())),
-        "{err}"
-    );
-    assert_eq!(sorted_rows(&m).len(), 7);
-    // An --out that is a file.
-    std::fs::write(p("a-file"), "x").unwrap();
-    let (code, err) = merge(&[&s1], &p("a-file"));
-    assert!(
-        code == Some(2) && err.contains("--out") && err.contains("is a file"),
-        "{err}"
-    );
 }
 
 #[test]

@@ -1,6 +1,8 @@
 //! Helpers shared by the integration tests that drive `fcr` and the real `rerun` CLI.
 #![allow(dead_code)]
 
+pub mod sweeps;
+
 use std::io::Write as _;
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;
