@@ -280,6 +280,26 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
     write_fingerprint(out, &f)
 }
 
+/// An error where `out` is a file: it must be a directory (for `what`) or not exist yet.
+pub fn not_a_file(out: &Path, what: &str) -> Result<(), String> {
+    if out.exists() && !out.is_dir() {
+        return Err(format!(
+            "--out {}: is a file; expected a directory for {what}",
+            out.display()
+        ));
+    }
+    Ok(())
+}
+
+/// An `--out` directory, made where it is missing, with its lock (one writer at a time);
+/// `what` is what it is for, in the error that `out` is a file.
+pub fn take_out_dir(out: &Path, what: &str) -> Result<DirLock, String> {
+    not_a_file(out, what)?;
+    std::fs::create_dir_all(out)
+        .map_err(|e| format!("--out: cannot create {}: {e}", out.display()))?;
+    DirLock::take(out)
+}
+
 /// The lock of a sweep directory, released when dropped.
 pub struct DirLock {
     path: PathBuf,

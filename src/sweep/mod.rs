@@ -557,20 +557,6 @@ impl From<SweepError> for String {
     }
 }
 
-/// The sweep's `--out` directory, made where it is missing, with its lock: one writer at a
-/// time, and only the sweep that made the directory.
-fn take_out_dir(out: &Path) -> Result<dir::DirLock, String> {
-    if out.exists() && !out.is_dir() {
-        return Err(format!(
-            "--out {}: is a file; expected a directory for the sweep",
-            out.display()
-        ));
-    }
-    std::fs::create_dir_all(out)
-        .map_err(|e| format!("--out: cannot create {}: {e}", out.display()))?;
-    dir::DirLock::take(out)
-}
-
 /// `runs.csv` of the sweep in `opts.out`, its fingerprint written or checked: new, or the
 /// rows of a resume, none beyond the `runs` asked for (they would be summarized with them).
 fn open_runs_file(
@@ -618,7 +604,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
         ))
     })?;
     let runs = opts.runs.unwrap_or(mc.runs);
-    let _lock = take_out_dir(&opts.out).map_err(SweepError::Setup)?;
+    let _lock = dir::take_out_dir(&opts.out, "the sweep").map_err(SweepError::Setup)?;
     let mut file = open_runs_file(sc, mc, opts, runs)?;
     let (k, n) = opts.shard;
     // The runs to do are never listed: memory stays flat in the run count.

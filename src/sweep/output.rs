@@ -466,18 +466,12 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     if dirs.is_empty() {
         return Err("nothing to merge".into());
     }
-    if out.exists() && !out.is_dir() {
-        return Err(format!(
-            "--out {}: is a file; expected a directory for the merged sweep",
-            out.display()
-        ));
-    }
+    super::dir::not_a_file(out, "the merged sweep")?;
     super::dir::check_merge_paths(dirs, out)?;
     let created = !out.exists();
-    std::fs::create_dir_all(out).map_err(|e| format!("cannot create {}: {e}", out.display()))?;
     // Held until the merge is written: a sweep that writes `out` refuses to start meanwhile,
     // and the merge refuses a directory a sweep is writing.
-    let lock = super::dir::DirLock::take(out);
+    let lock = super::dir::take_out_dir(out, "the merged sweep");
     let checked = lock.and_then(|l| super::dir::check_merge(dirs, out).map(|()| l));
     let _lock = match checked {
         Ok(l) => l,

@@ -47,6 +47,11 @@ fn broke_one(x: &Row) -> bool {
     broken_count(x).saturating_sub(broken_on_ground(x)) == 1
 }
 
+/// The runs whose impact broke one propeller in `rows` (see [`broke_one`]).
+fn impact_broke_one(rows: &[Row]) -> Vec<&Row> {
+    rows.iter().filter(|x| broke_one(x)).collect()
+}
+
 /// Those of `rows` whose fault was named right (at any time).
 fn named_right<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
     rows.iter()
@@ -193,7 +198,7 @@ pub(super) fn damage_section(r: &Results) -> String {
     let broken_landed = landed(on_rows.iter().filter(|x| broke(x)), limit);
     let broken_landed_without = landed(without.iter().filter(|x| broke(x)), limit);
     let one_landed_without = landed(without.iter().filter(|x| broke_one(x)), limit);
-    let one: Vec<&Row> = on_rows.iter().filter(|x| broke_one(x)).collect();
+    let one = impact_broke_one(on_rows);
     let one_right = wilson(
         one.iter().filter(|x| x.flag("fault_correct")).count(),
         one.len(),
@@ -325,7 +330,7 @@ fn oracle_paragraph(
     let told = &d.envelope_oracle.rows;
     let shipped = &d.envelope.rows;
     let any = landed(told.iter().filter(|x| broke(x)), limit);
-    let one: Vec<&Row> = told.iter().filter(|x| broke_one(x)).collect();
+    let one = impact_broke_one(told);
     let one_landed = landed(one.iter().copied(), limit);
     let mut bins = Vec::new();
     for b in 0..=told.iter().filter_map(speed_bin).max().unwrap_or(0) {
@@ -384,7 +389,7 @@ fn confirming_paragraph(
     let d = &r.damage;
     let limit = d.params.crash.ground_speed_mps;
     let rows = &d.envelope_confirming.rows;
-    let one: Vec<&Row> = rows.iter().filter(|x| broke_one(x)).collect();
+    let one = impact_broke_one(rows);
     let named = wilson(one.iter().filter(|x| named_fast(x)).count(), one.len());
     let one_landed = landed(one.iter().copied(), limit);
     let any_landed = landed(rows.iter().filter(|x| broke(x)), limit);

@@ -1,18 +1,13 @@
 //! The wall envelope with damage on, beside the pole's.
 
 use super::{
-    broke, broke_one, broken_count, broken_on_ground, fmt, landed, landed_below, named_fast,
+    broke, broken_count, broken_on_ground, fmt, impact_broke_one, landed, landed_below, named_fast,
     named_right, same_index,
 };
 use crate::reproduce::Results;
 use crate::reproduce::page::{median_of, pct};
 use crate::sweep::output::Row;
 use crate::sweep::stats::wilson;
-
-/// The runs whose impact broke one propeller in `rows`.
-fn impact_broke_one(rows: &[Row]) -> Vec<&Row> {
-    rows.iter().filter(|x| broke_one(x)).collect()
-}
 
 /// The wall envelope with damage on: how often a propeller breaks, how fast the fault is named,
 /// how many land as shipped and with the flight computer told at the break, against the same
