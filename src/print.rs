@@ -57,6 +57,35 @@ pub fn print_summary(o: &Outcome) {
             d.t, d.test, o.detector
         );
     }
+    for b in &o.rotors_broken {
+        let cause = match (&b.obstacle, b.normal_speed_mps) {
+            (Some(obs), Some(v)) => format!("struck {obs} at {v:.3} m/s normal"),
+            _ => b.cause.to_string(),
+        };
+        println!(
+            "rotor      {} broken at {:.3} s ({cause}), {:.0} % of its thrust left",
+            b.rotor,
+            b.t_s,
+            100.0 * b.thrust_fraction
+        );
+    }
+    if let Some(f) = &o.fault {
+        let named = match f.latency_s {
+            Some(l) => format!("{:.0} ms after its break", l * 1e3),
+            None => "a false fault".into(),
+        };
+        let response = match f.response_s {
+            Some(t) => format!("response at {t:.3} s"),
+            None => "no response".into(),
+        };
+        println!(
+            "fault      rotor {} named at {:.3} s ({named}, loss {:.2}), {response}",
+            f.rotor, f.t_s, f.loss
+        );
+    }
+    if let Some(v) = o.landing_speed_mps {
+        println!("landing    first ground touch after the break at {v:.2} m/s");
+    }
     if let Some(rec) = o.recovered {
         println!(
             "recovery   {} (stable after {}, {:.3} m lost), {} repeat collision(s), final phase {}",

@@ -85,6 +85,34 @@ fn readable_summary_by_default() {
         text.contains("cf_hover") && text.contains("survived"),
         "{text}"
     );
+    assert!(
+        !text.contains("fault ") && !text.contains("landing "),
+        "{text}"
+    );
+    // A lost rotor: the summary says which, when it was named and how it landed, as the JSON
+    // does.
+    let o = fcr(&["run", "scenarios/cf_motor_failure.toml"]);
+    let text = stdout(&o);
+    let json: serde_json::Value =
+        serde_json::from_slice(&fcr(&["run", "scenarios/cf_motor_failure.toml", "--json"]).stdout)
+            .unwrap();
+    let f = &json["fault"];
+    let named = format!(
+        "fault      rotor {} named at {:.3} s ({:.0} ms after its break",
+        f["rotor"],
+        f["t_s"].as_f64().unwrap(),
+        1e3 * f["latency_s"].as_f64().unwrap()
+    );
+    let landed = format!(
+        "landing    first ground touch after the break at {:.2} m/s",
+        json["landing_speed_mps"].as_f64().unwrap()
+    );
+    assert!(
+        text.contains("rotor      1 broken at 1.000 s (failure)")
+            && text.contains(&named)
+            && text.contains(&landed),
+        "{text}"
+    );
 }
 
 /// A scratch directory with a copy of a vehicle file and a scenario that uses it.
