@@ -75,6 +75,18 @@
 //! `MAX_LOSS` of it, for the model's errors): two neighbouring propellers
 //! stalled at once, whose motors' reactions cancel about yaw, are the reaction test's blind
 //! spot, and the second one's thrust is missing too.
+//!
+//! A touch that breaks one propeller often stalls its neighbour too, and while that one spins
+//! back up its missing thrust and spin bend the residual off the candidate's signature and
+//! shrink the loss its fit finds: in a tumble, where the spins' gyroscopic torques turn the
+//! signatures off their 90°, often under the reaction path's bound. Where the candidate's own
+//! fit does not explain the residual with no motor's reaction felt, the residual is split
+//! between the candidate and one other rotor (their signatures at least 30° apart): the
+//! candidate gone, the other short by a fraction of its signature, and the yaw residual what
+//! that leaves, the other's motor driving its propeller back included (its first-order lag on
+//! the spin it misses). Where that fits, the step explains the candidate with no reaction of
+//! its own: a propeller of the candidate's that is held still, not gone, adds its motor's
+//! reaction, at least twice the tolerance.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -85,9 +97,15 @@ mod touch;
 pub use config::{FaultConfig, QuietConfig, ReactionConfig, SpinConfig};
 use touch::TouchTest;
 
-/// Smallest modelled thrust of a rotor, as a fraction of its hover share, for it to be
-/// declared faulty.
+/// Smallest signature of a rotor for its step to say anything of it: the roll/pitch torque of
+/// this fraction of its hover share at its arm. The quiet path also asks the candidate's
+/// modelled thrust to have stayed at least this fraction of the hover share (its touch bound
+/// follows from that thrust).
 const MIN_ASKED: f64 = 0.5;
+
+/// Smallest sine of the angle between two rotors' signatures for the residual to be split
+/// between them (30°): nearer, the split is ill-conditioned.
+const MIN_PAIR_SIN: f64 = 0.5;
 
 /// Largest loss that names a rotor: a rotor cannot deliver less than nothing, and 30 % covers
 /// the model's errors in thrust and inertia. More is some other torque (a contact's).
@@ -347,12 +365,18 @@ impl FaultDetector {
         // A rotor whose stopping would leave little missing (asked for little, idling on the
         // ground or in a hard manoeuvre, or its thrust's torque and its spin's gyroscopic
         // torque cancelling in a tumble) cannot show a loss: its step is inconclusive, and
-        // what is missing is then the ground's, the air's or a contact's torque.
+        // what is missing is then the ground's, the air's or a contact's torque. What counts
+        // is the signature, not the thrust asked: in a tumble a rotor asked for little still
+        // leaves its spin's gyroscopic torque missing when it stops. It must be large at this
+        // step and over the window: a rotor asked for little from now on says nothing, though
+        // the window still holds the steps that asked it for more.
         let floor = MIN_ASKED * self.hover;
-        let fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
+        let now = self.history.back().map_or(signatures, |h| h.4);
+        let mut fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
             let d = signatures[i];
             let d2 = d.norm_squared();
-            if modelled[i] < floor || d2.sqrt() < floor * self.arms[i].norm() || d2 <= 0.0 {
+            let least = floor * self.arms[i].norm();
+            if d2.sqrt() < least || now[i].norm() < least || d2 <= 0.0 {
                 return None;
             }
             let lost = r.dot(&d) / d2;
@@ -363,7 +387,7 @@ impl FaultDetector {
         // s_i r_z = k_m T_i loss. One stalled and driven back by its motor also yaws the
         // airframe against its spin with the motor's torque, which is at least twice
         // `reaction` while it is that short.
-        let unloaded: [bool; 4] = std::array::from_fn(|i| {
+        let mut unloaded: [bool; 4] = std::array::from_fn(|i| {
             self.reaction.is_some_and(|(min_loss, half)| {
                 fits[i].is_some_and(|(lost, _)| {
                     lost >= min_loss
@@ -371,7 +395,63 @@ impl FaultDetector {
                 })
             })
         });
+        if let Some(c) = self.candidate.map(|c| c.0)
+            && !(fits[c].is_some_and(|f| self.explains(f)) && unloaded[c])
+            && let Some(fit) =
+                self.with_a_stalled_neighbour(c, r, r_yaw, &signatures, &modelled, &fits)
+        {
+            fits[c] = Some(fit);
+            unloaded[c] = true;
+        }
         self.judge(t, &fits, &unloaded, &modelled);
+    }
+
+    /// The candidate `c`'s fit where a second propeller, stalled by the same touch and driven
+    /// back by its motor, bends the residual: `(loss, 1)` where `c` gone and one other rotor
+    /// `j` short by `b` of its signature (0 < b <= 1) give the residual exactly (two
+    /// signatures at least 30° apart span the roll/pitch plane), `c`'s share is a loss
+    /// between `min_loss` and `MAX_LOSS`, and the yaw residual is what they leave, within
+    /// half the reaction path's smallest motor torque: `c`'s drag torque and `j`'s missing,
+    /// and `j`'s motor driving its propeller back (`I_p Δω / τ`, the spin it misses at that
+    /// thrust, `Δω / ω = 1 - sqrt(1 - b)`). A propeller of `c`'s stalled, not gone, would
+    /// add its own motor's reaction, at least twice that tolerance. `None` where `c`'s step
+    /// says nothing or no split fits; without the reaction path (or the rotors' spin) there
+    /// is none.
+    fn with_a_stalled_neighbour(
+        &self,
+        c: usize,
+        r: Vector2<f64>,
+        r_yaw: f64,
+        signatures: &[Vector2<f64>; 4],
+        modelled: &[f64; 4],
+        fits: &[Option<(f64, f64)>; 4],
+    ) -> Option<(f64, f64)> {
+        let (_, half) = self.reaction?;
+        fits[c]?;
+        let sc = signatures[c];
+        (0..4)
+            .filter(|&j| j != c && fits[j].is_some())
+            .filter_map(|j| {
+                let sj = signatures[j];
+                let det = sc.x * sj.y - sc.y * sj.x;
+                if det.abs() < MIN_PAIR_SIN * sc.norm() * sj.norm() {
+                    return None;
+                }
+                let a = (r.x * sj.y - r.y * sj.x) / det;
+                let b = (sc.x * r.y - sc.y * r.x) / det;
+                if !(a >= self.cfg.min_loss && a <= MAX_LOSS && b > 0.0 && b <= 1.0) {
+                    return None;
+                }
+                let tj = modelled[j].max(0.0);
+                let motor =
+                    self.momentum_per_sqrt_thrust * tj.sqrt() * (1.0 - (1.0 - b).sqrt()) / self.tau;
+                let left = self.spin[c] * self.yaw_moment * modelled[c] * a
+                    + self.spin[j] * (self.yaw_moment * tj * b - motor);
+                let off = (r_yaw - left).abs();
+                (off <= half).then_some((a, off))
+            })
+            .min_by(|x, y| x.1.total_cmp(&y.1))
+            .map(|(a, _)| (a, 1.0))
     }
 
     /// The quiet path's tests at `t` for the candidate that first explained the residual at
@@ -386,7 +466,9 @@ impl FaultDetector {
         };
         let bound = self.touch_change(thrust);
         let first = since - self.cfg.window_s;
-        bound.is_finite()
+        // The record keeps only the means a rotor asked for the floor can be held to.
+        thrust >= MIN_ASKED * self.hover
+            && bound.is_finite()
             && t - since >= q.persistence_s - 1e-9
             && tt.quiet(since - q.horizon_s, t, bound / tt.window)
             && tt.mean_push(first, t) < q.contact_mps2
