@@ -11,6 +11,7 @@ pub mod calibration_report;
 pub mod closed_loop;
 pub mod config;
 pub mod error;
+pub mod files;
 pub mod flight;
 pub mod flight_log;
 pub mod outcome;

@@ -147,6 +147,9 @@ pub fn print_replay(log: &std::path::Path, report: &crate::replay::ReplayReport)
 
 pub fn print_summary_line(s: &crate::sweep::Summary) {
     let pct = |r: &crate::sweep::stats_rate::Rate| {
+        if r.n == 0 {
+            return "- (no run flew)".to_string();
+        }
         format!(
             "{:.1} % [{:.1}, {:.1}] of {}",
             100.0 * r.rate,
@@ -154,6 +157,14 @@ pub fn print_summary_line(s: &crate::sweep::Summary) {
             100.0 * r.ci_high,
             r.n
         )
+    };
+    // A spread of one value, or of a non-finite one, says nothing: left out.
+    let pm = |ci: f64| {
+        if ci.is_finite() {
+            format!(" ± {ci:.4}")
+        } else {
+            String::new()
+        }
     };
     println!("runs        {} ({} could not fly)", s.runs, s.errors);
     println!("survival    {}", pct(&s.survival));
@@ -169,11 +180,18 @@ pub fn print_summary_line(s: &crate::sweep::Summary) {
     println!("recovery    {}", of_collided(&s.recovery));
     if let Some(l) = &s.latency_s {
         println!(
-            "latency     mean {:.4} ± {:.4} s, median {:.4} s, p95 {:.4} s",
-            l.mean, l.ci95, l.median, l.p95
+            "latency     mean {:.4}{} s, median {:.4} s, p95 {:.4} s",
+            l.mean,
+            pm(l.ci95),
+            l.median,
+            l.p95
         );
     }
-    println!("false pos.  {:.3} per minute", s.false_positives_per_min);
+    if s.false_positives_per_min.is_finite() {
+        println!("false pos.  {:.3} per minute", s.false_positives_per_min);
+    } else {
+        println!("false pos.  - (no run flew)");
+    }
 }
 
 /// The readable summary of `fcr reconstruct`.

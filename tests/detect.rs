@@ -249,6 +249,15 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
             "a point of collision without an attitude: {d}"
         );
     }
+    // With no pose at all, the whole log counts as armed: said, as it changes the false
+    // positives.
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("zq.csv: no mocap pose in any sample: the whole log counts as armed"),
+        "{err}"
+    );
+    let o = detect(&log, &["--json"]);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("no mocap pose"));
     // A quaternion that is no rotation is refused at its line; a header with no samples, an
     // impact time outside the log and one named twice are input errors too.
     // The first sample with a pose, its qw made 5.

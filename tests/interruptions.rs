@@ -87,6 +87,78 @@ fn ctrl_c_during_a_run_keeps_the_outcome_the_flight_log_and_the_recording() {
     }
 }
 
+/// Send SIGINT to `child` `n` times in a row.
+fn interrupt(child: &Child, n: usize) {
+    let pid = child.id().to_string();
+    for _ in 0..n {
+        Command::new("kill").args(["-INT", &pid]).status().unwrap();
+    }
+}
+
+#[test]
+fn two_ctrl_c_at_once_are_one_and_a_later_second_one_quits_at_once() {
+    // `timeout -s INT` signals the process and then its process group: two at once. The run
+    // still ends at the next step with its outcome.
+    let tmp = tempfile::tempdir().unwrap();
+    let sc = hover(tmp.path(), 2000.0);
+    let log = tmp.path().join("run.csv");
+    let child = spawn(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--json",
+        "--flight-log",
+        log.to_str().unwrap(),
+    ]);
+    wait_for_file(&log, 100_000);
+    interrupt(&child, 2);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON outcome");
+    assert!(v["interrupted_at_s"].as_f64().is_some(), "{v}");
+    // A second Ctrl-C later than that quits at once, in a sweep too, where the first one
+    // lets the runs in flight finish (here long hovers).
+    let body = std::fs::read_to_string(&sc).unwrap();
+    let body = &body[body.find("duration_s").unwrap()..];
+    let sc = scenario(
+        tmp.path(),
+        "hovers",
+        &format!("{body}[monte_carlo]\nruns = 2\nbase_seed = 1\n"),
+    );
+    let out = tmp.path().join("sweep");
+    let mut child = spawn(&[
+        "sweep",
+        sc.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    std::thread::sleep(Duration::from_millis(500));
+    interrupt(&child, 1);
+    std::thread::sleep(Duration::from_millis(700));
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "the first Ctrl-C waits for the runs in flight"
+    );
+    let t0 = Instant::now();
+    interrupt(&child, 1);
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(
+        t0.elapsed() < Duration::from_secs(5),
+        "took {:?}",
+        t0.elapsed()
+    );
+}
+
 #[test]
 fn ctrl_c_during_a_sweep_to_rerun_leaves_a_valid_file_and_every_finished_row() {
     let tmp = tempfile::tempdir().unwrap();

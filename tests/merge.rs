@@ -169,6 +169,26 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
             && err.contains("lacks the damage columns and the first directory's has them"),
         "{err}"
     );
+    // A shard with an outcome column renamed by hand is refused by name, and the directory
+    // made for the merge is not left behind.
+    let p = s1.join("runs.csv");
+    let text = std::fs::read_to_string(&p).unwrap();
+    std::fs::write(&p, text.replacen(",survived,", ",survive,", 1)).unwrap();
+    let renamed = tmp.path().join("renamed");
+    let o = fcr(&[
+        "merge",
+        "--out",
+        renamed.to_str().unwrap(),
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains("column `survive` where a runs.csv of this tool has `survived`"),
+        "{err}"
+    );
+    assert!(!renamed.exists());
     // A sweep without damage keeps the columns it had.
     let plain = tmp.path().join("plain");
     sweep(&plain, &[]);

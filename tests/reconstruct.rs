@@ -185,6 +185,36 @@ fn bad_input_is_refused_with_exit_2() {
         !out.join("compare.json").exists(),
         "nothing written for bad input"
     );
+    // --out the log's own directory, the log named as an output: refused, the log kept.
+    let own = dir.path().join("own");
+    std::fs::create_dir(&own).unwrap();
+    std::fs::copy(&log, own.join("flight.csv")).unwrap();
+    let o = reconstruct(&own.join("flight.csv"), "0.8", "0.03", &own, &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("it would write flight.csv over the input"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(own.join("flight.csv")).unwrap(),
+        std::fs::read_to_string(&log).unwrap()
+    );
+    // `fcr run --flight-log` naming the scenario itself: refused, the scenario kept.
+    let before = std::fs::read_to_string(&sc).unwrap();
+    let o = fcr(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--flight-log",
+        sc.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--flight-log") && err.contains("is the input"),
+        "{err}"
+    );
+    assert_eq!(std::fs::read_to_string(&sc).unwrap(), before);
     // Mocap 5 km out: the approach it gives is beyond what a scenario may hold, and the error
     // names the log and the field, not the scenario it would have written (which is not).
     let text = std::fs::read_to_string(&log).unwrap();

@@ -87,3 +87,60 @@ fn quick_reproduction_writes_the_results_page_and_the_readme_block() {
     assert!(text.contains("| detection rate, pole collisions (detector study) |"));
     assert_eq!(text.matches("<!-- results:begin").count(), 1);
 }
+
+#[test]
+fn a_missing_scenario_or_readme_is_an_input_error_before_anything_flies() {
+    let tmp = tempfile::tempdir().unwrap();
+    // The bundled scenarios beside the bundled vehicles, one of them gone.
+    let scenarios = tmp.path().join("scenarios");
+    std::fs::create_dir(&scenarios).unwrap();
+    for e in std::fs::read_dir("scenarios").unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_str().unwrap().to_string();
+        if name != "tello_wall_30.toml" {
+            let text = std::fs::read_to_string(&p).unwrap().replace(
+                "\"../vehicles/",
+                &format!("\"{}/vehicles/", std::env::current_dir().unwrap().display()),
+            );
+            std::fs::write(scenarios.join(name), text).unwrap();
+        }
+    }
+    let run = |args: &[&str]| {
+        let t0 = std::time::Instant::now();
+        let o = Command::new(env!("CARGO_BIN_EXE_fcr"))
+            .arg("reproduce")
+            .args(args)
+            .output()
+            .unwrap();
+        (o, t0.elapsed())
+    };
+    let out = tmp.path().join("results");
+    let (o, took) = run(&[
+        "--quick",
+        "--no-readme",
+        "--scenarios",
+        scenarios.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("tello_wall_30.toml"), "{err}");
+    assert!(
+        took.as_secs_f64() < 5.0 && !out.exists(),
+        "flew for {took:?} first"
+    );
+    let readme = tmp.path().join("NOPE.md");
+    let (o, _) = run(&[
+        "--quick",
+        "--out",
+        out.to_str().unwrap(),
+        "--readme",
+        readme.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2) && err.contains("--readme") && err.contains("NOPE.md"),
+        "{err}"
+    );
+}

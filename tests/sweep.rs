@@ -458,7 +458,13 @@ fn a_run_refused_for_its_drawn_values_names_the_line_the_user_wrote() {
     std::fs::write(&p, text).unwrap();
     let out = tmp.path().join("o");
     let o = fcr(&["sweep", p.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Every row written, and the sweep an input error that counts them.
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("error: 8 of 8 runs could not fly"),
+        "{stderr}"
+    );
     let mut rd = csv::Reader::from_path(out.join("runs.csv")).unwrap();
     let h = rd.headers().unwrap().clone();
     let e = h.iter().position(|c| c == "error").unwrap();
@@ -562,4 +568,83 @@ fn a_resume_refuses_a_row_twice_or_with_another_seed_naming_its_line() {
             "rows untouched"
         );
     }
+}
+
+#[test]
+fn runs_whose_drawn_values_are_refused_are_written_and_make_the_sweep_an_input_error() {
+    // A range that crosses the field's bound: the runs that draw a negative speed cannot fly.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(SCENARIO)
+        .unwrap()
+        .replace("min = 0.5, max = 2.5", "min = -2.5, max = 2.5")
+        .replace(
+            "vehicle = \"../",
+            &format!(
+                "vehicle = \"{}/",
+                std::env::current_dir().unwrap().display()
+            ),
+        );
+    assert!(
+        text.contains("min = -2.5"),
+        "the scenario's speed range moved"
+    );
+    let sc = tmp.path().join("crossing.toml");
+    std::fs::write(&sc, text).unwrap();
+    let out = tmp.path().join("out");
+    let o = fcr(&[
+        "sweep",
+        sc.to_str().unwrap(),
+        "--runs",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let rows = sorted_rows(&out);
+    assert_eq!(rows.len(), 9, "every run written");
+    let refused = rows[1..]
+        .iter()
+        .filter(|r| r.contains("mission.cruise_speed_mps"))
+        .count();
+    assert!(refused > 0 && refused < 8, "{refused} of 8 refused");
+    assert!(
+        err.contains(&format!("error: {refused} of 8 runs could not fly"))
+            && err.contains("field `mission.cruise_speed_mps`"),
+        "{err}"
+    );
+    // The message keeps its punctuation (a comma would split the CSV cell).
+    assert!(!rows.iter().any(|r| r.contains("  got")), "{rows:?}");
+    assert!(out.join("summary.json").is_file());
+}
+
+#[test]
+fn a_sweep_into_a_directory_of_other_files_named_like_its_reports_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("mine");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("factors.csv"), "my own table\n").unwrap();
+    let o = fcr(&[
+        "sweep",
+        SCENARIO,
+        "--runs",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("it holds factors.csv") && err.contains("no sweep's directory"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("factors.csv")).unwrap(),
+        "my own table\n"
+    );
+    assert!(!out.join("runs.csv").exists());
+    // Other files do not stand in the way.
+    std::fs::remove_file(out.join("factors.csv")).unwrap();
+    std::fs::write(out.join("notes.txt"), "x").unwrap();
+    sweep_runs(&out, "2", &[]);
 }

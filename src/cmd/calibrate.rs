@@ -39,6 +39,19 @@ pub fn main(args: Args) -> ExitCode {
                 logs.display()
             );
         }
+        // The report is one file: a directory, or one in a directory that is not there, is
+        // refused before the simulation runs.
+        if out.is_dir()
+            || out
+                .parent()
+                .is_some_and(|p| !p.as_os_str().is_empty() && !p.is_dir())
+        {
+            eprintln!(
+                "error: --out {}: expected the path of a Markdown file to write, in a directory that exists",
+                out.display()
+            );
+            return ExitCode::from(super::EXIT_INPUT);
+        }
         let sim = match fcr::calibration_report::simulate(&scenarios) {
             Ok(s) => s,
             Err(e) => return input_error(e),

@@ -54,6 +54,14 @@ pub fn main(args: Args) -> ExitCode {
                 vehicle.display()
             );
         }
+        // Without poses nothing tells flight from the ground: the whole log is armed, take-off
+        // and landing included, and a detection there counts as a false positive.
+        if !rows.is_empty() && rows.iter().all(|r| r.pose.is_none()) {
+            eprintln!(
+                "warning: {}: no mocap pose in any sample: the whole log counts as armed flight (take-off and landing too), so their detections count as false positives",
+                log.display()
+            );
+        }
         let name = detector.unwrap_or_else(|| v.detector.default.clone());
         // Replaying a log needs a detector: `none`, valid for a flight, is not one here.
         if !fcr_controllers::detector::names().contains(&name.as_str()) {

@@ -59,8 +59,28 @@ fn input_error(e: fcr::InputError) -> ExitCode {
     ExitCode::from(EXIT_INPUT)
 }
 
+/// Write a sweep directory's reports and print its summary. Runs that could not fly (a
+/// drawn value their scenario refuses) make it an input error, once everything is written.
 fn report_dir(out: &std::path::Path) -> ExitCode {
     match fcr::sweep::finish_dir(out) {
+        Ok(s) if s.errors > 0 => {
+            fcr::print::print_summary_line(&s);
+            let first = fcr::sweep::read_runs(&out.join("runs.csv"))
+                .ok()
+                .and_then(|(_, rows)| {
+                    rows.into_iter()
+                        .find(|r| r.get("error").is_some_and(|e| !e.is_empty()))
+                        .map(|r| format!("run {}: {}", &r["index"], &r["error"]))
+                });
+            eprintln!(
+                "error: {} of {} runs could not fly; the `error` column of {} says why{}",
+                s.errors,
+                s.runs,
+                out.join("runs.csv").display(),
+                first.map_or(String::new(), |f| format!(" (the first, {f})"))
+            );
+            ExitCode::from(EXIT_INPUT)
+        }
         Ok(s) => {
             fcr::print::print_summary_line(&s);
             ExitCode::SUCCESS
@@ -73,16 +93,39 @@ fn report_dir(out: &std::path::Path) -> ExitCode {
 }
 
 /// What the first Ctrl-C stops: 1 the run (`fcr run`), 2 the sweep (`fcr sweep`, `fcr
-/// reproduce`). A second Ctrl-C quits at once.
+/// reproduce`). A second Ctrl-C, half a second or more after the first, quits at once.
 static CTRL_C_STOPS: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(0);
+
+/// When the first Ctrl-C came (ns of the monotonic clock).
+static FIRST_CTRL_C_NS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// How long after the first Ctrl-C a second one is the same (ns): `timeout -s INT` signals the
+/// process and then its process group, so the process gets two at once, and a terminal's
+/// process group can get one of each.
+const SAME_CTRL_C_NS: u64 = 500_000_000;
+
+/// The monotonic clock (ns), as a signal handler may read it.
+fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime is async-signal-safe and writes only `ts`.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    (ts.tv_sec as u64).saturating_mul(1_000_000_000) + ts.tv_nsec as u64
+}
 
 fn on_ctrl_c(stops: u8) {
     extern "C" fn on_sigint(_: libc::c_int) {
-        let flag = match CTRL_C_STOPS.load(std::sync::atomic::Ordering::SeqCst) {
+        use std::sync::atomic::Ordering::SeqCst;
+        let flag = match CTRL_C_STOPS.load(SeqCst) {
             1 => &fcr::closed_loop::INTERRUPT,
             _ => &fcr::sweep::STOP,
         };
-        if flag.swap(true, std::sync::atomic::Ordering::SeqCst) {
+        let now = monotonic_ns();
+        if !flag.swap(true, SeqCst) {
+            FIRST_CTRL_C_NS.store(now, SeqCst);
+        } else if now.saturating_sub(FIRST_CTRL_C_NS.load(SeqCst)) >= SAME_CTRL_C_NS {
             // SAFETY: _exit is async-signal-safe.
             unsafe { libc::_exit(130) };
         }

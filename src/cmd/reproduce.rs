@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use super::{EXIT_RUN, stop_sweep_on_ctrl_c};
+use super::{EXIT_INPUT, EXIT_RUN, stop_sweep_on_ctrl_c};
 
 /// Regenerate everything under results/ (seeded) and the results block of the README.
 #[derive(clap::Args)]
@@ -50,7 +50,7 @@ pub fn main(args: Args) -> ExitCode {
                 "error: --scenarios {}: not a directory; expected the directory of the bundled scenarios",
                 scenarios.display()
             );
-            return ExitCode::from(super::EXIT_INPUT);
+            return ExitCode::from(EXIT_INPUT);
         }
         let logs = match super::logs_dir(logs) {
             Ok(l) => l,
@@ -65,6 +65,10 @@ pub fn main(args: Args) -> ExitCode {
             jobs,
             readme: (!no_readme).then_some(readme),
         };
+        if let Err(e) = fcr::reproduce::check_inputs(&opts) {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_INPUT);
+        }
         match fcr::reproduce::reproduce(&opts) {
             Ok(page) => {
                 eprintln!("wrote {}", page.display());

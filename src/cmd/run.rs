@@ -81,6 +81,24 @@ pub fn main(args: Args) -> ExitCode {
             return code;
         }
         let seed = seed.unwrap_or(sc.seed);
+        let inputs = [scenario.as_path(), sc.vehicle.path.as_path()];
+        let outputs = flight_log
+            .iter()
+            .map(|p| ("--flight-log", p.as_path()))
+            .chain(match &rerun {
+                Some(RerunSink::File(p)) => Some(("--rerun", p.as_path())),
+                _ => None,
+            });
+        for (flag, out) in outputs {
+            if let Some(input) = fcr::files::same_file(out, &inputs) {
+                eprintln!(
+                    "error: {flag}: {} is the input {}: expected the path of a new file",
+                    out.display(),
+                    input.display()
+                );
+                return ExitCode::from(EXIT_INPUT);
+            }
+        }
         let mut recorder = match &rerun {
             None => None,
             Some(sink) => {

@@ -353,12 +353,32 @@ fn mismatches(
     warnings
 }
 
+/// The files [`reconstruct`] writes into its output directory.
+const OUTPUTS: [&str; 5] = [
+    "flight.csv",
+    "run.json",
+    "compare.json",
+    "compare.svg",
+    "scenario.toml",
+];
+
 /// Rebuild the crash of `req`, fly it, and write `scenario.toml`, `run.json`, `flight.csv`,
 /// `compare.json` and `compare.svg` into `req.out` (and one Rerun recording to `rerun`).
 pub fn reconstruct(
     req: &Request,
     rerun: Option<&crate::viz::RerunSink>,
 ) -> Result<Report, Failure> {
+    // Writing an output over an input would lose the input: `--out` the log's own directory.
+    for name in OUTPUTS {
+        let written = req.out.join(name);
+        if let Some(input) = crate::files::same_file(&written, &[&req.log, &req.vehicle]) {
+            return Err(Failure::Input(format!(
+                "--out {}: it would write {name} over the input {}: expected another directory",
+                req.out.display(),
+                input.display()
+            )));
+        }
+    }
     let (rows, vehicle) = read_inputs(req).map_err(|e| Failure::Input(e.to_string()))?;
     let p = &vehicle.params;
     let a = approach(&rows, req.impact_t, p.mocap.latency_s).map_err(|e| {

@@ -432,6 +432,45 @@ impl Results {
     }
 }
 
+/// Every bundled scenario the studies fly.
+const SCENARIOS: [&str; 15] = [
+    "study_detection.toml",
+    "study_false_positives.toml",
+    "sweep_cf_pole.toml",
+    "cf_pole_headon.toml",
+    "cf_pole_propeller.toml",
+    "cf_motor_failure.toml",
+    "envelope_cf_pole.toml",
+    "envelope_cf_pole_damage.toml",
+    "envelope_cf_wall.toml",
+    "envelope_cf_wall_damage.toml",
+    "envelope_tello_pole.toml",
+    "envelope_tello_wall.toml",
+    "tello_wall_0.toml",
+    "tello_wall_30.toml",
+    "tello_wall_m30.toml",
+];
+
+/// What [`reproduce`] reads before it flies anything: every scenario it flies loads, and the
+/// README whose results block it rewrites is there. An error here is the input's.
+pub fn check_inputs(o: &Options) -> Result<(), String> {
+    for file in SCENARIOS {
+        load(o, file).map_err(|e| format!("--scenarios {}: {e}", o.scenarios.display()))?;
+    }
+    if let Some(readme) = &o.readme {
+        std::fs::metadata(readme)
+            .ok()
+            .filter(std::fs::Metadata::is_file)
+            .ok_or_else(|| {
+                format!(
+                    "--readme {}: no such file (the README whose results block is rewritten; --no-readme to leave it)",
+                    readme.display()
+                )
+            })?;
+    }
+    Ok(())
+}
+
 /// Regenerate the results; returns the path of the results page.
 pub fn reproduce(o: &Options) -> Result<PathBuf, String> {
     std::fs::create_dir_all(&o.out)

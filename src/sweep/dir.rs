@@ -291,6 +291,24 @@ pub fn not_a_file(out: &Path, what: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The first file in `dir` that a sweep's reports would overwrite (`summary.json`,
+/// `factors.*`, `*.svg`), where `dir` is no sweep's (no [`FINGERPRINT`]): a user's own files.
+pub fn reports_of_no_sweep(dir: &Path) -> Option<String> {
+    if dir.join(FINGERPRINT).exists() {
+        return None;
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| {
+            matches!(n.as_str(), "summary.json" | "factors.csv" | "factors.md")
+                || n.ends_with(".svg")
+        })
+        .collect();
+    names.sort();
+    names.into_iter().next()
+}
+
 /// An `--out` directory, made where it is missing, with its lock (one writer at a time);
 /// `what` is what it is for, in the error that `out` is a file.
 pub fn take_out_dir(out: &Path, what: &str) -> Result<DirLock, String> {

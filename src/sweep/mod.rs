@@ -567,6 +567,13 @@ fn open_runs_file(
 ) -> Result<RunsFile, SweepError> {
     let path = opts.out.join("runs.csv");
     let has_rows = path.exists();
+    if !has_rows && let Some(name) = dir::reports_of_no_sweep(&opts.out) {
+        return Err(SweepError::Setup(format!(
+            "--out {}: it holds {name}, which the sweep's reports would overwrite, and is no sweep's directory (no {}): choose a new or empty directory",
+            opts.out.display(),
+            dir::FINGERPRINT
+        )));
+    }
     if opts.resume || !has_rows {
         dir::check_or_write_fingerprint(&opts.out, &dir::fingerprint(sc, opts.shard), has_rows)
             .map_err(SweepError::Setup)?;

@@ -101,7 +101,7 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
     f.extend(r.params.iter().map(|&p| num(p)));
     match &r.outcome {
         Err(e) => {
-            f.push(e.replace(['\n', ','], " "));
+            f.push(e.replace('\n', " ").replace(',', ";"));
             f.extend(std::iter::repeat_n(
                 String::new(),
                 OUTCOME_COLUMNS.len() - 1 + if damage { DAMAGE_COLUMNS.len() } else { 0 },
@@ -424,6 +424,20 @@ fn read_runs_from(path: &Path, input: impl std::io::Read) -> Result<Runs, String
     if h.len() < 2 + tail || h[0] != "index" || h[1] != "seed" {
         return Err(format!("{}: not a runs.csv of this tool", path.display()));
     }
+    // The outcome (and damage) columns, by name and in order: the rows are read by name.
+    let expected = OUTCOME_COLUMNS
+        .iter()
+        .chain(if damage { &DAMAGE_COLUMNS[..] } else { &[] });
+    if let Some((got, want)) = h[h.len() - tail..]
+        .iter()
+        .zip(expected)
+        .find(|(got, want)| got != *want)
+    {
+        return Err(format!(
+            "{}: header: column `{got}` where a runs.csv of this tool has `{want}`",
+            path.display()
+        ));
+    }
     let params = h[2..h.len() - tail].to_vec();
     let mut rows: BTreeMap<u64, Row> = BTreeMap::new();
     let columns = std::sync::Arc::new(h.clone());
@@ -433,6 +447,14 @@ fn read_runs_from(path: &Path, input: impl std::io::Read) -> Result<Runs, String
         let i: u64 = row["index"]
             .parse()
             .map_err(|_| format!("{}: bad index `{}`", path.display(), &row["index"]))?;
+        if row["seed"].parse::<u64>().is_err() {
+            return Err(format!(
+                "{}: run {i}: bad seed `{}`: expected a whole number from 0 to {}",
+                path.display(),
+                &row["seed"],
+                u64::MAX
+            ));
+        }
         // The yes/no columns the summary counts: anything else is not this tool's row.
         for col in FLAG_COLUMNS {
             if let Some(v) = row.get(col)
@@ -483,6 +505,18 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             return Err(e);
         }
     };
+    let merged = merge_rows(dirs, out);
+    if merged.is_err() && created {
+        // A directory made for a merge that failed: not left behind with the fingerprint
+        // alone, which a later sweep there would take for another sweep's.
+        drop(_lock);
+        let _ = std::fs::remove_dir_all(out);
+    }
+    merged
+}
+
+/// [`merge`]'s work once `out` is held: read every directory's rows and write them, merged.
+fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let mut names: Option<Vec<String>> = None;
     let mut damage: Option<bool> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();

@@ -448,6 +448,10 @@ fn flags_out_of_range_are_input_errors() {
             ],
             "--scenarios no/such/dir: not a directory",
         ),
+        (
+            vec!["calibrate", "--out", "scenarios"],
+            "--out scenarios: expected the path of a Markdown file",
+        ),
     ] {
         let o = fcr(&args);
         let err = stderr(&o);

@@ -212,3 +212,24 @@ fn a_mocap_latency_beyond_the_estimators_history_is_refused() {
         );
     }
 }
+
+#[test]
+fn an_imu_off_the_airframe_or_at_nan_names_its_component() {
+    for (to, component, got) in [
+        ("position_m = [0.0, nan, 0.0]", "imu.position_m[1]", "NaN"),
+        ("position_m = [0.0, 0.0, 3.0]", "imu.position_m[2]", "3"),
+    ] {
+        let s = Scratch::new();
+        s.edit_vehicle("position_m = [0.0, 0.0, 0.0]", to);
+        let p = s.write("bad.toml", SCENARIO);
+        assert_input_error(
+            &p,
+            &[
+                "cf.toml:",
+                &format!("field `{component}`"),
+                "within ±1 m",
+                got,
+            ],
+        );
+    }
+}

@@ -329,6 +329,17 @@ impl VehicleParams {
         let imu = &self.imu;
         positive("imu.rate_hz", imu.rate_hz)?;
         non_negative("imu.latency_s", imu.latency_s)?;
+        // On the airframe: no multirotor of this tool's reaches a metre from its center.
+        for (i, &x) in imu.position_m.iter().enumerate() {
+            if !(x.is_finite() && x.abs() <= 1.0) {
+                return Err(ParamError::new(
+                    format!("imu.position_m[{i}]"),
+                    format!(
+                        "expected a finite offset from the center of mass within ±1 m, got {x}"
+                    ),
+                ));
+            }
+        }
         non_negative("imu.accel_noise_density", imu.accel_noise_density)?;
         non_negative("imu.gyro_noise_density", imu.gyro_noise_density)?;
         positive("imu.accel_range_mps2", imu.accel_range_mps2)?;
