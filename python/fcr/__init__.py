@@ -21,6 +21,8 @@ values of the scenario file by dotted path (``fcr.run(path, **{"mission.cruise_s
 from __future__ import annotations
 
 import json
+import numbers
+import operator
 import os
 from typing import Any, Callable
 
@@ -50,28 +52,39 @@ MAX_JOBS = _fcr.MAX_JOBS
 MAX_RUNS = _fcr.MAX_RUNS
 
 
-def _whole(name: str, v: Any, least: int, optional: bool = True, most: int = 2**64 - 1) -> None:
-    """``v`` is a whole number from ``least`` to ``most`` (or None where ``optional``): else a
+def _whole(name: str, v: Any, least: int, optional: bool = True,
+           most: int = 2**64 - 1) -> int | None:
+    """``v`` as an int, where it is a whole number from ``least`` to ``most`` (or None where
+    ``optional``; numpy's integers count, as what ``sweep`` returns holds them): else a
     ValueError naming ``name``, not an overflow deep in the conversion."""
     if v is None and optional:
-        return
-    if isinstance(v, bool) or not isinstance(v, int) or not least <= v <= most:
+        return None
+    try:
+        # Not bool, nor numpy's bool_ (which has no __index__).
+        i = None if isinstance(v, bool) else operator.index(v)
+    except TypeError:
+        i = None
+    if i is None or not least <= i <= most:
         raise ValueError(f"{name}: expected a whole number from {least} to {most}, got {v!r}")
+    return i
 
 
 def _numbers(name: str, v: Any, n: int) -> list[float]:
     """``v`` (a sequence of ``n`` numbers) as floats: else a ValueError or TypeError naming
     ``name`` and what was expected."""
+    # A set or a mapping has no order to take the components in.
+    if isinstance(v, (set, frozenset, dict)):
+        raise TypeError(f"{name}: expected a sequence of {n} numbers, got {v!r}")
     try:
         items = list(v)
     except TypeError:
         raise TypeError(f"{name}: expected a sequence of {n} numbers, got {v!r}") from None
     if len(items) != n:
         raise ValueError(f"{name}: expected {n} numbers, got {len(items)}: {v!r}")
-    try:
-        return [float(x) for x in items]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected {n} numbers, got {v!r}") from None
+    # Real numbers (numpy's too), not strings or complex ones (float() would drop a part).
+    if not all(isinstance(x, numbers.Real) for x in items):
+        raise ValueError(f"{name}: expected {n} numbers, got {v!r}")
+    return [float(x) for x in items]
 
 
 def _number(name: str, v: Any) -> float:
@@ -88,7 +101,7 @@ def run(path: str | os.PathLike, seed: int | None = None, detector: Any = None,
 
     ``detector`` is a built-in name (``"paper"``, ``"consistency"``, ``"none"``), a Python
     detector (see the module's help), or ``None`` for the scenario's own."""
-    _whole("seed", seed, 0)
+    seed = _whole("seed", seed, 0)
     return json.loads(_fcr.run_json(_path(path), seed, detector, overrides))
 
 
@@ -116,8 +129,8 @@ def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
     pandas DataFrame when pandas is installed, else a list of dicts. A Python detector (pass a
     class for detectors with state) holds the GIL while it runs, so the runs then share one
     core's worth of Python."""
-    _whole("runs", runs, 1, most=MAX_RUNS)
-    _whole("jobs", jobs, 0, optional=False, most=MAX_JOBS)
+    runs = _whole("runs", runs, 1, most=MAX_RUNS)
+    jobs = _whole("jobs", jobs, 0, optional=False, most=MAX_JOBS)
     columns, rows = _fcr.sweep_rows(_path(path), runs, jobs, detector, overrides)
     records = [{c: _value(v) for c, v in zip(columns, row)} for row in rows]
     try:
@@ -140,14 +153,13 @@ class Flight:
 
     def __init__(self, path: str | os.PathLike, seed: int | None = None, detector: Any = None,
                  monte_carlo: bool = False, **overrides: Any):
-        _whole("seed", seed, 0)
+        seed = _whole("seed", seed, 0)
         self.path = _path(path)
         self._core = _fcr.FlightCore(self.path, seed, detector, overrides, monte_carlo)
 
     def step(self, n: int = 1) -> bool:
         """Advance ``n`` ticks (fewer once the flight ends); whether it has ended."""
-        _whole("n", n, 0, optional=False)
-        return self._core.step(n)
+        return self._core.step(_whole("n", n, 0, optional=False))
 
     def observation(self) -> dict:
         return self._core.observation()

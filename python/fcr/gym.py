@@ -9,7 +9,7 @@ the whole flight from the start, in place of the mission.
 - Action (``action="velocity"``, the default): a world velocity target (m/s), each axis within
   ``max_speed``, sent by the ground computer at its rate (100 Hz on the bundled vehicles: one
   step is ``ticks`` physics ticks, 10 at 1 kHz) and flown by the vehicle's own position and
-  attitude loops. ``action="attitude"`` (low-level vehicles): (collective thrust per unit mass
+  attitude loops, holding the heading the flight had when the agent took command. ``action="attitude"`` (low-level vehicles): (collective thrust per unit mass
   in 0..2 g, roll, pitch within ``max_tilt`` rad), heading held, sent as the attitude target.
 - Observation: what the ground computer sees (`fcr.OBS_FIELDS`): mocap position relative to
   the goal, velocity and attitude, the latest IMU telemetry (specific force and body rate),
@@ -66,6 +66,16 @@ def _check_overrides(overrides: dict, reserved: dict) -> None:
             raise TypeError(f"{k}: not an argument of this environment: {why}")
 
 
+def _check_render_mode(render_mode: Any) -> None:
+    """Gymnasium's ``render_mode``: these environments render nothing themselves (a flight is
+    seen in Rerun: ``fcr run --rerun``), so None only."""
+    if render_mode is not None:
+        raise ValueError(
+            f"render_mode: expected None (the environment renders nothing; record the flight to "
+            f"Rerun with `fcr run --rerun` to see it), got {render_mode!r}"
+        )
+
+
 def _check_max_speed(max_speed: Any) -> None:
     """``max_speed`` is a number in (0, MAX_SPEED]: else a ValueError naming it."""
     if isinstance(max_speed, bool) or not isinstance(max_speed, numbers.Real) or not (
@@ -99,7 +109,10 @@ class RecoveryEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, scenario: str, mode: str = "recovery", max_speed: float = 1.0,
-                 action: str = "velocity", max_tilt: float = 0.6, **overrides: Any):
+                 action: str = "velocity", max_tilt: float = 0.6, render_mode: str | None = None,
+                 **overrides: Any):
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if action not in ("velocity", "attitude"):
@@ -183,7 +196,8 @@ class RecoveryEnv(gym.Env):
         a = np.clip(a, self.action_space.low, self.action_space.high)
         before = self._distance()
         if self.action == "velocity":
-            f.command_velocity(a)
+            # The heading held is the one the flight had when the agent took command.
+            f.command_velocity(a, self._yaw)
         else:
             f.command_attitude(a[0], _quat(a[1], a[2], self._yaw))
         f.step(self.ticks)
@@ -205,7 +219,9 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
     metadata = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
 
     def __init__(self, scenario: str, num_envs: int, mode: str = "recovery", max_speed: float = 1.0,
-                 **overrides: Any):
+                 render_mode: str | None = None, **overrides: Any):
+        _check_render_mode(render_mode)
+        self.render_mode = render_mode
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
         if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:

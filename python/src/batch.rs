@@ -10,6 +10,9 @@ use super::*;
 pub(crate) struct FlightBatch {
     groups: Vec<fcr::Flights>,
     first: Vec<Option<f64>>,
+    /// The heading each flight's velocity commands hold (rad): its mocap heading when they
+    /// began (`None` while the built-in stack flies it).
+    held: Vec<Option<f64>>,
 }
 
 impl FlightBatch {
@@ -48,6 +51,7 @@ impl FlightBatch {
         }
         Ok(Self {
             first: vec![None; n],
+            held: vec![None; n],
             groups,
         })
     }
@@ -75,6 +79,7 @@ impl FlightBatch {
         let (g, k) = self.slot(i);
         self.groups[g].replace(k, Flight::new(&x, seed));
         self.first[i] = None;
+        self.held[i] = None;
         Ok(())
     }
 
@@ -121,8 +126,23 @@ impl FlightBatch {
                 x.iter().all(|c| c.is_finite()).then_some(x)
             })
             .collect();
+        // A flight taken over holds the heading it has then (as the single environment does).
+        for (i, cmd) in cmds.iter().enumerate() {
+            if cmd.is_none() {
+                self.held[i] = None;
+            } else if self.held[i].is_none() {
+                let (g, k) = self.slot(i);
+                let f = self.groups[g].get_mut(k).expect("slot in range");
+                self.held[i] = Some(
+                    f.observation()
+                        .mocap
+                        .map_or(0.0, |m| m.q_world_body.euler_angles().2),
+                );
+            }
+        }
         let g = self.groups.len().max(1);
         let first = &self.first;
+        let held = &self.held;
         let per_group: Vec<Vec<Stepped>> = py.detach(|| {
             self.groups
                 .par_iter_mut()
@@ -136,7 +156,7 @@ impl FlightBatch {
                         let f = group.get_mut(k).expect("slot in range");
                         f.command(cmds[index(k)].map(|vel_world| ExternalCommand::Velocity {
                             vel_world,
-                            yaw: 0.0,
+                            yaw: held[index(k)].unwrap_or(0.0),
                         }));
                     }
                     for _ in 0..ticks {

@@ -86,7 +86,16 @@ impl Detector for PyDetector {
             if let Ok(x) = out.extract::<f64>() {
                 return Ok((x != 0.0 && !x.is_nan()).then_some(x));
             }
-            Ok(out.is_truthy()?.then_some(f64::NAN))
+            // Anything else (a tuple, a string, an array) is true in Python's sense more often
+            // than not: a detection at every sample is no way to learn of a wrong return.
+            Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "detector `{}`: returned {} ({}): expected True or False, a number (its statistic; 0 and NaN are no detection) or None",
+                self.name,
+                out.repr().map_or_else(|_| "?".into(), |r| r.to_string()),
+                out.get_type()
+                    .name()
+                    .map_or_else(|_| "?".into(), |n| n.to_string()),
+            )))
         });
         match r {
             Ok(Some(x)) => Some(Detection::of(s, Test::Named(self.name), x, f64::NAN)),

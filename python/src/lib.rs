@@ -3,7 +3,7 @@
 //! it for each sample it sees. `python/fcr/__init__.py` is the public face.
 
 use std::collections::HashSet;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
@@ -48,6 +48,19 @@ fn scenario_error(py: Python<'_>, e: &InputError) -> PyErr {
     err
 }
 
+/// A `fcr.ScenarioError` of no line of a file (an override's, or the scenario's as a whole):
+/// `text` its message, with the attributes every one carries (`line` and `column` None).
+fn unplaced_error(py: Python<'_>, file: Option<&Path>, field: Option<&str>, text: String) -> PyErr {
+    let err = ScenarioError::new_err(text.clone());
+    let v = err.value(py);
+    let _ = v.setattr("file", file.map(|f| f.display().to_string()));
+    let _ = v.setattr("line", None::<usize>);
+    let _ = v.setattr("column", None::<usize>);
+    let _ = v.setattr("field", field);
+    let _ = v.setattr("message", text);
+    err
+}
+
 /// A Python value as a TOML value (numbers, booleans, strings, lists of them).
 fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if let Ok(b) = v.extract::<bool>() {
@@ -58,9 +71,14 @@ fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     }
     // A Python int beyond TOML's 64-bit integers would silently become a float.
     if v.is_instance_of::<pyo3::types::PyInt>() {
-        return Err(ScenarioError::new_err(format!(
-            "override `{key}`: the integer {v} is outside the 64-bit range of a scenario file (-2**63 to 2**63 - 1)"
-        )));
+        return Err(unplaced_error(
+            v.py(),
+            None,
+            Some(key),
+            format!(
+                "override `{key}`: the integer {v} is outside the 64-bit range of a scenario file (-2**63 to 2**63 - 1)"
+            ),
+        ));
     }
     if let Ok(f) = v.extract::<f64>() {
         return Ok(toml::Value::Float(f));
@@ -75,10 +93,15 @@ fn toml_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
             .collect::<PyResult<Vec<_>>>()
             .map(toml::Value::Array);
     }
-    Err(ScenarioError::new_err(format!(
-        "override `{key}`: expected a number, a boolean, a string or a list of them, got {}",
-        v.get_type().name()?
-    )))
+    Err(unplaced_error(
+        v.py(),
+        None,
+        Some(key),
+        format!(
+            "override `{key}`: expected a number, a boolean, a string or a list of them, got {}",
+            v.get_type().name()?
+        ),
+    ))
 }
 
 /// Refuse an override of a field the scenario's `[monte_carlo.vary]` draws: each draw would
@@ -90,9 +113,14 @@ fn not_varied(sc: &Scenario, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<
     for k in o.keys() {
         let k: String = k.extract()?;
         if mc.vary.iter().any(|(p, _)| *p == k) {
-            return Err(ScenarioError::new_err(format!(
-                "override `{k}`: the scenario's [monte_carlo.vary] draws this field for every run; take it out of the table, or do not override it"
-            )));
+            return Err(unplaced_error(
+                o.py(),
+                Some(&sc.path),
+                Some(&k),
+                format!(
+                    "override `{k}`: the scenario's [monte_carlo.vary] draws this field for every run; take it out of the table, or do not override it"
+                ),
+            ));
         }
     }
     Ok(())
@@ -236,15 +264,17 @@ fn sweep_rows(
     let (sc, choice) = prepare(py, &path, detector, overrides)?;
     not_varied(&sc, overrides)?;
     if overrides.is_some_and(|o| o.contains("seed").unwrap_or(false)) {
-        return Err(ScenarioError::new_err(
-            "override `seed`: a sweep's runs take their seeds from the scenario's monte_carlo.base_seed (run i's from it and i), not from `seed`; override `monte_carlo.base_seed` instead",
+        return Err(unplaced_error(py, Some(&path), Some("seed"),
+            "override `seed`: a sweep's runs take their seeds from the scenario's monte_carlo.base_seed (run i's from it and i), not from `seed`; override `monte_carlo.base_seed` instead".into(),
         ));
     }
     let Some(mc) = sc.monte_carlo.clone() else {
-        return Err(ScenarioError::new_err(format!(
-            "{}: a sweep needs a [monte_carlo] table",
-            path.display()
-        )));
+        return Err(unplaced_error(
+            py,
+            Some(&path),
+            Some("monte_carlo"),
+            format!("{}: a sweep needs a [monte_carlo] table", path.display()),
+        ));
     };
     if jobs > MAX_JOBS {
         return Err(PyValueError::new_err(format!(
@@ -364,8 +394,13 @@ fn obs_vector(f: &Flight, first_detection: Option<f64>) -> [f64; OBS_LEN] {
         let d = m.pos_world - f.goal();
         v[0..3].copy_from_slice(d.as_slice());
         v[3..6].copy_from_slice(m.vel_world.as_slice());
-        let q = m.q_world_body;
-        v[6..10].copy_from_slice(&[q.w, q.i, q.j, q.k]);
+        // A unit quaternion, each component within [-1, 1]: the noisy attitude drifts off
+        // unit length by parts in 1e8, which would leave the observation's bounds.
+        let q = m.q_world_body.into_inner();
+        let n = q.norm();
+        for (x, c) in v[6..10].iter_mut().zip([q.w, q.i, q.j, q.k]) {
+            *x = (c / n).clamp(-1.0, 1.0);
+        }
     }
     if let Some(s) = o.imu {
         v[10..13].copy_from_slice(s.accel_body.as_slice());
@@ -579,8 +614,19 @@ impl FlightCore {
         &self,
         py: Python<'py>,
         first_detection: Option<f64>,
-    ) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &obs_vector(self.get(), first_detection))
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let t = self.get().observation().t;
+        if let Some(t0) = first_detection
+            && !(t0.is_finite() && t0 <= t + 1e-9)
+        {
+            return Err(PyValueError::new_err(format!(
+                "first_detection: expected the time of a detection so far (s, at most t = {t}), got {t0}"
+            )));
+        }
+        Ok(PyArray1::from_slice(
+            py,
+            &obs_vector(self.get(), first_detection),
+        ))
     }
 
     /// The simulated true state (what no sensor reports): position, velocity, attitude,

@@ -191,6 +191,13 @@ def test_a_flight_steps_observes_and_takes_commands():
         f.command_velocity("abc")
     with pytest.raises(ValueError, match=r"yaw: expected a number, got 'x'"):
         f.command_velocity([0.0, 0.0, 0.0], yaw="x")
+    # No order to take a set's components in; strings and complex numbers are no velocity.
+    with pytest.raises(TypeError, match=r"velocity: expected a sequence of 3 numbers"):
+        f.command_velocity({0.0, 1.0, 2.0})
+    for bad in (["1", "0", "0"], [1j, 0.0, 0.0]):
+        with pytest.raises(ValueError, match=r"velocity: expected 3 numbers"):
+            f.command_velocity(bad)
+    f.command_velocity(np.array([0.0, 0.1, 0.0], dtype=np.float32))
     with pytest.raises(ValueError, match=r"attitude_wxyz: expected 4 numbers, got 3"):
         f.command_attitude(9.8, [1, 0, 0])
     with pytest.raises(ValueError, match=r"thrust_acc: expected a number, got None"):
@@ -477,3 +484,79 @@ def test_the_readme_examples_run(example, arg):
                        text=True, cwd=ROOT, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     assert p.stdout.strip(), f"{example} printed nothing"
+
+
+def test_numpy_integers_are_whole_numbers_and_bools_are_not():
+    rows = fcr.sweep("scenarios/sweep_cf_pole.toml", runs=np.int64(2), duration_s=0.5)
+    seed = rows["seed"][1]
+    a = fcr.Flight("scenarios/sweep_cf_pole.toml", seed=np.uint64(seed), monte_carlo=True)
+    b = fcr.Flight("scenarios/sweep_cf_pole.toml", seed=int(seed), monte_carlo=True)
+    a.step(np.int32(50))
+    b.step(50)
+    assert np.array_equal(a.observation_vector(), b.observation_vector())
+    for bad in (True, np.bool_(True), 1.0, "3"):
+        with pytest.raises(ValueError, match="seed: expected a whole number"):
+            fcr.Flight("scenarios/cf_hover.toml", seed=bad)
+
+
+def test_the_observed_attitude_is_a_unit_quaternion_and_a_future_detection_is_refused():
+    f = fcr.Flight("scenarios/cf_pole_headon.toml")
+    for _ in range(300):
+        f.step(10)
+        q = np.asarray(f.observation_vector())[6:10]
+        assert abs(np.linalg.norm(q) - 1.0) < 1e-12 and np.all(np.abs(q) <= 1.0), q
+    for bad in (math.nan, f.t + 1.0):
+        with pytest.raises(ValueError, match="first_detection"):
+            f.observation_vector(bad)
+
+
+def test_every_scenario_error_carries_its_attributes():
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.run("scenarios/cf_hover.toml", **{"start.position_m": (0.0, 0.0, 1.0)})
+    assert e.value.field == "start.position_m" and e.value.line is None and "tuple" in e.value.message
+    with pytest.raises(fcr.ScenarioError) as e:
+        fcr.sweep("scenarios/cf_hover.toml", runs=2)
+    assert e.value.field == "monte_carlo" and e.value.file.endswith("cf_hover.toml")
+
+
+def test_a_detector_returning_what_is_not_a_verdict_raises_naming_it():
+    def pair(t, accel, gyro):
+        return (False, 0.0)
+    with pytest.raises(TypeError, match=r"detector `pair`: returned \(False, 0.0\) \(tuple\)"):
+        fcr.run("scenarios/cf_hover.toml", detector=pair)
+
+
+def test_the_velocity_action_holds_the_heading_the_agent_took_over():
+    from fcr.gym import RecoveryEnv, RecoveryVectorEnv
+
+    def heading(q):
+        return math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+
+    env = RecoveryEnv("scenarios/sweep_cf_pole.toml", mode="full")
+    # The scenario draws the start yaw within ±45°: an episode that starts well off 0.
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        start = heading(obs[6:10])
+        if abs(start) > 0.3:
+            break
+    assert abs(start) > 0.3, "a yawed start"
+    for _ in range(100):
+        obs, *_ = env.step(np.zeros(3))
+    assert abs(heading(obs[6:10]) - start) < 0.05
+    vec = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 2, mode="full")
+    obs, _ = vec.reset(seed=seed)
+    starts = [heading(o[6:10]) for o in obs]
+    assert max(abs(s) for s in starts) > 0.3, starts
+    for _ in range(100):
+        obs, *_ = vec.step(np.zeros((2, 3)))
+    for o, s in zip(obs, starts):
+        assert abs(heading(o[6:10]) - s) < 0.05
+
+
+def test_render_mode_is_gymnasiums_keyword_and_none_is_the_only_one():
+    import gymnasium as gym
+    import fcr.gym  # noqa: F401  (registers fcr/Recovery-v0)
+    env = gym.make("fcr/Recovery-v0", scenario="scenarios/sweep_cf_pole.toml", render_mode=None)
+    assert env.unwrapped.render_mode is None
+    with pytest.raises(ValueError, match="render_mode: expected None"):
+        fcr.gym.RecoveryEnv("scenarios/sweep_cf_pole.toml", render_mode="human")
