@@ -43,8 +43,12 @@ OBS_FIELDS = (
 assert len(OBS_FIELDS) == OBS_LEN
 
 
-def _path(p: str | os.PathLike) -> str:
-    return os.fspath(p)
+def _path(p: str | os.PathLike, name: str = "path") -> str:
+    """``p`` (a str, bytes or path-like object) as a str: else a TypeError naming ``name``."""
+    try:
+        return os.fsdecode(p)
+    except TypeError:
+        raise TypeError(f"{name}: expected the path of a scenario file, got {p!r}") from None
 
 
 #: The most worker threads and runs a sweep takes (the command line's limits too).
@@ -154,6 +158,9 @@ class Flight:
     def __init__(self, path: str | os.PathLike, seed: int | None = None, detector: Any = None,
                  monte_carlo: bool = False, **overrides: Any):
         seed = _whole("seed", seed, 0)
+        # numpy's bool_ is no bool: compared, not tested by type.
+        if not (isinstance(monte_carlo, bool) or type(monte_carlo).__name__ == "bool_"):
+            raise ValueError(f"monte_carlo: expected True or False, got {monte_carlo!r}")
         self.path = _path(path)
         self._core = _fcr.FlightCore(self.path, seed, detector, overrides, monte_carlo)
 
@@ -165,7 +172,11 @@ class Flight:
         return self._core.observation()
 
     def observation_vector(self, first_detection: float | None = None):
-        """The observation as a vector of `OBS_FIELDS`."""
+        """The observation as a vector of `OBS_FIELDS`: what the ground computer has received by
+        now (mocap as old as its latency, the latest IMU telemetry; the IMU fields read 0 before
+        the first sample arrives, where `observation()` has None)."""
+        if first_detection is not None:
+            first_detection = _number("first_detection", first_detection)
         return self._core.observation_vector(first_detection)
 
     def true_state(self) -> dict:

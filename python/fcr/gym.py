@@ -28,6 +28,7 @@ the cores), with Gymnasium's next-step autoreset.
 from __future__ import annotations
 
 import numbers
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -40,6 +41,9 @@ from . import OBS_LEN, Flight, _fcr
 GOAL_REWARD = 10.0
 CRASH_REWARD = -10.0
 STEP_COST = 0.001
+# The most flights a vector environment steps: each holds its own world and stack (tens of kB),
+# so more would hold gigabytes.
+MAX_ENVS = 65536
 # Redraws of a recovery episode whose flight never collided (a miss of the obstacle).
 MAX_DRAWS = 100
 
@@ -64,6 +68,13 @@ def _check_overrides(overrides: dict, reserved: dict) -> None:
     for k, why in reserved.items():
         if k in overrides:
             raise TypeError(f"{k}: not an argument of this environment: {why}")
+
+
+def _scenario_path(scenario: Any) -> str:
+    """The scenario's path as a str (a str or path-like object): else a TypeError naming it."""
+    if not isinstance(scenario, (str, os.PathLike)):
+        raise TypeError(f"scenario: expected the path of a scenario file, got {scenario!r}")
+    return os.fspath(scenario)
 
 
 def _check_render_mode(render_mode: Any) -> None:
@@ -118,10 +129,11 @@ class RecoveryEnv(gym.Env):
         if action not in ("velocity", "attitude"):
             raise ValueError(f"action: expected 'velocity' or 'attitude', got {action!r}")
         _check_max_speed(max_speed)
-        if not 0 < max_tilt < np.pi / 2:
+        max_speed = float(max_speed)
+        if isinstance(max_tilt, bool) or not isinstance(max_tilt, numbers.Real) or not 0 < max_tilt < np.pi / 2:
             raise ValueError(f"max_tilt: expected 0 < max_tilt < pi/2 rad, got {max_tilt}")
         _check_overrides(overrides, _RESERVED)
-        self.scenario = str(scenario)
+        self.scenario = _scenario_path(scenario)
         self.mode = mode
         self.action = action
         self.overrides = overrides
@@ -224,10 +236,12 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         self.render_mode = render_mode
         if mode not in ("recovery", "full"):
             raise ValueError(f"mode: expected 'recovery' or 'full', got {mode!r}")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral) or num_envs < 1:
-            raise ValueError(f"num_envs: expected a whole number >= 1, got {num_envs!r}")
+        if (isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral)
+                or not 1 <= num_envs <= MAX_ENVS):
+            raise ValueError(f"num_envs: expected a whole number from 1 to {MAX_ENVS}, got {num_envs!r}")
         _check_max_speed(max_speed)
-        self.scenario = str(scenario)
+        max_speed = float(max_speed)
+        self.scenario = _scenario_path(scenario)
         self.mode = mode
         self.num_envs = num_envs
         _check_overrides(overrides, {

@@ -560,3 +560,23 @@ def test_render_mode_is_gymnasiums_keyword_and_none_is_the_only_one():
     assert env.unwrapped.render_mode is None
     with pytest.raises(ValueError, match="render_mode: expected None"):
         fcr.gym.RecoveryEnv("scenarios/sweep_cf_pole.toml", render_mode="human")
+
+
+def test_arguments_of_the_wrong_type_are_named():
+    from fcr.gym import MAX_ENVS, RecoveryEnv, RecoveryVectorEnv
+    with pytest.raises(ValueError, match="monte_carlo: expected True or False, got 'yes'"):
+        fcr.Flight("scenarios/cf_hover.toml", monte_carlo="yes")
+    f = fcr.Flight(b"scenarios/cf_hover.toml")
+    with pytest.raises(ValueError, match="first_detection: expected a number, got 'a'"):
+        f.observation_vector("a")
+    with pytest.raises(TypeError, match="path: expected the path of a scenario file, got 5"):
+        fcr.run(5)
+    with pytest.raises(TypeError, match="scenario: expected the path of a scenario file, got None"):
+        RecoveryEnv(None)
+    with pytest.raises(ValueError, match="max_tilt: expected 0 < max_tilt < pi/2 rad, got None"):
+        RecoveryEnv("scenarios/sweep_cf_pole.toml", action="attitude", max_tilt=None)
+    with pytest.raises(ValueError, match=f"num_envs: expected a whole number from 1 to {MAX_ENVS}"):
+        RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 10**12)
+    # A numpy float as max_speed is a float in the space (no overflow warning from the cast).
+    env = RecoveryEnv("scenarios/sweep_cf_pole.toml", max_speed=np.float32(2))
+    assert env.action_space.high[0] == 2.0
