@@ -51,9 +51,16 @@ fn merged_shards_equal_the_unsharded_sweep() {
         fcr(&a.iter().map(String::as_str).collect::<Vec<_>>())
     };
     // One shard alone merges, and says what is missing.
-    let o = merge(&[&s1], &tmp.path().join("half"));
+    let half = tmp.path().join("half");
+    let o = merge(&[&s1], &half);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success() && err.contains("missing 2/2"), "{err}");
+    // That merge and the other shard: every run present, and no shard said missing (the
+    // earlier merge holds shard 1).
+    let o = merge(&[&half, &s2], &tmp.path().join("whole"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success() && !err.contains("warning"), "{err}");
+    assert_eq!(sorted_rows(&tmp.path().join("whole")), sorted_rows(&all));
     // The output is not one of the inputs: that would replace its rows.
     let o = merge(&[&s1, &s2], &s2);
     assert!(!o.status.success());

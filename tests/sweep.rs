@@ -527,6 +527,15 @@ fn a_run_holds_its_varied_values_and_the_files_otherwise() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("monte_carlo.runs"), "{e}");
+    // An element of an array an override set is the override's, not the file's line.
+    let nan = toml::Value::Array([0.0, f64::NAN, 1.0].map(toml::Value::Float).to_vec());
+    let e = scenario_with_overrides(&pole, &[("start.position_m", nan)]).unwrap_err();
+    assert!(
+        e.location.is_none()
+            && e.to_string()
+                .contains("field `start.position_m[1]`: (set by an override)"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -198,6 +198,8 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
     // Shards seen, and the split they come from (k of n).
     let mut split: Option<(PathBuf, u64)> = None;
     let mut shards = std::collections::BTreeSet::new();
+    // An earlier merge holds shards of its own, which its fingerprint does not list.
+    let mut merged = false;
     for d in dirs {
         let Some(f) = read_fingerprint(d)? else {
             return Err(format!(
@@ -206,6 +208,7 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
             ));
         };
         // A merged directory's fingerprint says `merged`: no shard of a split.
+        merged |= f.get("shard").is_some_and(|s| s == "merged");
         if let Some((k, n)) = f.get("shard").and_then(|s| super::parse_shard(s).ok()) {
             match &split {
                 Some((d0, n0)) if *n0 != n => {
@@ -234,7 +237,9 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
             }
         }
     }
-    if let Some((_, n)) = split {
+    // With an earlier merge among them the rows tell what is missing (the merge warns of a gap
+    // in the indices).
+    if let Some((_, n)) = split.filter(|_| !merged) {
         let missing: Vec<String> = (1..=n)
             .filter(|k| !shards.contains(k))
             .map(|k| format!("{k}/{n}"))

@@ -130,7 +130,12 @@ pub fn scenario_with_overrides(
             Some(f) => f.to_string(),
             None => return e,
         };
-        if overrides.iter().any(|(k, _)| *k == key) {
+        // The field itself, or an element or field of a value the override set.
+        let set_by = |k: &str| {
+            key.strip_prefix(k)
+                .is_some_and(|rest| rest.is_empty() || rest.starts_with(['[', '.']))
+        };
+        if overrides.iter().any(|(k, _)| set_by(k)) {
             e.location = None;
             e.message = format!("(set by an override) {}", e.message);
         }
