@@ -169,9 +169,22 @@ impl DetectorChoice {
         };
         let method = inst.hasattr("on_imu")?;
         if !method && !inst.is_callable() {
-            return Err(PyValueError::new_err(
-                "detector: expected a built-in name, a callable f(t, accel, gyro), or an object with on_imu(t, accel, gyro)",
-            ));
+            return Err(PyValueError::new_err(format!(
+                "detector: expected a built-in name, a callable f(t, accel, gyro), or an object with on_imu(t, accel, gyro), got {}",
+                inst.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+            )));
+        }
+        // Its methods are called at every sample: one that cannot be called fails now.
+        for m in ["on_imu", "on_thrust_command"] {
+            if let Ok(f) = inst.getattr(m)
+                && (method || m == "on_thrust_command")
+                && !f.is_callable()
+            {
+                return Err(PyValueError::new_err(format!(
+                    "detector.{m}: expected a method, got {}",
+                    f.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+                )));
+            }
         }
         // Its `name`, else its function's or class's: the name the outcome's detections carry,
         // which must not pass for a built-in detector's.
@@ -191,6 +204,11 @@ impl DetectorChoice {
                 .and_then(|n| n.extract::<String>())
                 .unwrap_or_else(|_| "python".into()),
         };
+        if name.trim().is_empty() {
+            return Err(PyValueError::new_err(
+                "detector.name: expected a name its detections can carry, got an empty string",
+            ));
+        }
         let test = fcr_controllers::detector::Test::BUILT_IN_NAMES.contains(&name.as_str());
         if test || name == "none" || fcr_controllers::detector::names().contains(&name.as_str()) {
             return Err(PyValueError::new_err(format!(

@@ -580,3 +580,21 @@ def test_arguments_of_the_wrong_type_are_named():
     # A numpy float as max_speed is a float in the space (no overflow warning from the cast).
     env = RecoveryEnv("scenarios/sweep_cf_pole.toml", max_speed=np.float32(2))
     assert env.action_space.high[0] == 2.0
+
+
+def test_a_detector_that_cannot_be_called_or_has_no_name_fails_when_the_flight_is_made():
+    class NoMethod:
+        on_imu = None
+
+    class Unnamed:
+        name = ""
+
+        def on_imu(self, t, accel, gyro):
+            return False
+
+    with pytest.raises(ValueError, match="detector.on_imu: expected a method, got None"):
+        fcr.Flight("scenarios/cf_hover.toml", detector=NoMethod)
+    with pytest.raises(ValueError, match="detector.name: expected a name"):
+        fcr.Flight("scenarios/cf_hover.toml", detector=Unnamed)
+    with pytest.raises(ValueError, match="got 5"):
+        fcr.run("scenarios/cf_hover.toml", detector=5)
