@@ -599,6 +599,17 @@ fn runs_whose_drawn_values_are_refused_are_written_and_make_the_sweep_an_input_e
     );
     let sc = tmp.path().join("crossing.toml");
     std::fs::write(&sc, text).unwrap();
+    // `fcr check` says so before anything flies: the range's end is refused.
+    let o = fcr(&["check", sc.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.code() == Some(2)
+            && err.contains(
+                "[monte_carlo.vary] can draw `mission.cruise_speed_mps` = -2.5 (its min)"
+            ),
+        "{err}"
+    );
+    assert!(fcr(&["check", SCENARIO]).status.success());
     let out = tmp.path().join("out");
     let o = fcr(&[
         "sweep",

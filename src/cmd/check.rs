@@ -19,6 +19,18 @@ pub fn main(args: Args) -> ExitCode {
     let Args { scenario } = args;
     match load_scenario(&scenario) {
         Ok(sc) => {
+            // A sweep's draws are checked at the ends of their ranges: a run that would draw
+            // such a value could not fly.
+            let refused = fcr::sweep::refused_range_ends(&sc);
+            if !refused.is_empty() {
+                for r in &refused {
+                    eprintln!(
+                        "error: {}: [monte_carlo.vary] can draw {r}",
+                        scenario.display()
+                    );
+                }
+                return ExitCode::from(super::EXIT_INPUT);
+            }
             println!(
                 "{}: ok ({} with {} obstacle(s), {} s at {} Hz)",
                 scenario.display(),
