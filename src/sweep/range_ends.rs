@@ -1,0 +1,51 @@
+//! `fcr check`'s look at a sweep's draws: each varied parameter at the ends of its range.
+
+use super::{Dist, Scenario, reparsed, set_number};
+
+/// What `[monte_carlo.vary]` can draw that the scenario refuses, checked at the ends of each
+/// varied parameter's range, the others as the file has them: a uniform's min and max, a
+/// normal's bounds (its mean ± 4 std where it has none), every value of a choice. One line each,
+/// naming the parameter, the value and the error; empty where every end flies. (Values within
+/// a range can be refused too, a physics rate that no longer divides the sensors', say: the
+/// sweep's `error` column says so.)
+pub fn refused_range_ends(sc: &Scenario) -> Vec<String> {
+    let Some(mc) = &sc.monte_carlo else {
+        return Vec::new();
+    };
+    let mut refused = Vec::new();
+    for (path, d) in &mc.vary {
+        let ends: Vec<(f64, &str)> = match d {
+            Dist::Uniform { min, max } => vec![(*min, "its min"), (*max, "its max")],
+            Dist::Normal {
+                mean,
+                std,
+                min,
+                max,
+            } => vec![
+                if min.is_finite() {
+                    (*min, "its min")
+                } else {
+                    (mean - 4.0 * std, "mean - 4 std")
+                },
+                if max.is_finite() {
+                    (*max, "its max")
+                } else {
+                    (mean + 4.0 * std, "mean + 4 std")
+                },
+            ],
+            Dist::Choice(v) => v.iter().map(|x| (*x, "a value")).collect(),
+        };
+        for (v, what) in ends {
+            let pair = [(path.as_str(), toml::Value::Float(v))];
+            let set = reparsed(sc, &pair, |path, table, v| {
+                set_number(table, path, v.as_float().unwrap_or(f64::NAN))
+                    .then_some(())
+                    .ok_or_else(|| format!("monte_carlo.vary: cannot set `{path}`"))
+            });
+            if let Err(e) = set {
+                refused.push(format!("`{path}` = {v} ({what}): {e}"));
+            }
+        }
+    }
+    refused
+}
