@@ -298,7 +298,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             self._ready(range(self.num_envs))
         else:
             self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
-        return self._obs.copy(), {"seed": self._seeds.copy()}
+        return self._obs.copy(), self._info()
 
     def step(self, actions):
         if self._batch is None:
@@ -328,15 +328,29 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         rewards = np.zeros(self.num_envs)
         terminated = np.zeros(self.num_envs, dtype=bool)
         truncated = np.zeros(self.num_envs, dtype=bool)
+        crashed_now = np.zeros(self.num_envs, dtype=bool)
+        reached_now = np.zeros(self.num_envs, dtype=bool)
         for i, (finished, crashed, reached, _) in enumerate(status):
             if self._autoreset[i]:
                 continue
             rewards[i] = _reward(before[i] - after[i], crashed, reached)
             terminated[i] = crashed or reached
             truncated[i] = finished and not terminated[i]
+            crashed_now[i], reached_now[i] = crashed, reached
         self._autoreset = terminated | truncated
         self._obs = obs
-        return obs.copy(), rewards, terminated, truncated, {"seed": self._seeds.copy()}
+        info = self._info()
+        # How the episodes that ended here ended (Gymnasium's masks: `_key` marks the envs the
+        # key holds a value for).
+        ended = terminated | truncated
+        if ended.any():
+            info["crashed"], info["_crashed"] = crashed_now & ended, ended.copy()
+            info["reached_goal"], info["_reached_goal"] = reached_now & ended, ended.copy()
+        return obs.copy(), rewards, terminated, truncated, info
+
+    def _info(self) -> dict:
+        """Each env's episode seed, with Gymnasium's mask (every env has one)."""
+        return {"seed": self._seeds.copy(), "_seed": np.ones(self.num_envs, dtype=bool)}
 
 
 # `gymnasium.make("fcr/Recovery-v0", scenario=...)` and

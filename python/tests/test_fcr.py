@@ -250,11 +250,19 @@ def test_the_vector_env_steps_flights_together_with_autoreset():
     assert obs.shape == (4, fcr.OBS_LEN) and (obs[:, -1] >= 0).all()
     obs2, _ = env.reset(seed=3)
     assert np.array_equal(obs, obs2)
+    assert info["_seed"].all() and info["seed"].shape == (4,)
     ended = np.zeros(4, dtype=bool)
     for _ in range(3000):
         obs, r, term, trunc, info = env.step(np.zeros((4, 3)))
         assert obs.shape == (4, fcr.OBS_LEN) and r.shape == (4,)
-        ended |= term | trunc
+        now = term | trunc
+        # How each episode ended, for the envs that ended at this step (Gymnasium's masks).
+        if now.any():
+            assert np.array_equal(info["_crashed"], now) and np.array_equal(info["_reached_goal"], now)
+            assert np.array_equal(info["crashed"] | info["reached_goal"], term)
+        else:
+            assert "crashed" not in info
+        ended |= now
         if ended.all():
             break
     assert ended.all()
