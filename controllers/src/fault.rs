@@ -341,6 +341,8 @@ impl FaultDetector {
             return;
         };
         let span = last.0 - first.0;
+        // This step's signatures (the window's are averaged below).
+        let now = last.4;
         if span < 0.5 * self.cfg.window_s {
             return;
         }
@@ -371,7 +373,6 @@ impl FaultDetector {
         // step and over the window: a rotor asked for little from now on says nothing, though
         // the window still holds the steps that asked it for more.
         let floor = MIN_ASKED * self.hover;
-        let now = self.history.back().map_or(signatures, |h| h.4);
         let mut fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
             let d = signatures[i];
             let d2 = d.norm_squared();

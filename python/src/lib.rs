@@ -36,29 +36,42 @@ create_exception!(
      `field` and `message` say where and why."
 );
 
-fn scenario_error(py: Python<'_>, e: &InputError) -> PyErr {
-    let err = ScenarioError::new_err(e.to_string());
+/// A `fcr.ScenarioError` with the message `text` and the attributes every one carries.
+fn with_attributes(
+    py: Python<'_>,
+    text: String,
+    file: Option<String>,
+    location: Option<(usize, usize)>,
+    field: Option<&str>,
+    message: &str,
+) -> PyErr {
+    let err = ScenarioError::new_err(text);
     let v = err.value(py);
-    let (line, column) = e.location.unzip();
-    let _ = v.setattr("file", e.file.display().to_string());
+    let (line, column) = location.unzip();
+    let _ = v.setattr("file", file);
     let _ = v.setattr("line", line);
     let _ = v.setattr("column", column);
-    let _ = v.setattr("field", e.field.clone());
-    let _ = v.setattr("message", e.message.clone());
+    let _ = v.setattr("field", field);
+    let _ = v.setattr("message", message);
     err
 }
 
+fn scenario_error(py: Python<'_>, e: &InputError) -> PyErr {
+    with_attributes(
+        py,
+        e.to_string(),
+        Some(e.file.display().to_string()),
+        e.location,
+        e.field.as_deref(),
+        &e.message,
+    )
+}
+
 /// A `fcr.ScenarioError` of no line of a file (an override's, or the scenario's as a whole):
-/// `text` its message, with the attributes every one carries (`line` and `column` None).
+/// `text` its message (`line` and `column` None).
 fn unplaced_error(py: Python<'_>, file: Option<&Path>, field: Option<&str>, text: String) -> PyErr {
-    let err = ScenarioError::new_err(text.clone());
-    let v = err.value(py);
-    let _ = v.setattr("file", file.map(|f| f.display().to_string()));
-    let _ = v.setattr("line", None::<usize>);
-    let _ = v.setattr("column", None::<usize>);
-    let _ = v.setattr("field", field);
-    let _ = v.setattr("message", text);
-    err
+    let file = file.map(|f| f.display().to_string());
+    with_attributes(py, text.clone(), file, None, field, &text)
 }
 
 /// A Python value as a TOML value (numbers, booleans, strings, lists of them).

@@ -81,23 +81,12 @@ pub fn main(args: Args) -> ExitCode {
             return code;
         }
         let seed = seed.unwrap_or(sc.seed);
-        let inputs = [scenario.as_path(), sc.vehicle.path.as_path()];
-        let outputs = flight_log
-            .iter()
-            .map(|p| ("--flight-log", p.as_path()))
-            .chain(match &rerun {
-                Some(RerunSink::File(p)) => Some(("--rerun", p.as_path())),
-                _ => None,
-            });
-        for (flag, out) in outputs {
-            if let Some(input) = fcr::files::same_file(out, &inputs) {
-                eprintln!(
-                    "error: {flag}: {} is the input {}: expected the path of a new file",
-                    out.display(),
-                    input.display()
-                );
-                return ExitCode::from(EXIT_INPUT);
-            }
+        if let Some(why) = flight_log
+            .as_deref()
+            .and_then(|p| unwritable(p, &[&scenario, &sc.vehicle.path]))
+        {
+            eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
+            return ExitCode::from(EXIT_INPUT);
         }
         let mut recorder = match &rerun {
             None => None,
@@ -115,10 +104,6 @@ pub fn main(args: Args) -> ExitCode {
                 }
             }
         };
-        if let Some(why) = flight_log.as_deref().and_then(unwritable) {
-            eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
-            return ExitCode::from(EXIT_INPUT);
-        }
         let mut log = match &flight_log {
             None => None,
             Some(path) => match FlightLogWriter::create(path) {
@@ -171,9 +156,17 @@ pub fn main(args: Args) -> ExitCode {
     }
 }
 
-/// Why `path` cannot name a file to write: a directory, or in a directory that does not exist.
+/// Why `path` cannot name a file to write: one of the command's `inputs` (writing it would lose
+/// it), a directory, or in a directory that does not exist.
 /// That is the user's to mend (exit 2); a write that fails later is the machine's (exit 1).
-fn unwritable(path: &std::path::Path) -> Option<String> {
+fn unwritable(path: &std::path::Path, inputs: &[&std::path::Path]) -> Option<String> {
+    if let Some(input) = fcr::files::same_file(path, inputs) {
+        return Some(format!(
+            "{}: is the input {}",
+            path.display(),
+            input.display()
+        ));
+    }
     if path.is_dir() {
         return Some(format!("{}: is a directory", path.display()));
     }

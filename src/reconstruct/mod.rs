@@ -362,13 +362,8 @@ const OUTPUTS: [&str; 5] = [
     "scenario.toml",
 ];
 
-/// Rebuild the crash of `req`, fly it, and write `scenario.toml`, `run.json`, `flight.csv`,
-/// `compare.json` and `compare.svg` into `req.out` (and one Rerun recording to `rerun`).
-pub fn reconstruct(
-    req: &Request,
-    rerun: Option<&crate::viz::RerunSink>,
-) -> Result<Report, Failure> {
-    // Writing an output over an input would lose the input: `--out` the log's own directory.
+/// Writing an output over an input would lose the input (`--out` the log's own directory).
+fn refuse_outputs_over_inputs(req: &Request) -> Result<(), Failure> {
     for name in OUTPUTS {
         let written = req.out.join(name);
         if let Some(input) = crate::files::same_file(&written, &[&req.log, &req.vehicle]) {
@@ -379,6 +374,16 @@ pub fn reconstruct(
             )));
         }
     }
+    Ok(())
+}
+
+/// Rebuild the crash of `req`, fly it, and write `scenario.toml`, `run.json`, `flight.csv`,
+/// `compare.json` and `compare.svg` into `req.out` (and one Rerun recording to `rerun`).
+pub fn reconstruct(
+    req: &Request,
+    rerun: Option<&crate::viz::RerunSink>,
+) -> Result<Report, Failure> {
+    refuse_outputs_over_inputs(req)?;
     let (rows, vehicle) = read_inputs(req).map_err(|e| Failure::Input(e.to_string()))?;
     let p = &vehicle.params;
     let a = approach(&rows, req.impact_t, p.mocap.latency_s).map_err(|e| {

@@ -493,23 +493,17 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let created = !out.exists();
     // Held until the merge is written: a sweep that writes `out` refuses to start meanwhile,
     // and the merge refuses a directory a sweep is writing.
-    let lock = super::dir::take_out_dir(out, "the merged sweep");
-    let checked = lock.and_then(|l| super::dir::check_merge(dirs, out).map(|()| l));
-    let _lock = match checked {
-        Ok(l) => l,
-        Err(e) => {
-            // A directory made for a merge refused: not left behind (empty, the lock gone).
-            if created {
-                let _ = std::fs::remove_dir(out);
-            }
-            return Err(e);
-        }
-    };
-    let merged = merge_rows(dirs, out);
-    if merged.is_err() && created {
-        // A directory made for a merge that failed: not left behind with the fingerprint
-        // alone, which a later sweep there would take for another sweep's.
-        drop(_lock);
+    let mut held = false;
+    let merged = super::dir::take_out_dir(out, "the merged sweep").and_then(|lock| {
+        held = true;
+        let merged = super::dir::check_merge(dirs, out).and_then(|()| merge_rows(dirs, out));
+        drop(lock);
+        merged
+    });
+    // Only what this merge held is its to remove: a directory another writer locked is not.
+    if merged.is_err() && created && held {
+        // A directory made for a merge that failed or was refused: not left behind (with a
+        // fingerprint alone, a later sweep there would take it for another sweep's).
         let _ = std::fs::remove_dir_all(out);
     }
     merged

@@ -94,41 +94,43 @@ pub(super) fn goals(r: &Results) -> String {
             .find(|e| e.0 == "Crazyflie" && e.1 == "pole" && e.2 == data)
             .map(|e| crate::reproduce::envelope::bins(&e.3.rows).0)
     };
-    if let Some(b) = env("onboard") {
-        let w = crate::reproduce::envelope::worst(&b, 0.2, 1.5, |b| &b.detection);
-        worst_row(
-            &mut md,
+    type BinRate = fn(&crate::reproduce::envelope::Bin) -> &Rate;
+    let (onboard, telemetry) = (env("onboard"), env("telemetry"));
+    let worst_bins: [(&Option<_>, f64, &str, f64, BinRate); 4] = [
+        (
+            &onboard,
+            0.2,
             "detection, worst 0.1 m/s bin of 0.2-1.5 m/s (envelope, pole)",
             0.98,
-            w,
             |b| &b.detection,
-        );
-        let w = crate::reproduce::envelope::worst(&b, 0.2, 1.5, |b| &b.survival);
-        worst_row(
-            &mut md,
+        ),
+        (
+            &onboard,
+            0.2,
             "survival with recovery, worst 0.1 m/s bin of 0.2-1.5 m/s (envelope, pole)",
             0.95,
-            w,
             |b| &b.survival,
-        );
-        let w = crate::reproduce::envelope::worst(&b, 0.2, 1.5, |b| &b.goal);
-        worst_row(
-            &mut md,
+        ),
+        (
+            &onboard,
+            0.2,
             "goal reached of survivors, worst 0.1 m/s bin of 0.2-1.5 m/s (envelope, pole)",
             0.95,
-            w,
             |b| &b.goal,
-        );
-    }
-    if let Some(b) = env("telemetry") {
-        let w = crate::reproduce::envelope::worst(&b, 0.3, 1.5, |b| &b.detection);
-        worst_row(
-            &mut md,
+        ),
+        (
+            &telemetry,
+            0.3,
             "detection on the 100 Hz telemetry, worst 0.1 m/s bin of 0.3-1.5 m/s (envelope, pole)",
             0.95,
-            w,
             |b| &b.detection,
-        );
+        ),
+    ];
+    for (bins, from, goal, target, rate) in worst_bins {
+        if let Some(b) = bins {
+            let w = crate::reproduce::envelope::worst(b, from, 1.5, rate);
+            worst_row(&mut md, goal, target, w, rate);
+        }
     }
     goal_row(
         &mut md,
