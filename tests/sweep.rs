@@ -580,6 +580,51 @@ fn a_resume_refuses_a_row_twice_or_with_another_seed_naming_its_line() {
 }
 
 #[test]
+fn check_reads_the_runs_draws_and_names_a_value_refused_within_a_range() {
+    // A physics rate drawn from 1000 to 2000 Hz: both ends divide by every loop rate of the
+    // vehicle, almost no value between them does.
+    let tmp = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(SCENARIO)
+        .unwrap()
+        .replacen("seed = 1\n", "seed = 1\nphysics_hz = 1000.0\n", 1)
+        .replace(
+            "\"start.yaw_deg\" = { dist = \"uniform\", min = -45.0, max = 45.0 }",
+            "\"physics_hz\" = { dist = \"uniform\", min = 1000.0, max = 2000.0 }",
+        )
+        .replace(
+            "vehicle = \"../",
+            &format!(
+                "vehicle = \"{}/",
+                std::env::current_dir().unwrap().display()
+            ),
+        );
+    assert!(
+        text.contains("\"physics_hz\" = {") && text.contains("physics_hz = 1000.0"),
+        "the scenario's lines moved"
+    );
+    let sc = tmp.path().join("rates.toml");
+    std::fs::write(&sc, text).unwrap();
+    let o = fcr(&["check", sc.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("[monte_carlo.vary] run 0 draws ")
+            && err.contains("`physics_hz` = 1")
+            && err.contains("does not divide the physics rate")
+            && err.contains("of the first 1000 runs draw values the scenario refuses"),
+        "{err}"
+    );
+    assert!(!err.contains("can draw"), "the ends fly: {err}");
+    // The bundled sweep passes, and says how many runs' draws it read.
+    let o = fcr(&["check", SCENARIO]);
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && out.contains("the first 1000 runs' draws valid"),
+        "{out}"
+    );
+}
+
+#[test]
 fn runs_whose_drawn_values_are_refused_are_written_and_make_the_sweep_an_input_error() {
     // A range that crosses the field's bound: the runs that draw a negative speed cannot fly.
     let tmp = tempfile::tempdir().unwrap();

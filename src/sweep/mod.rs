@@ -13,7 +13,7 @@ mod range_ends;
 pub mod stats;
 
 pub use output::{RunsFile, merge, read_runs, write_reports};
-pub use range_ends::refused_range_ends;
+pub use range_ends::{CHECKED_DRAWS, refused_draws, refused_range_ends};
 pub use stats::{Summary, summary};
 
 /// Rates with confidence intervals.
