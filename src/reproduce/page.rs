@@ -196,7 +196,7 @@ fn table_i_reading(rows: &[crate::sweep::output::Row]) -> String {
             .split(',')
             .skip(1)
             .take(3)
-            .filter_map(|x| x.parse().ok())
+            .map(|x| x.parse().unwrap_or(f64::NAN))
             .collect();
         if v.len() < 3 {
             continue;

@@ -320,13 +320,34 @@ pub fn factors(rows: &[Row]) -> (String, String) {
             }
         };
         let p = welch_p(&a, &c);
+        // A group with no run (or a test with too few) has no value: `-` in the table, an
+        // empty cell in the CSV (read as missing by csv readers and pandas).
+        let cell = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.3}")
+            } else {
+                "-".to_string()
+            }
+        };
+        let field = |x: f64| {
+            if x.is_finite() {
+                x.to_string()
+            } else {
+                String::new()
+            }
+        };
         md.push_str(&format!(
-            "| {label} | {:.3} | {:.3} | {:.3} | {ps} | {pf} | {pp} |\n",
-            m(&a),
-            m(&c),
-            p
+            "| {label} | {} | {} | {} | {ps} | {pf} | {pp} |\n",
+            cell(m(&a)),
+            cell(m(&c)),
+            cell(p)
         ));
-        csv.push_str(&format!("{col},{},{},{},{ps},{pf},{pp}\n", m(&a), m(&c), p));
+        csv.push_str(&format!(
+            "{col},{},{},{},{ps},{pf},{pp}\n",
+            field(m(&a)),
+            field(m(&c)),
+            field(p)
+        ));
     }
     (md, csv)
 }
@@ -353,6 +374,33 @@ mod tests {
             (r.ci_low - 0.4902).abs() < 1e-3 && (r.ci_high - 0.9433).abs() < 1e-3,
             "{r:?}"
         );
+    }
+
+    #[test]
+    fn a_factor_with_no_run_in_a_group_has_no_value_rather_than_nan() {
+        // Three collided runs, all survived: the failed group is empty, and a test needs two
+        // runs in each.
+        let row = |x: f64| {
+            crate::sweep::output::Row::from_pairs(&[
+                ("collided", "true".into()),
+                ("survived", "true".into()),
+                ("crash_acc_x", x.to_string()),
+            ])
+        };
+        let (md, csv) = factors(&[row(20.0), row(22.0), row(24.0)]);
+        assert!(!md.contains("NaN") && !csv.contains("NaN"), "{md}\n{csv}");
+        let line = csv.lines().find(|l| l.starts_with("crash_acc_x,")).unwrap();
+        assert_eq!(line, "crash_acc_x,22,,,21,25.5,0.338");
+        assert!(
+            md.contains("| 22.000 | - | - | 21 | 25.5 | 0.338 |"),
+            "{md}"
+        );
+        // A factor no run has: both groups empty.
+        let line = csv
+            .lines()
+            .find(|l| l.starts_with("crash_rate_x,"))
+            .unwrap();
+        assert!(line.starts_with("crash_rate_x,,,,"), "{line}");
     }
 
     #[test]

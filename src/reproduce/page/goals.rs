@@ -184,7 +184,7 @@ pub(super) fn table_i_goals(rows: &[crate::sweep::output::Row]) -> String {
             .split(',')
             .skip(1)
             .take(2)
-            .filter_map(|x| x.parse().ok())
+            .map(|x| x.parse().unwrap_or(f64::NAN))
             .collect();
         if v.len() < 2 {
             continue;
