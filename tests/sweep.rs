@@ -187,12 +187,29 @@ fn a_resume_refuses_rows_it_did_not_write_and_a_merge_names_its_gaps() {
     // A row of another shape, then a flag cell no run writes: both refused before any run.
     let csv = a.join("runs.csv");
     let text = std::fs::read_to_string(&csv).unwrap();
+    // The first row with column `col` set to `v` (the cells hold no quoted commas).
+    let with_cell = |col: &str, v: &str| {
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let i = lines[0].split(',').position(|c| c == col).unwrap();
+        let mut cells: Vec<&str> = lines[1].split(',').collect();
+        cells[i] = v;
+        lines[1] = cells.join(",");
+        lines.join("\n") + "\n"
+    };
     for (bad, expect) in [
         (format!("{text}9,oops\n"), "found record with 2 fields"),
         (
             text.replacen(",true,", ",maybe,", 1)
                 .replacen(",false,", ",maybe,", 1),
             "holds `maybe`",
+        ),
+        (
+            with_cell("flight_time_s", "-1.3e300"),
+            "column `flight_time_s` holds `-1.3e300`: expected a number of zero or more",
+        ),
+        (
+            with_cell("mission.cruise_speed_mps", "inf"),
+            "column `mission.cruise_speed_mps` holds `inf`: expected a finite number",
         ),
     ] {
         std::fs::write(&csv, &bad).unwrap();

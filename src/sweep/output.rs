@@ -384,6 +384,68 @@ const FLAG_COLUMNS: [&str; 5] = [
     "recovered",
 ];
 
+/// Outcome columns that hold words, not numbers.
+const TEXT_COLUMNS: [&str; 2] = ["error", "crash_reason"];
+
+/// Outcome columns that are counts, times, speeds or distances: never below zero.
+const NON_NEGATIVE_COLUMNS: [&str; 15] = [
+    "impact_speed_mps",
+    "impact_normal_speed_mps",
+    "latency_s",
+    "false_positives",
+    "flight_time_s",
+    "poc_error_m",
+    "time_to_stable_s",
+    "repeat_collisions",
+    "rotors_broken",
+    "break_s",
+    "break_normal_speed_mps",
+    "fault_latency_s",
+    "landing_speed_mps",
+    "false_faults_withdrawn",
+    "rotors_broken_on_ground",
+];
+
+/// What is wrong with a row's cells, if anything: `fault_correct` holding other than yes/no, or
+/// a number column (a drawn parameter, an outcome figure) holding no finite number, or a
+/// negative one where none can be.
+fn bad_number(row: &Row) -> Option<String> {
+    if let Some(v) = row.get("fault_correct")
+        && !matches!(v, "" | "true" | "false")
+    {
+        return Some(format!(
+            "column `fault_correct` holds `{v}`: expected true, false or nothing"
+        ));
+    }
+    // Every other column holds a number: the drawn parameters and the outcome's figures.
+    let words = ["index", "seed", "fault_correct"];
+    for (col, &(a, b)) in row.columns.iter().zip(&row.spans) {
+        let col = col.as_str();
+        let v = &row.line[a as usize..b as usize];
+        if v.is_empty()
+            || words.contains(&col)
+            || TEXT_COLUMNS.contains(&col)
+            || FLAG_COLUMNS.contains(&col)
+        {
+            continue;
+        }
+        match v.parse::<f64>() {
+            Ok(x) if x.is_finite() && (x >= 0.0 || !NON_NEGATIVE_COLUMNS.contains(&col)) => {}
+            Ok(x) if x.is_finite() => {
+                return Some(format!(
+                    "column `{col}` holds `{v}`: expected a number of zero or more, or nothing"
+                ));
+            }
+            _ => {
+                return Some(format!(
+                    "column `{col}` holds `{v}`: expected a finite number or nothing"
+                ));
+            }
+        }
+    }
+    None
+}
+
 /// Read `runs.csv`: its parameter columns and its rows sorted by index (duplicates are errors
 /// unless identical).
 pub fn read_runs(path: &Path) -> Result<(Vec<String>, Vec<Row>), String> {
@@ -465,6 +527,9 @@ fn read_runs_from(path: &Path, input: impl std::io::Read) -> Result<Runs, String
                     path.display()
                 ));
             }
+        }
+        if let Some(e) = bad_number(&row) {
+            return Err(format!("{}: run {i}: {e}", path.display()));
         }
         if let Some(old) = rows.get(&i)
             && old != &row
