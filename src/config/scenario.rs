@@ -350,8 +350,8 @@ pub struct Scenario {
     pub monte_carlo: Option<MonteCarlo>,
     /// A motor that fails at a given time, without any collision.
     pub motor_failure: Option<MotorFailure>,
-    /// The scenario file's text (for sweeps, which vary it).
-    pub text: String,
+    /// The scenario file's text (for sweeps, which vary it), shared by the scenario's copies.
+    pub text: std::sync::Arc<str>,
     /// The airframe the flight stack believes in, when it differs from the simulated vehicle
     /// (a sweep varies the vehicle, not the stack's model of it); `None`: the vehicle's own.
     pub nominal_airframe: Option<fcr_controllers::config::AirframeModel>,
@@ -532,7 +532,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
         detector_onboard: t.detector_data == DetectorData::Onboard,
         recovery: t.recovery,
         monte_carlo,
-        text: text.to_string(),
+        text: text.into(),
         nominal_airframe: None,
     })
 }

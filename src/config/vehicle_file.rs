@@ -44,8 +44,9 @@ struct VehicleToml {
 pub struct Vehicle {
     /// Where it came from.
     pub path: PathBuf,
-    /// Its text (for locating fields in later errors).
-    pub text: String,
+    /// Its text (for locating fields in later errors), shared by the scenario's copies: every
+    /// flight of a sweep or a vector environment holds its scenario.
+    pub text: std::sync::Arc<str>,
     /// One line about the vehicle.
     pub description: String,
     /// Physical parameters.
@@ -94,7 +95,7 @@ pub fn parse_vehicle(path: &Path, text: String) -> Result<Vehicle, InputError> {
         stack: t.controller,
         detector: t.detector,
         recovery: t.recovery,
-        text,
+        text: text.into(),
     };
     v.validate_stack()?;
     Ok(v)

@@ -197,7 +197,12 @@ fn parsed_tables(
     sc: &Scenario,
     vehicle: bool,
 ) -> Result<(toml::Table, Option<toml::Table>), InputError> {
-    type Cache = Option<(String, String, toml::Table, toml::Table)>;
+    type Cache = Option<(
+        std::sync::Arc<str>,
+        std::sync::Arc<str>,
+        toml::Table,
+        toml::Table,
+    )>;
     thread_local! {
         static PARSED: std::cell::RefCell<Cache> = const { std::cell::RefCell::new(None) };
     }
