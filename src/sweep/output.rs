@@ -87,8 +87,14 @@ pub fn header(params: &[String], damage: bool) -> Vec<String> {
     h
 }
 
+/// A number cell: empty where the number is not finite (no run writes one; the reader refuses
+/// one, so a sweep never writes a row its `--resume` would refuse).
 fn num(x: f64) -> String {
-    format!("{x}")
+    if x.is_finite() {
+        format!("{x}")
+    } else {
+        String::new()
+    }
 }
 
 fn opt(x: Option<f64>) -> String {
@@ -387,10 +393,10 @@ const FLAG_COLUMNS: [&str; 5] = [
 /// Outcome columns that hold words, not numbers.
 const TEXT_COLUMNS: [&str; 2] = ["error", "crash_reason"];
 
-/// Outcome columns that are counts, times, speeds or distances: never below zero.
-const NON_NEGATIVE_COLUMNS: [&str; 15] = [
+/// Outcome columns that are counts, durations, a speed's size or a distance: never below zero.
+/// (A normal speed is signed: a touch can begin moving apart.)
+const NON_NEGATIVE_COLUMNS: [&str; 12] = [
     "impact_speed_mps",
-    "impact_normal_speed_mps",
     "latency_s",
     "false_positives",
     "flight_time_s",
@@ -399,9 +405,7 @@ const NON_NEGATIVE_COLUMNS: [&str; 15] = [
     "repeat_collisions",
     "rotors_broken",
     "break_s",
-    "break_normal_speed_mps",
     "fault_latency_s",
-    "landing_speed_mps",
     "false_faults_withdrawn",
     "rotors_broken_on_ground",
 ];
