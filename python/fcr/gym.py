@@ -22,11 +22,15 @@ the whole flight from the start, in place of the mission.
   ``fcr run --json``).
 
 `RecoveryVectorEnv`: N such flights stepped together in Rust (one call per step, rayon over
-the cores), with Gymnasium's next-step autoreset.
+the cores), with Gymnasium's next-step autoreset. Its ``info`` holds each env's ``seed`` and,
+at the step an episode ends, ``crashed``, ``reached_goal`` and ``outcome`` for the envs whose
+episode ended (Gymnasium's ``_key`` masks mark them). ``reset(options={"reset_mask": mask})``
+starts new episodes for the envs ``mask`` marks only.
 """
 
 from __future__ import annotations
 
+import json
 import numbers
 import os
 from typing import Any
@@ -75,6 +79,19 @@ def _scenario_path(scenario: Any) -> str:
     if not isinstance(scenario, (str, os.PathLike)):
         raise TypeError(f"scenario: expected the path of a scenario file, got {scenario!r}")
     return os.fspath(scenario)
+
+
+def _check_options(options: Any, known: tuple[str, ...]) -> None:
+    """``reset``'s ``options``: a dict of the keys the environment reads, or None. An unknown
+    key is an error rather than a setting silently not applied."""
+    if options is None:
+        return
+    if not isinstance(options, dict):
+        raise TypeError(f"options: expected a dict or None, got {type(options).__name__}")
+    unknown = sorted(str(k) for k in options if k not in known)
+    if unknown:
+        takes = ", ".join(repr(k) for k in known) if known else "none"
+        raise ValueError(f"options: unknown key(s) {', '.join(map(repr, unknown))}; this environment takes {takes}")
 
 
 def _check_render_mode(render_mode: Any) -> None:
@@ -168,6 +185,7 @@ class RecoveryEnv(gym.Env):
                 self._first = d[0]["t"]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        _check_options(options, ())
         super().reset(seed=seed)
         for _ in range(MAX_DRAWS):
             s = int(self.np_random.integers(0, 2**63 - 1))
@@ -287,6 +305,10 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         self._obs = self._batch.step(nan, 0)[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        _check_options(options, ("reset_mask",))
+        mask = (options or {}).get("reset_mask")
+        if mask is not None:
+            return self._reset_some(mask, seed)
         super().reset(seed=seed)
         if seed is not None:
             self.np_random, _ = gym.utils.seeding.np_random(seed)
@@ -297,6 +319,31 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         if self.mode == "recovery":
             self._ready(range(self.num_envs))
         else:
+            self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
+        return self._obs.copy(), self._info()
+
+    def _reset_some(self, mask, seed: int | None):
+        """Gymnasium's `reset(options={"reset_mask": mask})`: new episodes for the envs `mask`
+        marks, the others left as they are."""
+        m = np.asarray(mask)
+        if m.dtype != np.bool_ or m.shape != (self.num_envs,):
+            raise ValueError(
+                f"options['reset_mask']: expected a bool array of shape ({self.num_envs},), "
+                f"got {m.dtype} of shape {m.shape}"
+            )
+        if self._batch is None:
+            raise RuntimeError("reset(options={'reset_mask': ...}) before a first reset()")
+        if seed is not None:
+            self.np_random, _ = gym.utils.seeding.np_random(seed)
+        idx = np.flatnonzero(m)
+        for i in idx:
+            s = self._draw()
+            self._seeds[i] = s
+            self._batch.reset(self.scenario, int(i), s, self.overrides)
+        self._autoreset[idx] = False
+        if len(idx) and self.mode == "recovery":
+            self._ready(idx)
+        elif len(idx):
             self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
         return self._obs.copy(), self._info()
 
@@ -346,6 +393,11 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         if ended.any():
             info["crashed"], info["_crashed"] = crashed_now & ended, ended.copy()
             info["reached_goal"], info["_reached_goal"] = reached_now & ended, ended.copy()
+            # The episode's outcome, as the single env's info["outcome"] (None elsewhere).
+            outcome = np.full(self.num_envs, None, dtype=object)
+            for i in np.flatnonzero(ended):
+                outcome[i] = json.loads(self._batch.outcome_json(int(i)))
+            info["outcome"], info["_outcome"] = outcome, ended.copy()
         return obs.copy(), rewards, terminated, truncated, info
 
     def _info(self) -> dict:

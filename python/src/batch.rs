@@ -205,6 +205,20 @@ impl FlightBatch {
         Ok((obs, out.into_iter().map(|(_, s)| s).collect()))
     }
 
+    /// Flight `i`'s outcome as JSON (as `Flight.outcome_json`; a flight still flying reports
+    /// what it has so far).
+    fn outcome_json(&self, i: usize) -> PyResult<String> {
+        if i >= self.first.len() {
+            return Err(PyValueError::new_err(format!(
+                "flight {i} of {}",
+                self.first.len()
+            )));
+        }
+        let (g, k) = self.slot(i);
+        let f = self.groups[g].flights().get(k).expect("slot in range");
+        Ok(super::outcome_json(f))
+    }
+
     /// Number of flights.
     fn __len__(&self) -> usize {
         self.first.len()

@@ -260,8 +260,18 @@ def test_the_vector_env_steps_flights_together_with_autoreset():
         if now.any():
             assert np.array_equal(info["_crashed"], now) and np.array_equal(info["_reached_goal"], now)
             assert np.array_equal(info["crashed"] | info["reached_goal"], term)
+            # The outcome of each episode that ended, as the single env gives it.
+            assert np.array_equal(info["_outcome"], now)
+            for i in range(4):
+                o = info["outcome"][i]
+                if now[i]:
+                    assert o["seed"] == int(info["seed"][i]), o
+                    assert o["survived"] == (not info["crashed"][i]), o
+                    assert o["reached_goal"] == bool(info["reached_goal"][i]), o
+                else:
+                    assert o is None
         else:
-            assert "crashed" not in info
+            assert "crashed" not in info and "outcome" not in info
         ended |= now
         if ended.all():
             break
@@ -606,3 +616,32 @@ def test_a_detector_that_cannot_be_called_or_has_no_name_fails_when_the_flight_i
         fcr.Flight("scenarios/cf_hover.toml", detector=Unnamed)
     with pytest.raises(ValueError, match="got 5"):
         fcr.run("scenarios/cf_hover.toml", detector=5)
+
+
+def test_reset_options_reset_the_masked_envs_and_an_unknown_option_is_refused():
+    pytest.importorskip("gymnasium")
+    from fcr.gym import RecoveryEnv, RecoveryVectorEnv
+    env = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 3, mode="full")
+    obs, info = env.reset(seed=5)
+    for _ in range(20):
+        obs, *_ = env.step(np.full((3, 3), 0.5))
+    seeds = info["seed"].copy()
+    mask = np.array([False, True, False])
+    obs2, info2 = env.reset(options={"reset_mask": mask})
+    # The masked env starts a new episode (a new seed, back at its start); the others fly on.
+    assert info2["seed"][1] != seeds[1] and np.array_equal(info2["seed"][[0, 2]], seeds[[0, 2]])
+    assert np.array_equal(obs2[[0, 2]], obs[[0, 2]]) and not np.array_equal(obs2[1], obs[1])
+    fresh, _ = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 1, mode="full").reset(seed=5)
+    assert np.allclose(obs2[1, 0:3], fresh[0, 0:3], atol=0.05), "back at the start"
+    with pytest.raises(ValueError, match="reset_mask.*bool array of shape \\(3,\\)"):
+        env.reset(options={"reset_mask": [1, 0, 0]})
+    with pytest.raises(ValueError, match="unknown key\\(s\\) 'mask'; this environment takes 'reset_mask'"):
+        env.reset(options={"mask": mask})
+    with pytest.raises(RuntimeError, match="before a first reset"):
+        RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 3).reset(options={"reset_mask": mask})
+    single = RecoveryEnv("scenarios/sweep_cf_pole.toml", mode="full")
+    single.reset(seed=1, options={})
+    with pytest.raises(ValueError, match="unknown key\\(s\\) 'difficulty'; this environment takes none"):
+        single.reset(options={"difficulty": 2})
+    with pytest.raises(TypeError, match="options: expected a dict"):
+        single.reset(options=[1])
