@@ -596,24 +596,27 @@ fn a_resume_refuses_a_row_twice_or_with_another_seed_naming_its_line() {
     }
 }
 
+/// The text of [`SCENARIO`] with its vehicle path made absolute, to write elsewhere.
+fn sweep_text() -> String {
+    std::fs::read_to_string(SCENARIO).unwrap().replace(
+        "vehicle = \"../",
+        &format!(
+            "vehicle = \"{}/",
+            std::env::current_dir().unwrap().display()
+        ),
+    )
+}
+
 #[test]
 fn check_reads_the_runs_draws_and_names_a_value_refused_within_a_range() {
     // A physics rate drawn from 1000 to 2000 Hz: both ends divide by every loop rate of the
     // vehicle, almost no value between them does.
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(SCENARIO)
-        .unwrap()
+    let text = sweep_text()
         .replacen("seed = 1\n", "seed = 1\nphysics_hz = 1000.0\n", 1)
         .replace(
             "\"start.yaw_deg\" = { dist = \"uniform\", min = -45.0, max = 45.0 }",
             "\"physics_hz\" = { dist = \"uniform\", min = 1000.0, max = 2000.0 }",
-        )
-        .replace(
-            "vehicle = \"../",
-            &format!(
-                "vehicle = \"{}/",
-                std::env::current_dir().unwrap().display()
-            ),
         );
     assert!(
         text.contains("\"physics_hz\" = {") && text.contains("physics_hz = 1000.0"),
@@ -645,16 +648,7 @@ fn check_reads_the_runs_draws_and_names_a_value_refused_within_a_range() {
 fn runs_whose_drawn_values_are_refused_are_written_and_make_the_sweep_an_input_error() {
     // A range that crosses the field's bound: the runs that draw a negative speed cannot fly.
     let tmp = tempfile::tempdir().unwrap();
-    let text = std::fs::read_to_string(SCENARIO)
-        .unwrap()
-        .replace("min = 0.5, max = 2.5", "min = -2.5, max = 2.5")
-        .replace(
-            "vehicle = \"../",
-            &format!(
-                "vehicle = \"{}/",
-                std::env::current_dir().unwrap().display()
-            ),
-        );
+    let text = sweep_text().replace("min = 0.5, max = 2.5", "min = -2.5, max = 2.5");
     assert!(
         text.contains("min = -2.5"),
         "the scenario's speed range moved"
