@@ -20,6 +20,7 @@ values of the scenario file by dotted path (``fcr.run(path, **{"mission.cruise_s
 
 from __future__ import annotations
 
+import copy
 import json
 import numbers
 import operator
@@ -144,6 +145,18 @@ def sweep(path: str | os.PathLike, runs: int | None = None, jobs: int = 0,
     return pd.DataFrame.from_records(records, columns=columns)
 
 
+def _detector_copy(detector: Any) -> tuple[Any, str | None]:
+    """What a copy of a flight makes its detector from, and why it cannot, if it cannot: a
+    name or a class as given (a class is made anew), anything else as it is before the flight
+    feeds it (deep-copied now: an instance's state is copied, a function is itself)."""
+    if detector is None or isinstance(detector, (str, type)):
+        return detector, None
+    try:
+        return copy.deepcopy(detector), None
+    except Exception as e:  # noqa: BLE001 - any failure to copy means: not copyable
+        return None, f"its detector {detector!r} cannot be deep-copied ({e})"
+
+
 class Flight:
     """One flight stepped from Python.
 
@@ -153,6 +166,13 @@ class Flight:
     the recovery phase, as numpy arrays; ``true_state()`` is the simulated truth, named
     ``true_*``. ``command_velocity`` / ``command_attitude`` take command from the built-in
     stack (mission and recovery) until ``release()``.
+
+    ``copy.deepcopy`` and ``pickle`` copy a flight by flying it again: every flight is
+    deterministic in its seed and its commands, so the copy is the same flight, bit for bit,
+    at the same tick, and the two go their own ways from there. That costs the time of the
+    ticks flown so far. A Python detector instance is deep-copied when the flight is made
+    (before the flight feeds it), and a copy starts from that copy; a class is made anew, a
+    function is shared.
     """
 
     def __init__(self, path: str | os.PathLike, seed: int | None = None, detector: Any = None,
@@ -162,11 +182,59 @@ class Flight:
         if not (isinstance(monte_carlo, bool) or type(monte_carlo).__name__ == "bool_"):
             raise ValueError(f"monte_carlo: expected True or False, got {monte_carlo!r}")
         self.path = _path(path)
+        initial, why = _detector_copy(detector)
         self._core = _fcr.FlightCore(self.path, seed, detector, overrides, monte_carlo)
+        # What a copy is flown from: the arguments, and every call that changed the flight.
+        self._made = (self.path, seed, initial, bool(monte_carlo), dict(overrides))
+        self._uncopyable = why
+        self._log: list[tuple] = []
+
+    def _ticks(self) -> int:
+        return round(self._core.t / self._core.dt)
 
     def step(self, n: int = 1) -> bool:
         """Advance ``n`` ticks (fewer once the flight ends); whether it has ended."""
-        return self._core.step(_whole("n", n, 0, optional=False))
+        n = _whole("n", n, 0, optional=False)
+        k = self._ticks()
+        try:
+            return self._core.step(n)
+        finally:
+            # The ticks flown, also when a detector's error or Ctrl-C cut the call short.
+            done = self._ticks() - k
+            if done and self._log and self._log[-1][0] == "step":
+                self._log[-1] = ("step", self._log[-1][1] + done)
+            elif done:
+                self._log.append(("step", done))
+
+    def _replayed(self) -> "Flight":
+        if self._uncopyable is not None:
+            raise TypeError(f"cannot copy the flight of {self.path}: {self._uncopyable}")
+        path, seed, initial, monte_carlo, overrides = self._made
+        detector, _ = _detector_copy(initial)
+        f = Flight(path, seed=seed, detector=detector, monte_carlo=monte_carlo, **overrides)
+        for call, *args in self._log:
+            if call == "step":
+                f._core.step(args[0])
+            elif call == "velocity":
+                f._core.command_velocity(*args)
+            elif call == "attitude":
+                f._core.command_attitude(*args)
+            else:
+                f._core.release()
+        f._made = (path, seed, initial, monte_carlo, overrides)
+        f._log = list(self._log)
+        return f
+
+    def __deepcopy__(self, memo: dict) -> "Flight":
+        return self._replayed()
+
+    def __copy__(self) -> "Flight":
+        return self._replayed()
+
+    def __reduce__(self):
+        if self._uncopyable is not None:
+            raise TypeError(f"cannot pickle the flight of {self.path}: {self._uncopyable}")
+        return (_flown_again, (self._made, self._log))
 
     def observation(self) -> dict:
         return self._core.observation()
@@ -186,14 +254,18 @@ class Flight:
         return self._core.detections()
 
     def command_velocity(self, velocity, yaw: float = 0.0) -> None:
-        self._core.command_velocity(_numbers("velocity", velocity, 3), _number("yaw", yaw))
+        args = (_numbers("velocity", velocity, 3), _number("yaw", yaw))
+        self._core.command_velocity(*args)
+        self._log.append(("velocity", *args))
 
     def command_attitude(self, thrust_acc: float, attitude_wxyz) -> None:
-        self._core.command_attitude(_number("thrust_acc", thrust_acc),
-                                    _numbers("attitude_wxyz", attitude_wxyz, 4))
+        args = (_number("thrust_acc", thrust_acc), _numbers("attitude_wxyz", attitude_wxyz, 4))
+        self._core.command_attitude(*args)
+        self._log.append(("attitude", *args))
 
     def release(self) -> None:
         self._core.release()
+        self._log.append(("release",))
 
     def outcome(self) -> dict:
         return json.loads(self._core.outcome_json())
@@ -206,3 +278,10 @@ class Flight:
     goal = property(lambda self: self._core.goal)
     control_hz = property(lambda self: self._core.control_hz)
     physics_hz = property(lambda self: self._core.physics_hz)
+
+
+def _flown_again(made: tuple, log: list) -> Flight:
+    """A pickled flight: the one made with `made` and flown through `log`."""
+    g = Flight.__new__(Flight)
+    g.path, g._made, g._log, g._uncopyable = made[0], made, list(log), None
+    return g._replayed()

@@ -645,3 +645,76 @@ def test_reset_options_reset_the_masked_envs_and_an_unknown_option_is_refused():
         single.reset(options={"difficulty": 2})
     with pytest.raises(TypeError, match="options: expected a dict"):
         single.reset(options=[1])
+
+
+class _Counting:
+    """A detector that detects at its 40th sample: its count is its state (at module level, so
+    that pickle finds it)."""
+    name = "counting"
+
+    def __init__(self):
+        self.n = 0
+
+    def on_imu(self, t, accel, gyro):
+        self.n += 1
+        return self.n == 40
+
+
+def test_a_flight_copied_or_pickled_is_the_same_flight_and_goes_its_own_way():
+    import copy
+    import pickle
+    import threading
+
+    det = _Counting()
+    f = fcr.Flight("scenarios/cf_pole_headon.toml", seed=3, detector=det)
+    f.step(300)
+    f.command_velocity([0.3, 0.0, 0.0])
+    f.step(200)
+    f.release()
+    f.step(50)
+    copies = [copy.deepcopy(f), pickle.loads(pickle.dumps(f))]
+    for g in copies:
+        assert g.t == f.t
+        a, b = f.true_state(), g.true_state()
+        assert all(np.array_equal(a[k], b[k]) for k in a)
+        # The same detection (a Python detector's has no residual: NaN), at the same sample.
+        [d], [e] = f.detections(), g.detections()
+        assert (d["t"], d["test"]) == (e["t"], e["test"]) and np.array_equal(d["poc"], e["poc"])
+    # The copies' detectors started from the instance as it was made, not shared with it.
+    assert det.n == 55
+    # They fly on alike, and apart from the original.
+    copies[0].command_velocity([-0.3, 0.0, 0.0])
+    for x in [f, *copies]:
+        x.step(1000)
+    assert copies[1].outcome() == f.outcome()
+    assert not np.array_equal(copies[0].true_state()["true_position"], f.true_state()["true_position"])
+
+    class Locked:
+        name = "locked"
+
+        def __init__(self):
+            self.lock = threading.Lock()
+
+        def on_imu(self, t, accel, gyro):
+            return False
+
+    g = fcr.Flight("scenarios/cf_hover.toml", detector=Locked())
+    with pytest.raises(TypeError, match="cannot copy the flight of .*cannot be deep-copied"):
+        copy.deepcopy(g)
+
+
+def test_the_env_deep_copies_mid_episode():
+    pytest.importorskip("gymnasium")
+    import copy
+    from fcr.gym import RecoveryEnv
+    env = RecoveryEnv("scenarios/sweep_cf_pole.toml")
+    env.reset(seed=2)
+    for _ in range(5):
+        env.step(np.array([0.2, 0.0, 0.0]))
+    twin = copy.deepcopy(env)
+    for _ in range(20):
+        a = env.step(np.array([0.0, 0.3, 0.0]))
+        b = twin.step(np.array([0.0, 0.3, 0.0]))
+        assert np.array_equal(a[0], b[0]) and a[1:4] == b[1:4]
+        if a[2] or a[3]:
+            break
