@@ -9,6 +9,8 @@ mod damage;
 pub mod envelope;
 mod figures;
 mod page;
+mod screenshots;
+mod timing;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -19,6 +21,8 @@ use crate::sweep::{STOP, Summary, SweepOptions, read_runs, sweep, write_reports}
 pub use damage::{AT_ONCE_WINDOW_STEPS, Damage, OFF_CONFIRMING};
 
 pub use figures::{Trace, by_speed, trace};
+use screenshots::screenshots;
+use timing::throughput;
 
 /// What `fcr reproduce` does.
 #[derive(Debug, Clone)]
@@ -647,168 +651,4 @@ fn real_flights(o: &Options) -> Result<Vec<(String, String, crate::replay::Repla
         }
     }
     Ok(out)
-}
-
-fn on_path(bin: &str) -> bool {
-    std::process::Command::new("sh")
-        .args(["-c", &format!("command -v {bin}")])
-        .output()
-        .is_ok_and(|o| o.status.success())
-}
-
-/// The real Rerun viewer's view of the head-on pole flight, without and with recovery, under
-/// Xvfb (`xvfb-run` and the `rerun` CLI on PATH; otherwise the committed pictures stay).
-fn screenshots(o: &Options) -> Vec<String> {
-    if !(on_path("xvfb-run") && on_path("rerun")) {
-        return vec![
-            "not retaken: `xvfb-run` or `rerun` is not on PATH (the committed pictures stay)"
-                .into(),
-        ];
-    }
-    let fcr = match std::env::current_exe() {
-        Ok(p) => p,
-        Err(e) => return vec![format!("not retaken: {e}")],
-    };
-    let scenario = o.scenarios.join("cf_pole_headon.toml");
-    let tmp = std::env::temp_dir().join(format!("fcr-shots-{}", std::process::id()));
-    let _ = std::fs::create_dir_all(&tmp);
-    let mut notes = Vec::new();
-    for (name, extra) in [
-        ("rerun_cf_pole_headon", &["--detector", "none"][..]),
-        ("rerun_cf_pole_headon_recovery", &[][..]),
-    ] {
-        eprintln!("screenshot: {name}");
-        let rrd = tmp.join(format!("{name}.rrd"));
-        let raw = tmp.join(format!("{name}.png"));
-        let ok = std::process::Command::new(&fcr)
-            .arg("run")
-            .arg(&scenario)
-            .args(extra)
-            .arg("--rerun")
-            .arg(&rrd)
-            .stdout(std::process::Stdio::null())
-            .status()
-            .is_ok_and(|s| s.success());
-        notes.push(shoot(o, name, ok, &rrd, &raw));
-    }
-    // The envelope of a sweep in one summary recording (`--rerun-runs none`: the summary only).
-    let name = "rerun_envelope_summary";
-    eprintln!("screenshot: {name}");
-    let rrd = tmp.join(format!("{name}.rrd"));
-    let raw = tmp.join(format!("{name}.png"));
-    let ok = std::process::Command::new(&fcr)
-        .arg("sweep")
-        .arg(o.scenarios.join("envelope_cf_pole.toml"))
-        .args([
-            "--runs",
-            "600",
-            "--detector-data",
-            "onboard",
-            "--rerun-runs",
-            "none",
-        ])
-        .arg("--out")
-        .arg(tmp.join("envelope_sweep"))
-        .arg("--rerun")
-        .arg(&rrd)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success());
-    notes.push(shoot(o, name, ok, &rrd, &raw));
-    let _ = std::fs::remove_dir_all(&tmp);
-    notes
-}
-
-/// Screenshot `rrd` in the real viewer under Xvfb into `out/<name>.png` (a 256-colour PNG
-/// where ImageMagick is present); what became of it.
-fn shoot(o: &Options, name: &str, ok: bool, rrd: &Path, raw: &Path) -> String {
-    let out = o.out.join(format!("{name}.png"));
-    // The viewer exits with an error after saving the picture: check the file.
-    let _ = std::process::Command::new("timeout")
-        .arg("180")
-        .args(["xvfb-run", "-a", "-s", "-screen 0 1600x1000x24", "rerun"])
-        .arg(rrd)
-        .arg("--screenshot-to")
-        .arg(raw)
-        .args(["--window-size", "1600x1000"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .status();
-    if !(ok && raw.is_file()) {
-        return format!("{name}.png: not retaken (the viewer saved no picture)");
-    }
-    let small = on_path("convert")
-        && std::process::Command::new("convert")
-            .arg(raw)
-            .args(["-resize", "1600x1000", "-strip"])
-            .arg(format!("PNG8:{}", out.display()))
-            .status()
-            .is_ok_and(|s| s.success());
-    if !small && std::fs::copy(raw, &out).is_err() {
-        return format!("{name}.png: cannot write {}", out.display());
-    }
-    format!("{name}.png: retaken")
-}
-
-/// One sweep of `runs` runs with `jobs` threads into a scratch directory; its wall time (s)
-/// and the world-steps it simulated.
-fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<(f64, u64), String> {
-    let dir = std::env::temp_dir().join(format!("fcr-throughput-{}-{tag}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    let t0 = Instant::now();
-    let r = sweep(
-        sc,
-        &SweepOptions {
-            runs: Some(runs),
-            jobs,
-            out: dir.clone(),
-            resume: false,
-            shard: (1, 1),
-            rerun: None,
-        },
-    );
-    let t = t0.elapsed().as_secs_f64();
-    let _ = std::fs::remove_dir_all(&dir);
-    match r? {
-        done if (done.runs as u64) < runs => Err(format!(
-            "interrupted while timing sweeps ({} of {runs} runs)",
-            done.runs
-        )),
-        done => Ok((t, done.world_steps)),
-    }
-}
-
-/// Sweep throughput: the same runs with one job and with every core, and the machine's own
-/// ceiling: as many independent one-job sweeps at once as there are workers, each of the same
-/// runs. Returns (runs, jobs, seconds, world-steps) for the first two, (runs in all, workers,
-/// seconds of the slowest, world-steps in all) for the last.
-fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64, u64)>, String> {
-    let sc = load(o, "sweep_cf_pole.toml")?;
-    let runs = if o.quick { 8 } else { 300 };
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let jobs = if o.jobs == 0 { cores } else { o.jobs };
-    let one = timed_sweep(&sc, runs, 1, "one")?;
-    let all = timed_sweep(&sc, runs, jobs, "all")?;
-    // `jobs` independent sweeps of `runs` each, concurrently: the throughput these cores give
-    // to workers that share nothing.
-    let apart = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..jobs)
-            .map(|k| {
-                let sc = &sc;
-                s.spawn(move || timed_sweep(sc, runs, 1, &format!("apart{k}")))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
-            .collect::<Result<Vec<(f64, u64)>, String>>()
-    })?;
-    let slowest = apart.iter().map(|a| a.0).fold(0.0, f64::max);
-    let apart_steps = apart.iter().map(|a| a.1).sum();
-    Ok(vec![
-        (runs as usize, 1, one.0, one.1),
-        (runs as usize, jobs, all.0, all.1),
-        (runs as usize * jobs, jobs, slowest, apart_steps),
-    ])
 }
