@@ -42,21 +42,25 @@ pub(super) fn check_start_and_mission(
     }
     finite_pos(err, "mission.cruise_speed_mps", m.cruise_speed_mps)?;
     finite_pos(err, "mission.max_accel_mps2", m.max_accel_mps2)?;
-    if !(m.initial_speed_mps.is_finite() && m.initial_speed_mps >= 0.0) {
-        return Err(err(
-            "mission.initial_speed_mps",
-            format!("expected a speed >= 0, got {}", m.initial_speed_mps),
-        ));
-    }
+    at_least_zero(
+        err,
+        "mission.initial_speed_mps",
+        m.initial_speed_mps,
+        "a speed",
+    )?;
     finite_pos(err, "mission.max_lead_m", m.max_lead_m)?;
     finite_pos(err, "mission.goal_tolerance_m", m.goal_tolerance_m)?;
-    if !(m.goal_hold_s.is_finite() && m.goal_hold_s >= 0.0) {
-        return Err(err(
-            "mission.goal_hold_s",
-            format!("expected a finite number >= 0, got {}", m.goal_hold_s),
-        ));
-    }
+    at_least_zero(err, "mission.goal_hold_s", m.goal_hold_s, "a finite number")?;
     Ok(())
+}
+
+/// `v` finite and at least zero, or an error naming `field` and what it expected (`what`).
+fn at_least_zero(err: &FieldError, field: &str, v: f64, what: &str) -> Result<(), InputError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(err(field, format!("expected {what} >= 0, got {v}")))
+    }
 }
 
 /// The obstacles, each name used once.
