@@ -41,11 +41,7 @@ pub fn main(args: Args) -> ExitCode {
         }
         // The report is one file: a directory, or one in a directory that is not there, is
         // refused before the simulation runs.
-        if out.is_dir()
-            || out
-                .parent()
-                .is_some_and(|p| !p.as_os_str().is_empty() && !p.is_dir())
-        {
+        if fcr::files::unwritable(&out, &[]).is_some() {
             eprintln!(
                 "error: --out {}: expected the path of a Markdown file to write, in a directory that exists",
                 out.display()

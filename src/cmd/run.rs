@@ -83,7 +83,7 @@ pub fn main(args: Args) -> ExitCode {
         let seed = seed.unwrap_or(sc.seed);
         if let Some(why) = flight_log
             .as_deref()
-            .and_then(|p| unwritable(p, &[&scenario, &sc.vehicle.path]))
+            .and_then(|p| fcr::files::unwritable(p, &[&scenario, &sc.vehicle.path]))
         {
             eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
             return ExitCode::from(EXIT_INPUT);
@@ -154,29 +154,4 @@ pub fn main(args: Args) -> ExitCode {
             ExitCode::SUCCESS
         }
     }
-}
-
-/// Why `path` cannot name a file to write: one of the command's `inputs` (writing it would lose
-/// it), a directory, or in a directory that does not exist.
-/// That is the user's to mend (exit 2); a write that fails later is the machine's (exit 1).
-fn unwritable(path: &std::path::Path, inputs: &[&std::path::Path]) -> Option<String> {
-    if let Some(input) = fcr::files::same_file(path, inputs) {
-        return Some(format!(
-            "{}: is the input {}",
-            path.display(),
-            input.display()
-        ));
-    }
-    if path.is_dir() {
-        return Some(format!("{}: is a directory", path.display()));
-    }
-    path.parent()
-        .filter(|p| !p.as_os_str().is_empty() && !p.is_dir())
-        .map(|p| {
-            format!(
-                "{}: its directory {} does not exist",
-                path.display(),
-                p.display()
-            )
-        })
 }

@@ -69,6 +69,12 @@ impl Study {
 }
 
 fn load(o: &Options, file: &str) -> Result<Scenario, String> {
+    // What `check_inputs` loads before anything flies: a study's scenario must be on its list.
+    if !SCENARIOS.contains(&file) {
+        return Err(format!(
+            "{file}: not among the scenarios checked before the studies fly (reproduce's SCENARIOS)"
+        ));
+    }
     load_scenario(&o.scenarios.join(file)).map_err(|e| e.to_string())
 }
 
@@ -436,7 +442,7 @@ impl Results {
     }
 }
 
-/// Every bundled scenario the studies fly.
+/// Every bundled scenario the studies fly ([`load`] refuses any other).
 const SCENARIOS: [&str; 15] = [
     "study_detection.toml",
     "study_false_positives.toml",

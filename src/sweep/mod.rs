@@ -33,7 +33,6 @@ use rayon::prelude::*;
 
 use crate::closed_loop::{NoObserver, run};
 use crate::config::{Dist, MonteCarlo, Scenario};
-use crate::error::set_number;
 use crate::flight::{Flight, Flights};
 use crate::outcome::Outcome;
 

@@ -89,7 +89,7 @@ pub fn header(params: &[String], damage: bool) -> Vec<String> {
 
 /// A number cell: empty where the number is not finite (no run writes one; the reader refuses
 /// one, so a sweep never writes a row its `--resume` would refuse).
-fn num(x: f64) -> String {
+pub(crate) fn num(x: f64) -> String {
     if x.is_finite() {
         format!("{x}")
     } else {
@@ -381,17 +381,20 @@ fn has_damage_columns(h: &[String]) -> bool {
             .all(|(a, b)| a == b)
 }
 
-/// Columns of `runs.csv` that hold true or false (or nothing, for a run that could not fly).
-const FLAG_COLUMNS: [&str; 5] = [
+/// Columns that hold words, not numbers: the run's index and seed (checked as whole numbers),
+/// the error and the crash's reason.
+const WORD_COLUMNS: [&str; 4] = ["index", "seed", "error", "crash_reason"];
+
+/// Columns of `runs.csv` that hold true or false (or nothing: a run that could not fly, or no
+/// rotor named).
+const YES_NO_COLUMNS: [&str; 6] = [
     "survived",
     "reached_goal",
     "collided",
     "detected",
     "recovered",
+    "fault_correct",
 ];
-
-/// Outcome columns that hold words, not numbers.
-const TEXT_COLUMNS: [&str; 2] = ["error", "crash_reason"];
 
 /// Outcome columns that are counts, durations, a speed's size or a distance: never below zero.
 /// (A normal speed is signed: a touch can begin moving apart.)
@@ -410,27 +413,13 @@ const NON_NEGATIVE_COLUMNS: [&str; 12] = [
     "rotors_broken_on_ground",
 ];
 
-/// What is wrong with a row's cells, if anything: `fault_correct` holding other than yes/no, or
-/// a number column (a drawn parameter, an outcome figure) holding no finite number, or a
-/// negative one where none can be.
+/// What is wrong with a row's number cells (a drawn parameter, an outcome figure), if anything:
+/// no finite number, or a negative one where none can be.
 fn bad_number(row: &Row) -> Option<String> {
-    if let Some(v) = row.get("fault_correct")
-        && !matches!(v, "" | "true" | "false")
-    {
-        return Some(format!(
-            "column `fault_correct` holds `{v}`: expected true, false or nothing"
-        ));
-    }
-    // Every other column holds a number: the drawn parameters and the outcome's figures.
-    let words = ["index", "seed", "fault_correct"];
     for (col, &(a, b)) in row.columns.iter().zip(&row.spans) {
         let col = col.as_str();
         let v = &row.line[a as usize..b as usize];
-        if v.is_empty()
-            || words.contains(&col)
-            || TEXT_COLUMNS.contains(&col)
-            || FLAG_COLUMNS.contains(&col)
-        {
+        if v.is_empty() || WORD_COLUMNS.contains(&col) || YES_NO_COLUMNS.contains(&col) {
             continue;
         }
         match v.parse::<f64>() {
@@ -521,8 +510,8 @@ fn read_runs_from(path: &Path, input: impl std::io::Read) -> Result<Runs, String
                 u64::MAX
             ));
         }
-        // The yes/no columns the summary counts: anything else is not this tool's row.
-        for col in FLAG_COLUMNS {
+        // The yes/no columns: anything else is not this tool's row.
+        for col in YES_NO_COLUMNS {
             if let Some(v) = row.get(col)
                 && !matches!(v, "" | "true" | "false")
             {

@@ -1,7 +1,8 @@
 //! `fcr check`'s look at a sweep's draws: each varied parameter at the ends of its range, then
 //! the first runs' draws exactly as the sweep makes them.
 
-use super::{Dist, Scenario, draw, reparsed, scenario_with, set_number};
+use super::variation::set_drawn;
+use super::{Dist, Scenario, draw, reparsed, scenario_with};
 
 /// What `[monte_carlo.vary]` can draw that the scenario refuses, checked at the ends of each
 /// varied parameter's range, the others as the file has them: a uniform's min and max, a
@@ -38,12 +39,7 @@ pub fn refused_range_ends(sc: &Scenario) -> Vec<String> {
         };
         for (v, what) in ends {
             let pair = [(path.as_str(), toml::Value::Float(v))];
-            let set = reparsed(sc, &pair, |path, table, v| {
-                set_number(table, path, v.as_float().unwrap_or(f64::NAN))
-                    .then_some(())
-                    .ok_or_else(|| format!("monte_carlo.vary: cannot set `{path}`"))
-            });
-            if let Err(e) = set {
+            if let Err(e) = reparsed(sc, &pair, set_drawn) {
                 refused.push(format!("`{path}` = {v} ({what}): {e}"));
             }
         }

@@ -329,13 +329,7 @@ pub fn factors(rows: &[Row]) -> (String, String) {
                 "-".to_string()
             }
         };
-        let field = |x: f64| {
-            if x.is_finite() {
-                x.to_string()
-            } else {
-                String::new()
-            }
-        };
+        let field = super::output::num;
         md.push_str(&format!(
             "| {label} | {} | {} | {} | {ps} | {pf} | {pp} |\n",
             cell(m(&a)),

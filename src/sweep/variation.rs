@@ -6,6 +6,18 @@ use super::sample_params;
 use crate::config::{Scenario, parse_scenario_with_vehicle, parse_vehicle};
 use crate::error::{InputError, set_number};
 
+/// Set the number at the dotted `path` of `table` to the drawn value `v` (a float), for
+/// [`reparsed`]: `[monte_carlo.vary]` names only paths that hold a number.
+pub(super) fn set_drawn(
+    path: &str,
+    table: &mut toml::Table,
+    v: &toml::Value,
+) -> Result<(), String> {
+    set_number(table, path, v.as_float().unwrap_or(f64::NAN))
+        .then_some(())
+        .ok_or_else(|| format!("monte_carlo.vary: cannot set `{path}`"))
+}
+
 /// The scenario with the varied parameters set to `values`.
 pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputError> {
     let Some(mc) = &sc.monte_carlo else {
@@ -17,11 +29,7 @@ pub fn scenario_with(sc: &Scenario, values: &[f64]) -> Result<Scenario, InputErr
         .zip(values)
         .map(|((path, _), v)| (path.as_str(), toml::Value::Float(*v)))
         .collect();
-    let mut out = reparsed(sc, &pairs, |path, table, v| {
-        set_number(table, path, v.as_float().unwrap_or(f64::NAN))
-            .then_some(())
-            .ok_or_else(|| format!("monte_carlo.vary: cannot set `{path}`"))
-    })?;
+    let mut out = reparsed(sc, &pairs, set_drawn)?;
     out.detector = sc.detector.clone();
     out.detector_onboard = sc.detector_onboard;
     out.recovery = sc.recovery;
