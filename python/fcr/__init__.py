@@ -209,21 +209,7 @@ class Flight:
     def _replayed(self) -> "Flight":
         if self._uncopyable is not None:
             raise TypeError(f"cannot copy the flight of {self.path}: {self._uncopyable}")
-        path, seed, initial, monte_carlo, overrides = self._made
-        detector, _ = _detector_copy(initial)
-        f = Flight(path, seed=seed, detector=detector, monte_carlo=monte_carlo, **overrides)
-        for call, *args in self._log:
-            if call == "step":
-                f._core.step(args[0])
-            elif call == "velocity":
-                f._core.command_velocity(*args)
-            elif call == "attitude":
-                f._core.command_attitude(*args)
-            else:
-                f._core.release()
-        f._made = (path, seed, initial, monte_carlo, overrides)
-        f._log = list(self._log)
-        return f
+        return _flown_again(self._made, self._log)
 
     def __deepcopy__(self, memo: dict) -> "Flight":
         return self._replayed()
@@ -281,7 +267,19 @@ class Flight:
 
 
 def _flown_again(made: tuple, log: list) -> Flight:
-    """A pickled flight: the one made with `made` and flown through `log`."""
-    g = Flight.__new__(Flight)
-    g.path, g._made, g._log, g._uncopyable = made[0], made, list(log), None
-    return g._replayed()
+    """The flight made with `made` (its arguments, the detector as it was before it was fed)
+    and flown through `log` (the calls that changed it): a copy, or a pickled flight."""
+    path, seed, initial, monte_carlo, overrides = made
+    detector, _ = _detector_copy(initial)
+    f = Flight(path, seed=seed, detector=detector, monte_carlo=monte_carlo, **overrides)
+    for call, *args in log:
+        if call == "step":
+            f._core.step(args[0])
+        elif call == "velocity":
+            f._core.command_velocity(*args)
+        elif call == "attitude":
+            f._core.command_attitude(*args)
+        else:
+            f._core.release()
+    f._made, f._log = made, list(log)
+    return f

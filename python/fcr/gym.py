@@ -40,7 +40,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.vector.utils import batch_space
 
-from . import OBS_LEN, Flight, _fcr
+from . import OBS_LEN, Flight, _fcr, _path
 
 GOAL_REWARD = 10.0
 CRASH_REWARD = -10.0
@@ -72,13 +72,6 @@ def _check_overrides(overrides: dict, reserved: dict) -> None:
     for k, why in reserved.items():
         if k in overrides:
             raise TypeError(f"{k}: not an argument of this environment: {why}")
-
-
-def _scenario_path(scenario: Any) -> str:
-    """The scenario's path as a str (a str or path-like object): else a TypeError naming it."""
-    if not isinstance(scenario, (str, os.PathLike)):
-        raise TypeError(f"scenario: expected the path of a scenario file, got {scenario!r}")
-    return os.fspath(scenario)
 
 
 def _check_options(options: Any, known: tuple[str, ...]) -> None:
@@ -150,7 +143,7 @@ class RecoveryEnv(gym.Env):
         if isinstance(max_tilt, bool) or not isinstance(max_tilt, numbers.Real) or not 0 < max_tilt < np.pi / 2:
             raise ValueError(f"max_tilt: expected 0 < max_tilt < pi/2 rad, got {max_tilt}")
         _check_overrides(overrides, _RESERVED)
-        self.scenario = _scenario_path(scenario)
+        self.scenario = _path(scenario, "scenario")
         self.mode = mode
         self.action = action
         self.overrides = overrides
@@ -259,7 +252,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"num_envs: expected a whole number from 1 to {MAX_ENVS}, got {num_envs!r}")
         _check_max_speed(max_speed)
         max_speed = float(max_speed)
-        self.scenario = _scenario_path(scenario)
+        self.scenario = _path(scenario, "scenario")
         self.mode = mode
         self.num_envs = num_envs
         _check_overrides(overrides, {
@@ -336,16 +329,21 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         if seed is not None:
             self.np_random, _ = gym.utils.seeding.np_random(seed)
         idx = np.flatnonzero(m)
+        self._restart(idx)
+        self._autoreset[idx] = False
+        return self._obs.copy(), self._info()
+
+    def _restart(self, idx) -> None:
+        """New episodes for the envs `idx`: a seed drawn for each, its flight flown to its
+        first observation (in recovery mode, to its first detection)."""
         for i in idx:
             s = self._draw()
             self._seeds[i] = s
             self._batch.reset(self.scenario, int(i), s, self.overrides)
-        self._autoreset[idx] = False
         if len(idx) and self.mode == "recovery":
             self._ready(idx)
         elif len(idx):
             self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
-        return self._obs.copy(), self._info()
 
     def step(self, actions):
         if self._batch is None:
@@ -359,14 +357,7 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
             raise ValueError(f"actions: non-finite values in the rows of envs {bad}")
         a = np.clip(a, self.single_action_space.low, self.single_action_space.high)
         reset_now = np.flatnonzero(self._autoreset)
-        for i in reset_now:
-            s = self._draw()
-            self._seeds[i] = s
-            self._batch.reset(self.scenario, int(i), s, self.overrides)
-        if len(reset_now) and self.mode == "recovery":
-            self._ready(reset_now)
-        elif len(reset_now):
-            self._obs = self._batch.step(np.full((self.num_envs, 3), np.nan), 0)[0]
+        self._restart(reset_now)
         # A resetting flight ignores its action and stays at its first observation.
         a[reset_now] = np.nan
         before = np.linalg.norm(self._obs[:, 0:3], axis=1)
@@ -389,10 +380,11 @@ class RecoveryVectorEnv(gym.vector.VectorEnv):
         info = self._info()
         # How the episodes that ended here ended (Gymnasium's masks: `_key` marks the envs the
         # key holds a value for).
-        ended = terminated | truncated
+        ended = self._autoreset
         if ended.any():
-            info["crashed"], info["_crashed"] = crashed_now & ended, ended.copy()
-            info["reached_goal"], info["_reached_goal"] = reached_now & ended, ended.copy()
+            # A crash or the goal ends an episode: both are set only where one ended.
+            info["crashed"], info["_crashed"] = crashed_now, ended.copy()
+            info["reached_goal"], info["_reached_goal"] = reached_now, ended.copy()
             # The episode's outcome, as the single env's info["outcome"] (None elsewhere).
             outcome = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(ended):

@@ -622,9 +622,11 @@ def test_reset_options_reset_the_masked_envs_and_an_unknown_option_is_refused():
     pytest.importorskip("gymnasium")
     from fcr.gym import RecoveryEnv, RecoveryVectorEnv
     env = RecoveryVectorEnv("scenarios/sweep_cf_pole.toml", 3, mode="full")
-    obs, info = env.reset(seed=5)
-    for _ in range(20):
+    start, info = env.reset(seed=5)
+    for _ in range(100):
         obs, *_ = env.step(np.full((3, 3), 0.5))
+    # A second of flight at 0.5 m/s: far enough from the start to tell a restart.
+    assert (np.linalg.norm(obs[:, 0:3] - start[:, 0:3], axis=1) > 0.3).all()
     seeds = info["seed"].copy()
     mask = np.array([False, True, False])
     obs2, info2 = env.reset(options={"reset_mask": mask})
