@@ -62,13 +62,7 @@ fn ctrl_c_during_a_run_keeps_the_outcome_the_flight_log_and_the_recording() {
         .args(["-INT", &child.id().to_string()])
         .status()
         .unwrap();
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let o = interrupted(child);
     assert!(String::from_utf8_lossy(&o.stderr).contains("interrupted at"));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON outcome");
     let t = v["interrupted_at_s"].as_f64().expect("interrupted_at_s");
@@ -88,6 +82,18 @@ fn ctrl_c_during_a_run_keeps_the_outcome_the_flight_log_and_the_recording() {
 }
 
 /// Send SIGINT to `child` `n` times in a row.
+/// The output of `child`, which must have ended as Ctrl-C ends a command (exit 130).
+fn interrupted(child: Child) -> std::process::Output {
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
 fn interrupt(child: &Child, n: usize) {
     let pid = child.id().to_string();
     for _ in 0..n {
@@ -111,13 +117,7 @@ fn two_ctrl_c_at_once_are_one_and_a_later_second_one_quits_at_once() {
     ]);
     wait_for_file(&log, 100_000);
     interrupt(&child, 2);
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let o = interrupted(child);
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON outcome");
     assert!(v["interrupted_at_s"].as_f64().is_some(), "{v}");
     // A second Ctrl-C later than that quits at once, in a sweep too, where the first one
@@ -145,13 +145,7 @@ fn two_ctrl_c_at_once_are_one_and_a_later_second_one_quits_at_once() {
     );
     let t0 = Instant::now();
     interrupt(&child, 1);
-    let o = child.wait_with_output().unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(130),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    interrupted(child);
     assert!(
         t0.elapsed() < Duration::from_secs(5),
         "took {:?}",

@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use common::fcr;
-use common::sweeps::{SCENARIO, hostname, sorted_rows, sweep, sweep_runs};
+use common::sweeps::{SCENARIO, hostname, sorted_rows, sweep, sweep_of, sweep_runs};
 
 #[test]
 fn one_and_two_jobs_give_identical_runs() {
@@ -75,16 +75,7 @@ fn a_sweep_run_flies_again_exactly_with_sweep_run() {
 
 /// `fcr sweep` of 60 runs into `dir`.
 fn sweep_60(dir: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec![
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "60",
-        "--out",
-        dir.to_str().unwrap(),
-    ];
-    args.extend_from_slice(extra);
-    fcr(&args)
+    sweep_of(SCENARIO, "60", dir, extra)
 }
 
 fn kill_midway(dir: &Path, signal: &str) {
@@ -281,14 +272,7 @@ fn unknown_paths_and_bad_shards_are_input_errors() {
         "{err}"
     );
     for n in ["0", "200000000"] {
-        let o = fcr(&[
-            "sweep",
-            SCENARIO,
-            "--runs",
-            n,
-            "--out",
-            tmp.path().join("r").to_str().unwrap(),
-        ]);
+        let o = sweep_of(SCENARIO, n, &tmp.path().join("r"), &[]);
         assert_eq!(o.status.code(), Some(2), "--runs {n}");
     }
     let o = fcr(&[
@@ -347,14 +331,7 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
     assert_eq!(sorted_rows(&dir).len(), 9);
     // Shards of different sweeps do not merge.
     let other = tmp.path().join("other");
-    let o = fcr(&[
-        "sweep",
-        edited.to_str().unwrap(),
-        "--runs",
-        "4",
-        "--out",
-        other.to_str().unwrap(),
-    ]);
+    let o = sweep_of(edited.to_str().unwrap(), "4", &other, &[]);
     assert!(o.status.success());
     let o = fcr(&[
         "merge",
@@ -403,14 +380,7 @@ fn a_sweep_directory_refuses_another_sweep_and_a_second_writer() {
     );
     let file = tmp.path().join("a-file");
     std::fs::write(&file, "x").unwrap();
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "2",
-        "--out",
-        file.to_str().unwrap(),
-    ]);
+    let o = sweep_of(SCENARIO, "2", &file, &[]);
     assert_eq!(
         o.status.code(),
         Some(2),
@@ -667,14 +637,7 @@ fn runs_whose_drawn_values_are_refused_are_written_and_make_the_sweep_an_input_e
     );
     assert!(fcr(&["check", SCENARIO]).status.success());
     let out = tmp.path().join("out");
-    let o = fcr(&[
-        "sweep",
-        sc.to_str().unwrap(),
-        "--runs",
-        "8",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = sweep_of(sc.to_str().unwrap(), "8", &out, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     let rows = sorted_rows(&out);
@@ -700,14 +663,7 @@ fn a_sweep_into_a_directory_of_other_files_named_like_its_reports_is_refused() {
     let out = tmp.path().join("mine");
     std::fs::create_dir(&out).unwrap();
     std::fs::write(out.join("factors.csv"), "my own table\n").unwrap();
-    let o = fcr(&[
-        "sweep",
-        SCENARIO,
-        "--runs",
-        "2",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = sweep_of(SCENARIO, "2", &out, &[]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(

@@ -2,7 +2,7 @@
 //! sorted by index.
 
 use std::path::Path;
-use std::process::Command;
+use std::process::{Command, Output};
 
 use super::fcr;
 
@@ -26,18 +26,23 @@ pub fn sweep(dir: &Path, extra: &[&str]) {
     sweep_runs(dir, "24", extra);
 }
 
-/// A sweep of `runs` runs of [`SCENARIO`] into `dir` that must succeed.
-pub fn sweep_runs(dir: &Path, runs: &str, extra: &[&str]) {
+/// `fcr sweep SCENARIO --runs RUNS --out OUT` and `extra`: its output, whatever it is.
+pub fn sweep_of(scenario: &str, runs: &str, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "sweep",
-        SCENARIO,
+        scenario,
         "--runs",
         runs,
         "--out",
-        dir.to_str().unwrap(),
+        out.to_str().unwrap(),
     ];
     args.extend_from_slice(extra);
-    let o = fcr(&args);
+    fcr(&args)
+}
+
+/// A sweep of `runs` runs of [`SCENARIO`] into `dir` that must succeed.
+pub fn sweep_runs(dir: &Path, runs: &str, extra: &[&str]) {
+    let o = sweep_of(SCENARIO, runs, dir, extra);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
