@@ -549,13 +549,13 @@ impl Flight {
             on_ground |= *obstacle == 0;
         }
         // The sensors sense the new state.
-        let state = *self.world.state();
+        let state = self.world.state();
         self.imu.sense(
             self.k,
-            &state,
+            state,
             thrusts.iter().sum::<f64>() / self.hover_total,
         );
-        self.mocap.sense(self.k, &state);
+        self.mocap.sense(self.k, state);
         on_ground
     }
 

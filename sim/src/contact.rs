@@ -353,18 +353,27 @@ impl ContactModel {
         &self.wrench
     }
 
-    /// Compute the contact wrench at time `t` for the body state, and update the record.
-    /// `reach` is the radius of a sphere about the center of mass that holds every part.
-    pub fn compute(&mut self, t: f64, dt: f64, body: &BodyState, parts: &[Part], reach: f64) {
-        // Free flight: no live contact and the vehicle's bounding sphere far from every
-        // obstacle. Every pair would be skipped below, and no record would change.
+    /// Free flight: no live contact, and the vehicle's bounding sphere (radius `reach` about
+    /// its center of mass `com`) far from every obstacle. [`ContactModel::compute`] would then
+    /// skip every pair and change no record: [`ContactModel::clear`] does the same.
+    pub fn idle(&self, com: &Vector3<f64>, reach: f64) -> bool {
         let margin = self.prediction as f64;
-        if self.active.iter().flatten().all(Option::is_none)
+        self.active.iter().flatten().all(Option::is_none)
             && !self
                 .obstacles
                 .iter()
-                .any(|o| o.may_touch(&body.com, reach, margin))
-        {
+                .any(|o| o.may_touch(com, reach, margin))
+    }
+
+    /// An idle step ([`ContactModel::idle`]): no wrench.
+    pub fn clear(&mut self) {
+        self.wrench.clear();
+    }
+
+    /// Compute the contact wrench at time `t` for the body state, and update the record.
+    /// `reach` is the radius of a sphere about the center of mass that holds every part.
+    pub fn compute(&mut self, t: f64, dt: f64, body: &BodyState, parts: &[Part], reach: f64) {
+        if self.idle(&body.com, reach) {
             self.wrench.clear();
             return;
         }

@@ -295,21 +295,27 @@ impl World {
         wind_world: &Vector3<f64>,
     ) {
         let s = self.state;
-        let r = s.q_world_body.to_rotation_matrix();
-        let inv_inertia_world = r.matrix() * self.inv_inertia_body * r.matrix().transpose();
-        let pose = *self.body(lockstep.as_deref()).position();
-        let body_state = crate::contact::BodyState {
-            pose,
-            com: s.pos_world,
-            vel: s.vel_world,
-            omega: s.q_world_body * s.omega_body,
-            rotation: s.q_world_body,
-            mass: self.params.body.mass_kg,
-            inv_inertia_world,
-        };
         self.contacts.set_thrusts(thrusts);
-        self.contacts
-            .compute(s.t, self.dt, &body_state, &self.parts, self.bounding_radius);
+        // In free flight the contact model has nothing to do (most steps of most flights):
+        // the body's state for it is built only where it may touch.
+        if self.contacts.idle(&s.pos_world, self.bounding_radius) {
+            self.contacts.clear();
+        } else {
+            let r = s.q_world_body.to_rotation_matrix();
+            let inv_inertia_world = r.matrix() * self.inv_inertia_body * r.matrix().transpose();
+            let pose = *self.body(lockstep.as_deref()).position();
+            let body_state = crate::contact::BodyState {
+                pose,
+                com: s.pos_world,
+                vel: s.vel_world,
+                omega: s.q_world_body * s.omega_body,
+                rotation: s.q_world_body,
+                mass: self.params.body.mass_kg,
+                inv_inertia_world,
+            };
+            self.contacts
+                .compute(s.t, self.dt, &body_state, &self.parts, self.bounding_radius);
+        }
         if self.params.damage.enabled {
             self.break_struck_rotors(s.t);
         }
