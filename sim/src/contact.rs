@@ -229,6 +229,8 @@ pub struct ContactModel {
     /// `pairs[part][primitive][obstacle]`
     pairs: Vec<Vec<Vec<PrimPair>>>,
     active: Vec<Vec<Option<Active>>>,
+    /// How many of `active` are `Some`: a live contact of any pair.
+    n_active: usize,
     records: Vec<ContactRecord>,
     blades: Vec<Option<Blade>>,
     /// Per-step scratch, kept to spare allocations.
@@ -284,6 +286,7 @@ impl ContactModel {
             prediction: prediction as f32,
             pairs,
             active: vec![vec![None; n_obstacles]; parts.len()],
+            n_active: 0,
             records: Vec::new(),
             blades: Vec::new(),
             scratch: Scratch::default(),
@@ -358,7 +361,7 @@ impl ContactModel {
     /// skip every pair and change no record: [`ContactModel::clear`] does the same.
     pub fn idle(&self, com: &Vector3<f64>, reach: f64) -> bool {
         let margin = self.prediction as f64;
-        self.active.iter().flatten().all(Option::is_none)
+        self.n_active == 0
             && !self
                 .obstacles
                 .iter()
@@ -685,6 +688,7 @@ impl ContactModel {
                 if t - a.last_touch >= END_HOLD_S {
                     self.records[a.record].t_end = Some(a.last_touch);
                     *slot = None;
+                    self.n_active -= 1;
                 }
             }
             (None, true) => {
@@ -707,6 +711,7 @@ impl ContactModel {
                     v_in: v_n.max(MIN_APPROACH_SPEED),
                     last_touch: t,
                 });
+                self.n_active += 1;
             }
             (None, false) => {}
         }
