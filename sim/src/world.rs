@@ -331,8 +331,11 @@ impl World {
 
         // A struck propeller turns slower and pushes less until its motor has it back up.
         let mut thrusts = *thrusts;
+        // (An unstruck one, no spin lost, delivers its thrust whole: a factor of exactly 1.)
         for (t, b) in thrusts.iter_mut().zip(self.contacts.blades()) {
-            if let Some(b) = b {
+            if let Some(b) = b
+                && b.deficit > 0.0
+            {
                 *t *= b.thrust_factor();
             }
         }
