@@ -146,7 +146,17 @@ pub struct BrokenRotor {
     /// lasts that long. 0 where none was under way. The fault detector's residual holds the
     /// contact's torque that long.
     pub contact_after_s: f64,
+    /// Other propellers that touched an obstacle other than the ground within
+    /// [`OTHERS_STRUCK_WITHIN_S`] of the break (before or after). A struck propeller stays more
+    /// than 70 % short of its thrust for tens of milliseconds while its motor spins it back up
+    /// (the vehicle file's `[controller.fault]`): two rotors short at once, which the fault
+    /// detector's roll and pitch residual alone cannot tell from one gone.
+    pub others_struck: usize,
 }
+
+/// How near the break, before or after it, another propeller's touch counts in
+/// [`BrokenRotor::others_struck`] (s): the fault detector's 100 ms goal.
+pub const OTHERS_STRUCK_WITHIN_S: f64 = 0.1;
 
 /// A rotor the on-board fault detector declared faulty.
 #[derive(Debug, Clone, PartialEq, Serialize)]

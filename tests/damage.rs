@@ -404,6 +404,7 @@ fn a_propeller_broken_on_the_ground_is_counted_apart_from_the_loss_before_it() {
     let col = |name: &str| row[header.iter().position(|h| *h == name).unwrap()];
     assert_eq!(col("rotors_broken_on_ground"), "1");
     assert_eq!(col("break_contact_s"), "0");
+    assert_eq!(col("others_struck"), "0");
     // The sweep's run 0 flies its own seed: it too breaks a propeller only in its crash.
     assert_eq!(col("rotors_broken"), "2");
 }
@@ -478,4 +479,47 @@ fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
         b.contact_after_s
     );
     assert!(b.contact_after_s < 0.5, "{}", b.contact_after_s);
+}
+
+/// The head-on pole impact meets both front propellers: where the first to break is one of
+/// them, the outcome counts the other as struck within 0.1 s of the break, and no rear one
+/// (they never touch the pole); the propeller strike of `cf_pole_propeller.toml` meets one.
+#[test]
+fn a_head_on_impact_strikes_the_other_front_propeller_too() {
+    let fly = |file: &str, speed: &str| {
+        let path = Path::new(file);
+        let text = std::fs::read_to_string(path)
+            .unwrap()
+            .replacen("cruise_speed_mps = 1.0", speed, 1)
+            .replacen("max_accel_mps2 = 1.0", "max_accel_mps2 = 3.0", 1)
+            .replacen("[start]", "[damage]\nenabled = true\n\n[start]", 1);
+        let sc = fcr::config::parse_scenario(path, &text).unwrap();
+        let mut f = Flight::new(&sc, sc.seed);
+        while !f.finished() {
+            f.step();
+        }
+        f.outcome()
+    };
+    // At 2.5 m/s, reached before the pole: both front propellers strike it at 1.9-2.1 m/s.
+    let o = fly("scenarios/cf_pole_headon.toml", "cruise_speed_mps = 2.5");
+    let b = o.rotors_broken.first().expect("a propeller broke");
+    assert_eq!(b.obstacle.as_deref(), Some("pole"));
+    let on_pole: std::collections::BTreeSet<&str> = o
+        .collisions
+        .iter()
+        .filter(|c| c.obstacle == "pole" && c.part.starts_with("rotor"))
+        .map(|c| c.part.as_str())
+        .collect();
+    assert_eq!(on_pole.len(), 2, "propellers on the pole: {on_pole:?}");
+    assert!(on_pole.contains(format!("rotor{}", b.rotor - 1).as_str()));
+    assert_eq!(b.others_struck, 1);
+    let o = fly("scenarios/cf_pole_propeller.toml", "cruise_speed_mps = 2.5");
+    let b = o.rotors_broken.first().expect("a propeller broke");
+    let others = o
+        .collisions
+        .iter()
+        .filter(|c| c.obstacle == "pole" && c.part.starts_with("rotor"))
+        .filter(|c| c.part != format!("rotor{}", b.rotor - 1))
+        .count();
+    assert_eq!((others, b.others_struck), (0, 0));
 }

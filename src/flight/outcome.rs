@@ -144,7 +144,27 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
         height_m: r6(b.height_m),
         vz_mps: r6(b.vz_mps),
         contact_after_s: r6(on_obstacles_after(world, b.t)),
+        others_struck: others_struck(world, b),
     }
+}
+
+/// Propellers other than `b`'s that touched an obstacle other than the ground within
+/// [`crate::outcome::OTHERS_STRUCK_WITHIN_S`] of its break (a contact under way then counts).
+fn others_struck(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> usize {
+    let within = crate::outcome::OTHERS_STRUCK_WITHIN_S + 1e-9;
+    let now = world.tick() as f64 * world.dt();
+    let mut struck = [false; 4];
+    for c in world.contacts().iter().filter(|c| c.obstacle != 0) {
+        if let fcr_sim::vehicle::PartKind::Rotor(i) = c.part
+            && i != b.rotor
+            && i < struck.len()
+            && c.t_start <= b.t + within
+            && c.t_end.unwrap_or(now) >= b.t - within
+        {
+            struck[i] = true;
+        }
+    }
+    struck.iter().filter(|&&s| s).count()
 }
 
 /// How long after `t` the vehicle stayed on obstacles other than the ground (s): the contacts

@@ -55,8 +55,10 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// not broken then; the height and vertical velocity of the center of mass at the first break
 /// and when the fault response began, with the tilt and yaw rate then; and how many of the
 /// broken rotors broke on the ground (a landing or a crash after the impact: the others are the
-/// impact's, or the scenario's failure). Sweeps without either keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 16] = [
+/// impact's, or the scenario's failure); how long the vehicle stayed on obstacles after the first
+/// break, and how many other propellers touched one within 0.1 s of it. Sweeps without either
+/// keep the columns they had.
+pub const DAMAGE_COLUMNS: [&str; 17] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -73,6 +75,7 @@ pub const DAMAGE_COLUMNS: [&str; 16] = [
     "response_yaw_rate_radps",
     "rotors_broken_on_ground",
     "break_contact_s",
+    "others_struck",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -195,6 +198,7 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                         .to_string(),
                 );
                 f.push(opt(first.map(|b| b.contact_after_s)));
+                f.push(first.map_or(String::new(), |b| b.others_struck.to_string()));
             }
         }
     }

@@ -225,6 +225,7 @@ pub(super) fn damage_section(r: &Results) -> String {
     if let Some(f) = fault {
         md.push_str(&contact_paragraph(&one, &f));
     }
+    md.push_str(&others_paragraph(&one));
     if let Some(off) = off {
         md.push_str(&intact_paragraph(&one, &off.rows, limit));
     }
@@ -312,6 +313,25 @@ fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> S
         ms(NAMED_WITHIN_S),
         ms(after),
         pct(&wilson(named_soon, n)),
+    )
+}
+
+/// How fast the broken rotor is named where the impact struck another propeller too, against
+/// where it struck none, in the runs whose impact broke one.
+fn others_paragraph(one: &[&Row]) -> String {
+    let struck = |x: &&&Row| x.num("others_struck").is_some_and(|n| n > 0.0);
+    let (with, alone): (Vec<&Row>, Vec<&Row>) = one.iter().copied().partition(|x| struck(&x));
+    let fast = |rows: &[&Row]| wilson(rows.iter().filter(|x| named_fast(x)).count(), rows.len());
+    format!(
+        "
+A second propeller struck is what the detector waits out. A struck propeller stays more than 70 % short of its thrust for tens of milliseconds while its motor spins it back up, so a touch that breaks one and strikes another leaves two rotors short at once; the roll and pitch residual is then explained by the pair of them, the body-z shortfall is the same whether the first is gone or only stopped, and only the yaw reaction of a motor driving its propeller back (the second's, and the first's where it is only stopped) tells the two apart. In {} of the {} runs whose impact broke one propeller another propeller touched the pole within {} ms of the break (`others_struck`); the right rotor was named within {} ms of the break in {} of those, and in {} of the {} where the impact struck no other.\n",
+        with.len(),
+        one.len(),
+        fmt(1e3 * crate::outcome::OTHERS_STRUCK_WITHIN_S, 0),
+        fmt(1e3 * NAMED_WITHIN_S, 0),
+        pct(&fast(&with)),
+        pct(&fast(&alone)),
+        alone.len(),
     )
 }
 

@@ -102,7 +102,7 @@ const YES_NO_COLUMNS: [&str; 6] = [
 
 /// Outcome columns that are counts, durations, a speed's size or a distance: never below zero.
 /// (A normal speed is signed: a touch can begin moving apart.)
-const NON_NEGATIVE_COLUMNS: [&str; 12] = [
+const NON_NEGATIVE_COLUMNS: [&str; 13] = [
     "impact_speed_mps",
     "latency_s",
     "false_positives",
@@ -115,6 +115,7 @@ const NON_NEGATIVE_COLUMNS: [&str; 12] = [
     "fault_latency_s",
     "false_faults_withdrawn",
     "rotors_broken_on_ground",
+    "others_struck",
 ];
 
 /// What is wrong with a row's number cells (a drawn parameter, an outcome figure), if anything:
