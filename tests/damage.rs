@@ -432,22 +432,33 @@ fn a_delayed_oracle_starts_the_response_its_delay_after_the_failure() {
     }
 }
 
-/// A propeller that breaks on a pole: the outcome says how long the vehicle stayed on the pole
-/// after the break, at least the struck propeller's own contact, which began at the break, and
-/// no later than the end of the last contact with the pole that began within that span.
-#[test]
-fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
-    let path = Path::new("scenarios/cf_pole_propeller.toml");
-    let text = std::fs::read_to_string(path)
-        .unwrap()
-        .replacen("cruise_speed_mps = 1.0", "cruise_speed_mps = 2.5", 1)
-        .replacen("[start]", "[damage]\nenabled = true\n\n[start]", 1);
+/// The outcome of a bundled scenario flown with propeller damage on, its text edited first
+/// (each `(from, to)` once).
+fn flown_with_damage(file: &str, edits: &[(&str, &str)]) -> fcr::outcome::Outcome {
+    let path = Path::new(file);
+    let mut text = std::fs::read_to_string(path).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "{file} has no `{from}`");
+        text = text.replacen(from, to, 1);
+    }
+    let text = text.replacen("[start]", "[damage]\nenabled = true\n\n[start]", 1);
     let sc = fcr::config::parse_scenario(path, &text).unwrap();
     let mut f = Flight::new(&sc, sc.seed);
     while !f.finished() {
         f.step();
     }
-    let o = f.outcome();
+    f.outcome()
+}
+
+/// A propeller that breaks on a pole: the outcome says how long the vehicle stayed on the pole
+/// after the break, at least the struck propeller's own contact, which began at the break, and
+/// no later than the end of the last contact with the pole that began within that span.
+#[test]
+fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
+    let o = flown_with_damage(
+        "scenarios/cf_pole_propeller.toml",
+        &[("cruise_speed_mps = 1.0", "cruise_speed_mps = 2.5")],
+    );
     let b = o
         .rotors_broken
         .iter()
@@ -487,18 +498,13 @@ fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
 #[test]
 fn a_head_on_impact_strikes_the_other_front_propeller_too() {
     let fly = |file: &str, speed: &str| {
-        let path = Path::new(file);
-        let text = std::fs::read_to_string(path)
-            .unwrap()
-            .replacen("cruise_speed_mps = 1.0", speed, 1)
-            .replacen("max_accel_mps2 = 1.0", "max_accel_mps2 = 3.0", 1)
-            .replacen("[start]", "[damage]\nenabled = true\n\n[start]", 1);
-        let sc = fcr::config::parse_scenario(path, &text).unwrap();
-        let mut f = Flight::new(&sc, sc.seed);
-        while !f.finished() {
-            f.step();
-        }
-        f.outcome()
+        flown_with_damage(
+            file,
+            &[
+                ("cruise_speed_mps = 1.0", speed),
+                ("max_accel_mps2 = 1.0", "max_accel_mps2 = 3.0"),
+            ],
+        )
     };
     // At 2.5 m/s, reached before the pole: both front propellers strike it at 1.9-2.1 m/s.
     let o = fly("scenarios/cf_pole_headon.toml", "cruise_speed_mps = 2.5");
