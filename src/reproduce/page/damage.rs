@@ -319,8 +319,10 @@ fn contact_paragraph(one: &[&Row], f: &fcr_controllers::fault::FaultConfig) -> S
 /// How fast the broken rotor is named where the impact struck another propeller too, against
 /// where it struck none, in the runs whose impact broke one.
 fn others_paragraph(one: &[&Row]) -> String {
-    let struck = |x: &&&Row| x.num("others_struck").is_some_and(|n| n > 0.0);
-    let (with, alone): (Vec<&Row>, Vec<&Row>) = one.iter().copied().partition(|x| struck(&x));
+    let (with, alone): (Vec<&Row>, Vec<&Row>) = one
+        .iter()
+        .copied()
+        .partition(|x| x.num("others_struck").is_some_and(|n| n > 0.0));
     let fast = |rows: &[&Row]| wilson(rows.iter().filter(|x| named_fast(x)).count(), rows.len());
     format!(
         "
