@@ -374,12 +374,10 @@ impl ContactModel {
     }
 
     /// Compute the contact wrench at time `t` for the body state, and update the record.
-    /// `reach` is the radius of a sphere about the center of mass that holds every part.
+    /// `reach` is the radius of a sphere about the center of mass that holds every part. On an
+    /// [`ContactModel::idle`] step it finds nothing and changes no record, as
+    /// [`ContactModel::clear`] does without building the body state (the caller's choice).
     pub fn compute(&mut self, t: f64, dt: f64, body: &BodyState, parts: &[Part], reach: f64) {
-        if self.idle(&body.com, reach) {
-            self.wrench.clear();
-            return;
-        }
         let mut out = std::mem::take(&mut self.wrench);
         out.clear();
         // 1. Every touching point of every (part, obstacle) pair, from the contact manifolds.

@@ -152,14 +152,13 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
 /// [`crate::outcome::OTHERS_STRUCK_WITHIN_S`] of its break (a contact under way then counts).
 fn others_struck(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> usize {
     let within = crate::outcome::OTHERS_STRUCK_WITHIN_S + 1e-9;
-    let now = world.tick() as f64 * world.dt();
     let mut struck = [false; 4];
-    for c in world.contacts().iter().filter(|c| c.obstacle != 0) {
-        if let fcr_sim::vehicle::PartKind::Rotor(i) = c.part
+    for (part, start, end) in obstacle_spans(world) {
+        if let fcr_sim::vehicle::PartKind::Rotor(i) = part
             && i != b.rotor
             && i < struck.len()
-            && c.t_start <= b.t + within
-            && c.t_end.unwrap_or(now) >= b.t - within
+            && start <= b.t + within
+            && end >= b.t - within
         {
             struck[i] = true;
         }
@@ -167,16 +166,25 @@ fn others_struck(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> usiz
     struck.iter().filter(|&&s| s).count()
 }
 
+/// Every contact with an obstacle other than the ground: the part, its start and its end (now,
+/// for one still on).
+fn obstacle_spans(
+    world: &fcr_sim::World,
+) -> impl Iterator<Item = (fcr_sim::vehicle::PartKind, f64, f64)> + '_ {
+    let now = world.tick() as f64 * world.dt();
+    world
+        .contacts()
+        .iter()
+        .filter(|c| c.obstacle != 0)
+        .map(move |c| (c.part, c.t_start, c.t_end.unwrap_or(now)))
+}
+
 /// How long after `t` the vehicle stayed on obstacles other than the ground (s): the contacts
 /// under way at `t`, chained through each that began within [`END_HOLD_S`] of the last one's
 /// end (a contact still on counts to now).
 fn on_obstacles_after(world: &fcr_sim::World, t: f64) -> f64 {
-    let now = world.tick() as f64 * world.dt();
-    let mut spans: Vec<(f64, f64)> = world
-        .contacts()
-        .iter()
-        .filter(|c| c.obstacle != 0)
-        .map(|c| (c.t_start, c.t_end.unwrap_or(now)))
+    let mut spans: Vec<(f64, f64)> = obstacle_spans(world)
+        .map(|(_, start, end)| (start, end))
         .filter(|&(_, end)| end >= t - 1e-9)
         .collect();
     spans.sort_by(|a, b| a.0.total_cmp(&b.0));
