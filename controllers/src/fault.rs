@@ -81,12 +81,25 @@
 //! shrink the loss its fit finds: in a tumble, where the spins' gyroscopic torques turn the
 //! signatures off their 90°, often under the reaction path's bound. Where the candidate's own
 //! fit does not explain the residual with no motor's reaction felt, the residual is split
-//! between the candidate and one other rotor (their signatures at least 30° apart): the
+//! between the candidate and one other rotor (their signatures at least 17.5° apart): the
 //! candidate gone, the other short by a fraction of its signature, and the yaw residual what
 //! that leaves, the other's motor driving its propeller back included (its first-order lag on
 //! the spin it misses). Where that fits, the step explains the candidate with no reaction of
 //! its own: a propeller of the candidate's that is held still, not gone, adds its motor's
-//! reaction, at least twice the tolerance.
+//! reaction, at least twice the tolerance. Where there is no candidate yet and no rotor's own
+//! fit explains the residual with no reaction felt (the neighbour's loss can turn it more
+//! than the naming angle off the broken rotor's signature, or shrink the loss its fit finds),
+//! the split that fits the yaw residual best starts one, if its share of the rotor gone is at
+//! least the reaction path's `min_loss`.
+//!
+//! Two limits on what keeps and declares a candidate. A declared rotor whose own step points
+//! at it (within `max_angle_deg`) with more missing than a rotor can give is not shown
+//! delivering: where the accelerometer feels no push (the quiet path's touch-window mean
+//! under its `contact_mps2`) the step says nothing of it, where it does a contact may be
+//! giving that torque, and the declaration is withdrawn as over any step that does not explain
+//! it. And the reaction path's streak, carried over steps that say nothing of its rotor, declares
+//! only once its conclusive steps span a residual window: one window's worth of evidence,
+//! not one step's.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -104,8 +117,13 @@ use touch::TouchTest;
 const MIN_ASKED: f64 = 0.5;
 
 /// Smallest sine of the angle between two rotors' signatures for the residual to be split
-/// between them (30°): nearer, the split is ill-conditioned.
-const MIN_PAIR_SIN: f64 = 0.5;
+/// between them (17.5°): nearer, the split is ill-conditioned. In a tumble the spins'
+/// gyroscopic torques turn neighbouring rotors' signatures to within 25-30° of each other
+/// (sines of 0.42-0.47 a few tens of milliseconds after pole impacts), where the split must
+/// still work; at this bound a model error of 10 % of a signature moves the shares by at most
+/// 33 %, inside the window a blade gone is held to ([`ReactionConfig::min_loss`] to
+/// `MAX_LOSS`), and the yaw residual must fit the split as well.
+const MIN_PAIR_SIN: f64 = 0.3;
 
 /// Largest loss that names a rotor: a rotor cannot deliver less than nothing, and 30 % covers
 /// the model's errors in thrust and inertia. More is some other torque (a contact's).
@@ -156,9 +174,9 @@ pub struct FaultDetector {
     /// propeller back with while it is that short of its hover thrust (N m; `None` without
     /// the path, or where the rotors' spin is not modelled).
     reaction: Option<(f64, f64)>,
-    /// (rotor, since, sum of its modelled thrust, steps): the candidate's steps since `since`
-    /// all felt no motor's reaction.
-    unloaded: Option<(usize, f64, f64, u32)>,
+    /// (rotor, since, sum of its modelled thrust, steps, last): the candidate's steps since
+    /// `since` all felt no motor's reaction, the last of them at `last`.
+    unloaded: Option<(usize, f64, f64, u32, f64)>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
     lag: (f64, f64),
     cos_max: f64,
@@ -396,29 +414,51 @@ impl FaultDetector {
                 })
             })
         });
-        if let Some(c) = self.candidate.map(|c| c.0)
-            && !(fits[c].is_some_and(|f| self.explains(f)) && unloaded[c])
-            && let Some(fit) =
-                self.with_a_stalled_neighbour(c, r, r_yaw, &signatures, &modelled, &fits)
-        {
-            fits[c] = Some(fit);
-            unloaded[c] = true;
+        let split = |c: usize| self.split(c, r, r_yaw, &signatures, &modelled, &fits);
+        match self.candidate.map(|c| c.0) {
+            Some(c) if !(fits[c].is_some_and(|f| self.explains(f)) && unloaded[c]) => {
+                if let Some((a, _)) = split(c) {
+                    fits[c] = Some((a, 1.0));
+                    unloaded[c] = true;
+                }
+            }
+            Some(_) => {}
+            // No candidate, and no rotor's own fit explains the residual with no motor's
+            // reaction: the split that fits best, with at least the reaction path's share of
+            // a blade gone, starts one (the touch that broke a propeller stalled a neighbour,
+            // whose missing thrust bends the residual off the broken rotor's signature).
+            None if !(0..4).any(|i| fits[i].is_some_and(|f| self.explains(f)) && unloaded[i]) => {
+                let gone = self
+                    .reaction
+                    .map_or(f64::INFINITY, |(min_loss, _)| min_loss);
+                if let Some((c, a)) = (0..4)
+                    .filter_map(|c| split(c).map(|(a, off)| (c, a, off)))
+                    .min_by(|x, y| x.2.total_cmp(&y.2))
+                    .filter(|&(_, a, _)| a >= gone)
+                    .map(|(c, a, _)| (c, a))
+                {
+                    fits[c] = Some((a, 1.0));
+                    unloaded[c] = true;
+                }
+            }
+            None => {}
         }
         self.judge(t, &fits, &unloaded, &modelled);
     }
 
-    /// The candidate `c`'s fit where a second propeller, stalled by the same touch and driven
-    /// back by its motor, bends the residual: `(loss, 1)` where `c` gone and one other rotor
+    /// Rotor `c`'s fit where a second propeller, stalled by the same touch and driven
+    /// back by its motor, bends the residual: `(loss, off)` where `c` gone and one other rotor
     /// `j` short by `b` of its signature (0 < b <= 1) give the residual exactly (two
     /// signatures at least 30° apart span the roll/pitch plane), `c`'s share is a loss
     /// between `min_loss` and `MAX_LOSS`, and the yaw residual is what they leave, within
     /// half the reaction path's smallest motor torque: `c`'s drag torque and `j`'s missing,
     /// and `j`'s motor driving its propeller back (`I_p Δω / τ`, the spin it misses at that
     /// thrust, `Δω / ω = 1 - sqrt(1 - b)`). A propeller of `c`'s stalled, not gone, would
-    /// add its own motor's reaction, at least twice that tolerance. `None` where `c`'s step
-    /// says nothing or no split fits; without the reaction path (or the rotors' spin) there
-    /// is none.
-    fn with_a_stalled_neighbour(
+    /// add its own motor's reaction, at least twice that tolerance. `off` is how far the yaw
+    /// residual lies from what the best such split leaves (N m). `None` where `c`'s step says
+    /// nothing or no split fits; without the reaction path (or the rotors' spin) there is
+    /// none.
+    fn split(
         &self,
         c: usize,
         r: Vector2<f64>,
@@ -452,7 +492,6 @@ impl FaultDetector {
                 (off <= half).then_some((a, off))
             })
             .min_by(|x, y| x.1.total_cmp(&y.1))
-            .map(|(a, _)| (a, 1.0))
     }
 
     /// The quiet path's tests at `t` for the candidate that first explained the residual at
@@ -485,7 +524,7 @@ impl FaultDetector {
         let unloaded_since = self
             .unloaded
             .filter(|&(c, s, ..)| c == i && s >= since)
-            .map(|(_, s, sum, n)| (s, sum / f64::from(n)));
+            .map(|(_, s, sum, n, _)| (s, sum / f64::from(n)));
         self.cfg
             .reaction
             .zip(unloaded_since)
@@ -493,11 +532,15 @@ impl FaultDetector {
     }
 
     /// Declare the candidate at `t` where its reaction path's streak has held (every
-    /// conclusive step of its since the streak began felt no motor's reaction); nothing once a
-    /// rotor is declared.
+    /// conclusive step of its since the streak began felt no motor's reaction) and its
+    /// conclusive steps span a residual window at least (one window's worth of evidence, not
+    /// one step's carried over the steps that say nothing); nothing once a rotor is declared.
     fn declare_if_unloaded(&mut self, t: f64) {
         if let Some((i, since, ..)) = self.candidate
-            && self.no_reaction(i, since, t).is_some()
+            && let Some((_, (start, _))) = self.no_reaction(i, since, t)
+            && self
+                .unloaded
+                .is_some_and(|u| u.4 - start >= self.cfg.window_s - 1e-9)
         {
             self.declare(t);
         }
@@ -517,6 +560,21 @@ impl FaultDetector {
     /// Whether a rotor's fit (loss, cosine) explains the residual.
     fn explains(&self, (loss, cos): (f64, f64)) -> bool {
         cos >= self.cos_max && loss >= self.cfg.min_loss && loss <= MAX_LOSS
+    }
+
+    /// Whether a fit (loss, cosine) at `t` points at its rotor (within `max_angle_deg`) with
+    /// more missing than a rotor can give (`MAX_LOSS`), while the accelerometer feels no push
+    /// (the mean body-xy specific force over the quiet path's touch window under its
+    /// `contact_mps2`): a contact pressing on the airframe could give that torque, a rotor
+    /// delivering could not. Never without the quiet path.
+    fn more_than_it_gives(&self, t: f64, (loss, cos): (f64, f64)) -> bool {
+        loss > MAX_LOSS
+            && cos >= self.cos_max
+            && self
+                .cfg
+                .quiet
+                .zip(self.touch.as_ref())
+                .is_some_and(|(q, tt)| tt.mean_push(t - tt.window, t) < q.contact_mps2)
     }
 
     /// Whether the candidate's fit (loss, cosine) can keep it the candidate: the loss as for
@@ -551,6 +609,10 @@ impl FaultDetector {
                 // Between naming's angle and the hold's, only while no other rotor explains
                 // the residual: in a tumble two signatures can lie nearer than 90°.
                 Some(f) if self.explains(f) || (self.holds(f) && best.is_none()) => Some((c, f.0)),
+                // Pointing at the declared rotor with more missing than it can give, and no
+                // push felt: the step does not show it delivering (a stalled neighbour or the
+                // model's errors add the rest), so it says nothing of it.
+                Some(f) if self.fault.is_some() && self.more_than_it_gives(t, f) => return,
                 Some(_) => {
                     self.withdraw();
                     best
@@ -575,10 +637,10 @@ impl FaultDetector {
         // No motor's reaction felt at any of the candidate's steps since: no motor is driving
         // a stalled propeller of that rotor back.
         self.unloaded = match self.unloaded {
-            Some((c, since, sum, n)) if c == i && unloaded[i] => {
-                Some((c, since, sum + modelled[i], n + 1))
+            Some((c, since, sum, n, _)) if c == i && unloaded[i] => {
+                Some((c, since, sum + modelled[i], n + 1, t))
             }
-            _ if unloaded[i] => Some((i, t, modelled[i], 1)),
+            _ if unloaded[i] => Some((i, t, modelled[i], 1, t)),
             _ => None,
         };
         let (since, sum, k, thrust) = match self.candidate {

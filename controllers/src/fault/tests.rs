@@ -606,16 +606,22 @@ fn beyond_naming_angle_a_candidate_is_kept_only_while_no_other_rotor_explains() 
 
 #[test]
 fn a_reaction_streak_runs_on_over_steps_that_say_nothing_of_its_rotor() {
-    // Rotor 0 explains the residual over steps 0-4 (8 ms) with no motor's reaction felt, then
-    // every step is inconclusive for every rotor (asked for too little, say, in a tumble):
-    // declared on the reaction path's 20 ms, at a step that says nothing.
-    let fits = |k: usize| [(k <= 4).then_some((1.0, 1.0)), None, None, None];
-    let d = judged(40, fits, |k| [k <= 4, false, false, false]);
+    // Rotor 0 explains the residual over steps 0-5 (10 ms, the residual's window) with no
+    // motor's reaction felt, then every step is inconclusive for every rotor (asked for too
+    // little, say, in a tumble): declared on the reaction path's 20 ms, at a step that says
+    // nothing.
+    let fits = |k: usize| [(k <= 5).then_some((1.0, 1.0)), None, None, None];
+    let d = judged(40, fits, |k| [k <= 5, false, false, false]);
     assert_eq!(d.fault().map(|f| f.rotor), Some(0));
     assert!((d.fault().unwrap().t - 0.02).abs() < 1e-9);
+    // Its conclusive steps must span a window at least: over 8 ms (steps 0-4), the steps
+    // that say nothing declare nothing.
+    let short = |k: usize| [(k <= 4).then_some((1.0, 1.0)), None, None, None];
+    let d = judged(40, short, |k| [k <= 4, false, false, false]);
+    assert!(d.fault().is_none());
     // Not confirmed over such steps: confirmation asks for a step of its own that still
     // shows it missing once `respond_after_s` has passed.
-    let d = judged(200, fits, |k| [k <= 4, false, false, false]);
+    let d = judged(200, fits, |k| [k <= 5, false, false, false]);
     assert!(d.fault().is_some() && d.confirmed().is_none());
     // With a motor's reaction felt, time alone declares nothing: a stalled propeller spins up
     // over the steps that say nothing of it, and the slow path needs a step that still shows
@@ -695,4 +701,64 @@ fn a_blade_gone_beside_a_stalled_propeller_is_named_on_the_reaction_path() {
             "{lost} beside {stalled} ({short}): a stalled propeller named on the reaction path"
         );
     }
+}
+
+#[test]
+fn a_split_starts_a_candidate_where_the_lost_rotors_own_fit_does_not_explain() {
+    // The neighbour stalled harder: its missing thrust and spin bend the residual more than
+    // the naming angle off the lost rotor's signature, or shrink the loss under `min_loss`, so
+    // no rotor's own fit explains it; the split (the lost rotor gone, the neighbour short, its
+    // motor at work about yaw) names the lost rotor on the reaction path all the same.
+    for (lost, stalled, short) in [(0, 1, 0.6), (0, 1, 0.8), (1, 0, 0.8), (2, 1, 0.6)] {
+        let f = lost_beside_a_stalled(lost, stalled, short, false).expect("named");
+        assert_eq!(f.rotor, lost, "{lost} beside {stalled} ({short})");
+        assert!(
+            f.t <= 0.1 + 0.01 + 0.02 + 0.006,
+            "{lost} beside {stalled} ({short}): named at {}",
+            f.t
+        );
+        // Both propellers held still, neither gone: both motors' reactions are there, and
+        // nothing is named on the reaction path.
+        assert!(
+            lost_beside_a_stalled(lost, stalled, short, true).is_none_or(|f| f.t >= 0.1 + 0.06),
+            "{lost} beside {stalled} ({short}): a stalled propeller named on the reaction path"
+        );
+    }
+}
+
+#[test]
+fn more_missing_than_the_declared_rotor_gives_withdraws_it_only_under_a_push() {
+    // Rotor 0 declared on the reaction path (20 ms of steps explaining the residual, no
+    // motor's reaction), then one step points at it with 1.6 times its signature missing. With
+    // the accelerometer feeling no push that step says nothing of the rotor (it does not show
+    // it delivering); with a push as large as a contact's, a contact can give that torque, and
+    // the declaration is withdrawn as before.
+    let run = |push: f64| {
+        let mut af = airframe();
+        af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+        let mut d = FaultDetector::new(confirming_cfg(false), &af);
+        let hover = af.mass * 9.81 / 4.0;
+        d.touch.as_mut().expect("quiet path").modelled = Some(9.81);
+        for k in 0..16 {
+            let t = k as f64 * 0.002;
+            for ts in [t - 0.001, t] {
+                d.on_accel(ts, &Vector3::new(push, 0.0, 9.81));
+            }
+            let fit = if k == 15 { (1.6, 1.0) } else { (1.0, 1.0) };
+            d.judge(
+                t,
+                &[Some(fit), None, None, None],
+                &[k < 15, false, false, false],
+                &[hover; 4],
+            );
+            if k == 14 {
+                assert_eq!(d.fault().map(|f| f.rotor), Some(0), "declared by then");
+            }
+        }
+        d
+    };
+    assert_eq!(run(0.0).fault().map(|f| f.rotor), Some(0));
+    let pushed = run(4.0);
+    assert!(pushed.fault().is_none());
+    assert_eq!(pushed.withdrawn().len(), 1);
 }
