@@ -84,9 +84,10 @@
 //! between the candidate and one other rotor (their signatures at least 17.5° apart): the
 //! candidate gone, the other short by a fraction of its signature, and the yaw residual what
 //! that leaves, the other's motor driving its propeller back included (its first-order lag on
-//! the spin it misses). Where that fits, the step explains the candidate with no reaction of
-//! its own: a propeller of the candidate's that is held still, not gone, adds its motor's
-//! reaction, at least twice the tolerance. Where there is no candidate yet and no rotor's own
+//! the spin it misses; its spin is short by `1 - sqrt(1 - b)` where its thrust is short by
+//! `b`, so the two parts of its signature are not short alike). Where that fits, the step
+//! explains the candidate with no reaction of its own: a propeller of the candidate's that is
+//! held still, not gone, adds its motor's reaction, at least twice the tolerance. Where there is no candidate yet and no rotor's own
 //! fit explains the residual with no reaction felt (the neighbour's loss can turn it more
 //! than the naming angle off the broken rotor's signature, or shrink the loss its fit finds),
 //! the split that fits the yaw residual best starts one, if its share of the rotor gone is at
@@ -96,10 +97,10 @@
 //! at it (within `max_angle_deg`) with more missing than a rotor can give is not shown
 //! delivering: where the accelerometer feels no push (the quiet path's touch-window mean
 //! under its `contact_mps2`) the step says nothing of it, where it does a contact may be
-//! giving that torque, and the declaration is withdrawn as over any step that does not explain
-//! it. And the reaction path's streak, carried over steps that say nothing of its rotor, declares
-//! only once its conclusive steps span a residual window: one window's worth of evidence,
-//! not one step's.
+//! giving that torque, and the declaration is withdrawn as over any steps that do not explain
+//! it (three of its own in a row, `WITHDRAW_AFTER_S`). And the reaction path's streak,
+//! carried over steps that say nothing of its rotor, declares only once its conclusive steps
+//! span a residual window: one window's worth of evidence, not one step's.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -134,6 +135,12 @@ const MAX_LOSS: f64 = 1.3;
 /// arm's (90° away at hover; in a tumble the spins' gyroscopic torques move the signatures).
 const HOLD_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
+/// How long a declared rotor's own steps must fail to explain the residual before the
+/// declaration is withdrawn (s): at the third failing step in a row of 2 ms rate steps, so
+/// that one or two steps' excursion (the gyro's 80 Hz filter alone spreads a disturbance
+/// over 2 ms) do not undo it.
+const WITHDRAW_AFTER_S: f64 = 0.004;
+
 /// A rotor declared faulty.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RotorFault {
@@ -148,7 +155,14 @@ pub struct RotorFault {
 
 /// One rate step's record: t, ω, rotor torque less the gyroscopic terms (roll/pitch, and
 /// yaw), and each rotor's stop signature.
-type Step = (f64, Vector3<f64>, Vector2<f64>, f64, [Vector2<f64>; 4]);
+type Step = (
+    f64,
+    Vector3<f64>,
+    Vector2<f64>,
+    f64,
+    [Vector2<f64>; 4],
+    [Vector2<f64>; 4],
+);
 
 /// The detector's state.
 #[derive(Debug, Clone)]
@@ -177,6 +191,8 @@ pub struct FaultDetector {
     /// (rotor, since, sum of its modelled thrust, steps, last): the candidate's steps since
     /// `since` all felt no motor's reaction, the last of them at `last`.
     unloaded: Option<(usize, f64, f64, u32, f64)>,
+    /// Since when the declared rotor's own steps have not explained the residual.
+    failing_since: Option<f64>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
     lag: (f64, f64),
     cos_max: f64,
@@ -226,6 +242,7 @@ impl FaultDetector {
                     (r.min_loss, half)
                 }),
             unloaded: None,
+            failing_since: None,
             lag: (f64::NAN, 0.0),
             cos_max: cfg.max_angle_deg.to_radians().cos(),
             hover,
@@ -269,6 +286,7 @@ impl FaultDetector {
         if let Some(f) = self.fault.take() {
             self.withdrawn.push(f);
         }
+        self.failing_since = None;
         self.candidate = None;
         self.unloaded = None;
     }
@@ -347,7 +365,11 @@ impl FaultDetector {
         let signature: [Vector2<f64>; 4] = std::array::from_fn(|i| {
             -(self.arms[i] * modelled[i] - Vector2::new(omega.y, -omega.x) * spins[i])
         });
-        self.history.push_back((t, *omega, known, yaw, signature));
+        // The spin's part of each signature: a rotor short of thrust is short of less spin.
+        let spin_part: [Vector2<f64>; 4] =
+            std::array::from_fn(|i| Vector2::new(omega.y, -omega.x) * spins[i]);
+        self.history
+            .push_back((t, *omega, known, yaw, signature, spin_part));
         while self
             .history
             .front()
@@ -478,8 +500,39 @@ impl FaultDetector {
                 if det.abs() < MIN_PAIR_SIN * sc.norm() * sj.norm() {
                     return None;
                 }
-                let a = (r.x * sj.y - r.y * sj.x) / det;
-                let b = (sc.x * r.y - sc.y * r.x) / det;
+                let mut a = (r.x * sj.y - r.y * sj.x) / det;
+                let mut b = (sc.x * r.y - sc.y * r.x) / det;
+                // The linear split takes the other rotor short by `b` of its whole signature;
+                // its spin is short by only `1 - sqrt(1 - b)` of the spin's part (thrust ~
+                // spin²), which in a tumble is as large as the thrust's. Near the window the
+                // split is refined on that model: `b` from the residual across `c`'s signature
+                // (Newton's method from the linear share), then `c`'s share from what is left.
+                if a >= self.cfg.min_loss - 0.5 && a <= MAX_LOSS + 0.5 && b > -0.5 && b <= 1.5 {
+                    let n = self.history.len() as f64;
+                    let q: Vector2<f64> =
+                        self.history.iter().map(|h| h.5[j]).sum::<Vector2<f64>>() / n;
+                    let p = sj - q;
+                    let perp = Vector2::new(-sc.y, sc.x);
+                    let (pa, pg, pr) = (perp.dot(&p), perp.dot(&q), perp.dot(&r));
+                    let mut x = b.clamp(0.0, 1.0 - 1e-6);
+                    for _ in 0..6 {
+                        let root = (1.0 - x).sqrt();
+                        let f = pa * x + pg * (1.0 - root) - pr;
+                        let df = pa + pg / (2.0 * root);
+                        if df.abs() < 1e-300 {
+                            break;
+                        }
+                        x = (x - f / df).clamp(0.0, 1.0 - 1e-6);
+                    }
+                    let root = (1.0 - x).sqrt();
+                    let f = pa * x + pg * (1.0 - root) - pr;
+                    if f.abs() > 1e-3 * sj.norm() {
+                        return None;
+                    }
+                    b = x;
+                    let rest = r - (p * x + q * (1.0 - root));
+                    a = rest.dot(&sc) / sc.norm_squared();
+                }
                 if !(a >= self.cfg.min_loss && a <= MAX_LOSS && b > 0.0 && b <= 1.0) {
                     return None;
                 }
@@ -608,12 +661,25 @@ impl FaultDetector {
             Some(c) => match fits[c] {
                 // Between naming's angle and the hold's, only while no other rotor explains
                 // the residual: in a tumble two signatures can lie nearer than 90°.
-                Some(f) if self.explains(f) || (self.holds(f) && best.is_none()) => Some((c, f.0)),
+                Some(f) if self.explains(f) || (self.holds(f) && best.is_none()) => {
+                    self.failing_since = None;
+                    Some((c, f.0))
+                }
                 // Pointing at the declared rotor with more missing than it can give, and no
                 // push felt: the step does not show it delivering (a stalled neighbour or the
                 // model's errors add the rest), so it says nothing of it.
                 Some(f) if self.fault.is_some() && self.more_than_it_gives(t, f) => return,
+                // A declared rotor is withdrawn once its own steps have not explained the
+                // residual for `WITHDRAW_AFTER_S` (steps that say nothing of it between them
+                // do not end that).
+                Some(_)
+                    if self.fault.is_some()
+                        && t - *self.failing_since.get_or_insert(t) < WITHDRAW_AFTER_S - 1e-9 =>
+                {
+                    return;
+                }
                 Some(_) => {
+                    self.failing_since = None;
                     self.withdraw();
                     best
                 }

@@ -732,19 +732,20 @@ fn more_missing_than_the_declared_rotor_gives_withdraws_it_only_under_a_push() {
     // motor's reaction), then one step points at it with 1.6 times its signature missing. With
     // the accelerometer feeling no push that step says nothing of the rotor (it does not show
     // it delivering); with a push as large as a contact's, a contact can give that torque, and
-    // the declaration is withdrawn as before.
+    // such steps withdraw the declaration as any that do not explain the residual (three in a
+    // row, 4 ms).
     let run = |push: f64| {
         let mut af = airframe();
         af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
         let mut d = FaultDetector::new(confirming_cfg(false), &af);
         let hover = af.mass * 9.81 / 4.0;
         d.touch.as_mut().expect("quiet path").modelled = Some(9.81);
-        for k in 0..16 {
+        for k in 0..18 {
             let t = k as f64 * 0.002;
             for ts in [t - 0.001, t] {
                 d.on_accel(ts, &Vector3::new(push, 0.0, 9.81));
             }
-            let fit = if k == 15 { (1.6, 1.0) } else { (1.0, 1.0) };
+            let fit = if k >= 15 { (1.6, 1.0) } else { (1.0, 1.0) };
             d.judge(
                 t,
                 &[Some(fit), None, None, None],
@@ -761,4 +762,49 @@ fn more_missing_than_the_declared_rotor_gives_withdraws_it_only_under_a_push() {
     let pushed = run(4.0);
     assert!(pushed.fault().is_none());
     assert_eq!(pushed.withdrawn().len(), 1);
+}
+
+#[test]
+fn a_split_takes_the_stalled_propellers_spin_as_short_by_less_than_its_thrust() {
+    // A neighbour (or the opposite rotor) stalled hard in a tumble: short by `short` of its
+    // thrust, it misses only `1 - sqrt(1 - short)` of its spin, whose gyroscopic torque is as
+    // large as the thrust's at 20 rad/s. Split on that model, the lost rotor is named on the
+    // reaction path; taking the whole signature short by `short` named these late or named
+    // the stalled one (3 beside 1 at 70 % and 80 %: at 162 and 182 ms; 2 with 0 at 90 %: 158 ms;
+    // 3 beside 0 at 30 %: not at all).
+    for (lost, stalled, short) in [(3, 1, 0.7), (3, 1, 0.8), (2, 0, 0.9), (3, 0, 0.3)] {
+        let f = lost_beside_a_stalled(lost, stalled, short, false).expect("named");
+        assert_eq!(f.rotor, lost, "{lost} beside {stalled} ({short})");
+        assert!(
+            f.t <= 0.1 + 0.01 + 0.02 + 0.006,
+            "{lost} beside {stalled} ({short}): named at {}",
+            f.t
+        );
+    }
+}
+
+#[test]
+fn a_declared_rotor_outlasts_one_step_that_does_not_explain_the_residual() {
+    // Rotor 0 declared on the reaction path (steps 0-10), then steps off it (the residual
+    // 90 deg away), then explaining again: one or two steps leave the declaration, three
+    // (4 ms from the first to the last) withdraw it.
+    let run = |off: &'static [usize]| {
+        judged(
+            20,
+            move |k| {
+                let cos = if off.contains(&k) { 0.0 } else { 1.0 };
+                [Some((1.0, cos)), None, None, None]
+            },
+            move |k| [!off.contains(&k), false, false, false],
+        )
+    };
+    let one = run(&[12]);
+    assert_eq!(one.fault().map(|f| (f.rotor, f.t)), Some((0, 0.02)));
+    assert!(one.withdrawn().is_empty());
+    let two = run(&[12, 13]);
+    assert_eq!(two.fault().map(|f| (f.rotor, f.t)), Some((0, 0.02)));
+    assert!(two.withdrawn().is_empty());
+    let three = run(&[12, 13, 14]);
+    assert_eq!(three.withdrawn().len(), 1);
+    assert_ne!(three.fault().map(|f| f.t), Some(0.02));
 }
