@@ -492,6 +492,14 @@ impl FaultDetector {
         let (_, half) = self.reaction?;
         fits[c]?;
         let sc = signatures[c];
+        // Every split kept has a linear share of `c` of at least `min_loss - 0.5` (below),
+        // and the residual's part across the other rotor's signature is that share of `c`'s
+        // signature times the sine between them: a smaller residual fits no split (free
+        // flight, most steps, ends here).
+        let least = (self.cfg.min_loss - 0.5).max(0.0) * MIN_PAIR_SIN * sc.norm();
+        if r.norm() < least * (1.0 - 1e-9) {
+            return None;
+        }
         (0..4)
             .filter(|&j| j != c && fits[j].is_some())
             .filter_map(|j| {
