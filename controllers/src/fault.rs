@@ -98,7 +98,11 @@
 //! delivering: where the accelerometer feels no push (the quiet path's touch-window mean
 //! under its `contact_mps2`) the step says nothing of it, where it does a contact may be
 //! giving that torque, and the declaration is withdrawn as over any steps that do not explain
-//! it (three of its own in a row, `WITHDRAW_AFTER_S`). And the reaction path's streak,
+//! it (three of its own in a row, `WITHDRAW_AFTER_S`), counting only steps that ask it for
+//! its hover share at least (`MIN_ASKED_TO_WITHDRAW`: under it, in a tumble, a gone rotor's
+//! thrust torque and its missing spin's gyroscopic torque can cancel, and its residual pass
+//! through nothing); one still unconfirmed twice the hold after its rotor first explained the
+//! residual is withdrawn. And the reaction path's streak,
 //! carried over steps that say nothing of its rotor, declares only once its conclusive steps
 //! span a residual window: one window's worth of evidence, not one step's.
 
@@ -117,6 +121,11 @@ use touch::TouchTest;
 /// modelled thrust to have stayed at least this fraction of the hover share (its touch bound
 /// follows from that thrust).
 const MIN_ASKED: f64 = 0.5;
+
+/// Smallest signature of a declared rotor, in its hover share's torque at its arm, for a step
+/// that does not explain the residual to count against it (twice `MIN_ASKED`): withdrawing a
+/// declaration takes a step that would clearly show the rotor delivering.
+const MIN_ASKED_TO_WITHDRAW: f64 = 1.0;
 
 /// Smallest sine of the angle between two rotors' signatures for the residual to be split
 /// between them (17.5°): nearer, the split is ill-conditioned. In a tumble the spins'
@@ -437,6 +446,25 @@ impl FaultDetector {
                 })
             })
         });
+        if let Some(f) = self.fault {
+            let c = f.rotor;
+            // A step that could show the declared rotor delivering must ask it for its hover
+            // share at least: under that, its thrust's torque and its spin's gyroscopic torque
+            // can cancel in a tumble and leave a gone rotor's residual near nothing.
+            if fits[c].is_some_and(|fit| !self.explains(fit))
+                && signatures[c].norm() < MIN_ASKED_TO_WITHDRAW * self.hover * self.arms[c].norm()
+            {
+                fits[c] = None;
+            }
+            // Unconfirmed after twice the hold: its own steps have not supported it since (the
+            // first of them after the hold confirms it), and it is withdrawn.
+            if self
+                .candidate
+                .is_some_and(|cand| t - cand.1 > 2.0 * self.cfg.respond_after_s)
+            {
+                self.withdraw();
+            }
+        }
         let split = |c: usize| self.split(c, r, r_yaw, &signatures, &modelled, &fits);
         match self.candidate.map(|c| c.0) {
             Some(c) if !(fits[c].is_some_and(|f| self.explains(f)) && unloaded[c]) => {

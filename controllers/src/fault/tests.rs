@@ -698,3 +698,48 @@ fn a_declared_rotor_outlasts_one_step_that_does_not_explain_the_residual() {
 }
 
 mod split;
+
+/// Hover on the detector's own model (no rotor spin): rotor 0 delivers nothing from 0.1 s to
+/// `back` and its command from then on, commanded `asked` of its hover share from `back` on.
+/// The detector after `seconds`.
+fn lost_then_back(back: f64, asked: f64, seconds: f64) -> FaultDetector {
+    let af = airframe();
+    let mut d = FaultDetector::new(cfg(), &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for k in 0..(seconds / dt).round() as usize {
+        let t = k as f64 * dt;
+        let mut cmd = [hover; 4];
+        if t >= back {
+            cmd[0] = asked * hover;
+        }
+        d.update(t, &omega, &cmd);
+        let mut delivered = cmd;
+        if (0.1..back).contains(&t) {
+            delivered[0] = 0.0;
+        }
+        let tau = rotor_torque(&af, &delivered);
+        omega.x += tau.x / af.inertia_diag.x * dt;
+        omega.y += tau.y / af.inertia_diag.y * dt;
+    }
+    d
+}
+
+#[test]
+fn a_declared_rotor_is_withdrawn_only_by_steps_that_ask_it_for_its_hover_share() {
+    // Declared (the window and the 30 ms persistence after 0.1 s), then delivering again from
+    // 0.15 s: asked for its hover thrust, its steps show it delivering and withdraw it; asked
+    // for 70 % of it (over the naming floor of 50 %, under the withdrawal's 100 %), they say
+    // nothing of it, and the declaration stands until twice the confirmation hold (0.1 s here)
+    // has passed unconfirmed since the rotor first explained the residual.
+    let asked_hover = lost_then_back(0.15, 1.0, 0.2);
+    assert!(asked_hover.fault().is_none());
+    assert_eq!(asked_hover.withdrawn().first().map(|f| f.rotor), Some(0));
+    let asked_less = lost_then_back(0.15, 0.7, 0.2);
+    assert_eq!(asked_less.fault().map(|f| f.rotor), Some(0));
+    assert!(asked_less.confirmed().is_none());
+    let expired = lost_then_back(0.15, 0.7, 0.4);
+    assert!(expired.fault().is_none() && expired.confirmed().is_none());
+    assert_eq!(expired.withdrawn().len(), 1);
+}
