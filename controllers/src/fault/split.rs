@@ -9,7 +9,7 @@ impl FaultDetector {
     /// Rotor `c`'s fit where a second propeller, stalled by the same touch and driven
     /// back by its motor, bends the residual: `(loss, off)` where `c` gone and one other rotor
     /// `j` short by `b` of its signature (0 < b <= 1) give the residual exactly (two
-    /// signatures at least 30° apart span the roll/pitch plane), `c`'s share is a loss
+    /// signatures at least 17.5° apart span the roll/pitch plane), `c`'s share is a loss
     /// between `min_loss` and `MAX_LOSS`, and the yaw residual is what they leave, within
     /// half the reaction path's smallest motor torque: `c`'s drag torque and `j`'s missing,
     /// and `j`'s motor driving its propeller back (`I_p Δω / τ`, the spin it misses at that
