@@ -8,7 +8,8 @@ use super::{FaultDetector, MAX_LOSS, MIN_PAIR_SIN};
 impl FaultDetector {
     /// Rotor `c`'s fit where a second propeller, stalled by the same touch and driven
     /// back by its motor, bends the residual: `(loss, off)` where `c` gone and one other rotor
-    /// `j` short by `b` of its signature (0 < b <= 1) give the residual exactly (two
+    /// `j` short by `b` of its thrust (0 < b <= 1; of its spin, `1 - sqrt(1 - b)`: the two
+    /// parts of its signature are short by those) give the residual exactly (two
     /// signatures at least 17.5° apart span the roll/pitch plane), `c`'s share is a loss
     /// between `min_loss` and `MAX_LOSS`, and the yaw residual is what they leave, within
     /// half the reaction path's smallest motor torque: `c`'s drag torque and `j`'s missing,
