@@ -87,11 +87,11 @@
 //! the spin it misses; its spin is short by `1 - sqrt(1 - b)` where its thrust is short by
 //! `b`, so the two parts of its signature are not short alike). Where that fits, the step
 //! explains the candidate with no reaction of its own: a propeller of the candidate's that is
-//! held still, not gone, adds its motor's reaction, at least twice the tolerance. Where there is no candidate yet and no rotor's own
-//! fit explains the residual with no reaction felt (the neighbour's loss can turn it more
-//! than the naming angle off the broken rotor's signature, or shrink the loss its fit finds),
-//! the split that fits the yaw residual best starts one, if its share of the rotor gone is at
-//! least the reaction path's `min_loss`.
+//! held still, not gone, adds its motor's reaction, at least twice the tolerance. Where there
+//! is no candidate yet and no rotor's own fit explains the residual with no reaction felt
+//! (the neighbour's loss can turn it more than the naming angle off the broken rotor's
+//! signature, or shrink the loss its fit finds), the split that fits the yaw residual best
+//! starts one, if its share of the rotor gone is at least the reaction path's `min_loss`.
 //!
 //! Two limits on what keeps and declares a candidate. A declared rotor whose own step points
 //! at it (within `max_angle_deg`) with more missing than a rotor can give is not shown
@@ -102,9 +102,9 @@
 //! its hover share at least (`MIN_ASKED_TO_WITHDRAW`: under it, in a tumble, a gone rotor's
 //! thrust torque and its missing spin's gyroscopic torque can cancel, and its residual pass
 //! through nothing); one still unconfirmed twice the hold after its rotor first explained the
-//! residual is withdrawn. And the reaction path's streak,
-//! carried over steps that say nothing of its rotor, declares only once its conclusive steps
-//! span a residual window: one window's worth of evidence, not one step's.
+//! residual is withdrawn. And the reaction path's streak, carried over steps that say nothing
+//! of its rotor, declares only once its conclusive steps span a residual window: one window's
+//! worth of evidence, not one step's.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -372,12 +372,11 @@ impl FaultDetector {
         // A rotor that stops (a blade gone, a motor failed) takes its thrust and its spin:
         // the torque the airframe then misses is its thrust's, less the gyroscopic torque of
         // its spin.
-        let signature: [Vector2<f64>; 4] = std::array::from_fn(|i| {
-            -(self.arms[i] * modelled[i] - Vector2::new(omega.y, -omega.x) * spins[i])
-        });
-        // The spin's part of each signature: a rotor short of thrust is short of less spin.
+        // (The spin's part is kept apart too: a rotor short of thrust is short of less spin.)
         let spin_part: [Vector2<f64>; 4] =
             std::array::from_fn(|i| Vector2::new(omega.y, -omega.x) * spins[i]);
+        let signature: [Vector2<f64>; 4] =
+            std::array::from_fn(|i| spin_part[i] - self.arms[i] * modelled[i]);
         self.history
             .push_back((t, *omega, known, yaw, signature, spin_part));
         while self
@@ -446,55 +445,39 @@ impl FaultDetector {
                 })
             })
         });
-        if let Some(f) = self.fault {
-            let c = f.rotor;
-            // A step that could show the declared rotor delivering must ask it for its hover
-            // share at least: under that, its thrust's torque and its spin's gyroscopic torque
-            // can cancel in a tumble and leave a gone rotor's residual near nothing.
-            if fits[c].is_some_and(|fit| !self.explains(fit))
-                && signatures[c].norm() < MIN_ASKED_TO_WITHDRAW * self.hover * self.arms[c].norm()
-            {
-                fits[c] = None;
-            }
-            // Unconfirmed after twice the hold: its own steps have not supported it since (the
-            // first of them after the hold confirms it), and it is withdrawn.
-            if self
-                .candidate
-                .is_some_and(|cand| t - cand.1 > 2.0 * self.cfg.respond_after_s)
-            {
-                self.withdraw();
-            }
-        }
-        let split = |c: usize| self.split(c, r, r_yaw, &signatures, &modelled, &fits);
-        match self.candidate.map(|c| c.0) {
-            Some(c) if !(fits[c].is_some_and(|f| self.explains(f)) && unloaded[c]) => {
-                if let Some((a, _)) = split(c) {
-                    fits[c] = Some((a, 1.0));
-                    unloaded[c] = true;
-                }
-            }
-            Some(_) => {}
-            // No candidate, and no rotor's own fit explains the residual with no motor's
-            // reaction: the split that fits best, with at least the reaction path's share of
-            // a blade gone, starts one (the touch that broke a propeller stalled a neighbour,
-            // whose missing thrust bends the residual off the broken rotor's signature).
-            None if !(0..4).any(|i| fits[i].is_some_and(|f| self.explains(f)) && unloaded[i]) => {
-                let gone = self
-                    .reaction
-                    .map_or(f64::INFINITY, |(min_loss, _)| min_loss);
-                if let Some((c, a)) = (0..4)
-                    .filter_map(|c| split(c).map(|(a, off)| (c, a, off)))
-                    .min_by(|x, y| x.2.total_cmp(&y.2))
-                    .filter(|&(_, a, _)| a >= gone)
-                    .map(|(c, a, _)| (c, a))
-                {
-                    fits[c] = Some((a, 1.0));
-                    unloaded[c] = true;
-                }
-            }
-            None => {}
-        }
+        self.discount_declared(t, &signatures, &mut fits);
+        self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
         self.judge(t, &fits, &unloaded, &modelled);
+    }
+
+    /// What a step says of the declared rotor, before it is judged: a step that does not
+    /// explain the residual counts against it only where it asks the rotor for its hover share
+    /// at least (under that, its thrust's torque and its spin's gyroscopic torque can cancel in
+    /// a tumble and leave a gone rotor's residual near nothing), and a declaration still
+    /// unconfirmed twice the hold after its rotor first explained the residual is withdrawn
+    /// (its own steps have not supported it since: the first of them after the hold confirms
+    /// it).
+    fn discount_declared(
+        &mut self,
+        t: f64,
+        signatures: &[Vector2<f64>; 4],
+        fits: &mut [Option<(f64, f64)>; 4],
+    ) {
+        let Some(f) = self.fault else {
+            return;
+        };
+        let c = f.rotor;
+        if fits[c].is_some_and(|fit| !self.explains(fit))
+            && signatures[c].norm() < MIN_ASKED_TO_WITHDRAW * self.hover * self.arms[c].norm()
+        {
+            fits[c] = None;
+        }
+        if self
+            .candidate
+            .is_some_and(|cand| t - cand.1 > 2.0 * self.cfg.respond_after_s)
+        {
+            self.withdraw();
+        }
     }
 
     /// The quiet path's tests at `t` for the candidate that first explained the residual at
@@ -629,7 +612,6 @@ impl FaultDetector {
                     return;
                 }
                 Some(_) => {
-                    self.failing_since = None;
                     self.withdraw();
                     best
                 }

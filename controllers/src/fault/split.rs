@@ -6,6 +6,40 @@ use nalgebra::Vector2;
 use super::{FaultDetector, MAX_LOSS, MIN_PAIR_SIN};
 
 impl FaultDetector {
+    /// The split's part in a step's fits: where the candidate's own fit does not explain the
+    /// residual with no motor's reaction, a split that fits does so for it; where there is no
+    /// candidate and no rotor's does, the split that fits the yaw residual best, with at least
+    /// the reaction path's share of a blade gone, starts one (the touch that broke a propeller
+    /// stalled a neighbour, whose missing thrust bends the residual off the broken rotor's
+    /// signature).
+    pub(super) fn apply_split(
+        &self,
+        r: Vector2<f64>,
+        r_yaw: f64,
+        signatures: &[Vector2<f64>; 4],
+        modelled: &[f64; 4],
+        fits: &mut [Option<(f64, f64)>; 4],
+        unloaded: &mut [bool; 4],
+    ) {
+        let explained = |i: usize| fits[i].is_some_and(|f| self.explains(f)) && unloaded[i];
+        let split = |c: usize| self.split(c, r, r_yaw, signatures, modelled, fits);
+        let found = match self.candidate.map(|c| c.0) {
+            Some(c) if !explained(c) => split(c).map(|(a, _)| (c, a)),
+            None if !(0..4).any(explained) => self.reaction.and_then(|(gone, _)| {
+                (0..4)
+                    .filter_map(|c| split(c).map(|(a, off)| (c, a, off)))
+                    .min_by(|x, y| x.2.total_cmp(&y.2))
+                    .filter(|&(_, a, _)| a >= gone)
+                    .map(|(c, a, _)| (c, a))
+            }),
+            _ => None,
+        };
+        if let Some((c, a)) = found {
+            fits[c] = Some((a, 1.0));
+            unloaded[c] = true;
+        }
+    }
+
     /// Rotor `c`'s fit where a second propeller, stalled by the same touch and driven
     /// back by its motor, bends the residual: `(loss, off)` where `c` gone and one other rotor
     /// `j` short by `b` of its thrust (0 < b <= 1; of its spin, `1 - sqrt(1 - b)`: the two
@@ -19,7 +53,7 @@ impl FaultDetector {
     /// residual lies from what the best such split leaves (N m). `None` where `c`'s step says
     /// nothing or no split fits; without the reaction path (or the rotors' spin) there is
     /// none.
-    pub(super) fn split(
+    fn split(
         &self,
         c: usize,
         r: Vector2<f64>,
