@@ -13,9 +13,13 @@ pub(super) struct TouchTest {
     history_s: f64,
     /// How long the window means are kept (s).
     keep: f64,
-    /// (t, body-xy velocity change since the first sample, integral of the thrust's
-    /// shortfall since then) of the last `history_s`.
-    history: std::collections::VecDeque<(f64, Vector2<f64>, f64)>,
+    /// The times of the samples of the last `history_s` (s), apart from what was felt at them
+    /// (`felt`): the record is walked from its oldest end at every sample, and times alone
+    /// are four to a cache line where whole records are one.
+    times: std::collections::VecDeque<f64>,
+    /// (body-xy velocity change since the first sample, integral of the thrust's shortfall
+    /// since then) at each of `times`.
+    felt: std::collections::VecDeque<(Vector2<f64>, f64)>,
     velocity: Vector2<f64>,
     /// Integral of the body-z specific force the modelled rotor thrusts give, less the one
     /// felt (m/s).
@@ -27,7 +31,7 @@ pub(super) struct TouchTest {
     means: std::collections::VecDeque<(f64, f64)>,
     /// The smallest bound the means are held to (m/s²): smaller ones are not kept.
     floor: f64,
-    /// Index in `history` of the window's start: the last record at or before `t - window`.
+    /// Index in `times` of the window's start: the last record at or before `t - window`.
     lag: usize,
     /// Whether a whole window has been felt.
     windowed: bool,
@@ -41,7 +45,8 @@ impl TouchTest {
             window,
             history_s: history_s.max(window),
             keep,
-            history: std::collections::VecDeque::new(),
+            times: std::collections::VecDeque::new(),
+            felt: std::collections::VecDeque::new(),
             velocity: Vector2::zeros(),
             shortfall: 0.0,
             modelled: None,
@@ -54,13 +59,17 @@ impl TouchTest {
 
     /// The record of the last sample at or before `t` (the first one if none).
     fn at(&self, t: f64) -> (f64, Vector2<f64>, f64) {
-        let i = self.history.partition_point(|h| h.0 <= t + 1e-9);
-        self.history[i.saturating_sub(1)]
+        let i = self
+            .times
+            .partition_point(|&s| s <= t + 1e-9)
+            .saturating_sub(1);
+        let (v, s) = self.felt[i];
+        (self.times[i], v, s)
     }
 
     /// The size of the mean body-xy specific force from `a` to `b` (m/s²).
     pub(super) fn mean_push(&self, a: f64, b: f64) -> f64 {
-        if self.history.is_empty() {
+        if self.times.is_empty() {
             return f64::INFINITY;
         }
         let (x, y) = (self.at(a), self.at(b));
@@ -74,7 +83,7 @@ impl TouchTest {
     /// The thrust's mean shortfall (m/s²) from `a` to `b`, less its mean over the `baseline`
     /// seconds before `a`: what the rotors stopped giving.
     pub(super) fn shortfall_rise(&self, a: f64, b: f64, baseline: f64) -> f64 {
-        if self.history.is_empty() {
+        if self.times.is_empty() {
             return 0.0;
         }
         let mean = |x: (f64, Vector2<f64>, f64), y: (f64, Vector2<f64>, f64)| {
@@ -93,28 +102,30 @@ impl TouchTest {
         let Some(modelled) = self.modelled else {
             return;
         };
-        if let Some(&(t0, ..)) = self.history.back() {
+        if let Some(&t0) = self.times.back() {
             if t <= t0 {
                 return;
             }
             self.velocity += Vector2::new(f.x, f.y) * (t - t0);
             self.shortfall += (modelled - f.z) * (t - t0);
         }
-        self.history.push_back((t, self.velocity, self.shortfall));
+        self.times.push_back(t);
+        self.felt.push_back((self.velocity, self.shortfall));
         while self
-            .history
+            .times
             .get(1)
-            .is_some_and(|h| t - h.0 >= self.history_s - 1e-9)
+            .is_some_and(|&s| t - s >= self.history_s - 1e-9)
         {
-            self.history.pop_front();
+            self.times.pop_front();
+            self.felt.pop_front();
             self.lag = self.lag.saturating_sub(1);
         }
         // The window's start, as `at(t - window)` finds it.
         let start = t - self.window + 1e-9;
-        while self.history.get(self.lag + 1).is_some_and(|h| h.0 <= start) {
+        while self.times.get(self.lag + 1).is_some_and(|&s| s <= start) {
             self.lag += 1;
         }
-        let (t0, v0, _) = self.history[self.lag];
+        let (t0, v0) = (self.times[self.lag], self.felt[self.lag].0);
         if t - t0 < self.window - 1e-9 {
             return;
         }
@@ -132,11 +143,7 @@ impl TouchTest {
     /// `bound` (m/s²), with samples coming in.
     pub(super) fn quiet(&self, from: f64, now: f64, bound: f64) -> bool {
         // The horizon may reach back before the flight began, when nothing was touched.
-        let running = self.windowed
-            && self
-                .history
-                .back()
-                .is_some_and(|h| now - h.0 <= self.window);
+        let running = self.windowed && self.times.back().is_some_and(|&s| now - s <= self.window);
         running
             && self
                 .means
