@@ -177,6 +177,9 @@ pub struct Flight {
     motor_failed: bool,
     /// The true state when the fault response began.
     response_state: Option<ResponseState>,
+    /// The true state at each step of the [`crate::reach::FREE_RECORD_S`] after the first
+    /// break: where the vehicle was when it left the obstacle.
+    after_break: Vec<crate::reach::FreeState>,
 }
 
 impl Flight {
@@ -301,6 +304,7 @@ impl Flight {
             interrupted: None,
             motor_failed: false,
             response_state: None,
+            after_break: Vec::new(),
             world,
             sc: sc.clone(),
         }
@@ -562,6 +566,12 @@ impl Flight {
     /// Stage 6: Ground truth: crash and goal, tunnelling, recovery and Table I statistics.
     fn ground_truth(&mut self, before: &Vector3<f64>, on_ground: bool) {
         self.state = *self.world.state();
+        if let Some(b) = self.world.rotor_breaks().first()
+            && self.state.t <= b.t + crate::reach::FREE_RECORD_S + 1e-9
+        {
+            self.after_break
+                .push(crate::reach::FreeState::of(&self.state));
+        }
         let state = &self.state;
         self.monitor.update(state, self.world.contacts(), on_ground);
         if self.monitor.crash.is_none() && !self.world.wrench_finite() {

@@ -16,6 +16,7 @@ pub mod flight;
 pub mod flight_log;
 pub mod outcome;
 pub mod print;
+pub mod reach;
 pub mod reconstruct;
 pub mod replay;
 pub mod reproduce;

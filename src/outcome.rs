@@ -152,6 +152,10 @@ pub struct BrokenRotor {
     /// (the vehicle file's `[controller.fault]`): two rotors short at once, which the fault
     /// detector's roll and pitch residual alone cannot tell from one gone.
     pub others_struck: usize,
+    /// The true state when the vehicle left the obstacles after the break (`contact_after_s`
+    /// after it; at the break where none was under way), for the first break of a run only;
+    /// null where it was still on one [`crate::reach::FREE_RECORD_S`] after.
+    pub free: Option<crate::reach::FreeState>,
 }
 
 /// How near the break, before or after it, another propeller's touch counts in

@@ -156,6 +156,20 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
         let o = f.outcome();
         assert_eq!(o.rotors_broken.len(), 1, "seed {seed}");
         assert_eq!(o.rotors_broken[0].rotor, failure.rotor + 1);
+        // No contact: the vehicle was free at the failure, level and still at 1 m.
+        let free = o.rotors_broken[0].free.expect("the state at the failure");
+        assert!(
+            (free.t_s - o.rotors_broken[0].t_s - sc.dt()).abs() < 1e-9,
+            "{free:?}"
+        );
+        assert!(
+            (free.height_m - 1.0).abs() < 0.02 && free.vz_mps.abs() < 0.05,
+            "{free:?}"
+        );
+        assert!(
+            free.tilt_deg < 3.0 && free.tilt_rate_radps.abs() < 0.5,
+            "{free:?}"
+        );
         let fault = o
             .fault
             .as_ref()
@@ -490,6 +504,14 @@ fn the_contact_after_a_break_spans_the_strike_and_the_touches_that_follow_it() {
         b.contact_after_s
     );
     assert!(b.contact_after_s < 0.5, "{}", b.contact_after_s);
+    // Where it left the pole: the first step's end at or after the contact's, tipped by it.
+    let free = b.free.expect("off the pole within the record");
+    let left = b.t_s + b.contact_after_s;
+    assert!(
+        free.t_s >= left - 1e-6 && free.t_s < left + 0.002,
+        "{free:?} at {left}"
+    );
+    assert!(free.tilt_deg > 5.0 && free.height_m > 0.5, "{free:?}");
 }
 
 /// The head-on pole impact meets both front propellers: where the first to break is one of

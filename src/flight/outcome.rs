@@ -68,7 +68,20 @@ impl Flight {
             rotors_broken: world
                 .rotor_breaks()
                 .iter()
-                .map(|b| broken(world, b))
+                .enumerate()
+                .map(|(i, b)| {
+                    let mut r = broken(world, b);
+                    // Where the vehicle was when it left the obstacle after the first break.
+                    if i == 0 {
+                        let left = b.t + r.contact_after_s - 1e-9;
+                        r.free = self
+                            .after_break
+                            .iter()
+                            .find(|s| s.t_s >= left)
+                            .map(crate::reach::FreeState::rounded);
+                    }
+                    r
+                })
                 .collect(),
             fault: self.rotor_fault().map(|f| {
                 let broke = world.rotor_breaks();
@@ -145,6 +158,7 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
         vz_mps: r6(b.vz_mps),
         contact_after_s: r6(on_obstacles_after(world, b.t)),
         others_struck: others_struck(world, b),
+        free: None,
     }
 }
 

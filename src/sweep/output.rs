@@ -58,7 +58,7 @@ pub const OUTCOME_COLUMNS: [&str; 32] = [
 /// impact's, or the scenario's failure); how long the vehicle stayed on obstacles after the first
 /// break, and how many other propellers touched one within 0.1 s of it. Sweeps without either
 /// keep the columns they had.
-pub const DAMAGE_COLUMNS: [&str; 17] = [
+pub const DAMAGE_COLUMNS: [&str; 21] = [
     "rotors_broken",
     "break_s",
     "break_normal_speed_mps",
@@ -76,6 +76,10 @@ pub const DAMAGE_COLUMNS: [&str; 17] = [
     "rotors_broken_on_ground",
     "break_contact_s",
     "others_struck",
+    "free_height_m",
+    "free_vz_mps",
+    "free_tilt_deg",
+    "free_tilt_rate_radps",
 ];
 
 /// Whether runs of `sc` carry [`DAMAGE_COLUMNS`].
@@ -199,6 +203,11 @@ pub fn fields(r: &RunResult, damage: bool) -> Vec<String> {
                 );
                 f.push(opt(first.map(|b| b.contact_after_s)));
                 f.push(first.map_or(String::new(), |b| b.others_struck.to_string()));
+                let free = first.and_then(|b| b.free);
+                f.push(opt(free.map(|s| s.height_m)));
+                f.push(opt(free.map(|s| s.vz_mps)));
+                f.push(opt(free.map(|s| s.tilt_deg)));
+                f.push(opt(free.map(|s| s.tilt_rate_radps)));
             }
         }
     }

@@ -2,6 +2,7 @@
 
 use std::fmt::Write as _;
 
+mod reach;
 mod wall;
 
 use super::{median_of, pct};
@@ -229,7 +230,7 @@ pub(super) fn damage_section(r: &Results) -> String {
     if let Some(off) = off {
         md.push_str(&intact_paragraph(&one, &off.rows, limit));
     }
-    md.push_str(&reach_paragraph(&one, p, one_landed));
+    md.push_str(&reach::reach_paragraph(&one, p, one_landed));
     md.push_str(&confirming_paragraph(
         r,
         confirm_s,
@@ -462,85 +463,6 @@ Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`:
     )
 }
 
-/// The slowest first ground touch a vertical motion can reach from height `h` (m) at vertical
-/// velocity `vz` (m/s, up positive) with a constant upward net acceleration `a` (m/s², negative:
-/// the thrust cannot hold the weight): 0 where it can stop before the ground.
-fn slowest_touchdown(h: f64, vz: f64, a: f64) -> f64 {
-    let h = h.max(0.0);
-    if a > 0.0 && (vz >= 0.0 || vz * vz <= 2.0 * a * h) {
-        0.0
-    } else {
-        (vz * vz - 2.0 * a * h).max(0.0).sqrt()
-    }
-}
-
-/// How many of the runs whose impact broke one propeller any response could still have landed below
-/// the crash speed: from the state at the break, and when the response began, with the vehicle
-/// upright at once and the remaining rotors' thrust, two of them (what holds the vehicle at
-/// hover on the rotors left) or all three at their limit (no attitude holds that; a bound).
-fn reach_paragraph(one: &[&Row], p: &fcr_sim::params::VehicleParams, landed_one: Rate) -> String {
-    let g = fcr_sim::GRAVITY;
-    let limit = p.crash.ground_speed_mps;
-    let lift = |n: f64| n * p.motor.thrust_max_n / p.body.mass_kg - g;
-    let (a2, a3) = (lift(2.0), lift(3.0));
-    // The ground is touched when the underside reaches it.
-    let under = p.body.half_extents_m[2];
-    let reachable = |at: &str, a: f64| {
-        let states: Vec<(f64, f64)> = one
-            .iter()
-            .filter_map(|x| {
-                Some((
-                    x.num(&format!("{at}_height_m"))? - under,
-                    x.num(&format!("{at}_vz_mps"))?,
-                ))
-            })
-            .collect();
-        let k = states
-            .iter()
-            .filter(|(h, vz)| slowest_touchdown(*h, *vz, a) < limit)
-            .count();
-        (k, states.len())
-    };
-    let (b2, nb) = reachable("break", a2);
-    let (b3, _) = reachable("break", a3);
-    let (r2, nr) = reachable("response", a2);
-    let (r3, _) = reachable("response", a3);
-    let median_at = |col: &str| fmt(median_of(one.iter().copied(), col), 2);
-    // Landed, by the tilt when the response began (bins of 30 degrees).
-    let by_tilt: Vec<String> = [(0.0, 30.0), (30.0, 60.0), (60.0, 90.0), (90.0, 180.1)]
-        .iter()
-        .map(|&(lo, hi)| {
-            let bin: Vec<&&Row> = one
-                .iter()
-                .filter(|x| {
-                    x.num("response_tilt_deg")
-                        .is_some_and(|t| t >= lo && t < hi)
-                })
-                .collect();
-            let k = bin.iter().filter(|x| landed_below(x, limit)).count();
-            format!("{lo:.0}-{:.0}°: {k} of {}", hi.min(180.0), bin.len())
-        })
-        .collect();
-    let abs_yaw: Vec<f64> = one
-        .iter()
-        .filter_map(|x| x.num("response_yaw_rate_radps").map(f64::abs))
-        .collect();
-    format!(
-        "\nWhat any response could still reach: upright at once, with the thrust of the two rotors that hold the vehicle at hover on the rotors left (2 x {} N: {:.2} m/s² up beyond gravity) or of all three at their limit ({:.2} m/s²; no attitude holds that, so a bound), the slowest first touch of the ground from the center of mass's height (less the body's {} m half height) and vertical speed. At the break (a median of {} m up, {} m/s vertical): {b2} of {nb} runs whose impact broke one propeller could land below {limit} m/s with two rotors' thrust, {b3} with three's. When the response began (a median of {} m up, {} m/s; {nr} runs answered): {r2} with two, {r3} with three; {} landed. Landed, by the body's tilt from the vertical when the response began, {}; the body yaw rate then was {} rad/s at the median.\n",
-        p.motor.thrust_max_n,
-        a2,
-        a3,
-        under,
-        median_at("break_height_m"),
-        median_at("break_vz_mps"),
-        median_at("response_height_m"),
-        median_at("response_vz_mps"),
-        pct(&landed_one),
-        by_tilt.join(", "),
-        fmt(crate::sweep::stats::median(abs_yaw), 1),
-    )
-}
-
 /// The runs whose impact broke one propeller against the same runs (same seeds, the same approach) with
 /// damage off, and how the ones that did not land ended.
 fn intact_paragraph(one: &[&Row], off_rows: &[Row], limit: f64) -> String {
@@ -681,7 +603,7 @@ fn failure_paragraph(r: &Results, landed_rate: Rate, confirm_s: f64) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{broke_one, fmt, slowest_touchdown};
+    use super::{broke_one, fmt};
     use crate::sweep::output::Row;
 
     #[test]
@@ -706,23 +628,5 @@ mod tests {
         assert_eq!(fmt(-0.006, 2), "-0.01");
         assert_eq!(fmt(f64::NAN, 1), "-");
         assert_eq!(fmt(3.06, 1), "3.1");
-    }
-
-    #[test]
-    fn the_slowest_touchdown_follows_constant_acceleration() {
-        let g = fcr_sim::GRAVITY;
-        // Free fall from rest: sqrt(2 g h).
-        assert!((slowest_touchdown(1.0, 0.0, -g) - (2.0 * g).sqrt()).abs() < 1e-12);
-        // Thrust to spare stops a slow descent before the ground, and holds one going up.
-        assert_eq!(slowest_touchdown(1.0, -1.0, 0.71), 0.0);
-        assert_eq!(slowest_touchdown(0.2, 2.0, 0.71), 0.0);
-        // Too fast to stop within the height: v^2 - 2 a h.
-        let v = slowest_touchdown(0.5, -3.0, 0.71);
-        assert!((v - (9.0 - 0.71_f64).sqrt()).abs() < 1e-12, "{v}");
-        // Going up without the thrust to hold the weight: up, then down from the apex.
-        let v = slowest_touchdown(1.0, 1.0, -1.0);
-        assert!((v - 3.0_f64.sqrt()).abs() < 1e-12, "{v}");
-        // On the ground already.
-        assert_eq!(slowest_touchdown(-0.01, -0.5, 0.71), 0.5);
     }
 }
