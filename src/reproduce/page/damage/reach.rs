@@ -123,6 +123,15 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
         .map(|(_, tilt, height)| best_touchdown(&plant, *tilt, *height) < limit)
         .collect();
     let could = reach.iter().filter(|&&r| r).count();
+    // All three rotors' thrust (no attitude holds it; the tilt loop's torque as before).
+    let three = TiltPlant {
+        thrust: 3.0 * p.motor.thrust_max_n,
+        ..plant
+    };
+    let could_three = starts
+        .iter()
+        .filter(|(_, tilt, height)| best_touchdown(&three, *tilt, *height) < limit)
+        .count();
     // Of those it could land, how many the shipped response did.
     let did = starts
         .iter()
@@ -131,7 +140,7 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
         .count();
     let median = |col: &str, digits: usize| fmt(median_of(one.iter().copied(), col), digits);
     format!(
-        "From where the vehicle left the pole after the break (`free_*`: {} runs; a median of {} m up, {} m/s vertical, {}° of tilt, tipping at {} rad/s), a tilt loop on one axis with the torque of a rotor's whole thrust range at the {} m arm ({:.0} rad/s²), which reaches the airframe through the motors' {:.0} ms lag, and two rotors' thrust along the body axis while it points above the horizon, could land {} below {limit} m/s, with the best of {} pairs of gains for each run (`src/reach.rs`); the response landed {did} of those. Not a bound: a loop that knows the lag can do better, but two rotors torque about one body axis only and their difference takes from their thrust.",
+        "From where the vehicle left the pole after the break (`free_*`: {} runs; a median of {} m up, {} m/s vertical, {}° of tilt, tipping at {} rad/s), a tilt loop on one axis with the torque of a rotor's whole thrust range at the {:.3} m arm ({:.0} rad/s²), which reaches the airframe through the motors' {:.0} ms lag, and two rotors' thrust along the body axis while it points above the horizon, could land {} below {limit} m/s, with the best of {} pairs of gains for each run (`src/reach.rs`); the response landed {did} of those. Not a bound: a loop that knows the lag can do better, but two rotors torque about one body axis only and their difference takes from their thrust. With all three rotors' thrust (which no attitude holds on them) the same loop could land {}.",
         starts.len(),
         median("free_height_m", 2),
         median("free_vz_mps", 2),
@@ -142,5 +151,6 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
         1e3 * plant.tau,
         pct(&wilson(could, starts.len())),
         crate::reach::GAIN_GRID.len(),
+        pct(&wilson(could_three, starts.len())),
     )
 }
