@@ -62,10 +62,12 @@
 //! obstacle that stalls it, with the smaller of `I_p Δω / τ` (its first-order lag on the spin
 //! it misses) and its torque limit, and that torque's reaction yaws the airframe against the
 //! propeller's spin. A blade gone leaves the motor nothing to drive, and only its drag torque,
-//! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual with
-//! at least its `min_loss` of the signature, and whose yaw residual stays above the drag
-//! torque's less half that smallest motor torque at every such step for `persistence_s`, is
-//! declared. Steps that say nothing of the rotor do not break that streak (in a tumble the rate
+//! `k_m T`, missing the other way. With `[reaction]`, a rotor that explains the residual, and
+//! whose yaw residual stays above the drag torque's less half that smallest motor torque at
+//! every such step for `persistence_s`, with at least the path's `min_loss` of the signature
+//! missing over those steps on the mean, is declared (each step's fit carries the gyro's
+//! noise and can dip under that loss where the mean does not, down to naming's `min_loss`;
+//! the motor's torque at that loss still exceeds the tolerance). Steps that say nothing of the rotor do not break that streak (in a tumble the rate
 //! loop can ask a lost rotor for too little to show anything for a hundred milliseconds): it is
 //! declared at such a step once the persistence has passed. The slow path is not: a stalled
 //! propeller spins up over those steps, so it needs a step that still shows the loss. A
@@ -199,9 +201,10 @@ pub struct FaultDetector {
     /// propeller back with while it is that short of its hover thrust (N m; `None` without
     /// the path, or where the rotors' spin is not modelled).
     reaction: Option<(f64, f64)>,
-    /// (rotor, since, sum of its modelled thrust, steps, last): the candidate's steps since
-    /// `since` all felt no motor's reaction, the last of them at `last`.
-    unloaded: Option<(usize, f64, f64, u32, f64)>,
+    /// (rotor, since, sum of its modelled thrust, steps, last, sum of its losses): the
+    /// candidate's steps since `since` all felt no motor's reaction, the last of them at
+    /// `last`.
+    unloaded: Option<(usize, f64, f64, u32, f64, f64)>,
     /// Since when the declared rotor's own steps have not explained the residual.
     failing_since: Option<f64>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
@@ -438,17 +441,24 @@ impl FaultDetector {
         // s_i r_z = k_m T_i loss. One stalled and driven back by its motor also yaws the
         // airframe against its spin with the motor's torque, which is at least twice
         // `reaction` while it is that short.
-        let mut unloaded: [bool; 4] = std::array::from_fn(|i| {
-            self.reaction.is_some_and(|(min_loss, half)| {
-                fits[i].is_some_and(|(lost, _)| {
-                    lost >= min_loss
-                        && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - half
+        let no_reaction_at = |least: f64| -> [bool; 4] {
+            std::array::from_fn(|i| {
+                self.reaction.is_some_and(|(_, half)| {
+                    fits[i].is_some_and(|(lost, _)| {
+                        lost >= least
+                            && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - half
+                    })
                 })
             })
-        });
+        };
+        let mut unloaded = no_reaction_at(self.reaction.map_or(f64::INFINITY, |r| r.0));
+        // A step of the streak may fit less than the path's loss, down to naming's: the
+        // streak's mean must reach it (one step's fit is noisier than the model's errors).
+        let loose = no_reaction_at(self.cfg.min_loss);
         self.discount_declared(t, &signatures, &mut fits);
         self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
-        self.judge(t, &fits, &unloaded, &modelled);
+        let streak: [bool; 4] = std::array::from_fn(|i| unloaded[i] || loose[i]);
+        self.judge(t, &fits, &streak, &modelled);
     }
 
     /// What a step says of the declared rotor, before it is judged: a step that does not

@@ -73,9 +73,9 @@ pub struct ReactionConfig {
     /// How long the rotor must explain the residual, with no reaction felt, before it is
     /// declared (s; at most the detector's `persistence_s`).
     pub persistence_s: f64,
-    /// Smallest loss of its signature that counts on this path (at least the detector's
-    /// `min_loss`, at most 1): a stalled propeller this short drives its motor's reaction
-    /// hardest.
+    /// Smallest loss of its signature that counts on this path, on the mean over the streak
+    /// (at least the detector's `min_loss`, which each step of the streak reaches, at most 1):
+    /// a stalled propeller this short drives its motor's reaction hardest.
     pub min_loss: f64,
     /// Whether a pending declaration is confirmed once its rotor has shown no reaction for
     /// `persistence_s`, where the body-z specific force over those steps falls short by no more

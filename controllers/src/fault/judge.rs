@@ -9,10 +9,13 @@ impl FaultDetector {
     /// mean modelled thrust over its steps). Every conclusive step of the rotor's since the
     /// start felt no motor's reaction.
     fn no_reaction(&self, i: usize, since: f64, t: f64) -> Option<(ReactionConfig, (f64, f64))> {
+        let least = self.reaction.map_or(f64::INFINITY, |r| r.0);
         let unloaded_since = self
             .unloaded
-            .filter(|&(c, s, ..)| c == i && s >= since)
-            .map(|(_, s, sum, n, _)| (s, sum / f64::from(n)));
+            .filter(|&(c, s, _, n, _, lost)| {
+                c == i && s >= since && lost / f64::from(n) >= least - 1e-12
+            })
+            .map(|(_, s, sum, n, ..)| (s, sum / f64::from(n)));
         self.cfg
             .reaction
             .zip(unloaded_since)
@@ -137,10 +140,10 @@ impl FaultDetector {
         // No motor's reaction felt at any of the candidate's steps since: no motor is driving
         // a stalled propeller of that rotor back.
         self.unloaded = match self.unloaded {
-            Some((c, since, sum, n, _)) if c == i && unloaded[i] => {
-                Some((c, since, sum + modelled[i], n + 1, t))
+            Some((c, since, sum, n, _, lost)) if c == i && unloaded[i] => {
+                Some((c, since, sum + modelled[i], n + 1, t, lost + loss))
             }
-            _ if unloaded[i] => Some((i, t, modelled[i], 1, t)),
+            _ if unloaded[i] => Some((i, t, modelled[i], 1, t, loss)),
             _ => None,
         };
         let (since, sum, k, thrust) = match self.candidate {

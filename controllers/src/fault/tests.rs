@@ -633,5 +633,25 @@ fn a_reaction_streak_runs_on_over_steps_that_say_nothing_of_its_rotor() {
     assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.1)));
 }
 
+#[test]
+fn a_reaction_streak_holds_the_paths_loss_on_its_mean() {
+    // Rotor 0 explains the residual with no motor's reaction felt at every step (`update`
+    // tells the judge so for fits down to naming's loss), its loss 1.0 but 0.8 at one step
+    // (under the path's 0.85, over naming's 0.7): the streak runs on through that step and
+    // declares on the path's 20 ms.
+    let dip = |k: usize| if k == 4 { 0.8 } else { 1.0 };
+    let d = judged(
+        40,
+        |k| [Some((dip(k), 1.0)), None, None, None],
+        |_| [true; 4],
+    );
+    let f = d.fault().expect("declared");
+    assert_eq!(f.rotor, 0);
+    assert!((f.t - 0.02).abs() < 1e-9, "declared at {}", f.t);
+    // At 0.8 every step, the mean stays under the path's loss: only the slow path's 60 ms.
+    let d = judged(40, |_| [Some((0.8, 1.0)), None, None, None], |_| [true; 4]);
+    assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.06)));
+}
+
 mod declared;
 mod split;
