@@ -453,7 +453,7 @@ fn confirming_paragraph(
     }
     format!(
         "
-Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, a declaration confirmed once its rotor has shown no motor's reaction for the path's persistence and the body-z specific force falls short by no more than that rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs whose impact broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`, so damage-off results stay as they were.\n",
+Answering on the reaction path at once (`damage/envelope_pole_reaction_confirm`: the vehicle file's `reaction.confirm = true`, a declaration confirmed once its rotor has shown no motor's reaction for the path's persistence and the body-z specific force falls short by no more than that rotor's thrust, instead of waiting {confirm_s} s): named right within 100 ms in {} of the runs whose impact broke one propeller; {} of those landed below the crash speed ({} as shipped), and {} of all the runs that broke a propeller ({} as shipped). With damage off, a declaration that names a stalled intact propeller is then answered too: {}. The shipped vehicle keeps `confirm = false`: a declaration is answered only once it has held its {confirm_s} s, longer than a touch can stall an intact propeller.\n",
         pct(&named),
         pct(&one_landed),
         pct(&one_before),
