@@ -96,22 +96,19 @@ pub struct TiltGains {
     pub kd: f64,
 }
 
-/// The gains [`best_touchdown`] tries: closed-loop frequencies `sqrt(kp)` of 10 to 63 rad/s
-/// about the motors' 14 rad/s (1/τ for 72 ms), damping from light to heavy.
-pub const GAIN_GRID: [TiltGains; 20] = {
-    let kp = [100.0, 300.0, 1000.0, 2000.0, 4000.0];
-    let kd = [10.0, 20.0, 40.0, 80.0];
-    let mut g = [TiltGains { kp: 0.0, kd: 0.0 }; 20];
-    let mut i = 0;
-    while i < 20 {
-        g[i] = TiltGains {
-            kp: kp[i / 4],
-            kd: kd[i % 4],
-        };
-        i += 1;
-    }
-    g
-};
+/// The gains [`best_touchdown`] tries, every `kp` with every `kd`: closed-loop frequencies
+/// `sqrt(kp)` of 10 to 63 rad/s about the motors' 14 rad/s (1/τ for 72 ms), damping from
+/// light to heavy.
+pub const GAIN_KP: [f64; 5] = [100.0, 300.0, 1000.0, 2000.0, 4000.0];
+/// See [`GAIN_KP`].
+pub const GAIN_KD: [f64; 4] = [10.0, 20.0, 40.0, 80.0];
+
+/// Every pair of [`GAIN_KP`] and [`GAIN_KD`].
+pub fn gain_grid() -> impl Iterator<Item = TiltGains> {
+    GAIN_KP
+        .iter()
+        .flat_map(|&kp| GAIN_KD.iter().map(move |&kd| TiltGains { kp, kd }))
+}
 
 /// The first ground touch's speed (m/s; 0 where the vehicle stops above the ground) of a
 /// tilt loop on one axis from tilt `tilt` (rad) at rate `rate` (rad/s), height `h` above the
@@ -143,11 +140,10 @@ pub fn tilt_loop_touchdown(
     if v >= 0.0 { 0.0 } else { -v }
 }
 
-/// The slowest [`tilt_loop_touchdown`] over [`GAIN_GRID`]: the gains chosen for each start.
+/// The slowest [`tilt_loop_touchdown`] over [`gain_grid`]: the gains chosen for each start.
 pub fn best_touchdown(plant: &TiltPlant, tilt: (f64, f64), height: (f64, f64)) -> f64 {
-    GAIN_GRID
-        .iter()
-        .map(|g| tilt_loop_touchdown(plant, g, tilt, height))
+    gain_grid()
+        .map(|g| tilt_loop_touchdown(plant, &g, tilt, height))
         .fold(f64::INFINITY, f64::min)
 }
 
@@ -212,8 +208,8 @@ mod tests {
 
     #[test]
     fn upright_and_still_the_tilt_loop_never_touches_down() {
-        for g in &GAIN_GRID {
-            assert_eq!(tilt_loop_touchdown(&PLANT, g, (0.0, 0.0), (1.0, 0.0)), 0.0);
+        for g in gain_grid() {
+            assert_eq!(tilt_loop_touchdown(&PLANT, &g, (0.0, 0.0), (1.0, 0.0)), 0.0);
         }
     }
 
@@ -224,7 +220,15 @@ mod tests {
             alpha: 0.0,
             ..PLANT
         };
-        let v = tilt_loop_touchdown(&plant, &GAIN_GRID[0], (3.0, 0.0), (1.0, 0.0));
+        let v = tilt_loop_touchdown(
+            &plant,
+            &TiltGains {
+                kp: 100.0,
+                kd: 10.0,
+            },
+            (3.0, 0.0),
+            (1.0, 0.0),
+        );
         let free = (2.0 * fcr_sim::GRAVITY).sqrt();
         assert!((v - free).abs() < 0.01, "{v} against {free}");
     }

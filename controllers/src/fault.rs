@@ -67,9 +67,10 @@
 //! every such step for `persistence_s`, with at least the path's `min_loss` of the signature
 //! missing over those steps on the mean, is declared (each step's fit carries the gyro's
 //! noise and can dip under that loss where the mean does not, down to naming's `min_loss`;
-//! the motor's torque at that loss still exceeds the tolerance). Steps that say nothing of the rotor do not break that streak (in a tumble the rate
-//! loop can ask a lost rotor for too little to show anything for a hundred milliseconds): it is
-//! declared at such a step once the persistence has passed. The slow path is not: a stalled
+//! the motor's torque at that loss still exceeds the tolerance). Steps that say nothing of
+//! the rotor do not break that streak (in a tumble the rate loop can ask a lost rotor for too
+//! little to show anything for a hundred milliseconds): it is declared at such a step once
+//! the persistence has passed. The slow path is not: a stalled
 //! propeller spins up over those steps, so it needs a step that still shows the loss. A
 //! declaration is confirmed as any other, or (with `confirm`) at the first step where its
 //! rotor has shown no motor's reaction for that persistence and the body-z specific force
@@ -177,6 +178,30 @@ type Step = (
     [Vector2<f64>; 4],
 );
 
+/// A reaction-path streak: rotor `rotor`'s steps from `since` to `last` all felt no motor's
+/// reaction.
+#[derive(Debug, Clone, Copy)]
+struct Streak {
+    rotor: usize,
+    since: f64,
+    last: f64,
+    steps: u32,
+    /// Sum of the rotor's modelled thrust over the steps (N).
+    thrust: f64,
+    /// Sum of its fits' losses over the steps.
+    loss: f64,
+}
+
+impl Streak {
+    fn mean_thrust(&self) -> f64 {
+        self.thrust / f64::from(self.steps)
+    }
+
+    fn mean_loss(&self) -> f64 {
+        self.loss / f64::from(self.steps)
+    }
+}
+
 /// The detector's state.
 #[derive(Debug, Clone)]
 pub struct FaultDetector {
@@ -201,10 +226,9 @@ pub struct FaultDetector {
     /// propeller back with while it is that short of its hover thrust (N m; `None` without
     /// the path, or where the rotors' spin is not modelled).
     reaction: Option<(f64, f64)>,
-    /// (rotor, since, sum of its modelled thrust, steps, last, sum of its losses): the
-    /// candidate's steps since `since` all felt no motor's reaction, the last of them at
-    /// `last`.
-    unloaded: Option<(usize, f64, f64, u32, f64, f64)>,
+    /// The candidate's reaction-path streak: its steps since the streak began all felt no
+    /// motor's reaction.
+    unloaded: Option<Streak>,
     /// Since when the declared rotor's own steps have not explained the residual.
     failing_since: Option<f64>,
     /// (dt, 1 - exp(-dt / tau)) of the last step: the loop's dt rarely changes.
@@ -437,28 +461,42 @@ impl FaultDetector {
             let cos = r.dot(&d) / (r.norm() * d2.sqrt()).max(1e-300);
             Some((lost, cos))
         });
-        // A rotor that lost its thrust with its blade leaves its drag torque missing:
-        // s_i r_z = k_m T_i loss. One stalled and driven back by its motor also yaws the
-        // airframe against its spin with the motor's torque, which is at least twice
-        // `reaction` while it is that short.
-        let no_reaction_at = |least: f64| -> [bool; 4] {
-            std::array::from_fn(|i| {
-                self.reaction.is_some_and(|(_, half)| {
-                    fits[i].is_some_and(|(lost, _)| {
-                        lost >= least
-                            && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - half
-                    })
-                })
-            })
-        };
-        let mut unloaded = no_reaction_at(self.reaction.map_or(f64::INFINITY, |r| r.0));
+        let mut unloaded = self.unloaded_fits(
+            self.reaction.map_or(f64::INFINITY, |r| r.0),
+            &fits,
+            r_yaw,
+            &modelled,
+        );
         // A step of the streak may fit less than the path's loss, down to naming's: the
         // streak's mean must reach it (one step's fit is noisier than the model's errors).
-        let loose = no_reaction_at(self.cfg.min_loss);
+        let loose = self.unloaded_fits(self.cfg.min_loss, &fits, r_yaw, &modelled);
         self.discount_declared(t, &signatures, &mut fits);
         self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
         let streak: [bool; 4] = std::array::from_fn(|i| unloaded[i] || loose[i]);
         self.judge(t, &fits, &streak, &modelled);
+    }
+
+    /// Which rotors' fits find at least `least` of the signature missing with no motor's
+    /// reaction felt in the yaw residual `r_yaw`. A rotor that lost its thrust with its blade
+    /// leaves its drag torque missing: `s_i r_z = k_m T_i loss`. One stalled and driven back
+    /// by its motor also yaws the airframe against its spin with the motor's torque, which is
+    /// at least twice the reaction path's tolerance while it is that short. None without the
+    /// path.
+    fn unloaded_fits(
+        &self,
+        least: f64,
+        fits: &[Option<(f64, f64)>; 4],
+        r_yaw: f64,
+        modelled: &[f64; 4],
+    ) -> [bool; 4] {
+        std::array::from_fn(|i| {
+            self.reaction.is_some_and(|(_, half)| {
+                fits[i].is_some_and(|(lost, _)| {
+                    lost >= least
+                        && self.spin[i] * r_yaw > self.yaw_moment * modelled[i] * lost - half
+                })
+            })
+        })
     }
 
     /// What a step says of the declared rotor, before it is judged: a step that does not

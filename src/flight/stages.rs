@@ -2,12 +2,13 @@
 //! loops, motors and the wrench on the body (rapier steps between 5 and its continuation), and
 //! the ground truth. Stage 2, the ground computer, is in `ground.rs`.
 
+use fcr_controllers::messages::LinkCommand;
 use fcr_sim::Lockstep;
 use fcr_sim::vehicle::PartKind;
 use nalgebra::Vector3;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::{Flight, LinkCommand, OnVehicle, Pending, ResponseState, Uplink, imu_msg};
+use super::{Flight, OnVehicle, Pending, ResponseState, Uplink, imu_msg};
 
 /// Spacing of the points at which a step's path is tested against the obstacles (m).
 const TUNNEL_STEP_M: f64 = 0.002;

@@ -1,7 +1,9 @@
 //! Judging a step's fits: the candidate carried on, withdrawn or replaced, its declaration on
 //! the slow, quiet or reaction path, and its confirmation (see the parent module).
 
-use super::{FaultDetector, HOLD_COS, MAX_LOSS, ReactionConfig, RotorFault, WITHDRAW_AFTER_S};
+use super::{
+    FaultDetector, HOLD_COS, MAX_LOSS, ReactionConfig, RotorFault, Streak, WITHDRAW_AFTER_S,
+};
 
 impl FaultDetector {
     /// The reaction path's streak of rotor `i`, the candidate since `since`, once it has held
@@ -12,10 +14,8 @@ impl FaultDetector {
         let least = self.reaction.map_or(f64::INFINITY, |r| r.0);
         let unloaded_since = self
             .unloaded
-            .filter(|&(c, s, _, n, _, lost)| {
-                c == i && s >= since && lost / f64::from(n) >= least - 1e-12
-            })
-            .map(|(_, s, sum, n, ..)| (s, sum / f64::from(n)));
+            .filter(|u| u.rotor == i && u.since >= since && u.mean_loss() >= least - 1e-12)
+            .map(|u| (u.since, u.mean_thrust()));
         self.cfg
             .reaction
             .zip(unloaded_since)
@@ -31,7 +31,7 @@ impl FaultDetector {
             && let Some((_, (start, _))) = self.no_reaction(i, since, t)
             && self
                 .unloaded
-                .is_some_and(|u| u.4 - start >= self.cfg.window_s - 1e-9)
+                .is_some_and(|u| u.last - start >= self.cfg.window_s - 1e-9)
         {
             self.declare(t);
         }
@@ -140,10 +140,21 @@ impl FaultDetector {
         // No motor's reaction felt at any of the candidate's steps since: no motor is driving
         // a stalled propeller of that rotor back.
         self.unloaded = match self.unloaded {
-            Some((c, since, sum, n, _, lost)) if c == i && unloaded[i] => {
-                Some((c, since, sum + modelled[i], n + 1, t, lost + loss))
-            }
-            _ if unloaded[i] => Some((i, t, modelled[i], 1, t, loss)),
+            Some(u) if u.rotor == i && unloaded[i] => Some(Streak {
+                last: t,
+                steps: u.steps + 1,
+                thrust: u.thrust + modelled[i],
+                loss: u.loss + loss,
+                ..u
+            }),
+            _ if unloaded[i] => Some(Streak {
+                rotor: i,
+                since: t,
+                last: t,
+                steps: 1,
+                thrust: modelled[i],
+                loss,
+            }),
             _ => None,
         };
         let (since, sum, k, thrust) = match self.candidate {

@@ -1,6 +1,7 @@
 //! When a declared rotor is kept and when it is withdrawn: steps showing more missing than
 //! it gives, failing steps in a row, steps asking it for too little, and the hold's expiry.
 
+use super::judge::judged;
 use super::*;
 
 #[test]

@@ -150,7 +150,7 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
         plant.alpha,
         1e3 * plant.tau,
         pct(&wilson(could, starts.len())),
-        crate::reach::GAIN_GRID.len(),
+        crate::reach::GAIN_KP.len() * crate::reach::GAIN_KD.len(),
         pct(&wilson(could_three, starts.len())),
     )
 }
