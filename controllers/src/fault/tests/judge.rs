@@ -111,3 +111,27 @@ fn a_reaction_streak_holds_the_paths_loss_on_its_mean() {
     let d = judged(40, |_| [Some((0.8, 1.0)), None, None, None], |_| [true; 4]);
     assert_eq!(d.fault().map(|f| (f.rotor, f.t)), Some((0, 0.06)));
 }
+
+#[test]
+fn a_step_counts_towards_the_streak_down_to_namings_loss_where_no_reaction_is_felt() {
+    let mut af = airframe();
+    af.rotor_momentum_per_sqrt_thrust = MOMENTUM;
+    let d = FaultDetector::new(reaction_cfg(false), &af);
+    let hover = [af.mass * 9.81 / 4.0; 4];
+    // Rotor 0 fits 0.8 (under the path's 0.85, over naming's 0.7), rotor 1 0.6, rotor 3 1.0;
+    // no yaw residual: a blade gone's drag torque missing (k_m T, 4e-4 N m at most here) lies
+    // within the tolerance (half a stalled propeller's motor torque, 8e-4 N m).
+    let fits = [Some((0.8, 1.0)), Some((0.6, 1.0)), None, Some((1.0, 1.0))];
+    assert_eq!(
+        d.unloaded_fits(0.85, &fits, 0.0, &hover),
+        [false, false, false, true]
+    );
+    assert_eq!(
+        d.unloaded_fits(0.7, &fits, 0.0, &hover),
+        [true, false, false, true]
+    );
+    // A motor's reaction against rotor 0's spin (1.6e-3 N m, a stalled propeller driven back)
+    // rules rotor 0 out at any loss.
+    let reaction = -af.rotor_spin[0] * 1.6e-3;
+    assert!(!d.unloaded_fits(0.7, &fits, reaction, &hover)[0]);
+}
