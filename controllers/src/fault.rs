@@ -108,6 +108,14 @@
 //! residual is withdrawn. And the reaction path's streak, carried over steps that say nothing
 //! of its rotor, declares only once its conclusive steps span a residual window: one window's
 //! worth of evidence, not one step's.
+//!
+//! The ground. An airframe on the ground, or bouncing on it, is pushed by it at a foot, an arm
+//! or a rotor, for as long as it lies there: a torque the model does not have, and not the
+//! brief one of a collision. While the flight computer's height (the pose it is sent, its
+//! centre above the ground plane) is within the airframe's reach of the ground (a rotor
+//! disc's farthest point from the centre), every step is inconclusive
+//! ([`FaultDetector::near_ground`]): nothing is named, declared or confirmed there, and a
+//! declaration made in the air stands.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -245,6 +253,8 @@ pub struct FaultDetector {
     withdrawn: Vec<RotorFault>,
     /// The quiet path's touch test (`None`: no quiet path).
     touch: Option<TouchTest>,
+    /// Whether the ground may be touching the airframe ([`FaultDetector::near_ground`]).
+    near_ground: bool,
 }
 
 impl FaultDetector {
@@ -291,6 +301,7 @@ impl FaultDetector {
             fault: None,
             confirmed: None,
             withdrawn: Vec::new(),
+            near_ground: false,
         };
         // A candidate's thrust is at least the floor of the rotors that can be named: means
         // under that rotor's bound can never shut the path. The record reaches back to the
@@ -356,6 +367,15 @@ impl FaultDetector {
         {
             touch.on_sample(t, accel_body);
         }
+    }
+
+    /// Whether the ground may be touching the airframe from now on (its centre within its
+    /// reach of the ground). The ground's push on a foot, an arm or a rotor is a torque the
+    /// model does not have, as a contact's is, but it can last: while it may be there, the
+    /// steps are inconclusive for every rotor (the window still fills, and a declaration
+    /// stands), so that no rotor is named, declared or confirmed on the ground's torque.
+    pub fn near_ground(&mut self, near: bool) {
+        self.near_ground = near;
     }
 
     /// One rate-loop step at `t`: the body rate the loop used and the rotor thrusts it
@@ -473,7 +493,9 @@ impl FaultDetector {
         self.discount_declared(t, &signatures, &mut fits);
         self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
         let streak: [bool; 4] = std::array::from_fn(|i| unloaded[i] || loose[i]);
-        self.judge(t, &fits, &streak, &modelled);
+        if !self.near_ground {
+            self.judge(t, &fits, &streak, &modelled);
+        }
     }
 
     /// Which rotors' fits find at least `least` of the signature missing with no motor's

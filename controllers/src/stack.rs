@@ -421,6 +421,8 @@ impl OnboardStack {
             }
         };
         if let Some(f) = &mut self.fault {
+            let reach = ground_reach(&self.airframe);
+            f.near_ground(self.vz.is_some_and(|(z, _)| z < reach));
             f.update(t, &omega, &rotors.0);
             // The response takes over once the fault is confirmed, whatever the attitude: the
             // three rotors left, with the spin of their unbalanced momentum turning the tilt
@@ -509,6 +511,18 @@ pub const UPRIGHT_COS: f64 = 0.5;
 /// After a rotor fault, the motors stop once the vehicle is this close to the ground and no
 /// longer sinking (m): about the Crazyflie's height with its feet.
 const GROUND_CUT_M: f64 = 0.05;
+
+/// How near the ground (m, the centre's height) it may be touching the airframe: the farthest
+/// a rotor's disc reaches from the centre (its hub's distance in the rotor plane and its
+/// radius), which is how low that disc comes at the worst attitude. The fault detector judges
+/// nothing nearer (the Crazyflie: 0.046 m + 0.023 m; it rests with its centre under 0.01 m up).
+fn ground_reach(a: &AirframeModel) -> f64 {
+    a.rotor_pos_body
+        .iter()
+        .map(|p| p.x.hypot(p.y))
+        .fold(0.0, f64::max)
+        + a.rotor_radius
+}
 
 /// The roll/pitch torque led by the turn the airframe makes while the motors respond.
 ///

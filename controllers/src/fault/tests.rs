@@ -547,3 +547,38 @@ fn a_declared_rotor_is_not_withdrawn_over_steps_that_say_nothing_of_it() {
 mod declared;
 mod judge;
 mod split;
+
+/// Rotor 2 lost at 0.1 s, as in [`fly`], with the ground near until `lifted` (s): the steps
+/// there name nothing, and the first ones after it name the rotor.
+fn lost_near_ground(lifted: f64) -> Option<RotorFault> {
+    let af = airframe();
+    let mut d = FaultDetector::new(cfg(), &af);
+    let hover = af.mass * 9.81 / 4.0;
+    let mut omega = Vector3::zeros();
+    let dt = 0.002;
+    for k in 0..200 {
+        let t = k as f64 * dt;
+        let cmd = [hover; 4];
+        d.near_ground(t < lifted);
+        d.update(t, &omega, &cmd);
+        let mut delivered = cmd;
+        if t >= 0.1 {
+            delivered[2] = 0.0;
+        }
+        let tau = rotor_torque(&af, &delivered);
+        omega.x += tau.x / af.inertia_diag.x * dt;
+        omega.y += tau.y / af.inertia_diag.y * dt;
+    }
+    d.fault()
+}
+
+#[test]
+fn nothing_is_named_while_the_ground_may_be_touching_the_airframe() {
+    assert!(lost_near_ground(1.0).is_none());
+    let f = lost_near_ground(0.2).expect("named once off the ground");
+    assert_eq!(f.rotor, 2);
+    assert!(f.t >= 0.2 && f.t <= 0.2 + 0.03 + 0.005, "at {}", f.t);
+    // The same flight never near the ground names it as soon as ever.
+    let free = lost_near_ground(0.0).expect("named");
+    assert!(free.t < 0.2, "at {}", free.t);
+}
