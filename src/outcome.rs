@@ -158,6 +158,10 @@ pub struct BrokenRotor {
     /// after it; at the break where none was under way), for the first break of a run only;
     /// null where it was still on one [`crate::reach::FREE_RECORD_S`] after.
     pub free: Option<crate::reach::FreeState>,
+    /// From `free`, how softly a tilt loop on the rotors left could still have landed, beside
+    /// the crash speed: whether a landing under it was within reach. Null without `free` and
+    /// where another propeller had broken by then (the estimate is for one lost).
+    pub reach: Option<crate::reach::Reach>,
 }
 
 /// How near the break, before or after it, another propeller's touch counts in

@@ -86,6 +86,9 @@ pub fn print_summary(o: &Outcome) {
     if let Some(v) = o.landing_speed_mps {
         println!("landing    first ground touch after the break at {v:.2} m/s");
     }
+    if let Some((f, r)) = o.rotors_broken.first().and_then(|b| b.free.zip(b.reach)) {
+        println!("reach      {}", reach_line(&f, &r));
+    }
     if let Some(rec) = o.recovered {
         println!(
             "recovery   {} (stable after {}, {:.3} m lost), {} repeat collision(s), final phase {}",
@@ -97,6 +100,42 @@ pub fn print_summary(o: &Outcome) {
             o.final_phase
         );
     }
+}
+
+/// What a response could still have landed after the first break ([`crate::reach::Reach`]),
+/// the verdict first, as the run's summary and its recording's events say it.
+pub fn reach_line(f: &crate::reach::FreeState, r: &crate::reach::Reach) -> String {
+    let verdict = if r.within_two_rotors() {
+        "within the reach of the two rotors that hold the weight"
+    } else if r.three_rotors_mps < r.crash_speed_mps {
+        "out of the reach of two rotors' thrust, within three's"
+    } else {
+        "out of reach"
+    };
+    // Rounded first, so that a value that rounds to zero prints without a sign.
+    let signed = |v: f64, digits: i32| {
+        let scale = 10f64.powi(digits);
+        let r = (v * scale).round() / scale;
+        format!("{:.*}", digits as usize, if r == 0.0 { 0.0 } else { r })
+    };
+    let stops = if r.two_rotors_mps == 0.0 || r.three_rotors_mps == 0.0 {
+        " (0: it stops above the ground)"
+    } else {
+        ""
+    };
+    format!(
+        "{verdict}: from {:.2} m up at {} m/s, {:.0} deg from upright, tipping at {} rad/s \
+         (t={:.3} s), a tilt loop touches down at {:.2} m/s on two rotors' thrust, {:.2} on \
+         three's{stops}; crash speed {:.2} m/s",
+        f.height_m,
+        signed(f.vz_mps, 2),
+        f.tilt_deg,
+        signed(f.tilt_rate_radps, 1),
+        f.t_s,
+        r.two_rotors_mps,
+        r.three_rotors_mps,
+        r.crash_speed_mps,
+    )
 }
 
 pub fn print_replay(log: &std::path::Path, report: &crate::replay::ReplayReport) {

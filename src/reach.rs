@@ -147,6 +147,82 @@ pub fn best_touchdown(plant: &TiltPlant, tilt: (f64, f64), height: (f64, f64)) -
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The airframes [`best_touchdown`] flies for vehicle `p`: a tilt loop on one axis with the
+/// torque of one rotor's whole thrust range at the shortest arm about the larger roll/pitch
+/// inertia, through the motors' lag, and the thrust of two rotors at their limit (what holds
+/// the vehicle at hover on the rotors left) and of all three (which no attitude holds on them:
+/// a bound).
+pub fn plants(p: &fcr_sim::params::VehicleParams) -> (TiltPlant, TiltPlant) {
+    let arm = shortest_arm(p);
+    let inertia = p.body.inertia_kgm2[0].max(p.body.inertia_kgm2[1]);
+    let range = p.motor.thrust_max_n - p.motor.thrust_min_n;
+    let two = TiltPlant {
+        alpha: range * arm / inertia,
+        tau: p.motor.tau_s,
+        thrust: 2.0 * p.motor.thrust_max_n,
+        mass: p.body.mass_kg,
+    };
+    let three = TiltPlant {
+        thrust: 3.0 * p.motor.thrust_max_n,
+        ..two
+    };
+    (two, three)
+}
+
+/// The shortest distance of a rotor hub from the body z axis (m).
+pub fn shortest_arm(p: &fcr_sim::params::VehicleParams) -> f64 {
+    p.rotors
+        .positions_m
+        .iter()
+        .map(|h| h[0].hypot(h[1]))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The (tilt, tilt rate) and the (height of the underside, vertical velocity) that
+/// [`best_touchdown`] starts from at the free state `f` of vehicle `p`: the ground is touched
+/// when the underside reaches it.
+pub fn start(f: &FreeState, p: &fcr_sim::params::VehicleParams) -> ((f64, f64), (f64, f64)) {
+    (
+        (f.tilt_deg.to_radians(), f.tilt_rate_radps),
+        (f.height_m - p.body.half_extents_m[2], f.vz_mps),
+    )
+}
+
+/// What a response could still have landed from where the vehicle left the obstacles after
+/// its first break ([`BrokenRotor::free`](crate::outcome::BrokenRotor::free)): the slowest first
+/// ground touch of the best tilt loop of [`gain_grid`] on the airframes of [`plants`], beside
+/// the crash speed. Not a bound for two rotors (a loop that knows the lag can do better, but
+/// two rotors torque about one body axis only, and their difference takes from their thrust);
+/// a bound for three.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Reach {
+    /// On the thrust of the two rotors that hold the vehicle at hover on those left (m/s; 0:
+    /// it stops above the ground).
+    pub two_rotors_mps: f64,
+    /// On all three rotors' thrust at their limit (m/s).
+    pub three_rotors_mps: f64,
+    /// The vehicle file's crash speed on the ground (`crash.ground_speed_mps`).
+    pub crash_speed_mps: f64,
+}
+
+impl Reach {
+    /// From free state `f` of vehicle `p`, rounded as outcomes are.
+    pub fn of(f: &FreeState, p: &fcr_sim::params::VehicleParams) -> Self {
+        let (two, three) = plants(p);
+        let (tilt, height) = start(f, p);
+        Self {
+            two_rotors_mps: r6(best_touchdown(&two, tilt, height)),
+            three_rotors_mps: r6(best_touchdown(&three, tilt, height)),
+            crash_speed_mps: p.crash.ground_speed_mps,
+        }
+    }
+
+    /// Whether the tilt loop lands below the crash speed on two rotors' thrust.
+    pub fn within_two_rotors(&self) -> bool {
+        self.two_rotors_mps < self.crash_speed_mps
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::{UnitQuaternion, Vector3};

@@ -170,6 +170,12 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
             free.tilt_deg < 3.0 && free.tilt_rate_radps.abs() < 0.5,
             "{free:?}"
         );
+        // From there two rotors' thrust (0.284 N against the 0.265 N weight) stops the fall.
+        let reach = o.rotors_broken[0]
+            .reach
+            .expect("what a response could reach");
+        assert_eq!(reach.two_rotors_mps, 0.0, "{reach:?}");
+        assert!(reach.within_two_rotors() && reach.crash_speed_mps == limit);
         let fault = o
             .fault
             .as_ref()
@@ -550,4 +556,42 @@ fn a_head_on_impact_strikes_the_other_front_propeller_too() {
         .filter(|c| c.part != format!("rotor{}", b.rotor - 1))
         .count();
     assert_eq!((others, b.others_struck), (0, 0));
+}
+
+/// What a response could still reach: with the underside at the ground plane, falling at
+/// 5 m/s, the touch is at once and at that speed, whatever the thrust; upright and still 1 m
+/// up, two rotors stop the fall; upside down and still, the tilt loop rights the airframe
+/// before the ground (it touches down slower than a free fall), and three rotors' thrust then
+/// brakes harder than two's.
+#[test]
+fn the_reach_of_a_response_follows_the_state_it_starts_from() {
+    let p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    let under = p.body.half_extents_m[2];
+    let state = |height_m: f64, vz_mps: f64, tilt_deg: f64| fcr::reach::FreeState {
+        t_s: 1.0,
+        height_m,
+        vz_mps,
+        tilt_deg,
+        tilt_rate_radps: 0.0,
+    };
+    let at_ground = fcr::reach::Reach::of(&state(under, -5.0, 0.0), &p);
+    assert!(
+        (at_ground.two_rotors_mps - 5.0).abs() < 0.01,
+        "{at_ground:?}"
+    );
+    assert!(
+        (at_ground.three_rotors_mps - 5.0).abs() < 0.01,
+        "{at_ground:?}"
+    );
+    assert!(!at_ground.within_two_rotors());
+    let still = fcr::reach::Reach::of(&state(1.0, 0.0, 0.0), &p);
+    assert_eq!((still.two_rotors_mps, still.three_rotors_mps), (0.0, 0.0));
+    let flipped = fcr::reach::Reach::of(&state(1.0, 0.0, 180.0), &p);
+    assert!(
+        flipped.three_rotors_mps < flipped.two_rotors_mps && flipped.two_rotors_mps > 0.0,
+        "{flipped:?}"
+    );
+    assert!(flipped.two_rotors_mps < (2.0 * fcr_sim::GRAVITY * (1.0 - under)).sqrt());
 }

@@ -121,6 +121,12 @@ fn a_motor_failure_marks_the_broken_rotor_and_the_fault() {
         text.contains("ROTOR M1: motor failed") && text.contains("FAULT DETECTED: rotor M1"),
         "the events name the failure and the fault"
     );
+    // And what a response could still reach from there: level and still at 1 m, two rotors'
+    // thrust stops the fall.
+    assert!(
+        text.contains("REACH: within the reach of the two rotors that hold the weight"),
+        "the events say what was within reach"
+    );
 }
 
 #[test]

@@ -79,6 +79,14 @@ impl Flight {
                             .iter()
                             .find(|s| s.t_s >= left)
                             .map(crate::reach::FreeState::rounded);
+                        // For one propeller lost only: by the time the vehicle left the
+                        // obstacles no other had broken.
+                        let lost_by =
+                            |t: f64| world.rotor_breaks().iter().filter(|x| x.t <= t).count();
+                        r.reach = r
+                            .free
+                            .filter(|f| lost_by(f.t_s) == 1)
+                            .map(|f| crate::reach::Reach::of(&f, world.params()));
                     }
                     r
                 })
@@ -159,6 +167,7 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
         contact_after_s: r6(on_obstacles_after(world, b.t)),
         others_struck: others_struck(world, b),
         free: None,
+        reach: None,
     }
 }
 

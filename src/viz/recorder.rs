@@ -610,6 +610,20 @@ impl RerunRecorder {
         };
         self.rec
             .log("events", &rerun::TextLog::new(text).with_level(level))?;
+        if let Some((f, r)) = o.rotors_broken.first().and_then(|b| b.free.zip(b.reach)) {
+            let text = format!(
+                "t={:.3} s REACH: {}",
+                o.flight_time_s,
+                crate::print::reach_line(&f, &r)
+            );
+            let level = if r.within_two_rotors() && !o.survived {
+                rerun::TextLogLevel::WARN
+            } else {
+                rerun::TextLogLevel::INFO
+            };
+            self.rec
+                .log("events", &rerun::TextLog::new(text).with_level(level))?;
+        }
         Ok(())
     }
 

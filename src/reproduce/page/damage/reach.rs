@@ -3,7 +3,7 @@
 //! lag from where the vehicle left the pole ([`crate::reach`]).
 
 use super::{fmt, landed_below};
-use crate::reach::{TiltPlant, best_touchdown, slowest_touchdown};
+use crate::reach::{best_touchdown, slowest_touchdown};
 use crate::reproduce::page::{median_of, pct};
 use crate::sweep::output::Row;
 use crate::sweep::stats::{Rate, wilson};
@@ -90,32 +90,20 @@ type Start<'a> = (&'a Row, (f64, f64), (f64, f64));
 /// about the larger roll/pitch inertia, through the motors' lag, and two rotors' thrust.
 fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> String {
     let limit = p.crash.ground_speed_mps;
-    let under = p.body.half_extents_m[2];
-    let arm = p
-        .rotors
-        .positions_m
-        .iter()
-        .map(|h| h[0].hypot(h[1]))
-        .fold(f64::INFINITY, f64::min);
-    let inertia = p.body.inertia_kgm2[0].max(p.body.inertia_kgm2[1]);
-    let range = p.motor.thrust_max_n - p.motor.thrust_min_n;
-    let plant = TiltPlant {
-        alpha: range * arm / inertia,
-        tau: p.motor.tau_s,
-        thrust: 2.0 * p.motor.thrust_max_n,
-        mass: p.body.mass_kg,
-    };
+    let (plant, three) = crate::reach::plants(p);
+    let arm = crate::reach::shortest_arm(p);
     let starts: Vec<Start> = one
         .iter()
         .filter_map(|x| {
-            Some((
-                *x,
-                (
-                    x.num("free_tilt_deg")?.to_radians(),
-                    x.num("free_tilt_rate_radps")?,
-                ),
-                (x.num("free_height_m")? - under, x.num("free_vz_mps")?),
-            ))
+            let f = crate::reach::FreeState {
+                t_s: 0.0,
+                height_m: x.num("free_height_m")?,
+                vz_mps: x.num("free_vz_mps")?,
+                tilt_deg: x.num("free_tilt_deg")?,
+                tilt_rate_radps: x.num("free_tilt_rate_radps")?,
+            };
+            let (tilt, height) = crate::reach::start(&f, p);
+            Some((*x, tilt, height))
         })
         .collect();
     let reach: Vec<bool> = starts
@@ -123,11 +111,6 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
         .map(|(_, tilt, height)| best_touchdown(&plant, *tilt, *height) < limit)
         .collect();
     let could = reach.iter().filter(|&&r| r).count();
-    // All three rotors' thrust (no attitude holds it; the tilt loop's torque as before).
-    let three = TiltPlant {
-        thrust: 3.0 * p.motor.thrust_max_n,
-        ..plant
-    };
     let could_three = starts
         .iter()
         .filter(|(_, tilt, height)| best_touchdown(&three, *tilt, *height) < limit)
