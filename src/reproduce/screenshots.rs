@@ -11,8 +11,8 @@ fn on_path(bin: &str) -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
-/// The real Rerun viewer's view of the head-on pole flight, without and with recovery, under
-/// Xvfb (`xvfb-run` and the `rerun` CLI on PATH; otherwise the committed pictures stay).
+/// The real Rerun viewer's view of the head-on pole flight, without and with recovery, and of
+/// the motor failure in hover, under Xvfb (`xvfb-run` and the `rerun` CLI on PATH; otherwise the committed pictures stay).
 pub(super) fn screenshots(o: &Options) -> Vec<String> {
     if !(on_path("xvfb-run") && on_path("rerun")) {
         return vec![
@@ -24,20 +24,28 @@ pub(super) fn screenshots(o: &Options) -> Vec<String> {
         Ok(p) => p,
         Err(e) => return vec![format!("not retaken: {e}")],
     };
-    let scenario = o.scenarios.join("cf_pole_headon.toml");
     let tmp = std::env::temp_dir().join(format!("fcr-shots-{}", std::process::id()));
     let _ = std::fs::create_dir_all(&tmp);
     let mut notes = Vec::new();
-    for (name, extra) in [
-        ("rerun_cf_pole_headon", &["--detector", "none"][..]),
-        ("rerun_cf_pole_headon_recovery", &[][..]),
+    for (name, file, extra) in [
+        (
+            "rerun_cf_pole_headon",
+            "cf_pole_headon.toml",
+            &["--detector", "none"][..],
+        ),
+        (
+            "rerun_cf_pole_headon_recovery",
+            "cf_pole_headon.toml",
+            &[][..],
+        ),
+        ("rerun_cf_motor_failure", "cf_motor_failure.toml", &[][..]),
     ] {
         eprintln!("screenshot: {name}");
         let rrd = tmp.join(format!("{name}.rrd"));
         let raw = tmp.join(format!("{name}.png"));
         let ok = std::process::Command::new(&fcr)
             .arg("run")
-            .arg(&scenario)
+            .arg(o.scenarios.join(file))
             .args(extra)
             .arg("--rerun")
             .arg(&rrd)
