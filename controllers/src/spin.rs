@@ -25,6 +25,17 @@
 //! single-input gain flies, which knows that rotor gives nothing. Left on, its torque would
 //! tip a hovering airframe: the limit weighs it so that it stops a tumble an impact leaves
 //! about that axis, and then stops.
+//!
+//! Why that rotor does not carry weight as well (Mueller and D'Andrea's three-propeller
+//! solution, the spin axis tilted off body z so that the spin's gyroscopic torque holds the
+//! opposite rotor's): held steady, its torque `f g` needs a roll/pitch rate of
+//! `|ω_xy| = f |g| / |c I_x|`, a tilt of the spin axis of `atan(|ω_xy| / |r|)`. The yaw rate
+//! comes from the two rotors' drag, against their spin, so `r` and their momentum `h` have
+//! opposite signs and `c I_x = h - (I_z - I_x) |r|` shrinks as the spin grows. On the
+//! Crazyflie (`h` = 3.7e-4 N m s with the two at 0.13 N and the opposite one at 0.05 N,
+//! `I_z - I_x` = 1.27e-5 kg m², `|g|` = 0.046 m) at 20 rad/s: `c I_x` = 1.1e-4 N m s, so
+//! 0.05 N tilts the axis by `atan(20 / 20)` = 45°, and 0.02 N by 22°; the extra lift is then
+//! lost again in the cosine. The coupling vanishes near 29 rad/s, inside the gyro's range.
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
