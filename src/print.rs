@@ -231,6 +231,28 @@ pub fn print_summary_line(s: &crate::sweep::Summary) {
     } else {
         println!("false pos.  - (no run flew)");
     }
+    if let Some(d) = &s.damage {
+        println!("broken      {}", pct(&d.broke));
+        let ms = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{:.0} ms", v * 1e3));
+        let mps = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.2} m/s"));
+        if d.lost_one > 0 {
+            println!(
+                "fault       named right within {:.0} ms {} that lost one rotor before the ground (median {})",
+                1e3 * crate::sweep::stats::NAMED_WITHIN_S,
+                pct(&d.named_in_time),
+                ms(d.named_median_s)
+            );
+            println!(
+                "landed      {}, survived (first ground touch {} at the median)",
+                pct(&d.landed),
+                mps(d.landing_median_mps)
+            );
+        }
+        println!(
+            "intact      {} declarations of intact rotors withdrawn, {} left declared at the end",
+            d.false_faults_withdrawn, d.false_faults_at_end
+        );
+    }
 }
 
 /// The readable summary of `fcr reconstruct`.

@@ -6,6 +6,9 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 use super::output::Row;
 
+mod damage;
+pub use damage::{DamageSummary, NAMED_WITHIN_S, damage_summary};
+
 /// A rate with its Wilson 95 % confidence interval.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Rate {
@@ -91,6 +94,10 @@ pub struct Summary {
     pub latency_s: Option<Latency>,
     /// False positives per minute of flight.
     pub false_positives_per_min: f64,
+    /// Broken propellers and the fault detector (omitted for sweeps without damage or a
+    /// motor failure).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damage: Option<DamageSummary>,
 }
 
 fn mean_std(v: &[f64]) -> (f64, f64) {
@@ -168,6 +175,7 @@ pub fn summary(rows: &[Row], params: &[String]) -> Summary {
         } else {
             f64::NAN
         },
+        damage: damage_summary(&flown),
     }
 }
 
