@@ -34,6 +34,11 @@ fn rotor_torque(af: &AirframeModel, delivered: &[f64; 4]) -> Vector2<f64> {
 /// The airframe's response to a rotor that delivers `fraction` of its command from 0.1 s
 /// on, integrated exactly as the detector's model assumes.
 fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
+    fly_lifted(lost, fraction, 0.0)
+}
+
+/// [`fly`] with the ground near until `lifted` (s).
+fn fly_lifted(lost: Option<usize>, fraction: f64, lifted: f64) -> Option<RotorFault> {
     let af = airframe();
     let mut d = FaultDetector::new(cfg(), &af);
     let hover = af.mass * 9.81 / 4.0;
@@ -42,6 +47,7 @@ fn fly(lost: Option<usize>, fraction: f64) -> Option<RotorFault> {
     for k in 0..200 {
         let t = k as f64 * dt;
         let cmd = [hover; 4];
+        d.near_ground(t < lifted);
         d.update(t, &omega, &cmd);
         let mut delivered = cmd;
         if let Some(i) = lost
@@ -551,25 +557,7 @@ mod split;
 /// Rotor 2 lost at 0.1 s, as in [`fly`], with the ground near until `lifted` (s): the steps
 /// there name nothing, and the first ones after it name the rotor.
 fn lost_near_ground(lifted: f64) -> Option<RotorFault> {
-    let af = airframe();
-    let mut d = FaultDetector::new(cfg(), &af);
-    let hover = af.mass * 9.81 / 4.0;
-    let mut omega = Vector3::zeros();
-    let dt = 0.002;
-    for k in 0..200 {
-        let t = k as f64 * dt;
-        let cmd = [hover; 4];
-        d.near_ground(t < lifted);
-        d.update(t, &omega, &cmd);
-        let mut delivered = cmd;
-        if t >= 0.1 {
-            delivered[2] = 0.0;
-        }
-        let tau = rotor_torque(&af, &delivered);
-        omega.x += tau.x / af.inertia_diag.x * dt;
-        omega.y += tau.y / af.inertia_diag.y * dt;
-    }
-    d.fault()
+    fly_lifted(Some(2), 0.0, lifted)
 }
 
 #[test]
