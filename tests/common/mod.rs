@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests that drive `fcr` and the real `rerun` CLI.
 #![allow(dead_code)]
 
+pub mod physics;
 pub mod sweeps;
 
 use std::io::Write as _;

@@ -1,0 +1,275 @@
+//! Contact physics against analytic cases: two propellers on a wall as one layer, a drop's
+//! bounce at the pair's restitution with no step adding energy, a guard's joint as one layer,
+//! how far below its center the Crazyflie reaches, and the stiffest layer a scenario accepts.
+
+mod common;
+
+use std::path::Path;
+
+use common::physics::{STEEL, crazyflie, level_world, steel_pole};
+use fcr::config::load_vehicle;
+use fcr_sim::params::VehicleParams;
+use fcr_sim::{GRAVITY, ObstacleKind, ObstacleSpec, World};
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// The Crazyflie without blade strikes and with its rotor plane at the center of mass: a pure
+/// translation impact for the contact-physics checks.
+fn flat_crazyflie() -> VehicleParams {
+    let mut p = crazyflie();
+    p.rotors.prop_inertia_kgm2 = 0.0;
+    for h in &mut p.rotors.positions_m {
+        h[2] = 0.0;
+    }
+    p
+}
+
+/// Fly `p` at heading `yaw` and speed `v0` along +x into a wall whose face is 0.05 m ahead of
+/// the leading part; hover thrust (gravity balanced). Returns the x velocity change over the
+/// contact, its duration, and the number of parts that touched.
+fn wall_impact(p: &VehicleParams, yaw: f64, v0: f64) -> (f64, f64, usize) {
+    let dt = 1e-4;
+    let wall = ObstacleSpec {
+        name: "wall".into(),
+        kind: ObstacleKind::Wall {
+            center: [0.2 + 0.05 + 0.5, 0.0, 1.0],
+            size: [1.0, 2.0, 2.0],
+            yaw: 0.0,
+        },
+        material: STEEL,
+    };
+    // The leading edge: the front hubs' x plus a propeller radius, 0.2 m behind the wall face.
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+    let lead = p
+        .rotors
+        .positions_m
+        .iter()
+        .map(|h| (q * Vector3::from(*h)).x)
+        .fold(f64::MIN, f64::max)
+        + p.rotors.radius_m;
+    let start = Vector3::new(0.2 - lead, 0.0, 1.0);
+    let mut w = World::new(p, STEEL, &[wall], start, q, Vector3::new(v0, 0.0, 0.0), dt);
+    let hover = [p.hover_thrust_per_rotor(); 4];
+    let mut v_before = None;
+    for _ in 0..200_000 {
+        let v = w.state().vel_world.x;
+        w.step(&hover, &Vector3::zeros());
+        if v_before.is_none() && !w.contacts().is_empty() {
+            v_before = Some(v);
+        }
+        if !w.contacts().is_empty() && w.contacts().iter().all(|c| c.t_end.is_some()) {
+            break;
+        }
+    }
+    let c = w.contacts();
+    let t0 = c.iter().map(|c| c.t_start).fold(f64::MAX, f64::min);
+    let t1 = c.iter().filter_map(|c| c.t_end).fold(f64::MIN, f64::max);
+    (w.state().vel_world.x - v_before.unwrap(), t1 - t0, c.len())
+}
+
+#[test]
+fn two_propellers_on_a_wall_act_as_one_contact_of_their_combined_stiffness() {
+    let p = flat_crazyflie();
+    let e = p.contact.rotor.restitution * STEEL.restitution;
+    let mut stiff = p.clone();
+    stiff.contact.stiffness *= 2.0;
+    // 0.5 m/s: the compliant layers alone (7 mm of 35); 4 m/s: they bottom out, rigid stops.
+    for v0 in [0.5, 4.0] {
+        // Heading 0: both front propellers at once; heading 45 deg: the front-right alone, with
+        // twice the stiffness.
+        let (dv_two, t_two, n_two) = wall_impact(&p, 0.0, v0);
+        let (dv_one, t_one, n_one) = wall_impact(&stiff, std::f64::consts::FRAC_PI_4, v0);
+        assert_eq!((n_two, n_one), (2, 1), "parts touching at {v0} m/s");
+        assert!(
+            (dv_two / dv_one - 1.0).abs() < 0.02,
+            "{v0} m/s: two contacts {dv_two} m/s, one of twice the stiffness {dv_one} m/s"
+        );
+        // Both bounce back at the pair's restitution: no impulse counted twice.
+        assert!(
+            (-dv_two / ((1.0 + e) * v0) - 1.0).abs() < 0.05,
+            "{v0} m/s: velocity change {dv_two} m/s, (1 + e) v = {} m/s",
+            (1.0 + e) * v0
+        );
+        if v0 < 1.0 {
+            assert!(
+                (t_two / t_one - 1.0).abs() < 0.05,
+                "{v0} m/s: contact {t_two} s against {t_one} s"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
+    let p = flat_crazyflie();
+    let e = p.contact.body.restitution * STEEL.restitution;
+    let dt = 1e-4;
+    for v0 in [1.0, 3.0] {
+        // Level, the body's underside 1 cm above the ground, falling at v0, motors off.
+        let z0 = p.body.half_extents_m[2] + 0.01;
+        let mut w = level_world(
+            &p,
+            &[],
+            Vector3::new(0.0, 0.0, z0),
+            Vector3::new(0.0, 0.0, -v0),
+            dt,
+        );
+        let energy = |w: &World| {
+            let s = w.state();
+            let i = w.inertia_body();
+            0.5 * p.body.mass_kg * s.vel_world.norm_squared()
+                + 0.5 * s.omega_body.dot(&(i * s.omega_body))
+                + p.body.mass_kg * GRAVITY * s.pos_world.z
+        };
+        let mut v_in = None;
+        let mut e_prev = energy(&w);
+        let mut worst: f64 = 0.0;
+        for _ in 0..100_000 {
+            let v = w.state().vel_world.z;
+            w.step(&[0.0; 4], &Vector3::zeros());
+            let e_now = energy(&w);
+            if !w.contact_wrench().touching.is_empty() {
+                worst = worst.max(e_now - e_prev);
+            }
+            e_prev = e_now;
+            if v_in.is_none() && !w.contacts().is_empty() {
+                v_in = Some(-v);
+            }
+            if w.contacts().first().is_some_and(|c| c.t_end.is_some()) {
+                break;
+            }
+        }
+        let c = &w.contacts()[0];
+        let duration = c.t_end.unwrap() - c.t_start;
+        // Out speed, less what gravity took during the contact.
+        let v_out = w.state().vel_world.z + GRAVITY * duration;
+        let measured = v_out / v_in.unwrap();
+        assert!(
+            (measured / e - 1.0).abs() < 0.05,
+            "{v0} m/s: restitution {measured}, the pair's e = {e}"
+        );
+        // The layer stores at most k δ² / 2 (5 mm here): a step may hand some back, never more.
+        let stored = 0.5 * p.contact.stiffness * p.contact.body_max_compression_m.unwrap().powi(2);
+        assert!(
+            worst <= stored + 1e-6,
+            "{v0} m/s: a contact step added {worst} J (the layer holds at most {stored} J)"
+        );
+    }
+}
+
+#[test]
+fn a_guard_touched_where_two_of_its_segments_meet_is_one_layer() {
+    // The Tello's guard ring is 12 capsules; a pole pressed 2 mm into the ring right at the
+    // joint of two of them (angle 0 of the front-right ring) meets one compliant layer, k δ,
+    // not one per capsule.
+    let mut p = load_vehicle(Path::new("vehicles/tello.toml"))
+        .unwrap()
+        .params;
+    p.drag.linear_n_per_mps = [0.0; 3];
+    p.drag.quadratic_n_per_mps2 = [0.0; 3];
+    let r = &p.rotors;
+    let hub = Vector3::from(r.positions_m[0]);
+    let (r_pole, depth) = (0.03, 0.002);
+    let com = Vector3::new(0.0, 0.0, 1.0);
+    let x_pole = com.x + hub.x + r.guard_radius_m + r.guard_tube_radius_m + r_pole - depth;
+    let pole = steel_pole([x_pole, com.y + hub.y], r_pole);
+    let mut w = level_world(&p, &[pole], com, Vector3::zeros(), 1e-3);
+    w.step(&[p.hover_thrust_per_rotor(); 4], &Vector3::zeros());
+    let recs = w.contacts();
+    assert_eq!(recs.len(), 1, "{recs:?}");
+    let f = recs[0].peak_force;
+    let k_delta = p.contact.stiffness * recs[0].max_penetration;
+    assert!(
+        (f / k_delta - 1.0).abs() < 0.05,
+        "normal force {f} N at the joint, k δ = {k_delta} N"
+    );
+}
+
+#[test]
+fn the_crazyflie_reaches_below_its_center_by_its_body_level_and_by_its_rotors_inverted() {
+    let p = crazyflie();
+    let level = fcr_sim::vehicle::depth_below_center(&p, &UnitQuaternion::identity());
+    // Level: the body box's half height (10 mm); the rotor disks sit above the center.
+    assert!((level - p.body.half_extents_m[2]).abs() < 1e-6, "{level}");
+    // Upside down: the rotor disks are lowest, hub height plus half the disk.
+    let inverted = fcr_sim::vehicle::depth_below_center(
+        &p,
+        &UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+    );
+    let disks = p.rotors.positions_m[0][2] + p.rotors.disk_thickness_m / 2.0;
+    assert!(disks > p.body.half_extents_m[2]);
+    assert!((inverted - disks).abs() < 1e-6, "{inverted} vs {disks}");
+}
+
+/// Kinetic energy of `w`'s body after flying `p` at `v0` and heading `yaw` into a wall at
+/// physics step `dt` with hover thrust, over the first `t` seconds (J; infinite once the state
+/// is no longer finite), and its kinetic energy at the start.
+fn wall_energy(p: &VehicleParams, yaw: f64, v0: f64, dt: f64, t: f64) -> (f64, f64) {
+    let wall = ObstacleSpec {
+        name: "wall".into(),
+        kind: ObstacleKind::Wall {
+            center: [0.2 + 0.5, 0.0, 1.0],
+            size: [1.0, 2.0, 2.0],
+            yaw: 0.0,
+        },
+        material: STEEL,
+    };
+    let q = UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+    let mut w = World::new(
+        p,
+        STEEL,
+        &[wall],
+        Vector3::new(0.0, 0.0, 1.0),
+        q,
+        Vector3::new(v0, 0.0, 0.0),
+        dt,
+    );
+    let kinetic = |w: &World| {
+        let s = w.state();
+        0.5 * p.body.mass_kg * s.vel_world.norm_squared()
+            + 0.5 * s.omega_body.dot(&(w.inertia_body() * s.omega_body))
+    };
+    let start = kinetic(&w);
+    let hover = [p.hover_thrust_per_rotor(); 4];
+    let mut most: f64 = 0.0;
+    for _ in 0..(t / dt).round() as usize {
+        w.step(&hover, &Vector3::zeros());
+        let e = kinetic(&w);
+        if !e.is_finite() {
+            return (f64::INFINITY, start);
+        }
+        most = most.max(e);
+    }
+    (most, start)
+}
+
+/// A scenario refuses a contact layer whose fastest period at the lightest contact spans
+/// fewer than 2π physics steps (`ω dt > 1`; `contact_layer_omega`). At that bound an impact
+/// never gives the airframe energy, head on (two propellers) or at a slant (one); ten times
+/// stiffer, past the explicit step's limit of `ω dt = 2`, a head-on impact gives it several
+/// times what it came with.
+#[test]
+fn the_stiffest_layer_a_scenario_accepts_is_stable_at_its_step() {
+    let p = flat_crazyflie();
+    let dt = 1e-3;
+    let at = |scale: f64| {
+        let mut q = p.clone();
+        let omega = fcr_sim::vehicle::contact_layer_omega(&q);
+        q.contact.stiffness *= scale / (omega * dt).powi(2);
+        q
+    };
+    let bound = at(1.0);
+    for yaw in [0.0, 0.8] {
+        for v0 in [0.5, 2.0, 4.0] {
+            let (most, start) = wall_energy(&bound, yaw, v0, dt, 1.0);
+            assert!(
+                most <= start * (1.0 + 1e-9),
+                "{v0} m/s at yaw {yaw}: the airframe reached {most} J from {start} J"
+            );
+        }
+    }
+    let (most, start) = wall_energy(&at(10.0), 0.0, 2.0, dt, 1.0);
+    assert!(
+        most > 2.0 * start,
+        "ten times the bound: {most} J from {start} J, the step should be unstable"
+    );
+}
