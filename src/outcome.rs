@@ -159,8 +159,9 @@ pub struct BrokenRotor {
     /// null where it was still on one [`crate::reach::FREE_RECORD_S`] after.
     pub free: Option<crate::reach::FreeState>,
     /// From `free`, how softly a tilt loop on the rotors left could still have landed, beside
-    /// the crash speed: whether a landing under it was within reach. Null without `free` and
-    /// where another propeller had broken by then (the estimate is for one lost).
+    /// the crash speed: whether a landing under it was within reach. Null without `free`,
+    /// where another propeller had broken by then (the estimate is for one lost), and for a
+    /// break on the ground.
     pub reach: Option<crate::reach::Reach>,
 }
 

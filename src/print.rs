@@ -243,7 +243,7 @@ pub fn print_summary_line(s: &crate::sweep::Summary) {
                 ms(d.named_median_s)
             );
             println!(
-                "landed      {}, survived (first ground touch {} at the median)",
+                "landed      {} and survived (first ground touch after the break {} at the median, crashes included)",
                 pct(&d.landed),
                 mps(d.landing_median_mps)
             );

@@ -112,10 +112,13 @@
 //! The ground. An airframe on the ground, or bouncing on it, is pushed by it at a foot, an arm
 //! or a rotor, for as long as it lies there: a torque the model does not have, and not the
 //! brief one of a collision. While the flight computer's height (the pose it is sent, its
-//! centre above the ground plane) is within the airframe's reach of the ground (a rotor
-//! disc's farthest point from the centre), every step is inconclusive
-//! ([`FaultDetector::near_ground`]): nothing is named, declared or confirmed there, and a
-//! declaration made in the air stands.
+//! centre above the ground plane, carried forward over the pose's age at its vertical speed) is
+//! within the airframe's reach of the ground (a rotor disc's farthest point from the centre),
+//! every step says nothing of any rotor, and no residual is split
+//! ([`FaultDetector::near_ground`]): no rotor is named and nothing is confirmed there. What
+//! the air left goes on as over any steps that say nothing: a declaration stands (withdrawn
+//! once unconfirmed twice the hold after its rotor first explained the residual), and a
+//! reaction-path streak begun in the air can still declare its rotor.
 
 use nalgebra::{Vector2, Vector3};
 
@@ -372,8 +375,8 @@ impl FaultDetector {
     /// Whether the ground may be touching the airframe from now on (its centre within its
     /// reach of the ground). The ground's push on a foot, an arm or a rotor is a torque the
     /// model does not have, as a contact's is, but it can last: while it may be there, the
-    /// steps are inconclusive for every rotor (the window still fills, and a declaration
-    /// stands), so that no rotor is named, declared or confirmed on the ground's torque.
+    /// steps say nothing of any rotor (the window still fills), so that no rotor is named or
+    /// confirmed on the ground's torque (see the module's "The ground").
     pub fn near_ground(&mut self, near: bool) {
         self.near_ground = near;
     }
@@ -472,6 +475,10 @@ impl FaultDetector {
         let floor = MIN_ASKED * self.hover;
         let mut fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
             let d = signatures[i];
+            // Near the ground no step says anything of any rotor.
+            if self.near_ground {
+                return None;
+            }
             let d2 = d.norm_squared();
             let least = floor * self.arms[i].norm();
             if d2.sqrt() < least || now[i].norm() < least || d2 <= 0.0 {
@@ -491,11 +498,11 @@ impl FaultDetector {
         // streak's mean must reach it (one step's fit is noisier than the model's errors).
         let loose = self.unloaded_fits(self.cfg.min_loss, &fits, r_yaw, &modelled);
         self.discount_declared(t, &signatures, &mut fits);
-        self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
-        let streak: [bool; 4] = std::array::from_fn(|i| unloaded[i] || loose[i]);
         if !self.near_ground {
-            self.judge(t, &fits, &streak, &modelled);
+            self.apply_split(r, r_yaw, &signatures, &modelled, &mut fits, &mut unloaded);
         }
+        let streak: [bool; 4] = std::array::from_fn(|i| unloaded[i] || loose[i]);
+        self.judge(t, &fits, &streak, &modelled);
     }
 
     /// Which rotors' fits find at least `least` of the signature missing with no motor's

@@ -32,10 +32,12 @@
 //! `|ω_xy| = f |g| / |c I_x|`, a tilt of the spin axis of `atan(|ω_xy| / |r|)`. The yaw rate
 //! comes from the two rotors' drag, against their spin, so `r` and their momentum `h` have
 //! opposite signs and `c I_x = h - (I_z - I_x) |r|` shrinks as the spin grows. On the
-//! Crazyflie (`h` = 3.7e-4 N m s with the two at 0.13 N and the opposite one at 0.05 N,
-//! `I_z - I_x` = 1.27e-5 kg m², `|g|` = 0.046 m) at 20 rad/s: `c I_x` = 1.1e-4 N m s, so
-//! 0.05 N tilts the axis by `atan(20 / 20)` = 45°, and 0.02 N by 22°; the extra lift is then
-//! lost again in the cosine. The coupling vanishes near 29 rad/s, inside the gyro's range.
+//! Crazyflie, the two at their 0.142 N limit (`h` = 7.4e-4 (2 sqrt(0.142) - sqrt(f)) N m s,
+//! `I_z - I_x` = 1.27e-5 kg m², `|g|` = 0.046 m) at 20 rad/s: 0.02 N from the opposite rotor
+//! tilts the axis by 13° (`c I_x` = 2.0e-4 N m s) and adds 0.45 m/s² to the two rotors'
+//! 0.71 m/s² of lift to spare, the most any opposite thrust adds there (0.34 at 10 rad/s,
+//! 0.38 at 25); 0.05 N tilts it by 40° and gives less lift than none. All three rotors at their
+//! limit would give 5.97 m/s²: no spinning equilibrium of this airframe comes near it.
 
 use nalgebra::{SMatrix, SVector, Vector3};
 

@@ -273,6 +273,8 @@ pub struct OnboardStack {
     spin: Option<crate::spin::SpinController>,
     /// Height and vertical velocity of the latest mocap pose (m, m/s, world).
     vz: Option<(f64, f64)>,
+    /// When that pose was measured (s).
+    mocap_t: Option<f64>,
     /// When the response to a fault began.
     responded_at: Option<f64>,
     /// Whether the fault detector's confirmation starts the response (false: only being told,
@@ -300,6 +302,7 @@ impl OnboardStack {
             lost: None,
             spin: None,
             vz: None,
+            mocap_t: None,
             responded_at: None,
             detector_responds: true,
             airframe,
@@ -322,6 +325,7 @@ impl OnboardStack {
     /// A mocap pose arrives over the link (external pose for the estimator).
     pub fn on_mocap(&mut self, m: &MocapSample) {
         self.vz = Some((m.pos_world.z, m.vel_world.z));
+        self.mocap_t = Some(m.t);
         self.estimator.on_mocap(m);
     }
 
@@ -421,8 +425,11 @@ impl OnboardStack {
             }
         };
         if let Some(f) = &mut self.fault {
+            // The pose is a mocap sample's age old (latency and link): carried forward at its
+            // vertical speed, the lower of the two heights counts.
             let reach = ground_reach(&self.airframe);
-            f.near_ground(self.vz.is_some_and(|(z, _)| z < reach));
+            let age = self.mocap_t.map_or(0.0, |t0| (t - t0).max(0.0));
+            f.near_ground(self.vz.is_some_and(|(z, vz)| z.min(z + vz * age) < reach));
             f.update(t, &omega, &rotors.0);
             // The response takes over once the fault is confirmed, whatever the attitude: the
             // three rotors left, with the spin of their unbalanced momentum turning the tilt
@@ -514,14 +521,15 @@ const GROUND_CUT_M: f64 = 0.05;
 
 /// How near the ground (m, the centre's height) it may be touching the airframe: the farthest
 /// a rotor's disc reaches from the centre (its hub's distance in the rotor plane and its
-/// radius), which is how low that disc comes at the worst attitude. The fault detector judges
-/// nothing nearer (the Crazyflie: 0.046 m + 0.023 m; it rests with its centre under 0.01 m up).
+/// radius, with the hub's height off the centre), which is how low that disc comes at the
+/// worst attitude. The fault detector says nothing of any rotor nearer (the Crazyflie:
+/// 0.046 m + 0.023 m, 0.012 m up: 0.070 m; it rests with its centre under 0.01 m up). No pose
+/// yet, no guard: every scenario starts in the air.
 fn ground_reach(a: &AirframeModel) -> f64 {
     a.rotor_pos_body
         .iter()
-        .map(|p| p.x.hypot(p.y))
+        .map(|p| (p.x.hypot(p.y) + a.rotor_radius).hypot(p.z))
         .fold(0.0, f64::max)
-        + a.rotor_radius
 }
 
 /// The roll/pitch torque led by the turn the airframe makes while the motors respond.

@@ -7,80 +7,18 @@ use fcr_controllers::mission::MissionSpec;
 use fcr_sim::ObstacleSpec;
 use fcr_sim::params::Material;
 use nalgebra::Vector3;
-use serde::Deserialize;
 
-use super::monte_carlo::{MonteCarlo, MonteCarloToml, monte_carlo};
-use super::obstacle::{ObstacleToml, material};
+use super::monte_carlo::{MonteCarlo, monte_carlo};
+use super::obstacle::material;
 use super::vehicle_file::{Vehicle, load_vehicle};
 
 mod checks;
+mod schema;
 mod step;
 use crate::error::InputError;
 use checks::{check_above_ground, check_clearance, check_start_and_mission, named_obstacles};
+use schema::{DetectorData, GROUND, MotorFailureToml, ScenarioToml, WindToml};
 use step::check_run;
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ScenarioToml {
-    name: Option<String>,
-    #[serde(default)]
-    description: String,
-    vehicle: String,
-    #[serde(default)]
-    seed: u64,
-    duration_s: f64,
-    #[serde(default = "default_physics_hz")]
-    physics_hz: f64,
-    start: StartToml,
-    mission: MissionToml,
-    ground: Option<MaterialToml>,
-    #[serde(default)]
-    obstacles: Vec<ObstacleToml>,
-    wind: Option<WindToml>,
-    detector: Option<String>,
-    #[serde(default)]
-    detector_data: DetectorData,
-    #[serde(default = "default_true")]
-    recovery: bool,
-    #[serde(default)]
-    fault_oracle: bool,
-    #[serde(default)]
-    fault_oracle_delay_s: f64,
-    monte_carlo: Option<MonteCarloToml>,
-    motor_failure: Option<MotorFailureToml>,
-    damage: Option<DamageToml>,
-}
-
-/// A scenario's `[damage]`: the vehicle file's propeller damage, field by field.
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct DamageToml {
-    enabled: Option<bool>,
-    break_normal_speed_mps: Option<f64>,
-    broken_thrust_fraction: Option<f64>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MotorFailureToml {
-    rotor: i64,
-    at_s: f64,
-    #[serde(default)]
-    thrust_fraction: f64,
-}
-
-impl DamageToml {
-    /// Set the fields it gives on the vehicle file's damage.
-    fn apply(&self, v: &mut fcr_sim::params::DamageParams) {
-        v.enabled = self.enabled.unwrap_or(v.enabled);
-        v.break_normal_speed_mps = self
-            .break_normal_speed_mps
-            .unwrap_or(v.break_normal_speed_mps);
-        v.broken_thrust_fraction = self
-            .broken_thrust_fraction
-            .unwrap_or(v.broken_thrust_fraction);
-    }
-}
 
 /// A checked `start.velocity_mps`: finite, and slower than a run may fly before it counts as
 /// diverged.
@@ -177,113 +115,6 @@ fn motor_failure(
         at_s: f.at_s,
         thrust_fraction: f.thrust_fraction,
     })
-}
-
-fn default_physics_hz() -> f64 {
-    1000.0
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct StartToml {
-    #[serde(deserialize_with = "fcr_sim::strict::array")]
-    position_m: [f64; 3],
-    #[serde(default)]
-    yaw_deg: f64,
-    #[serde(default)]
-    roll_deg: f64,
-    #[serde(default)]
-    pitch_deg: f64,
-    #[serde(default, deserialize_with = "fcr_sim::strict::option_array")]
-    velocity_mps: Option<[f64; 3]>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MissionToml {
-    #[serde(deserialize_with = "fcr_sim::strict::array")]
-    goal_m: [f64; 3],
-    #[serde(default, deserialize_with = "fcr_sim::strict::vec_of_arrays")]
-    waypoints_m: Vec<[f64; 3]>,
-    cruise_speed_mps: f64,
-    #[serde(default)]
-    initial_speed_mps: f64,
-    #[serde(default = "default_accel")]
-    max_accel_mps2: f64,
-    #[serde(default = "default_lead")]
-    max_lead_m: f64,
-    #[serde(default = "default_tolerance")]
-    goal_tolerance_m: f64,
-    #[serde(default = "default_hold")]
-    goal_hold_s: f64,
-    #[serde(default = "default_true")]
-    stop_at_goal: bool,
-    yaw_deg: Option<f64>,
-}
-
-fn default_accel() -> f64 {
-    1.0
-}
-fn default_lead() -> f64 {
-    0.5
-}
-fn default_tolerance() -> f64 {
-    0.1
-}
-fn default_hold() -> f64 {
-    1.0
-}
-fn default_true() -> bool {
-    true
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MaterialToml {
-    #[serde(default = "default_ground_restitution")]
-    restitution: f64,
-    #[serde(default = "default_ground_friction")]
-    friction: f64,
-}
-
-/// The ground's material where the scenario does not say (a hard floor).
-const GROUND: Material = Material {
-    restitution: 0.5,
-    friction: 0.8,
-};
-
-fn default_ground_restitution() -> f64 {
-    GROUND.restitution
-}
-
-fn default_ground_friction() -> f64 {
-    GROUND.friction
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct WindToml {
-    #[serde(deserialize_with = "fcr_sim::strict::array")]
-    velocity_mps: [f64; 3],
-    #[serde(default)]
-    gust_std_mps: f64,
-    #[serde(default = "default_gust_tau")]
-    gust_time_constant_s: f64,
-}
-
-fn default_gust_tau() -> f64 {
-    1.0
-}
-
-/// Which IMU data the detector sees.
-#[derive(Deserialize, Clone, Copy, PartialEq, Eq, Default)]
-#[serde(rename_all = "snake_case")]
-enum DetectorData {
-    /// The telemetry at the ground computer (the paper's 100 Hz data path).
-    #[default]
-    Telemetry,
-    /// The on-board IMU at its full rate; detections go down the telemetry link.
-    Onboard,
 }
 
 /// Where and how the vehicle starts.

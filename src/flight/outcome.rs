@@ -80,12 +80,19 @@ impl Flight {
                             .find(|s| s.t_s >= left)
                             .map(crate::reach::FreeState::rounded);
                         // For one propeller lost only: by the time the vehicle left the
-                        // obstacles no other had broken.
-                        let lost_by =
-                            |t: f64| world.rotor_breaks().iter().filter(|x| x.t <= t).count();
+                        // obstacles no other had broken (the free state's time is rounded as
+                        // outcomes are). Not for a break on the ground: the touch that broke
+                        // it is the landing.
+                        let lost_by = |t: f64| {
+                            world
+                                .rotor_breaks()
+                                .iter()
+                                .filter(|x| x.t <= t + 1e-6)
+                                .count()
+                        };
                         r.reach = r
                             .free
-                            .filter(|f| lost_by(f.t_s) == 1)
+                            .filter(|f| !r.on_ground && lost_by(f.t_s) == 1)
                             .map(|f| crate::reach::Reach::of(&f, world.params()));
                     }
                     r

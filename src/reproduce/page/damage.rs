@@ -8,11 +8,8 @@ mod wall;
 use super::{median_of, pct};
 use crate::reproduce::Results;
 use crate::sweep::output::Row;
-use crate::sweep::stats::{Rate, wilson};
+use crate::sweep::stats::{NAMED_WITHIN_S, Rate, wilson};
 use statrs::statistics::{Data, OrderStatistics};
-
-/// A fault named within this long of its rotor's break counts for the goal (s).
-const NAMED_WITHIN_S: f64 = 0.1;
 
 /// `x` with `digits` decimals, `-` for NaN (and no minus sign on a value that rounds to 0).
 fn fmt(x: f64, digits: usize) -> String {

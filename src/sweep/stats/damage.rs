@@ -26,8 +26,8 @@ pub struct DamageSummary {
     /// Of `lost_one`: survived, with a first ground touch after the break (under the crash
     /// speed, or the run would have crashed).
     pub landed: Rate,
-    /// The median speed of that first ground touch over `lost_one` (m/s; null where none
-    /// touched the ground).
+    /// The median speed of the first ground touch after the break over all of `lost_one` that
+    /// touched the ground, crashes included (m/s; null where none did).
     pub landing_median_mps: Option<f64>,
     /// Declarations of intact rotors withdrawn before they were confirmed, over all runs.
     pub false_faults_withdrawn: usize,
@@ -35,9 +35,9 @@ pub struct DamageSummary {
     pub false_faults_at_end: usize,
 }
 
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    v.sort_by(f64::total_cmp);
-    (!v.is_empty()).then(|| v[v.len() / 2])
+/// The median ([`super::median`]), `None` of nothing.
+fn median(v: Vec<f64>) -> Option<f64> {
+    (!v.is_empty()).then(|| super::median(v))
 }
 
 /// The damage summary of the flown rows `flown`; `None` without the damage columns.
