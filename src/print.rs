@@ -102,6 +102,18 @@ pub fn print_summary(o: &Outcome) {
     }
 }
 
+/// `x` with `digits` decimals, `-` for NaN (and no minus sign on a value that rounds to 0).
+pub fn fixed(x: f64, digits: usize) -> String {
+    if x.is_nan() {
+        return "-".into();
+    }
+    let s = format!("{x:.digits$}");
+    match s.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => s,
+    }
+}
+
 /// What a response could still have landed after the first break ([`crate::reach::Reach`]),
 /// the verdict first, as the run's summary and its recording's events say it.
 pub fn reach_line(f: &crate::reach::FreeState, r: &crate::reach::Reach) -> String {
@@ -111,12 +123,6 @@ pub fn reach_line(f: &crate::reach::FreeState, r: &crate::reach::Reach) -> Strin
         "out of the reach of two rotors' thrust, within three's"
     } else {
         "out of reach"
-    };
-    // Rounded first, so that a value that rounds to zero prints without a sign.
-    let signed = |v: f64, digits: i32| {
-        let scale = 10f64.powi(digits);
-        let r = (v * scale).round() / scale;
-        format!("{:.*}", digits as usize, if r == 0.0 { 0.0 } else { r })
     };
     let stops = if r.two_rotors_mps == 0.0 || r.three_rotors_mps == 0.0 {
         " (0: it stops above the ground)"
@@ -128,9 +134,9 @@ pub fn reach_line(f: &crate::reach::FreeState, r: &crate::reach::Reach) -> Strin
          (t={:.3} s), a tilt loop touches down at {:.2} m/s on two rotors' thrust, {:.2} on \
          three's{stops}; crash speed {:.2} m/s",
         f.height_m,
-        signed(f.vz_mps, 2),
+        fixed(f.vz_mps, 2),
         f.tilt_deg,
-        signed(f.tilt_rate_radps, 1),
+        fixed(f.tilt_rate_radps, 1),
         f.t_s,
         r.two_rotors_mps,
         r.three_rotors_mps,

@@ -205,14 +205,24 @@ pub struct Reach {
     pub crash_speed_mps: f64,
 }
 
+/// The [`best_touchdown`] from free state `f` of vehicle `p` on each of its [`plants`]: (two
+/// rotors' thrust, three's), m/s.
+pub fn touchdowns(f: &FreeState, p: &fcr_sim::params::VehicleParams) -> (f64, f64) {
+    let (two, three) = plants(p);
+    let (tilt, height) = start(f, p);
+    (
+        best_touchdown(&two, tilt, height),
+        best_touchdown(&three, tilt, height),
+    )
+}
+
 impl Reach {
     /// From free state `f` of vehicle `p`, rounded as outcomes are.
     pub fn of(f: &FreeState, p: &fcr_sim::params::VehicleParams) -> Self {
-        let (two, three) = plants(p);
-        let (tilt, height) = start(f, p);
+        let (two, three) = touchdowns(f, p);
         Self {
-            two_rotors_mps: r6(best_touchdown(&two, tilt, height)),
-            three_rotors_mps: r6(best_touchdown(&three, tilt, height)),
+            two_rotors_mps: r6(two),
+            three_rotors_mps: r6(three),
             crash_speed_mps: p.crash.ground_speed_mps,
         }
     }

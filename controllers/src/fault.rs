@@ -474,11 +474,11 @@ impl FaultDetector {
         // the window still holds the steps that asked it for more.
         let floor = MIN_ASKED * self.hover;
         let mut fits: [Option<(f64, f64)>; 4] = std::array::from_fn(|i| {
-            let d = signatures[i];
             // Near the ground no step says anything of any rotor.
             if self.near_ground {
                 return None;
             }
+            let d = signatures[i];
             let d2 = d.norm_squared();
             let least = floor * self.arms[i].norm();
             if d2.sqrt() < least || now[i].norm() < least || d2 <= 0.0 {

@@ -275,6 +275,8 @@ pub struct OnboardStack {
     vz: Option<(f64, f64)>,
     /// When that pose was measured (s).
     mocap_t: Option<f64>,
+    /// The airframe's reach of the ground ([`ground_reach`]).
+    ground_reach: f64,
     /// When the response to a fault began.
     responded_at: Option<f64>,
     /// Whether the fault detector's confirmation starts the response (false: only being told,
@@ -303,6 +305,7 @@ impl OnboardStack {
             spin: None,
             vz: None,
             mocap_t: None,
+            ground_reach: ground_reach(&airframe),
             responded_at: None,
             detector_responds: true,
             airframe,
@@ -427,8 +430,8 @@ impl OnboardStack {
         if let Some(f) = &mut self.fault {
             // The pose is a mocap sample's age old (latency and link): carried forward at its
             // vertical speed, the lower of the two heights counts.
-            let reach = ground_reach(&self.airframe);
             let age = self.mocap_t.map_or(0.0, |t0| (t - t0).max(0.0));
+            let reach = self.ground_reach;
             f.near_ground(self.vz.is_some_and(|(z, vz)| z.min(z + vz * age) < reach));
             f.update(t, &omega, &rotors.0);
             // The response takes over once the fault is confirmed, whatever the attitude: the

@@ -65,66 +65,8 @@ impl Flight {
             final_phase: self.offboard.phase().name().to_string(),
             table_i: self.table_i.factors(),
             steps: self.k,
-            rotors_broken: world
-                .rotor_breaks()
-                .iter()
-                .enumerate()
-                .map(|(i, b)| {
-                    let mut r = broken(world, b);
-                    // Where the vehicle was when it left the obstacle after the first break.
-                    if i == 0 {
-                        let left = b.t + r.contact_after_s - 1e-9;
-                        r.free = self
-                            .after_break
-                            .iter()
-                            .find(|s| s.t_s >= left)
-                            .map(crate::reach::FreeState::rounded);
-                        // For one propeller lost only: by the time the vehicle left the
-                        // obstacles no other had broken (the free state's time is rounded as
-                        // outcomes are). Not for a break on the ground: the touch that broke
-                        // it is the landing.
-                        let lost_by = |t: f64| {
-                            world
-                                .rotor_breaks()
-                                .iter()
-                                .filter(|x| x.t <= t + 1e-6)
-                                .count()
-                        };
-                        r.reach = r
-                            .free
-                            .filter(|f| !r.on_ground && lost_by(f.t_s) == 1)
-                            .map(|f| crate::reach::Reach::of(&f, world.params()));
-                    }
-                    r
-                })
-                .collect(),
-            fault: self.rotor_fault().map(|f| {
-                let broke = world.rotor_breaks();
-                FaultOutcome {
-                    rotor: f.rotor + 1,
-                    t_s: r6(f.t),
-                    loss: r6(f.loss),
-                    correct: broke.iter().any(|b| b.rotor == f.rotor),
-                    // From the named rotor's own break (none for a false fault).
-                    latency_s: broke
-                        .iter()
-                        .find(|b| b.rotor == f.rotor)
-                        .map(|b| r6(f.t - b.t))
-                        .filter(|l| *l >= 0.0),
-                    confirmed_s: match &self.on_vehicle {
-                        OnVehicle::LowLevel(o) => o.fault_confirmed().map(r6),
-                        OnVehicle::Velocity { .. } => None,
-                    },
-                    response_s: match &self.on_vehicle {
-                        OnVehicle::LowLevel(o) => o.fault_response_began().map(r6),
-                        OnVehicle::Velocity { .. } => None,
-                    },
-                    response_height_m: self.response_state.map(|s| r6(s.height_m)),
-                    response_vz_mps: self.response_state.map(|s| r6(s.vz_mps)),
-                    response_tilt_deg: self.response_state.map(|s| r6(s.tilt_deg)),
-                    response_yaw_rate_radps: self.response_state.map(|s| r6(s.yaw_rate_radps)),
-                }
-            }),
+            rotors_broken: self.rotors_broken(),
+            fault: self.fault_outcome(),
             faults_withdrawn: self.faults_withdrawn().len(),
             // A withdrawn declaration of a rotor not broken by then named an intact one.
             false_faults_withdrawn: self
@@ -145,6 +87,76 @@ impl Flight {
                     .map(|c| r6(c.normal_speed))
             }),
         }
+    }
+    /// The broken rotors, the first with where the vehicle was when it left the obstacles
+    /// after it and what a response could still have reached from there.
+    fn rotors_broken(&self) -> Vec<BrokenRotor> {
+        let world = &self.world;
+        world
+            .rotor_breaks()
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                let mut r = broken(world, b);
+                // Where the vehicle was when it left the obstacle after the first break.
+                if i == 0 {
+                    let left = b.t + r.contact_after_s - 1e-9;
+                    r.free = self
+                        .after_break
+                        .iter()
+                        .find(|s| s.t_s >= left)
+                        .map(crate::reach::FreeState::rounded);
+                    // For one propeller lost only: by the time the vehicle left the
+                    // obstacles no other had broken (the free state's time is rounded as
+                    // outcomes are). Not for a break on the ground: the touch that broke
+                    // it is the landing.
+                    let lost_by = |t: f64| {
+                        world
+                            .rotor_breaks()
+                            .iter()
+                            .filter(|x| x.t <= t + 1e-6)
+                            .count()
+                    };
+                    r.reach = r
+                        .free
+                        .filter(|f| !r.on_ground && lost_by(f.t_s) == 1)
+                        .map(|f| crate::reach::Reach::of(&f, world.params()));
+                }
+                r
+            })
+            .collect()
+    }
+
+    /// The fault the detector declared, with its timing and the state the response began in.
+    fn fault_outcome(&self) -> Option<FaultOutcome> {
+        let world = &self.world;
+        self.rotor_fault().map(|f| {
+            let broke = world.rotor_breaks();
+            FaultOutcome {
+                rotor: f.rotor + 1,
+                t_s: r6(f.t),
+                loss: r6(f.loss),
+                correct: broke.iter().any(|b| b.rotor == f.rotor),
+                // From the named rotor's own break (none for a false fault).
+                latency_s: broke
+                    .iter()
+                    .find(|b| b.rotor == f.rotor)
+                    .map(|b| r6(f.t - b.t))
+                    .filter(|l| *l >= 0.0),
+                confirmed_s: match &self.on_vehicle {
+                    OnVehicle::LowLevel(o) => o.fault_confirmed().map(r6),
+                    OnVehicle::Velocity { .. } => None,
+                },
+                response_s: match &self.on_vehicle {
+                    OnVehicle::LowLevel(o) => o.fault_response_began().map(r6),
+                    OnVehicle::Velocity { .. } => None,
+                },
+                response_height_m: self.response_state.map(|s| r6(s.height_m)),
+                response_vz_mps: self.response_state.map(|s| r6(s.vz_mps)),
+                response_tilt_deg: self.response_state.map(|s| r6(s.tilt_deg)),
+                response_yaw_rate_radps: self.response_state.map(|s| r6(s.yaw_rate_radps)),
+            }
+        })
     }
 }
 

@@ -7,7 +7,10 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 use super::output::Row;
 
 mod damage;
-pub use damage::{DamageSummary, NAMED_WITHIN_S, damage_summary};
+pub use damage::{
+    DamageSummary, NAMED_WITHIN_S, broke, broke_one, broken_count, broken_on_ground,
+    damage_summary, named_fast,
+};
 
 /// A rate with its Wilson 95 % confidence interval.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

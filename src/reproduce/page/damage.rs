@@ -6,44 +6,13 @@ mod reach;
 mod wall;
 
 use super::{median_of, pct};
+use crate::print::fixed as fmt;
 use crate::reproduce::Results;
 use crate::sweep::output::Row;
-use crate::sweep::stats::{NAMED_WITHIN_S, Rate, wilson};
+use crate::sweep::stats::{
+    NAMED_WITHIN_S, Rate, broke, broke_one, broken_count, broken_on_ground, named_fast, wilson,
+};
 use statrs::statistics::{Data, OrderStatistics};
-
-/// `x` with `digits` decimals, `-` for NaN (and no minus sign on a value that rounds to 0).
-fn fmt(x: f64, digits: usize) -> String {
-    if x.is_nan() {
-        return "-".into();
-    }
-    let s = format!("{x:.digits$}");
-    match s.strip_prefix('-') {
-        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
-        _ => s,
-    }
-}
-
-/// Propellers a run broke.
-fn broken_count(x: &Row) -> usize {
-    x.num("rotors_broken").map_or(0, |n| n as usize)
-}
-
-/// Of those, the ones broken on the ground (in the crash or the landing after the impact).
-fn broken_on_ground(x: &Row) -> usize {
-    x.num("rotors_broken_on_ground").map_or(0, |n| n as usize)
-}
-
-fn broke(x: &Row) -> bool {
-    broken_count(x) > 0
-}
-
-/// The goals' runs: the impact broke one propeller, so that "the right rotor" is one rotor and
-/// three are left to fly on. Propellers broken on the ground later (in a crash, or a landing)
-/// are what the response led to, so they do not take a run out: counting every break would
-/// drop the crashes that broke a second propeller on the ground and keep the landings.
-fn broke_one(x: &Row) -> bool {
-    broken_count(x).saturating_sub(broken_on_ground(x)) == 1
-}
 
 /// The runs whose impact broke one propeller in `rows` (see [`broke_one`]).
 fn impact_broke_one(rows: &[Row]) -> Vec<&Row> {
@@ -56,12 +25,6 @@ fn named_right<'a>(rows: &[&'a Row]) -> Vec<&'a Row> {
         .copied()
         .filter(|x| x.flag("fault_correct"))
         .collect()
-}
-
-fn named_fast(x: &Row) -> bool {
-    x.flag("fault_correct")
-        && x.num("fault_latency_s")
-            .is_some_and(|l| l <= NAMED_WITHIN_S)
 }
 
 /// Whether a run survived and first touched the ground after the break under `limit` (m/s).

@@ -10,6 +10,37 @@ use crate::sweep::output::Row;
 /// detector's goal.
 pub const NAMED_WITHIN_S: f64 = 0.1;
 
+/// Propellers a run broke.
+pub fn broken_count(x: &Row) -> usize {
+    x.num("rotors_broken").map_or(0, |n| n as usize)
+}
+
+/// Of those, the ones broken on the ground (in the crash or the landing after the impact).
+pub fn broken_on_ground(x: &Row) -> usize {
+    x.num("rotors_broken_on_ground").map_or(0, |n| n as usize)
+}
+
+/// Whether a run broke a propeller (or failed a motor).
+pub fn broke(x: &Row) -> bool {
+    broken_count(x) > 0
+}
+
+/// Whether a run lost exactly one rotor before the ground, to the impact or the failure: the
+/// goals' runs, where "the right rotor" is one rotor and three are left to fly on. Propellers
+/// broken on the ground later (in a crash, or a landing) are what the response led to, so they
+/// do not take a run out: counting every break would drop the crashes that broke a second
+/// propeller on the ground and keep the landings.
+pub fn broke_one(x: &Row) -> bool {
+    broken_count(x).saturating_sub(broken_on_ground(x)) == 1
+}
+
+/// Whether the fault was named right within [`NAMED_WITHIN_S`] of its rotor's break.
+pub fn named_fast(x: &Row) -> bool {
+    x.flag("fault_correct")
+        && x.num("fault_latency_s")
+            .is_some_and(|l| l <= NAMED_WITHIN_S)
+}
+
 /// `summary.json`'s `damage`, for sweeps with damage or a motor failure.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct DamageSummary {
@@ -44,21 +75,13 @@ fn median(v: Vec<f64>) -> Option<f64> {
 pub fn damage_summary(flown: &[&Row]) -> Option<DamageSummary> {
     // Only sweeps with damage or a motor failure have the column.
     flown.first()?.get("rotors_broken")?;
-    let broken = |r: &Row| r.num("rotors_broken").unwrap_or(0.0);
-    let lost_one: Vec<&Row> = flown
-        .iter()
-        .copied()
-        .filter(|r| broken(r) - r.num("rotors_broken_on_ground").unwrap_or(0.0) == 1.0)
-        .collect();
+    let lost_one: Vec<&Row> = flown.iter().copied().filter(|r| broke_one(r)).collect();
     let named: Vec<f64> = lost_one
         .iter()
         .filter(|r| r.flag("fault_correct"))
         .filter_map(|r| r.num("fault_latency_s"))
         .collect();
-    let in_time = named
-        .iter()
-        .filter(|&&l| l <= NAMED_WITHIN_S + 1e-9)
-        .count();
+    let in_time = lost_one.iter().filter(|r| named_fast(r)).count();
     let landings: Vec<f64> = lost_one
         .iter()
         .filter_map(|r| r.num("landing_speed_mps"))
@@ -68,10 +91,7 @@ pub fn damage_summary(flown: &[&Row]) -> Option<DamageSummary> {
         .filter(|r| r.flag("survived") && r.num("landing_speed_mps").is_some())
         .count();
     Some(DamageSummary {
-        broke: wilson(
-            flown.iter().filter(|r| broken(r) > 0.0).count(),
-            flown.len(),
-        ),
+        broke: wilson(flown.iter().filter(|r| broke(r)).count(), flown.len()),
         lost_one: lost_one.len(),
         named_in_time: wilson(in_time, lost_one.len()),
         named_median_s: median(named),

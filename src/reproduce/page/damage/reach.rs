@@ -3,7 +3,7 @@
 //! lag from where the vehicle left the pole ([`crate::reach`]).
 
 use super::{fmt, landed_below};
-use crate::reach::{best_touchdown, slowest_touchdown};
+use crate::reach::slowest_touchdown;
 use crate::reproduce::page::{median_of, pct};
 use crate::sweep::output::Row;
 use crate::sweep::stats::{Rate, wilson};
@@ -80,19 +80,16 @@ pub(super) fn reach_paragraph(
     )
 }
 
-/// A run, its (tilt, tilt rate) and its (height above the ground, vertical velocity) when it
-/// left the pole.
-type Start<'a> = (&'a Row, (f64, f64), (f64, f64));
-
 /// From the state when the vehicle left the pole after the break (`free_*`), how many of the
 /// runs whose impact broke one propeller a tilt loop could land below the crash speed
-/// ([`best_touchdown`]): the torque of one rotor's whole thrust range at the shortest arm
-/// about the larger roll/pitch inertia, through the motors' lag, and two rotors' thrust.
+/// ([`crate::reach::touchdowns`]): the torque of one rotor's whole thrust range at the shortest
+/// arm about the larger roll/pitch inertia, through the motors' lag, and two rotors' thrust.
 fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> String {
     let limit = p.crash.ground_speed_mps;
-    let (plant, three) = crate::reach::plants(p);
+    let (plant, _) = crate::reach::plants(p);
     let arm = crate::reach::shortest_arm(p);
-    let starts: Vec<Start> = one
+    // Each run with its touchdowns on two rotors' thrust and on three's.
+    let starts: Vec<(&Row, (f64, f64))> = one
         .iter()
         .filter_map(|x| {
             let f = crate::reach::FreeState {
@@ -102,18 +99,14 @@ fn tilt_loop_sentence(one: &[&Row], p: &fcr_sim::params::VehicleParams) -> Strin
                 tilt_deg: x.num("free_tilt_deg")?,
                 tilt_rate_radps: x.num("free_tilt_rate_radps")?,
             };
-            let (tilt, height) = crate::reach::start(&f, p);
-            Some((*x, tilt, height))
+            Some((*x, crate::reach::touchdowns(&f, p)))
         })
         .collect();
-    let reach: Vec<bool> = starts
-        .iter()
-        .map(|(_, tilt, height)| best_touchdown(&plant, *tilt, *height) < limit)
-        .collect();
+    let reach: Vec<bool> = starts.iter().map(|(_, (two, _))| *two < limit).collect();
     let could = reach.iter().filter(|&&r| r).count();
     let could_three = starts
         .iter()
-        .filter(|(_, tilt, height)| best_touchdown(&three, *tilt, *height) < limit)
+        .filter(|(_, (_, three))| *three < limit)
         .count();
     // Of those it could land, how many the shipped response did.
     let did = starts
