@@ -96,6 +96,25 @@ impl RateController {
     }
 }
 
+/// The roll/pitch torque led by the turn the airframe makes while the motors respond.
+///
+/// A torque demand fixed in the world turns in the body frame at `-ω_z`; the motors deliver it
+/// through a first-order lag `τ`, which on a vector turning at `ω_z` is a phase lag of
+/// `atan(ω_z τ)`: a Crazyflie spinning at 15 rad/s after a propeller strike (τ = 72 ms) would
+/// get its roll/pitch correction 47° off the axis it asked for, and the tilt correction would
+/// spiral. Turning the demand ahead by that angle cancels the lag's turn (its amplitude loss,
+/// `1 / sqrt(1 + (ω_z τ)²)`, is left: the rotors are near saturation in such a spin). At hover
+/// (ω_z ≈ 0) it changes nothing.
+pub fn lead_for_spin(torque: &Vector3<f64>, omega_z: f64, tau: f64) -> Vector3<f64> {
+    let phi = -(omega_z * tau).atan();
+    let (s, c) = phi.sin_cos();
+    Vector3::new(
+        c * torque.x - s * torque.y,
+        s * torque.x + c * torque.y,
+        torque.z,
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -155,5 +174,40 @@ mod tests {
         let tau = c.update(&Vector3::new(1.0, 1.0, 1.0), &Vector3::zeros(), 1e-3);
         assert!((tau.x - 1e-4).abs() < 1e-15 && (tau.y - 2e-4).abs() < 1e-15);
         assert!((tau.z - 1.5e-4).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_turning_torque_through_a_first_order_lag_arrives_on_the_axis_asked_for() {
+        // Simulate the lag on a world-fixed demand seen from a body spinning at w: the
+        // delivered body-frame torque, turned back to the world, must point where the demand
+        // does once the led command is used.
+        let (w, tau, dt) = (15.0f64, 0.072, 1e-4);
+        let demand_world = Vector3::new(1.0, 0.0, 0.0);
+        let mut delivered = Vector3::zeros();
+        let mut yaw: f64 = 0.0;
+        for _ in 0..20000 {
+            let to_body = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), -yaw);
+            let cmd = lead_for_spin(&(to_body * demand_world), w, tau);
+            delivered += (cmd - delivered) * (dt / tau);
+            yaw += w * dt;
+        }
+        let to_world = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw);
+        let d = to_world * delivered;
+        let angle = d.y.atan2(d.x);
+        assert!(
+            angle.abs() < 0.01,
+            "delivered {:.1} deg off",
+            angle.to_degrees()
+        );
+        // Without the lead it arrives atan(w tau) late.
+        let mut lagged = Vector3::zeros();
+        let mut yaw: f64 = 0.0;
+        for _ in 0..20000 {
+            let to_body = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), -yaw);
+            lagged += (to_body * demand_world - lagged) * (dt / tau);
+            yaw += w * dt;
+        }
+        let d = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), yaw) * lagged;
+        assert!((d.y.atan2(d.x) - (w * tau).atan()).abs() < 0.01);
     }
 }

@@ -10,11 +10,13 @@ pub mod dir;
 pub mod output;
 mod plots;
 mod range_ends;
+mod record;
 pub mod stats;
 mod variation;
 
 pub use output::{RunsFile, merge, read_runs, write_reports};
 pub use range_ends::{CHECKED_DRAWS, refused_draws, refused_range_ends};
+use record::{record, record_summary};
 pub use stats::{Summary, summary};
 use variation::reparsed;
 pub use variation::{scenario_for_seed, scenario_with, scenario_with_overrides};
@@ -29,7 +31,6 @@ use std::path::{Path, PathBuf};
 use std::sync::mpsc;
 
 use rand_distr::{Distribution, Normal, Uniform};
-use rayon::prelude::*;
 
 use crate::closed_loop::{NoObserver, run};
 use crate::config::{Dist, MonteCarlo, Scenario};
@@ -262,85 +263,6 @@ impl RunSelection {
             Self::None => false,
         }
     }
-}
-
-/// Fly run `r` again with a Rerun recorder (the run is deterministic, so it is the same flight).
-fn record(sc: &Scenario, r: &RunResult, sink: &crate::viz::RerunSink) -> Result<(), String> {
-    let s = scenario_with(sc, &r.params).map_err(|e| e.to_string())?;
-    let opts = crate::viz::VizOptions {
-        visual_hz: 100.0,
-        run_index: r.index,
-    };
-    let mut rec = crate::viz::RerunRecorder::open(sink, &s, r.seed, opts)?;
-    run(&s, r.seed, &mut rec);
-    rec.finish()
-}
-
-/// At most this many runs are drawn in the summary recording (every k-th beyond).
-const SUMMARY_MAX_RUNS: usize = 3000;
-
-/// Keeps a run's center of mass every 20 ms.
-#[derive(Default)]
-struct PathKeeper {
-    path: Vec<[f32; 3]>,
-    last: f64,
-}
-
-impl crate::closed_loop::Observer for PathKeeper {
-    fn on_tick(&mut self, v: &crate::closed_loop::TickView<'_>) {
-        if self.path.is_empty() || v.state.t - self.last >= 0.02 - 1e-9 {
-            let p = v.state.pos_world;
-            self.path.push([p.x as f32, p.y as f32, p.z as f32]);
-            self.last = v.state.t;
-        }
-    }
-}
-
-/// The summary recording of a sweep: every run (flown again: runs are deterministic) drawn by
-/// outcome in one scene, and outcome and latency against impact speed
-/// ([`crate::viz::record_envelope`]).
-fn record_summary(
-    sc: &Scenario,
-    sink: &crate::viz::RerunSink,
-    rows: &[output::Row],
-) -> Result<(), String> {
-    let mut idx: Vec<u64> = rows
-        .iter()
-        .filter_map(|r| r.get("index")?.parse().ok())
-        .collect();
-    idx.sort_unstable();
-    let step = idx.len().div_ceil(SUMMARY_MAX_RUNS).max(1);
-    let picked: Vec<u64> = idx.into_iter().step_by(step).collect();
-    let runs: Vec<crate::viz::SummaryRun> = picked
-        .par_iter()
-        .filter_map(|&i| {
-            let (s, seed) = sweep_run(sc, i).ok()?;
-            let mut keep = PathKeeper::default();
-            let o = run(&s, seed, &mut keep);
-            let first = o.collisions.first();
-            let latency_s = first.and_then(|c| {
-                o.detections
-                    .iter()
-                    .find(|d| d.t >= c.t - 1e-9 && d.t - c.t <= crate::outcome::DETECTION_WINDOW_S)
-                    .map(|d| d.t - c.t)
-            });
-            Some(crate::viz::SummaryRun {
-                index: i,
-                path: keep.path,
-                contact: first.map(|c| {
-                    (
-                        [c.point[0] as f32, c.point[1] as f32, c.point[2] as f32],
-                        c.speed,
-                    )
-                }),
-                latency_s,
-                survived: o.survived,
-                reached_goal: o.reached_goal,
-                landed: o.final_phase == "landed",
-            })
-        })
-        .collect();
-    crate::viz::record_envelope(sc, sink, &runs)
 }
 
 /// Parse `K/N` (1 <= K <= N).
