@@ -22,6 +22,7 @@ pub mod config;
 pub mod detector;
 pub mod estimator;
 pub mod fault;
+pub mod hint;
 pub mod messages;
 pub mod mission;
 pub mod mixer;

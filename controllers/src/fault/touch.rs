@@ -137,6 +137,21 @@ impl TouchTest {
         while self.means.front().is_some_and(|c| t - c.0 > self.keep) {
             self.means.pop_front();
         }
+        self.prefetch_next();
+    }
+
+    /// The records the next sample reads first, written a window and a history ago: the
+    /// history's second time, the window's next start and what was felt there.
+    fn prefetch_next(&self) {
+        for r in [self.times.get(2), self.times.get(self.lag + 1)]
+            .into_iter()
+            .flatten()
+        {
+            crate::hint::prefetch(r);
+        }
+        if let Some(r) = self.felt.get(self.lag + 1) {
+            crate::hint::prefetch(r);
+        }
     }
 
     /// Whether every window's mean body-xy specific force from `from` to `now` stayed under
