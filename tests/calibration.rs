@@ -6,13 +6,23 @@
 use std::io::Write as _;
 use std::path::Path;
 
-use fcr::calibration_report::{Facts, real, simulate};
+use fcr::calibration_report::{Facts, REAL_FLIGHTS, real, simulate};
 
 fn facts() -> (Facts, Vec<Facts>) {
     let sim = simulate(Path::new("scenarios")).unwrap();
     let logs = Path::new("../shared/flight-logs");
     let real = if logs.is_dir() {
-        real(logs).unwrap()
+        let real = real(logs).unwrap();
+        for (file, ..) in REAL_FLIGHTS {
+            if !real.iter().any(|r| r.source == file) {
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "SKIPPED comparison with {file}: absent from {}",
+                    logs.display()
+                );
+            }
+        }
+        real
     } else {
         let _ = writeln!(
             std::io::stderr(),
@@ -94,7 +104,7 @@ fn z_residual_and_thrust_delay_match_the_real_flights() {
 
 #[test]
 fn pole_impacts_peak_like_real_impacts_at_100_hz() {
-    let (sim, _) = facts();
+    let (sim, real) = facts();
     assert_eq!(
         sim.impacts.len(),
         9,
@@ -113,5 +123,36 @@ fn pole_impacts_peak_like_real_impacts_at_100_hz() {
             "{} samples above half the peak",
             i.samples
         );
+    }
+    // Each real impact against the simulated ones within 0.1 m/s of its speed: the nearest
+    // simulated peak within a factor 2 of it. (Measured: cf_real_02 at 1.40 m/s peaks at 65
+    // m/s², the simulated impacts at 1.45 m/s at 60-63; cf_real_09 at 1.01 m/s at 21, the
+    // simulated ones at 0.97 m/s at 38-45: that real contact was softer than any simulated one,
+    // the nearest 1.8 times it.)
+    for r in &real {
+        assert_eq!(r.impacts.len(), 1, "{}: its impact's peak", r.source);
+        for ri in &r.impacts {
+            let nearest = sim
+                .impacts
+                .iter()
+                .filter(|i| (i.speed - ri.speed).abs() <= 0.1)
+                .map(|i| i.peak)
+                .min_by(|a, b| {
+                    (a / ri.peak)
+                        .ln()
+                        .abs()
+                        .total_cmp(&(b / ri.peak).ln().abs())
+                })
+                .unwrap_or_else(|| {
+                    panic!("{}: no simulated impact near {} m/s", r.source, ri.speed)
+                });
+            assert!(
+                within_factor_2(nearest, ri.peak),
+                "{}: the nearest simulated peak {nearest} m/s² vs real {} at {} m/s",
+                r.source,
+                ri.peak,
+                ri.speed
+            );
+        }
     }
 }

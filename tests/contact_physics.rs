@@ -9,6 +9,7 @@ use std::path::Path;
 use common::physics::{STEEL, crazyflie, level_world, steel_pole};
 use fcr::config::load_vehicle;
 use fcr_sim::params::VehicleParams;
+use fcr_sim::vehicle::PartKind;
 use fcr_sim::{GRAVITY, ObstacleKind, ObstacleSpec, World};
 use nalgebra::{UnitQuaternion, Vector3};
 
@@ -113,22 +114,38 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
             Vector3::new(0.0, 0.0, -v0),
             dt,
         );
+        // Kinetic, potential and the layer's elastic energy: the body alone touches, level, so
+        // its layer is compressed by exactly how far its underside is below the ground's face.
+        let (k, n) = (p.contact.stiffness, p.contact.exponent);
         let energy = |w: &World| {
             let s = w.state();
             let i = w.inertia_body();
+            let delta = (p.body.half_extents_m[2] - s.pos_world.z).max(0.0);
             0.5 * p.body.mass_kg * s.vel_world.norm_squared()
                 + 0.5 * s.omega_body.dot(&(i * s.omega_body))
                 + p.body.mass_kg * GRAVITY * s.pos_world.z
+                + k * delta.powf(n + 1.0) / (n + 1.0)
         };
         let mut v_in = None;
         let mut e_prev = energy(&w);
-        let mut worst: f64 = 0.0;
+        // No contact step may gain energy beyond the rounding of rapier's f32 velocity in the
+        // kinetic energy (m v² 2^-23). (An explicit force held at its value at the step's start
+        // lets the layer's energy move k Δz² / 2 past the work done on the body over a
+        // compression or an extension of Δz; the damping must take more than that away.)
+        let mut worst: f64 = f64::NEG_INFINITY;
         for _ in 0..100_000 {
             let v = w.state().vel_world.z;
             w.step(&[0.0; 4], &Vector3::zeros());
             let e_now = energy(&w);
             if !w.contact_wrench().touching.is_empty() {
-                worst = worst.max(e_now - e_prev);
+                assert!(
+                    w.contact_wrench()
+                        .touching
+                        .iter()
+                        .all(|(part, _)| *part == PartKind::Body)
+                );
+                let rounding = p.body.mass_kg * v * v * f64::from(f32::EPSILON);
+                worst = worst.max(e_now - e_prev - rounding);
             }
             e_prev = e_now;
             if v_in.is_none() && !w.contacts().is_empty() {
@@ -147,11 +164,9 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
             (measured / e - 1.0).abs() < 0.05,
             "{v0} m/s: restitution {measured}, the pair's e = {e}"
         );
-        // The layer stores at most k δ² / 2 (5 mm here): a step may hand some back, never more.
-        let stored = 0.5 * p.contact.stiffness * p.contact.body_max_compression_m.unwrap().powi(2);
         assert!(
-            worst <= stored + 1e-6,
-            "{v0} m/s: a contact step added {worst} J (the layer holds at most {stored} J)"
+            worst <= 0.0,
+            "{v0} m/s: a contact step added {worst} J beyond rounding"
         );
     }
 }

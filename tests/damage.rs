@@ -175,7 +175,7 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
             .reach
             .expect("what a response could reach");
         assert_eq!(reach.two_rotors_mps, 0.0, "{reach:?}");
-        assert!(reach.within_two_rotors() && reach.crash_speed_mps == limit);
+        assert_eq!(reach.three_rotors_mps, 0.0, "{reach:?}");
         let fault = o
             .fault
             .as_ref()
@@ -544,8 +544,17 @@ fn a_head_on_impact_strikes_the_other_front_propeller_too() {
         .filter(|c| c.obstacle == "pole" && c.part.starts_with("rotor"))
         .map(|c| c.part.as_str())
         .collect();
-    assert_eq!(on_pole.len(), 2, "propellers on the pole: {on_pole:?}");
-    assert!(on_pole.contains(format!("rotor{}", b.rotor - 1).as_str()));
+    // The front propellers are rotor0 and rotor3 (M1 and M4, at +x), flying along +x.
+    assert_eq!(
+        on_pole,
+        ["rotor0", "rotor3"].into(),
+        "propellers on the pole: {on_pole:?}"
+    );
+    assert!(
+        [1, 4].contains(&b.rotor),
+        "the first to break: M{}",
+        b.rotor
+    );
     assert_eq!(b.others_struck, 1);
     let o = fly("scenarios/cf_pole_propeller.toml", "cruise_speed_mps = 2.5");
     let b = o.rotors_broken.first().expect("a propeller broke");

@@ -56,6 +56,8 @@ fn default_crazyflie_detector_finds_both_real_impacts_without_false_positives() 
 #[test]
 fn simulated_pole_impacts_are_detected_on_the_100_hz_path() {
     let sc = load_scenario(Path::new("scenarios/cf_pole_headon.toml")).unwrap();
+    // The log is flown under one of the two compared below.
+    assert!(["paper", "consistency"].contains(&sc.detector.as_str()));
     for seed in [1, 2, 3] {
         let mut log = LogCollector::default();
         let out = run(&sc, seed, &mut log);
@@ -73,7 +75,13 @@ fn simulated_pole_impacts_are_detected_on_the_100_hz_path() {
             let live = run(&flown, seed, &mut fcr::NoObserver);
             let replayed: Vec<f64> = r.detections.iter().map(|d| d.t).collect();
             let ran: Vec<f64> = live.detections.iter().map(|d| d.t).collect();
-            assert_eq!(replayed[..1], ran[..1], "seed {seed} {name}");
+            // After the first detection the recovery flies on what the live detector saw, so
+            // only the detector the log was flown under sees the same flight to its end.
+            if name == sc.detector {
+                assert_eq!(replayed, ran, "seed {seed} {name}");
+            } else {
+                assert_eq!(replayed[..1], ran[..1], "seed {seed} {name}");
+            }
             // The point of collision lies ahead of the vehicle, on the pole's side.
             let d = r.detections.iter().find(|d| d.t >= t_hit).unwrap();
             let poc = d.poc.unwrap();

@@ -97,10 +97,29 @@ fn flights_in_lockstep_match_flights_alone_bit_for_bit() {
             sc.name
         );
     }
-    // A flight taken out of the lockstep flies on alone.
+    // A flight taken out of the lockstep half way flies on alone, as it would have flown.
+    let mut flights = Flights::new();
+    for (sc, seed) in &cases[..3] {
+        flights.push(Flight::new(sc, *seed));
+    }
+    let half = expected[0].0.len() / 2;
+    for _ in 0..half {
+        flights.step();
+    }
     let mut f = flights.swap_remove(0);
-    assert!(!f.world().in_lockstep());
-    f.step();
+    assert!(!f.world().in_lockstep() && !f.finished());
+    assert_eq!(f.ticks() as usize, half);
+    let (rest, outcome) = alone(f);
+    assert_eq!(rest, expected[0].0[half..], "the flight taken out differs");
+    assert_eq!(outcome, expected[0].1);
+    // The ones left go on in the lockstep as before.
+    while flights.flights().iter().any(|f| !f.finished()) {
+        flights.step();
+    }
+    for f in flights.flights() {
+        let i = (1..3).find(|&i| f.seed() == cases[i].1).unwrap();
+        assert_eq!(serde_json::to_string(&f.outcome()).unwrap(), expected[i].1);
+    }
 }
 
 #[test]

@@ -161,11 +161,20 @@ mod tests {
         // Near full thrust with a roll torque and a large yaw torque.
         let tau = Vector3::new(1e-3, 0.0, 5e-4);
         let t = mixer.mix(0.58, &tau);
-        assert!(t.0.iter().all(|&x| (0.0..=0.15).contains(&x)));
+        assert!(
+            t.0.iter()
+                .all(|&x| (a.thrust_min..=a.thrust_max).contains(&x))
+        );
         let w = allocation_matrix(&a) * Vector4::from(t.0);
         assert!((w[1] - tau.x).abs() < 1e-9, "roll torque kept: {}", w[1]);
         assert!(w[3].abs() < tau.z, "yaw reduced");
-        assert!(w[0] < 0.58, "collective reduced to make room");
+        // The collective goes down just so far that the rotors the roll torque loads most sit at
+        // their limit: 4 (t_max - the largest roll share), 0.537 N of the 0.58 asked for (0.568
+        // would be the rotors' whole range).
+        let shares =
+            allocation_matrix(&a).try_inverse().unwrap() * Vector4::new(0.0, tau.x, 0.0, 0.0);
+        let room = 4.0 * (a.thrust_max - shares.max());
+        assert!((w[0] - room).abs() < 1e-9, "collective {} for {room}", w[0]);
     }
 
     #[test]

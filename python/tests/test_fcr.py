@@ -204,7 +204,10 @@ def test_a_flight_steps_observes_and_takes_commands():
         f.command_attitude(None, [1, 0, 0, 0])
     while not f.step(1000):
         pass
-    assert f.outcome()["steps"] == f.outcome()["steps"] and f.finished
+    done = json.dumps(f.outcome(), sort_keys=True)
+    assert f.finished and json.loads(done)["steps"] == round(f.t / f.dt)
+    # Past its end a flight steps no more and its outcome stands.
+    assert f.step(1000) and json.dumps(f.outcome(), sort_keys=True) == done
 
 
 def test_the_gym_env_passes_the_checker_and_resets_reproducibly():

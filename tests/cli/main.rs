@@ -284,6 +284,8 @@ fn a_motor_without_lag_survives_a_propeller_strike() {
         "a propeller must strike the pole: {out}"
     );
     assert!(!out.contains("diverged"), "{out}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["survived"], true, "{out}");
 }
 
 #[test]
