@@ -210,11 +210,12 @@ pub struct DamageParams {
     /// Whether strikes break propellers (off: a strike only costs `[prop_strike]` or the
     /// blade's spin, as without this table).
     pub enabled: bool,
-    /// A rotor whose first touch of an obstacle comes at this normal speed or faster breaks
-    /// (m/s, at the contact point).
+    /// A rotor breaks where a touch of it (on an obstacle or the ground) begins at this normal
+    /// speed or faster (m/s, at the contact point), whatever its earlier touches were.
     pub break_normal_speed_mps: f64,
-    /// Fraction of its thrust a broken rotor still delivers, from the break on (0, the
-    /// default: blade gone).
+    /// Fraction of its thrust a broken rotor still delivers, from the break on (0: blade gone;
+    /// required in a vehicle file's table, 0 where a scenario switches damage on for a vehicle
+    /// file without one).
     pub broken_thrust_fraction: f64,
 }
 
