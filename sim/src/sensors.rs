@@ -145,7 +145,10 @@ impl Imu {
             r_body: Vector3::from(params.position_m),
             accel_lpf: LowPass::new(params.accel_lpf_hz, dt),
             gyro_lpf: LowPass::new(params.gyro_lpf_hz, dt),
-            // A white-noise density N sampled at fs has a standard deviation N * sqrt(fs).
+            // A white-noise density N sampled at fs: standard deviation N * sqrt(fs), as Gazebo's
+            // IMU model, RotorS and Kalibr take a datasheet's density. (Read as a one-sided
+            // density, whose noise in a band B is N * sqrt(B) as the MPU-9250's 0.1 deg/s over
+            // 92 Hz is, the band-limited samples would have N * sqrt(fs / 2), 1/sqrt 2 of this.)
             sigma_accel: params.accel_noise_density * fs.sqrt(),
             sigma_gyro: params.gyro_noise_density * fs.sqrt(),
             decimation: decimation(fs, params.rate_hz),
@@ -465,7 +468,8 @@ mod imu_tests {
         };
         let (x1, z1) = run(p, 1.0);
         let (x2, _) = run(p, 2.0);
-        // Unbounded: some draws beyond 10 scales (the t(4) tail, P = 2e-3 per sample).
+        // Unbounded: some draws beyond 10 scales (the t(4) tail, P = 5.6e-4 per sample: about
+        // 110 of these 200 000).
         assert!(x1.iter().any(|x| x.abs() > 20.0));
         p.vibration_max_mps2 = 10.0;
         let (xb, _) = run(p, 1.0);
