@@ -325,3 +325,55 @@ fn a_full_disk_stops_a_sweep_with_a_clear_error_and_resume_completes_it() {
         sorted_lines(&whole.join("runs.csv"))
     );
 }
+
+#[test]
+fn a_recording_cut_short_by_a_full_disk_is_an_error_naming_its_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(fs) = Tmpfs::mount(&tmp.path().join("small"), 64) else {
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk"
+        );
+        return;
+    };
+    let rrd = fs.0.join("x.rrd");
+    let o = fcr(&[
+        "run",
+        "scenarios/cf_hover.toml",
+        "--json",
+        "--rerun",
+        rrd.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("error") && err.contains(rrd.to_str().unwrap()),
+        "{err}"
+    );
+    // The outcome still prints, the same as without a recording.
+    let plain = fcr(&["run", "scenarios/cf_hover.toml", "--json"]);
+    assert_eq!(o.stdout, plain.stdout);
+    // A sweep's recordings: the rows and the summary whole, the exit an error.
+    std::fs::remove_file(&rrd).unwrap();
+    let out = tmp.path().join("s");
+    let o = fcr(&[
+        "sweep",
+        "scenarios/sweep_cf_pole.toml",
+        "--runs",
+        "6",
+        "--out",
+        out.to_str().unwrap(),
+        "--rerun",
+        fs.0.join("s.rrd").to_str().unwrap(),
+        "--rerun-runs",
+        "all",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("could not be written whole to") && err.contains("s.rrd"),
+        "{err}"
+    );
+    assert_eq!(sorted_lines(&out.join("runs.csv")).len(), 6);
+    assert!(out.join("summary.json").is_file());
+}

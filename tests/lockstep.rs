@@ -106,7 +106,7 @@ fn flights_in_lockstep_match_flights_alone_bit_for_bit() {
     for _ in 0..half {
         flights.step();
     }
-    let mut f = flights.swap_remove(0);
+    let f = flights.swap_remove(0);
     assert!(!f.world().in_lockstep() && !f.finished());
     assert_eq!(f.ticks() as usize, half);
     let (rest, outcome) = alone(f);

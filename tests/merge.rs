@@ -207,6 +207,41 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
 }
 
 #[test]
+fn two_directories_that_disagree_on_a_run_are_named_with_the_column() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    sweep(&a, &[]);
+    sweep(&b, &[]);
+    // The same run in both, one flag flipped in b.
+    let p = b.join("runs.csv");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let h: Vec<&str> = lines[0].split(',').collect();
+    let col = h.iter().position(|c| *c == "survived").unwrap();
+    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+    let run = f[0].clone();
+    f[col] = if f[col] == "true" { "false" } else { "true" }.into();
+    lines[1] = f.join(",");
+    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    let o = fcr(&[
+        "merge",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        tmp.path().join("m").to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && err.contains(&format!("run {run} differs between"))
+            && err.contains(a.to_str().unwrap())
+            && err.contains(b.to_str().unwrap())
+            && err.contains("column survived"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
     let tmp = tempfile::tempdir().unwrap();
     let a = tmp.path().join("a");

@@ -29,6 +29,7 @@ pub fn main(args: Args) -> ExitCode {
         out,
     } = args;
     {
+        let explicit = logs.is_some();
         let logs = match super::logs_dir(logs) {
             Ok(l) => l,
             Err(code) => return code,
@@ -47,6 +48,30 @@ pub fn main(args: Args) -> ExitCode {
                 out.display()
             );
             return ExitCode::from(super::EXIT_INPUT);
+        }
+        if logs.is_dir() {
+            let expected = fcr::calibration_report::REAL_FLIGHTS.map(|(file, ..)| file);
+            let missing: Vec<&str> = expected
+                .iter()
+                .filter(|f| !logs.join(f).is_file())
+                .copied()
+                .collect();
+            if explicit && missing.len() == expected.len() {
+                eprintln!(
+                    "error: --logs {}: holds none of the real flight logs; expected {}",
+                    logs.display(),
+                    expected.join(", ")
+                );
+                return ExitCode::from(super::EXIT_INPUT);
+            }
+            if !missing.is_empty() {
+                eprintln!(
+                    "warning: {}: no {}: the report leaves {} out",
+                    logs.display(),
+                    missing.join(", "),
+                    if missing.len() == 1 { "it" } else { "them" }
+                );
+            }
         }
         let sim = match fcr::calibration_report::simulate(&scenarios) {
             Ok(s) => s,

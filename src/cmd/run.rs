@@ -123,12 +123,19 @@ pub fn main(args: Args) -> ExitCode {
         }
         end_run_on_ctrl_c();
         let outcome = run(&sc, seed, &mut Observers(observers));
+        // A recording file not written whole is an error, as a flight log is (the outcome is
+        // still printed); a live viewer that went away costs a warning.
+        let mut failed = false;
         if let Some(r) = recorder
             && let Err(e) = r.finish()
         {
-            eprintln!("warning: {e}");
+            if matches!(rerun, Some(RerunSink::File(_))) {
+                eprintln!("error: {e}");
+                failed = true;
+            } else {
+                eprintln!("warning: {e}");
+            }
         }
-        let mut failed = false;
         if let Some(w) = log
             && let Err(e) = w.finish()
         {

@@ -89,6 +89,10 @@ pub fn main(args: Args) -> ExitCode {
             );
             return ExitCode::from(EXIT_INPUT);
         }
+        let rerun_file = match &rerun {
+            Some(RerunSink::File(path)) => path.display().to_string(),
+            _ => String::new(),
+        };
         let opts = fcr::sweep::SweepOptions {
             runs,
             jobs,
@@ -115,7 +119,7 @@ pub fn main(args: Args) -> ExitCode {
         };
         stop_sweep_on_ctrl_c();
         let t0 = std::time::Instant::now();
-        match fcr::sweep::sweep(&sc, &opts) {
+        let recordings_failed = match fcr::sweep::sweep(&sc, &opts) {
             Ok(done) => {
                 let secs = t0.elapsed().as_secs_f64().max(1e-9);
                 eprintln!(
@@ -124,6 +128,7 @@ pub fn main(args: Args) -> ExitCode {
                     done.runs as f64 / secs,
                     done.world_steps as f64 / secs / 1e6
                 );
+                done.recordings_failed
             }
             Err(e) => {
                 eprintln!("error: {e}");
@@ -132,7 +137,7 @@ pub fn main(args: Args) -> ExitCode {
                     fcr::sweep::SweepError::Run(_) => EXIT_RUN,
                 });
             }
-        }
+        };
         let code = report_dir(&out);
         if fcr::sweep::STOP.load(std::sync::atomic::Ordering::SeqCst) {
             eprintln!(
@@ -140,6 +145,17 @@ pub fn main(args: Args) -> ExitCode {
                 out.display()
             );
             return ExitCode::from(130);
+        }
+        if recordings_failed > 0 {
+            // The rows and the summary are whole; what was asked of Rerun is not.
+            eprintln!(
+                "error: {recordings_failed} Rerun recording{} could not be written whole to {rerun_file} (above); the runs and the summary in {} are complete",
+                if recordings_failed == 1 { "" } else { "s" },
+                out.display()
+            );
+            if code == ExitCode::SUCCESS {
+                return ExitCode::from(EXIT_RUN);
+            }
         }
         code
     }

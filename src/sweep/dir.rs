@@ -365,8 +365,12 @@ impl DirLock {
                 .open(&path)
             {
                 Ok(mut f) => {
-                    f.write_all(me.as_bytes())
-                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                    if let Err(e) = f.write_all(me.as_bytes()).and_then(|()| f.sync_all()) {
+                        // A lock that names no one would hold the directory for good.
+                        drop(f);
+                        let _ = std::fs::remove_file(&path);
+                        return Err(format!("cannot write {}: {e}", path.display()));
+                    }
                     return Ok(Self { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
@@ -377,6 +381,14 @@ impl DirLock {
                     };
                     let host = field("host ").unwrap_or_default();
                     let pid: i32 = field("pid ").and_then(|p| p.parse().ok()).unwrap_or(0);
+                    if host.is_empty() || pid == 0 {
+                        return Err(format!(
+                            "{}: its lock {} names no sweep or merge (it reads {:?}); if none is writing the directory, delete the lock",
+                            dir.display(),
+                            path.display(),
+                            held.trim()
+                        ));
+                    }
                     if host == hostname() && !alive(pid) {
                         eprintln!(
                             "warning: {}: taking over the lock of process {pid}, which has ended",
@@ -425,6 +437,15 @@ mod tests {
         .unwrap();
         let b = DirLock::take(dir.path()).unwrap();
         drop(b);
+        // A lock that names no one (empty, or garbage) is said so, with what to do.
+        for held in ["", "garbage"] {
+            std::fs::write(dir.path().join(LOCK), held).unwrap();
+            let e = DirLock::take(dir.path()).err().unwrap();
+            assert!(
+                e.contains("names no sweep or merge") && e.contains("delete the lock"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

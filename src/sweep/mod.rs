@@ -295,6 +295,9 @@ pub struct Swept {
     pub runs: usize,
     /// Physics steps those runs simulated: world-steps, one vehicle's world advanced one dt.
     pub world_steps: u64,
+    /// Rerun recordings (of runs, and the summary) that could not be written whole to their
+    /// file (a live viewer that went away costs a warning only).
+    pub recordings_failed: usize,
 }
 
 /// Why a sweep ended with an error.
@@ -408,6 +411,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     let mut world_steps = 0;
     // A failed write (full disk, lost file) starts no new run.
     let abort = std::sync::atomic::AtomicBool::new(false);
+    let failed_recordings = std::sync::atomic::AtomicUsize::new(0);
     let stopped = || {
         STOP.load(std::sync::atomic::Ordering::Relaxed)
             || abort.load(std::sync::atomic::Ordering::Relaxed)
@@ -422,6 +426,12 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
                         && sel.picks(&r)
                         && let Err(e) = record(sc, &r, sink)
                     {
+                        if matches!(
+                            sink,
+                            crate::viz::RerunSink::File(_) | crate::viz::RerunSink::Shared(_)
+                        ) {
+                            failed_recordings.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        }
                         let _ = writeln!(
                             std::io::stderr(),
                             "warning: Rerun recording of run {}: {e}",
@@ -460,12 +470,19 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     if let Some((sink, _)) = &opts.rerun {
         let (_, rows) = read_runs(&opts.out.join("runs.csv")).map_err(SweepError::Run)?;
         if let Err(e) = record_summary(sc, sink, &rows) {
+            if matches!(
+                sink,
+                crate::viz::RerunSink::File(_) | crate::viz::RerunSink::Shared(_)
+            ) {
+                failed_recordings.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            }
             eprintln!("warning: Rerun summary recording: {e}");
         }
     }
     Ok(Swept {
         runs: written,
         world_steps,
+        recordings_failed: failed_recordings.into_inner(),
     })
 }
 

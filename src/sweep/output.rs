@@ -350,7 +350,9 @@ fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let mut names: Option<Vec<String>> = None;
     let mut damage: Option<bool> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
-    for d in dirs {
+    // Which directory each run was first read from.
+    let mut from: BTreeMap<u64, usize> = BTreeMap::new();
+    for (k, d) in dirs.iter().enumerate() {
         let path = d.join("runs.csv");
         let bytes =
             std::fs::read(&path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
@@ -400,8 +402,16 @@ fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             if let Some(old) = all.get(&i)
                 && old != &r
             {
-                return Err(format!("run {i} differs between the directories"));
+                let column = old.first_difference(&r).unwrap_or("index");
+                return Err(format!(
+                    "run {i} differs between {} and {}: column {column} is {:?} in one, {:?} in the other",
+                    dirs[from[&i]].display(),
+                    d.display(),
+                    old.get(column).unwrap_or(""),
+                    r.get(column).unwrap_or("")
+                ));
             }
+            from.insert(i, k);
             all.insert(i, r);
         }
     }

@@ -54,34 +54,38 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
             continue;
         }
         let path = dir.join(format!("survival_{}.svg", file_name(p)));
-        let root = SVGBackend::new(&path, (640, 400)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let (x0, x1) = (bins[0].0, bins[bins.len() - 1].0);
-        let pad = ((x1 - x0) * 0.1).max(1e-6);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(format!("Survival against {p}"), ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d((x0 - pad)..(x1 + pad), 0.0..1.05)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .light_line_style(TRANSPARENT)
-            .x_desc(p.as_str())
-            .y_desc("survival rate")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(LineSeries::new(bins.iter().map(|b| (b.0, b.1)), &BLUE))
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(
-                bins.iter()
-                    .map(|b| Circle::new((b.0, b.1), 4, BLUE.filled())),
-            )
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| e.to_string())?;
+            let (x0, x1) = (bins[0].0, bins[bins.len() - 1].0);
+            let pad = ((x1 - x0) * 0.1).max(1e-6);
+            let mut chart = ChartBuilder::on(&root)
+                .caption(format!("Survival against {p}"), ("sans-serif", 18))
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(48)
+                .build_cartesian_2d((x0 - pad)..(x1 + pad), 0.0..1.05)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .light_line_style(TRANSPARENT)
+                .x_desc(p.as_str())
+                .y_desc("survival rate")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(LineSeries::new(bins.iter().map(|b| (b.0, b.1)), &BLUE))
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(
+                    bins.iter()
+                        .map(|b| Circle::new((b.0, b.1), 4, BLUE.filled())),
+                )
+                .map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+        }
+        save(&path, &svg)?;
     }
     let lat: Vec<f64> = rows
         .iter()
@@ -90,44 +94,58 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
         .collect();
     if !lat.is_empty() {
         let path = dir.join("latency.svg");
-        let root = SVGBackend::new(&path, (640, 400)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| e.to_string())?;
-        let max = lat.iter().copied().fold(0.0, f64::max).max(1.0);
-        let bin = (max / 30.0).max(1.0).ceil();
-        let nb = (max / bin).ceil() as usize + 1;
-        let mut counts = vec![0u32; nb];
-        for l in &lat {
-            counts[((l / bin) as usize).min(nb - 1)] += 1;
-        }
-        let top = *counts.iter().max().unwrap_or(&1) as f64 * 1.1;
-        let mut chart = ChartBuilder::on(&root)
-            .caption(
-                format!("Detection latency ({} detected collisions)", lat.len()),
-                ("sans-serif", 18),
-            )
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(48)
-            .build_cartesian_2d(0.0..(nb as f64 * bin), 0.0..top)
-            .map_err(|e| e.to_string())?;
-        chart
-            .configure_mesh()
-            .light_line_style(TRANSPARENT)
-            .x_desc("latency (ms)")
-            .y_desc("runs")
-            .draw()
-            .map_err(|e| e.to_string())?;
-        chart
-            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
-                Rectangle::new(
-                    [(i as f64 * bin, 0.0), ((i + 1) as f64 * bin, c as f64)],
-                    BLUE.mix(0.6).filled(),
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
+            root.fill(&WHITE).map_err(|e| e.to_string())?;
+            let max = lat.iter().copied().fold(0.0, f64::max).max(1.0);
+            let bin = (max / 30.0).max(1.0).ceil();
+            let nb = (max / bin).ceil() as usize + 1;
+            let mut counts = vec![0u32; nb];
+            for l in &lat {
+                counts[((l / bin) as usize).min(nb - 1)] += 1;
+            }
+            let top = *counts.iter().max().unwrap_or(&1) as f64 * 1.1;
+            let mut chart = ChartBuilder::on(&root)
+                .caption(
+                    format!("Detection latency ({} detected collisions)", lat.len()),
+                    ("sans-serif", 18),
                 )
-            }))
-            .map_err(|e| e.to_string())?;
-        root.present().map_err(|e| e.to_string())?;
+                .margin(12)
+                .x_label_area_size(36)
+                .y_label_area_size(48)
+                .build_cartesian_2d(0.0..(nb as f64 * bin), 0.0..top)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .light_line_style(TRANSPARENT)
+                .x_desc("latency (ms)")
+                .y_desc("runs")
+                .draw()
+                .map_err(|e| e.to_string())?;
+            chart
+                .draw_series(counts.iter().enumerate().map(|(i, &c)| {
+                    Rectangle::new(
+                        [(i as f64 * bin, 0.0), ((i + 1) as f64 * bin, c as f64)],
+                        BLUE.mix(0.6).filled(),
+                    )
+                }))
+                .map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+        }
+        save(&path, &svg)?;
     }
     Ok(())
+}
+
+/// Write `svg` to `path` whole or not at all: a disk that fills up leaves no half a picture.
+fn save(path: &Path, svg: &str) -> Result<(), String> {
+    let tmp = path.with_extension("svg.partial");
+    let written = std::fs::write(&tmp, svg).and_then(|()| std::fs::rename(&tmp, path));
+    written.map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        format!("cannot write {}: {e}", path.display())
+    })
 }
 
 #[cfg(test)]
@@ -148,5 +166,23 @@ mod tests {
         assert_eq!(b.len(), 10);
         assert_eq!(b.iter().map(|x| x.2).sum::<usize>(), 100);
         assert_eq!((b[0].1, b[9].1), (1.0, 0.0));
+    }
+
+    #[test]
+    fn a_picture_that_cannot_be_written_is_named_and_leaves_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        // A directory where the picture should go: the rename onto it fails.
+        let path = dir.path().join("latency.svg");
+        std::fs::create_dir(&path).unwrap();
+        let e = save(&path, "<svg/>").err().unwrap();
+        assert!(e.contains("latency.svg"), "{e}");
+        assert_eq!(
+            std::fs::read_dir(dir.path()).unwrap().count(),
+            1,
+            "only the directory"
+        );
+        let ok = dir.path().join("ok.svg");
+        save(&ok, "<svg/>").unwrap();
+        assert_eq!(std::fs::read_to_string(ok).unwrap(), "<svg/>");
     }
 }

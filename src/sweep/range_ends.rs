@@ -40,7 +40,13 @@ pub fn refused_range_ends(sc: &Scenario) -> Vec<String> {
         for (v, what) in ends {
             let pair = [(path.as_str(), toml::Value::Float(v))];
             if let Err(e) = reparsed(sc, &pair, set_drawn) {
-                refused.push(format!("`{path}` = {v} ({what}): {e}"));
+                // Very small and very large values in exponent form (5e-324, not 324 digits).
+                let shown = if v != 0.0 && !(1e-4..1e9).contains(&v.abs()) {
+                    format!("{v:e}")
+                } else {
+                    format!("{v}")
+                };
+                refused.push(format!("`{path}` = {shown} ({what}): {e}"));
             }
         }
     }

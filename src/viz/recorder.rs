@@ -409,7 +409,11 @@ impl RerunRecorder {
     /// most a few seconds; an error here is a warning for the caller, the run stands.
     pub fn finish(mut self) -> Result<(), String> {
         let flush = match &self.sink {
-            RerunSink::File(_) | RerunSink::Shared(_) => self.rec.flush_blocking().map_err(|e| e.to_string()),
+            RerunSink::File(path) => self
+                .rec
+                .flush_blocking()
+                .map_err(|e| format!("writing the recording {}: {e}", path.display())),
+            RerunSink::Shared(_) => self.rec.flush_blocking().map_err(|e| e.to_string()),
             RerunSink::Grpc(url) => self
                 .rec
                 .flush_with_timeout(GRPC_FLUSH_TIMEOUT)

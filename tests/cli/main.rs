@@ -454,6 +454,10 @@ fn flags_out_of_range_are_input_errors() {
             vec!["calibrate", "--out", "scenarios"],
             "--out scenarios: expected the path of a Markdown file",
         ),
+        (
+            vec!["calibrate", "--logs", "scenarios", "--out", "/dev/null"],
+            "--logs scenarios: holds none of the real flight logs; expected cf_real_02.csv, cf_real_09.csv",
+        ),
     ] {
         let o = fcr(&args);
         let err = stderr(&o);

@@ -5,6 +5,9 @@ use super::{Interface, ParamError, Protection, VehicleParams};
 /// Speed of sound in air at 20 °C (m/s).
 const SPEED_OF_SOUND_MPS: f64 = 343.0;
 
+/// Density of sea-level air (ISA, kg/m³).
+const SEA_LEVEL_AIR_KGPM3: f64 = 1.225;
+
 fn positive(field: &str, v: f64) -> Result<(), ParamError> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -214,8 +217,33 @@ impl VehicleParams {
                 ),
             ));
         }
-        // The blade speed follows from T = k_f ω²: at full thrust the tips stay subsonic.
+        // Nor can it be far below: a rotor that pushes air down at its induced speed v_i takes
+        // at least T v_i of power, Q ω >= T v_i (ideal momentum theory; real propellers need
+        // more), and with T = k_f ω² and v_i = sqrt(T / (2 ρ π R²)) that is a torque per thrust
+        // of at least sqrt(k_f / (2 ρ π R²)), whatever the thrust (sea-level air, the densest:
+        // the least bound; the Crazyflie's 2.3e-3 m against its 0.006). Without a thrust
+        // coefficient, at least a millionth of the radius: below it the mixer's yaw row is
+        // degenerate.
         let kf = r.thrust_coefficient_n_per_radps2;
+        let (least, why) = if kf > 0.0 {
+            (
+                (kf / (2.0 * SEA_LEVEL_AIR_KGPM3 * std::f64::consts::PI * r.radius_m.powi(2)))
+                    .sqrt(),
+                "an ideal rotor's torque per thrust, sqrt(k_f / (2 rho pi R^2)), for rotors.thrust_coefficient_n_per_radps2 and rotors.radius_m",
+            )
+        } else {
+            (1e-6 * r.radius_m, "a millionth of rotors.radius_m")
+        };
+        if m.yaw_moment_per_thrust_m < least {
+            return Err(ParamError::new(
+                "motor.yaw_moment_per_thrust_m",
+                format!(
+                    "expected at least {least:.3e} m ({why}), got {}",
+                    m.yaw_moment_per_thrust_m
+                ),
+            ));
+        }
+        // The blade speed follows from T = k_f ω²: at full thrust the tips stay subsonic.
         if kf > 0.0 {
             let tip = (m.thrust_max_n / kf).sqrt() * r.radius_m;
             if tip >= SPEED_OF_SOUND_MPS {

@@ -65,6 +65,14 @@ impl Row {
     pub fn line(&self) -> &str {
         &self.line
     }
+
+    /// The first column whose value differs from `other`'s (rows of one header).
+    pub fn first_difference(&self, other: &Row) -> Option<&str> {
+        self.columns
+            .iter()
+            .find(|c| self.get(c) != other.get(c))
+            .map(String::as_str)
+    }
 }
 
 impl std::ops::Index<&str> for Row {
