@@ -139,6 +139,35 @@ fn a_failed_motor_delivers_its_fraction_from_the_next_step() {
     assert_eq!(w.applied_thrusts()[2], 0.4 * hover);
 }
 
+#[test]
+fn a_failed_motor_turns_its_whole_propeller_at_the_speed_of_its_thrust() {
+    // The vehicle file as it is: the propellers' spin modelled.
+    let p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    let hover = p.hover_thrust_per_rotor();
+    let mut w = at_rest(&p, 1.0, 1e-3);
+    w.step(&[hover; 4], &Vector3::zeros());
+    w.fail_rotor(2, 0.4);
+    w.step(&[hover; 4], &Vector3::zeros());
+    assert_eq!(w.applied_thrusts()[2], 0.4 * hover);
+    // sqrt(0.4) of its neighbour's momentum, with all of its inertia (a broken blade keeps 0.4
+    // of its inertia at full speed instead).
+    let blade = |i: usize| w.blades()[i].expect("the Crazyflie's blades are modelled");
+    let (failed, intact) = (blade(2), blade(1));
+    let ratio = failed.angular_momentum().abs() / intact.angular_momentum().abs();
+    assert!((ratio - 0.4f64.sqrt()).abs() < 1e-12, "{ratio}");
+    assert_eq!(failed.spinning_inertia(), intact.spinning_inertia());
+    let mut broken = at_rest(&p, 1.0, 1e-3);
+    broken.step(&[hover; 4], &Vector3::zeros());
+    broken.break_propeller(2, 0.4);
+    broken.step(&[hover; 4], &Vector3::zeros());
+    let b = broken.blades()[2].unwrap();
+    let ratio = b.angular_momentum().abs() / blade(1).angular_momentum().abs();
+    assert!((ratio - 0.4).abs() < 1e-12, "{ratio}");
+    assert_eq!(broken.rotor_breaks()[0].cause, BreakCause::Broken);
+}
+
 /// The motor-failure scenario with the vehicle file as it is: no touch was felt, so the fault
 /// is named and answered on the quiet path, 20 ms after the failure (the residual's 10 ms
 /// window and the 10 ms quiet persistence), and the three rotors left land the vehicle under

@@ -255,7 +255,7 @@ fn a_broken_propeller_strikes_with_what_is_left_of_it() {
     let struck = |share: f64| {
         let pole = steel_pole([x_pole, 0.0], r_pole);
         let mut w = World::new(&p, STEEL, &[pole], com, q, Vector3::zeros(), dt);
-        w.fail_rotor(0, share);
+        w.break_propeller(0, share);
         w.step(&[hover; 4], &Vector3::zeros());
         let rec = w.contacts()[0].clone();
         let n = Vector3::from(rec.normal);

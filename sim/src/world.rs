@@ -49,6 +49,9 @@ pub enum BreakCause {
     },
     /// The scenario failed the motor.
     Failure,
+    /// Its propeller was broken by the caller ([`World::break_propeller`]: a study or a test),
+    /// as a strike would break it.
+    Broken,
 }
 
 /// A rotor broken in a run.
@@ -295,7 +298,15 @@ impl World {
         wind_world: &Vector3<f64>,
     ) {
         let s = self.state;
-        self.contacts.set_thrusts(thrusts);
+        // A failed motor turns its whole propeller slower, at the speed of the thrust it
+        // delivers; a broken propeller turns at its motor's speed with less of its blade.
+        let mut spun = *thrusts;
+        for b in &self.breaks {
+            if b.cause == BreakCause::Failure {
+                spun[b.rotor] *= self.health[b.rotor];
+            }
+        }
+        self.contacts.set_thrusts(&spun);
         // In free flight the contact model has nothing to do (most steps of most flights):
         // the body's state for it is built only where it may touch.
         if self.contacts.idle(&s.pos_world, self.bounding_radius) {
@@ -412,7 +423,15 @@ impl World {
             return;
         }
         self.health[rotor] = fraction;
-        self.contacts.break_blade(rotor, fraction);
+        // A broken propeller keeps the share of its blade, and of its spinning inertia, that
+        // its thrust keeps; a failed motor's propeller stays whole and turns at sqrt(fraction)
+        // of the speed (see `apply`), so its momentum is sqrt(fraction) of an intact one's,
+        // none once the motor has stopped.
+        let share = match cause {
+            BreakCause::Failure if fraction > 0.0 => 1.0,
+            _ => fraction,
+        };
+        self.contacts.break_blade(rotor, share);
         self.breaks.push(RotorBreak {
             rotor,
             t,
@@ -428,6 +447,14 @@ impl World {
     pub fn fail_rotor(&mut self, rotor: usize, thrust_fraction: f64) {
         let t = self.tick as f64 * self.dt;
         self.break_rotor(rotor, t, thrust_fraction, BreakCause::Failure);
+    }
+
+    /// Break rotor `rotor`'s propeller (0-based) from the next step on, as a strike at the
+    /// breaking speed would: it keeps `fraction` of its blade, of its thrust and of its
+    /// spinning inertia, at its motor's speed (nothing if it is broken already).
+    pub fn break_propeller(&mut self, rotor: usize, fraction: f64) {
+        let t = self.tick as f64 * self.dt;
+        self.break_rotor(rotor, t, fraction, BreakCause::Broken);
     }
 
     /// The rotors broken so far, in the order they broke.

@@ -172,6 +172,7 @@ fn broken(world: &fcr_sim::World, b: &fcr_sim::world::RotorBreak) -> BrokenRotor
             Some(world.obstacle(obstacle).name.clone()),
         ),
         BreakCause::Failure => ("failure", None, None),
+        BreakCause::Broken => ("broken", None, None),
     };
     BrokenRotor {
         rotor: b.rotor + 1,

@@ -412,6 +412,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     // A failed write (full disk, lost file) starts no new run.
     let abort = std::sync::atomic::AtomicBool::new(false);
     let failed_recordings = std::sync::atomic::AtomicUsize::new(0);
+    let file_broken = std::sync::atomic::AtomicBool::new(false);
     let stopped = || {
         STOP.load(std::sync::atomic::Ordering::Relaxed)
             || abort.load(std::sync::atomic::Ordering::Relaxed)
@@ -422,8 +423,11 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
                 let tx = tx.clone();
                 let next_run = || if stopped() { None } else { take() };
                 run_lockstep(sc, next_run, LOCKSTEP_FLIGHTS, |r| {
+                    // After a recording file has failed (a full disk), no later run is
+                    // recorded: its writer has stopped, and each would wait to be given up.
                     if let Some((sink, sel)) = &opts.rerun
                         && sel.picks(&r)
+                        && !file_broken.load(std::sync::atomic::Ordering::Relaxed)
                         && let Err(e) = record(sc, &r, sink)
                     {
                         if matches!(
@@ -431,6 +435,7 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
                             crate::viz::RerunSink::File(_) | crate::viz::RerunSink::Shared(_)
                         ) {
                             failed_recordings.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                            file_broken.store(true, std::sync::atomic::Ordering::Relaxed);
                         }
                         let _ = writeln!(
                             std::io::stderr(),
@@ -467,7 +472,11 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
             opts.out.join("runs.csv").display()
         )));
     }
-    if let Some((sink, _)) = &opts.rerun {
+    if file_broken.load(std::sync::atomic::Ordering::Relaxed) {
+        eprintln!(
+            "warning: after a recording could not be written, the later runs and the summary were not recorded"
+        );
+    } else if let Some((sink, _)) = &opts.rerun {
         let (_, rows) = read_runs(&opts.out.join("runs.csv")).map_err(SweepError::Run)?;
         if let Err(e) = record_summary(sc, sink, &rows) {
             if matches!(

@@ -8,7 +8,7 @@ use rerun::blueprint::{
 };
 use rerun::{RecordingStream, TimeColumn};
 
-use super::sink::{GRPC_FLUSH_TIMEOUT, RerunSink, with_panels_collapsed};
+use super::sink::{FILE_FLUSH_TIMEOUT, GRPC_FLUSH_TIMEOUT, RerunSink, with_panels_collapsed};
 use crate::closed_loop::{Observer, TickView};
 use crate::config::Scenario;
 use crate::outcome::Outcome;
@@ -411,9 +411,12 @@ impl RerunRecorder {
         let flush = match &self.sink {
             RerunSink::File(path) => self
                 .rec
-                .flush_blocking()
+                .flush_with_timeout(FILE_FLUSH_TIMEOUT)
                 .map_err(|e| format!("writing the recording {}: {e}", path.display())),
-            RerunSink::Shared(_) => self.rec.flush_blocking().map_err(|e| e.to_string()),
+            RerunSink::Shared(_) => self
+                .rec
+                .flush_with_timeout(FILE_FLUSH_TIMEOUT)
+                .map_err(|e| e.to_string()),
             RerunSink::Grpc(url) => self
                 .rec
                 .flush_with_timeout(GRPC_FLUSH_TIMEOUT)

@@ -52,7 +52,7 @@ impl rerun::sink::LogSink for SharedFile {
     }
 
     fn flush_blocking(&self, timeout: Duration) -> Result<(), rerun::sink::SinkFlushError> {
-        rerun::sink::LogSink::flush_blocking(&*self.0, timeout)
+        rerun::sink::LogSink::flush_blocking(&*self.0, timeout.min(FILE_FLUSH_TIMEOUT))
     }
 
     fn defers_finalization_to_shutdown(&self) -> bool {
@@ -113,6 +113,11 @@ impl std::str::FromStr for RerunSink {
 /// How long a gRPC sink may take to deliver the last data before the run gives up on it.
 pub const GRPC_FLUSH_TIMEOUT: Duration = Duration::from_secs(3);
 
+/// How long a file sink may take to write what it holds: a recording of a run is megabytes,
+/// written in milliseconds. Its writer stops at the first failed write (a full disk), and a
+/// flush asked of it then could wait for ever: past this, the file is given up.
+pub const FILE_FLUSH_TIMEOUT: Duration = Duration::from_secs(30);
+
 /// `blueprint` with the blueprint and selection panels collapsed and `time` as the time panel:
 /// the views take the window.
 pub fn with_panels_collapsed(
@@ -165,9 +170,9 @@ pub fn open_stream(
 /// [`GRPC_FLUSH_TIMEOUT`].
 pub fn finish_stream(rec: &RecordingStream, sink: &RerunSink) -> Result<(), String> {
     match sink {
-        RerunSink::File(_) | RerunSink::Shared(_) => {
-            rec.flush_blocking().map_err(|e| e.to_string())
-        }
+        RerunSink::File(_) | RerunSink::Shared(_) => rec
+            .flush_with_timeout(FILE_FLUSH_TIMEOUT)
+            .map_err(|e| e.to_string()),
         _ => rec
             .flush_with_timeout(GRPC_FLUSH_TIMEOUT)
             .map_err(|e| e.to_string()),

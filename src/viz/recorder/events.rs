@@ -96,6 +96,7 @@ impl RerunRecorder {
                     format!("propeller broke on a strike at {normal_speed:.2} m/s")
                 }
                 fcr_sim::world::BreakCause::Failure => "motor failed".to_string(),
+                fcr_sim::world::BreakCause::Broken => "propeller broken".to_string(),
             };
             mark_rotor(
                 &self.rec,
