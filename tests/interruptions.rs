@@ -263,6 +263,18 @@ impl Drop for Tmpfs {
     }
 }
 
+/// A tmpfs of `kb` KiB in `dir`, or `None` where none can be mounted (said so).
+fn small_disk(dir: &Path, kb: u32) -> Option<Tmpfs> {
+    let fs = Tmpfs::mount(&dir.join("small"), kb);
+    if fs.is_none() {
+        let _ = writeln!(
+            std::io::stderr(),
+            "SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk"
+        );
+    }
+    fs
+}
+
 fn sorted_lines(path: &Path) -> Vec<String> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut v: Vec<String> = text.lines().skip(1).map(String::from).collect();
@@ -273,11 +285,7 @@ fn sorted_lines(path: &Path) -> Vec<String> {
 #[test]
 fn a_full_disk_stops_a_sweep_with_a_clear_error_and_resume_completes_it() {
     let tmp = tempfile::tempdir().unwrap();
-    let Some(fs) = Tmpfs::mount(&tmp.path().join("small"), 48) else {
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk"
-        );
+    let Some(fs) = small_disk(tmp.path(), 48) else {
         return;
     };
     let out = fs.0.join("s");
@@ -329,11 +337,7 @@ fn a_full_disk_stops_a_sweep_with_a_clear_error_and_resume_completes_it() {
 #[test]
 fn a_recording_cut_short_by_a_full_disk_is_an_error_naming_its_file() {
     let tmp = tempfile::tempdir().unwrap();
-    let Some(fs) = Tmpfs::mount(&tmp.path().join("small"), 64) else {
-        let _ = writeln!(
-            std::io::stderr(),
-            "SKIPPED: cannot mount a small tmpfs here (needs root) to fill a disk"
-        );
+    let Some(fs) = small_disk(tmp.path(), 64) else {
         return;
     };
     let rrd = fs.0.join("x.rrd");

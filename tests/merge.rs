@@ -206,6 +206,19 @@ fn damage_sweeps_carry_the_damage_columns_and_merge() {
     );
 }
 
+/// Replace `column` of the first row of `dir`'s runs.csv by `edit` of it; the row's run index.
+fn edit_first_row(dir: &Path, column: &str, edit: impl Fn(&str) -> String) -> String {
+    let p = dir.join("runs.csv");
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let col = lines[0].split(',').position(|c| c == column).unwrap();
+    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
+    f[col] = edit(&f[col]);
+    lines[1] = f.join(",");
+    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    f[0].clone()
+}
+
 #[test]
 fn two_directories_that_disagree_on_a_run_are_named_with_the_column() {
     let tmp = tempfile::tempdir().unwrap();
@@ -213,16 +226,9 @@ fn two_directories_that_disagree_on_a_run_are_named_with_the_column() {
     sweep(&a, &[]);
     sweep(&b, &[]);
     // The same run in both, one flag flipped in b.
-    let p = b.join("runs.csv");
-    let text = std::fs::read_to_string(&p).unwrap();
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    let h: Vec<&str> = lines[0].split(',').collect();
-    let col = h.iter().position(|c| *c == "survived").unwrap();
-    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
-    let run = f[0].clone();
-    f[col] = if f[col] == "true" { "false" } else { "true" }.into();
-    lines[1] = f.join(",");
-    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    let run = edit_first_row(&b, "survived", |v| {
+        if v == "true" { "false" } else { "true" }.into()
+    });
     let o = fcr(&[
         "merge",
         a.to_str().unwrap(),
@@ -246,15 +252,7 @@ fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
     let tmp = tempfile::tempdir().unwrap();
     let a = tmp.path().join("a");
     sweep(&a, &[]);
-    let p = a.join("runs.csv");
-    let text = std::fs::read_to_string(&p).unwrap();
-    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
-    let h: Vec<&str> = lines[0].split(',').collect();
-    let col = h.iter().position(|c| *c == "survived").unwrap();
-    let mut f: Vec<String> = lines[1].split(',').map(str::to_string).collect();
-    f[col] = "maybe".into();
-    lines[1] = f.join(",");
-    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    edit_first_row(&a, "survived", |_| "maybe".into());
     let o = fcr(&[
         "merge",
         a.to_str().unwrap(),
