@@ -91,6 +91,15 @@ pub fn start_server(cli: &str, port: u16, save: Option<&Path>) -> Server {
     if let Some(p) = save {
         cmd.arg("--save").arg(p);
     }
+    // The tests stop it with SIGINT, so that it finishes its file; a shell that starts the
+    // tests in the background (`cargo test &`) hands its children SIGINT ignored.
+    // SAFETY: between fork and exec only `signal`, which is async-signal-safe, is called.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGINT, libc::SIG_DFL);
+            Ok(())
+        });
+    }
     let child = cmd
         .stdout(Stdio::null())
         .stderr(Stdio::null())
