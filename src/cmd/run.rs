@@ -129,7 +129,7 @@ pub fn main(args: Args) -> ExitCode {
         if let Some(r) = recorder
             && let Err(e) = r.finish()
         {
-            if matches!(rerun, Some(RerunSink::File(_))) {
+            if rerun.as_ref().is_some_and(RerunSink::is_file) {
                 eprintln!("error: {e}");
                 failed = true;
             } else {

@@ -16,7 +16,7 @@ mod variation;
 
 pub use output::{RunsFile, merge, read_runs, write_reports};
 pub use range_ends::{CHECKED_DRAWS, refused_draws, refused_range_ends};
-use record::{record, record_summary};
+use record::Recordings;
 pub use stats::{Summary, summary};
 use variation::reparsed;
 pub use variation::{scenario_for_seed, scenario_with, scenario_with_overrides};
@@ -411,8 +411,10 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
     let mut world_steps = 0;
     // A failed write (full disk, lost file) starts no new run.
     let abort = std::sync::atomic::AtomicBool::new(false);
-    let failed_recordings = std::sync::atomic::AtomicUsize::new(0);
-    let file_broken = std::sync::atomic::AtomicBool::new(false);
+    let recordings = opts
+        .rerun
+        .as_ref()
+        .map(|(sink, sel)| Recordings::new(sink, *sel));
     let stopped = || {
         STOP.load(std::sync::atomic::Ordering::Relaxed)
             || abort.load(std::sync::atomic::Ordering::Relaxed)
@@ -423,25 +425,8 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
                 let tx = tx.clone();
                 let next_run = || if stopped() { None } else { take() };
                 run_lockstep(sc, next_run, LOCKSTEP_FLIGHTS, |r| {
-                    // After a recording file has failed (a full disk), no later run is
-                    // recorded: its writer has stopped, and each would wait to be given up.
-                    if let Some((sink, sel)) = &opts.rerun
-                        && sel.picks(&r)
-                        && !file_broken.load(std::sync::atomic::Ordering::Relaxed)
-                        && let Err(e) = record(sc, &r, sink)
-                    {
-                        if matches!(
-                            sink,
-                            crate::viz::RerunSink::File(_) | crate::viz::RerunSink::Shared(_)
-                        ) {
-                            failed_recordings.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                            file_broken.store(true, std::sync::atomic::Ordering::Relaxed);
-                        }
-                        let _ = writeln!(
-                            std::io::stderr(),
-                            "warning: Rerun recording of run {}: {e}",
-                            r.index
-                        );
+                    if let Some(rec) = &recordings {
+                        rec.run(sc, &r);
                     }
                     let _ = tx.send(r);
                 });
@@ -472,26 +457,14 @@ pub fn sweep(sc: &Scenario, opts: &SweepOptions) -> Result<Swept, SweepError> {
             opts.out.join("runs.csv").display()
         )));
     }
-    if file_broken.load(std::sync::atomic::Ordering::Relaxed) {
-        eprintln!(
-            "warning: after a recording could not be written, the later runs and the summary were not recorded"
-        );
-    } else if let Some((sink, _)) = &opts.rerun {
-        let (_, rows) = read_runs(&opts.out.join("runs.csv")).map_err(SweepError::Run)?;
-        if let Err(e) = record_summary(sc, sink, &rows) {
-            if matches!(
-                sink,
-                crate::viz::RerunSink::File(_) | crate::viz::RerunSink::Shared(_)
-            ) {
-                failed_recordings.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-            }
-            eprintln!("warning: Rerun summary recording: {e}");
-        }
-    }
+    let recordings_failed = match recordings {
+        Some(rec) => rec.finish(sc, &opts.out)?,
+        None => 0,
+    };
     Ok(Swept {
         runs: written,
         world_steps,
-        recordings_failed: failed_recordings.into_inner(),
+        recordings_failed,
     })
 }
 

@@ -54,13 +54,10 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
             continue;
         }
         let path = dir.join(format!("survival_{}.svg", file_name(p)));
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| e.to_string())?;
+        picture(&path, |root| {
             let (x0, x1) = (bins[0].0, bins[bins.len() - 1].0);
             let pad = ((x1 - x0) * 0.1).max(1e-6);
-            let mut chart = ChartBuilder::on(&root)
+            let mut chart = ChartBuilder::on(root)
                 .caption(format!("Survival against {p}"), ("sans-serif", 18))
                 .margin(12)
                 .x_label_area_size(36)
@@ -83,9 +80,8 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
                         .map(|b| Circle::new((b.0, b.1), 4, BLUE.filled())),
                 )
                 .map_err(|e| e.to_string())?;
-            root.present().map_err(|e| e.to_string())?;
-        }
-        save(&path, &svg)?;
+            Ok(())
+        })?;
     }
     let lat: Vec<f64> = rows
         .iter()
@@ -93,11 +89,7 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
         .map(|s| s * 1e3)
         .collect();
     if !lat.is_empty() {
-        let path = dir.join("latency.svg");
-        let mut svg = String::new();
-        {
-            let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
-            root.fill(&WHITE).map_err(|e| e.to_string())?;
+        picture(&dir.join("latency.svg"), |root| {
             let max = lat.iter().copied().fold(0.0, f64::max).max(1.0);
             let bin = (max / 30.0).max(1.0).ceil();
             let nb = (max / bin).ceil() as usize + 1;
@@ -106,7 +98,7 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
                 counts[((l / bin) as usize).min(nb - 1)] += 1;
             }
             let top = *counts.iter().max().unwrap_or(&1) as f64 * 1.1;
-            let mut chart = ChartBuilder::on(&root)
+            let mut chart = ChartBuilder::on(root)
                 .caption(
                     format!("Detection latency ({} detected collisions)", lat.len()),
                     ("sans-serif", 18),
@@ -131,11 +123,25 @@ pub fn write_plots(dir: &Path, params: &[String], rows: &[Row]) -> Result<(), St
                     )
                 }))
                 .map_err(|e| e.to_string())?;
-            root.present().map_err(|e| e.to_string())?;
-        }
-        save(&path, &svg)?;
+            Ok(())
+        })?;
     }
     Ok(())
+}
+
+/// Draw a 640 x 400 picture on white with `draw` and write it to `path` (see [`save`]).
+fn picture(
+    path: &Path,
+    draw: impl FnOnce(&DrawingArea<SVGBackend, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (640, 400)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    save(path, &svg)
 }
 
 /// Write `svg` to `path` whole or not at all: a disk that fills up leaves no half a picture.

@@ -1,18 +1,74 @@
 //! A sweep's Rerun recordings: selected runs flown again with a recorder, and the summary
 //! recording of every run by outcome.
 
+use std::io::Write as _;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
 use rayon::prelude::*;
 
-use super::{RunResult, output, scenario_with, sweep_run};
+use super::{RunResult, RunSelection, SweepError, output, scenario_with, sweep_run};
 use crate::closed_loop::run;
 use crate::config::Scenario;
+use crate::viz::RerunSink;
+
+/// A sweep's recordings: the selected runs as they finish, then the summary; what failed.
+pub(super) struct Recordings<'a> {
+    sink: &'a RerunSink,
+    selection: RunSelection,
+    /// Recordings that could not be written whole to their file (a live viewer that went away
+    /// costs a warning only).
+    failed: AtomicUsize,
+    /// Set once the file has failed (a full disk): its writer has stopped, and every later
+    /// recording would wait to be given up, so none is made.
+    file_broken: AtomicBool,
+}
+
+impl<'a> Recordings<'a> {
+    pub(super) fn new(sink: &'a RerunSink, selection: RunSelection) -> Self {
+        Self {
+            sink,
+            selection,
+            failed: AtomicUsize::new(0),
+            file_broken: AtomicBool::new(false),
+        }
+    }
+
+    fn failure(&self, what: &str, e: &str) {
+        if self.sink.is_file() {
+            self.failed.fetch_add(1, Ordering::Relaxed);
+            self.file_broken.store(true, Ordering::Relaxed);
+        }
+        let _ = writeln!(std::io::stderr(), "warning: Rerun recording of {what}: {e}");
+    }
+
+    /// Record run `r` if it is selected (and the file still writes).
+    pub(super) fn run(&self, sc: &Scenario, r: &RunResult) {
+        if self.selection.picks(r)
+            && !self.file_broken.load(Ordering::Relaxed)
+            && let Err(e) = record(sc, r, self.sink)
+        {
+            self.failure(&format!("run {}", r.index), &e);
+        }
+    }
+
+    /// Record the summary of every run in `out`'s runs.csv; the recordings that failed.
+    pub(super) fn finish(self, sc: &Scenario, out: &std::path::Path) -> Result<usize, SweepError> {
+        if self.file_broken.load(Ordering::Relaxed) {
+            eprintln!(
+                "warning: after a recording could not be written, the later runs and the summary were not recorded"
+            );
+        } else {
+            let (_, rows) = output::read_runs(&out.join("runs.csv")).map_err(SweepError::Run)?;
+            if let Err(e) = record_summary(sc, self.sink, &rows) {
+                self.failure("the summary", &e);
+            }
+        }
+        Ok(self.failed.into_inner())
+    }
+}
 
 /// Fly run `r` again with a Rerun recorder (the run is deterministic, so it is the same flight).
-pub(super) fn record(
-    sc: &Scenario,
-    r: &RunResult,
-    sink: &crate::viz::RerunSink,
-) -> Result<(), String> {
+fn record(sc: &Scenario, r: &RunResult, sink: &crate::viz::RerunSink) -> Result<(), String> {
     let s = scenario_with(sc, &r.params).map_err(|e| e.to_string())?;
     let opts = crate::viz::VizOptions {
         visual_hz: 100.0,
@@ -46,7 +102,7 @@ impl crate::closed_loop::Observer for PathKeeper {
 /// The summary recording of a sweep: every run (flown again: runs are deterministic) drawn by
 /// outcome in one scene, and outcome and latency against impact speed
 /// ([`crate::viz::record_envelope`]).
-pub(super) fn record_summary(
+fn record_summary(
     sc: &Scenario,
     sink: &crate::viz::RerunSink,
     rows: &[output::Row],

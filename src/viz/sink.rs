@@ -18,6 +18,13 @@ pub enum RerunSink {
     Shared(SharedFile),
 }
 
+impl RerunSink {
+    /// Whether it writes a file (one of its own, or one shared by many recordings).
+    pub fn is_file(&self) -> bool {
+        matches!(self, Self::File(_) | Self::Shared(_))
+    }
+}
+
 /// An `.rrd` file that many recordings write to; the footer is written when the last handle
 /// drops.
 #[derive(Clone)]

@@ -53,3 +53,26 @@ pub fn steel_pole(base: [f64; 2], radius: f64) -> ObstacleSpec {
         material: STEEL,
     }
 }
+
+/// A world with no obstacles, the vehicle level and still at `height_m`, stepped at `dt`.
+pub fn at_rest(p: &VehicleParams, height_m: f64, dt: f64) -> World {
+    level_world(
+        p,
+        &[],
+        Vector3::new(0.0, 0.0, height_m),
+        Vector3::zeros(),
+        dt,
+    )
+}
+
+/// The Crazyflie with damage on (a quarter of a broken rotor's thrust left) and without the
+/// blade-spin model, so that a rotor's applied thrust is its delivered thrust times its health.
+pub fn crazyflie_with_damage() -> VehicleParams {
+    let mut p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    p.rotors.prop_inertia_kgm2 = 0.0;
+    p.damage.enabled = true;
+    p.damage.broken_thrust_fraction = 0.25;
+    p
+}

@@ -30,6 +30,49 @@ fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
     }
 }
 
+/// A motor's reaction torque per newton of thrust: between an ideal rotor's and the
+/// propeller's radius.
+fn yaw_moment(m: &super::MotorParams, r: &super::RotorParams) -> Result<(), ParamError> {
+    positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
+    // A propeller's drag torque is its drag force at an arm within its radius, and its drag
+    // is below its thrust: torque per thrust below the radius (real ones: 0.006-0.034 m).
+    if m.yaw_moment_per_thrust_m > r.radius_m {
+        return Err(ParamError::new(
+            "motor.yaw_moment_per_thrust_m",
+            format!(
+                "expected at most the propeller radius rotors.radius_m = {} m (a drag torque at the blade tip with drag equal to thrust), got {}",
+                r.radius_m, m.yaw_moment_per_thrust_m
+            ),
+        ));
+    }
+    // Nor can it be far below: a rotor that pushes air down at its induced speed v_i takes
+    // at least T v_i of power, Q ω >= T v_i (ideal momentum theory; real propellers need
+    // more), and with T = k_f ω² and v_i = sqrt(T / (2 ρ π R²)) that is a torque per thrust
+    // of at least sqrt(k_f / (2 ρ π R²)), whatever the thrust (sea-level air, the densest:
+    // the least bound; the Crazyflie's 2.3e-3 m against its 0.006). Without a thrust
+    // coefficient, at least a millionth of the radius: below it the mixer's yaw row is
+    // degenerate.
+    let kf = r.thrust_coefficient_n_per_radps2;
+    let (least, why) = if kf > 0.0 {
+        (
+            (kf / (2.0 * SEA_LEVEL_AIR_KGPM3 * std::f64::consts::PI * r.radius_m.powi(2))).sqrt(),
+            "an ideal rotor's torque per thrust, sqrt(k_f / (2 rho pi R^2)), for rotors.thrust_coefficient_n_per_radps2 and rotors.radius_m",
+        )
+    } else {
+        (1e-6 * r.radius_m, "a millionth of rotors.radius_m")
+    };
+    if m.yaw_moment_per_thrust_m < least {
+        return Err(ParamError::new(
+            "motor.yaw_moment_per_thrust_m",
+            format!(
+                "expected at least {least:.3e} m ({why}), got {}",
+                m.yaw_moment_per_thrust_m
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn unit_interval(field: &str, v: f64, include_zero: bool) -> Result<(), ParamError> {
     let ok = v.is_finite() && v <= 1.0 && if include_zero { v >= 0.0 } else { v > 0.0 };
     if ok {
@@ -205,44 +248,8 @@ impl VehicleParams {
                 format!("expected 0.5 <= scale <= 1.5, got {}", m.thrust_scale),
             ));
         }
-        positive("motor.yaw_moment_per_thrust_m", m.yaw_moment_per_thrust_m)?;
-        // A propeller's drag torque is its drag force at an arm within its radius, and its drag
-        // is below its thrust: torque per thrust below the radius (real ones: 0.006-0.034 m).
-        if m.yaw_moment_per_thrust_m > r.radius_m {
-            return Err(ParamError::new(
-                "motor.yaw_moment_per_thrust_m",
-                format!(
-                    "expected at most the propeller radius rotors.radius_m = {} m (a drag torque at the blade tip with drag equal to thrust), got {}",
-                    r.radius_m, m.yaw_moment_per_thrust_m
-                ),
-            ));
-        }
-        // Nor can it be far below: a rotor that pushes air down at its induced speed v_i takes
-        // at least T v_i of power, Q ω >= T v_i (ideal momentum theory; real propellers need
-        // more), and with T = k_f ω² and v_i = sqrt(T / (2 ρ π R²)) that is a torque per thrust
-        // of at least sqrt(k_f / (2 ρ π R²)), whatever the thrust (sea-level air, the densest:
-        // the least bound; the Crazyflie's 2.3e-3 m against its 0.006). Without a thrust
-        // coefficient, at least a millionth of the radius: below it the mixer's yaw row is
-        // degenerate.
+        yaw_moment(m, r)?;
         let kf = r.thrust_coefficient_n_per_radps2;
-        let (least, why) = if kf > 0.0 {
-            (
-                (kf / (2.0 * SEA_LEVEL_AIR_KGPM3 * std::f64::consts::PI * r.radius_m.powi(2)))
-                    .sqrt(),
-                "an ideal rotor's torque per thrust, sqrt(k_f / (2 rho pi R^2)), for rotors.thrust_coefficient_n_per_radps2 and rotors.radius_m",
-            )
-        } else {
-            (1e-6 * r.radius_m, "a millionth of rotors.radius_m")
-        };
-        if m.yaw_moment_per_thrust_m < least {
-            return Err(ParamError::new(
-                "motor.yaw_moment_per_thrust_m",
-                format!(
-                    "expected at least {least:.3e} m ({why}), got {}",
-                    m.yaw_moment_per_thrust_m
-                ),
-            ));
-        }
         // The blade speed follows from T = k_f ω²: at full thrust the tips stay subsonic.
         if kf > 0.0 {
             let tip = (m.thrust_max_n / kf).sqrt() * r.radius_m;
