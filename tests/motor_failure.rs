@@ -13,6 +13,15 @@ mod common;
 
 use common::physics::{at_rest, crazyflie_with_damage};
 
+/// Flight `seed` of `sc`, flown to its end.
+fn flown(sc: &fcr::Scenario, seed: u64) -> Flight {
+    let mut f = Flight::new(sc, seed);
+    while !f.finished() {
+        f.step();
+    }
+    f
+}
+
 #[test]
 fn a_failed_motor_delivers_its_fraction_from_the_next_step() {
     let p = crazyflie_with_damage();
@@ -72,10 +81,7 @@ fn the_fault_detector_names_the_failed_motor_and_the_vehicle_lands() {
     let failure = sc.motor_failure.expect("the scenario fails a motor");
     let limit = sc.vehicle.params.crash.ground_speed_mps;
     for seed in 1..=5 {
-        let mut f = Flight::new(&sc, seed);
-        while !f.finished() {
-            f.step();
-        }
+        let f = flown(&sc, seed);
         let o = f.outcome();
         assert_eq!(o.rotors_broken.len(), 1, "seed {seed}");
         assert_eq!(o.rotors_broken[0].rotor, failure.rotor + 1);
@@ -142,10 +148,7 @@ fn told_of_the_failure_at_once_the_response_begins_then_and_lands_slower() {
     let step = 1.0 / told.vehicle.stack.rates.rate_hz;
     let limit = told.vehicle.params.crash.ground_speed_mps;
     let fly = |sc: &fcr::Scenario, seed: u64| {
-        let mut f = Flight::new(sc, seed);
-        while !f.finished() {
-            f.step();
-        }
+        let f = flown(sc, seed);
         (f.fault_response_began(), f.outcome())
     };
     for seed in 1..=5 {
@@ -189,10 +192,7 @@ fn motor_failure_answered(window_steps: f64, persistence_s: f64, latest_s: f64) 
     fault.quiet = None;
     let limit = sc.vehicle.params.crash.ground_speed_mps;
     for seed in 1..=5 {
-        let mut f = Flight::new(&sc, seed);
-        while !f.finished() {
-            f.step();
-        }
+        let f = flown(&sc, seed);
         let o = f.outcome();
         let fault = o.fault.as_ref().expect("fault named");
         assert!(fault.correct, "seed {seed}: {fault:?}");
@@ -283,10 +283,7 @@ fn a_delayed_oracle_starts_the_response_its_delay_after_the_failure() {
     let failure = sc.motor_failure.expect("the scenario fails a motor");
     let step = 1.0 / sc.vehicle.stack.rates.rate_hz;
     for seed in 1..=3 {
-        let mut f = Flight::new(&sc, seed);
-        while !f.finished() {
-            f.step();
-        }
+        let f = flown(&sc, seed);
         let began = f
             .fault_response_began()
             .unwrap_or_else(|| panic!("seed {seed}: no response"));
