@@ -65,10 +65,11 @@ fn steady_flight_vibration_matches_the_real_flights() {
 fn z_residual_and_thrust_delay_match_the_real_flights() {
     let (sim, real) = facts();
     let z = sim.z.expect("z residual of the simulated flight");
-    // The published 0.07-0.09 s, widened by the estimate's resolution of one 100 Hz sample:
-    // the bound the real flights below are held to.
+    // The published 0.07-0.09 s, widened by half the estimate's resolution of one 100 Hz
+    // sample. (With one-pole on-board filters, 2.7 ms less accelerometer delay, the estimate
+    // was 0.06 s.)
     assert!(
-        (0.06 - 1e-9..=0.1 + 1e-9).contains(&z.delay_s),
+        (0.065..=0.095).contains(&z.delay_s),
         "best delay {} s",
         z.delay_s
     );
@@ -92,9 +93,10 @@ fn z_residual_and_thrust_delay_match_the_real_flights() {
             r.source,
             rz.delay_s
         );
+        // The real flights are held to the published range widened by a whole sample.
         assert!(
-            (z.delay_s - rz.delay_s).abs() <= 0.0125,
-            "{}: sim best delay {} s vs real {} s, more than one sample apart",
+            (z.delay_s - rz.delay_s).abs() <= 0.005,
+            "{}: sim best delay {} s vs real {} s, not the same 100 Hz sample",
             r.source,
             z.delay_s,
             rz.delay_s

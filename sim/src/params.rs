@@ -255,6 +255,11 @@ pub struct ImuParams {
     /// Cut-off of the on-board gyro low-pass filter (Hz); 0 disables it.
     #[serde(default)]
     pub gyro_lpf_hz: f64,
+    /// Order of both on-board low-pass filters: 1, a one-pole filter; 2, the two-pole
+    /// Butterworth filter of the Crazyflie firmware (`lpf2p`, the PX4 design: bilinear
+    /// transform with the cut-off prewarped). Default 1.
+    #[serde(default = "default_lpf_order")]
+    pub lpf_order: u8,
     /// Accelerometer bias random walk (m/s² per √s, i.e. m/s³/√Hz).
     #[serde(default)]
     pub accel_bias_walk: f64,
@@ -286,6 +291,10 @@ fn default_vibration_max() -> f64 {
 
 fn default_vibration_dof() -> f64 {
     4.0
+}
+
+fn default_lpf_order() -> u8 {
+    1
 }
 
 /// Motion capture (or any external pose source).

@@ -12,6 +12,9 @@ use crate::delay::{DelayLine, ticks};
 use crate::params::{ImuParams, MocapParams};
 use crate::world::TrueState;
 
+mod lowpass;
+pub use lowpass::LowPass;
+
 /// An IMU sample (body frame).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ImuReading {
@@ -34,35 +37,6 @@ pub struct MocapReading {
     pub vel_world: Vector3<f64>,
     /// Attitude, body to world.
     pub q_world_body: UnitQuaternion<f64>,
-}
-
-/// First-order low-pass filter per axis, exact discretization.
-#[derive(Debug, Clone)]
-pub struct LowPass {
-    alpha: f64,
-    y: Option<Vector3<f64>>,
-}
-
-impl LowPass {
-    /// Cut-off `fc_hz` at step `dt`; `fc_hz = 0` passes the input through.
-    pub fn new(fc_hz: f64, dt: f64) -> Self {
-        let alpha = if fc_hz > 0.0 {
-            1.0 - (-std::f64::consts::TAU * fc_hz * dt).exp()
-        } else {
-            1.0
-        };
-        Self { alpha, y: None }
-    }
-
-    /// Filter one sample.
-    pub fn apply(&mut self, x: Vector3<f64>) -> Vector3<f64> {
-        let y = match self.y {
-            None => x,
-            Some(y) => y + self.alpha * (x - y),
-        };
-        self.y = Some(y);
-        y
-    }
 }
 
 /// Physics steps per sample of a sensor at `rate_hz` in a loop at `loop_hz` (at least one).
@@ -143,8 +117,8 @@ impl Imu {
             sigma_accel_walk: params.accel_bias_walk * dt.sqrt(),
             sigma_gyro_walk: params.gyro_bias_walk * dt.sqrt(),
             r_body: Vector3::from(params.position_m),
-            accel_lpf: LowPass::new(params.accel_lpf_hz, dt),
-            gyro_lpf: LowPass::new(params.gyro_lpf_hz, dt),
+            accel_lpf: LowPass::with_order(params.lpf_order, params.accel_lpf_hz, dt),
+            gyro_lpf: LowPass::with_order(params.lpf_order, params.gyro_lpf_hz, dt),
             // A white-noise density N sampled at fs: standard deviation N * sqrt(fs), as Gazebo's
             // IMU model, RotorS and Kalibr take a datasheet's density. (Read as a one-sided
             // density, whose noise in a band B is N * sqrt(B) as the MPU-9250's 0.1 deg/s over
@@ -334,6 +308,7 @@ mod imu_tests {
             gyro_range_radps: 35.0,
             accel_lpf_hz: 0.0,
             gyro_lpf_hz: 0.0,
+            lpf_order: 1,
             accel_bias_walk: 0.0,
             gyro_bias_walk: 0.0,
             vibration_xy_mps2: 0.0,

@@ -381,6 +381,33 @@ impl VehicleParams {
         positive("imu.gyro_range_radps", imu.gyro_range_radps)?;
         non_negative("imu.accel_lpf_hz", imu.accel_lpf_hz)?;
         non_negative("imu.gyro_lpf_hz", imu.gyro_lpf_hz)?;
+        if !matches!(imu.lpf_order, 1 | 2) {
+            return Err(ParamError::new(
+                "imu.lpf_order",
+                format!(
+                    "expected 1 (one-pole) or 2 (two-pole Butterworth), got {}",
+                    imu.lpf_order
+                ),
+            ));
+        }
+        if imu.lpf_order == 2 {
+            // The bilinear design needs its cut-off below the Nyquist frequency of the IMU's
+            // sample rate (the filters run at the physics rate, a multiple of it).
+            for (field, fc) in [
+                ("imu.accel_lpf_hz", imu.accel_lpf_hz),
+                ("imu.gyro_lpf_hz", imu.gyro_lpf_hz),
+            ] {
+                if fc >= 0.5 * imu.rate_hz {
+                    return Err(ParamError::new(
+                        field,
+                        format!(
+                            "expected a two-pole cut-off below half imu.rate_hz ({} Hz), got {fc}",
+                            0.5 * imu.rate_hz
+                        ),
+                    ));
+                }
+            }
+        }
         non_negative("imu.accel_bias_walk", imu.accel_bias_walk)?;
         non_negative("imu.gyro_bias_walk", imu.gyro_bias_walk)?;
         non_negative("imu.vibration_xy_mps2", imu.vibration_xy_mps2)?;
