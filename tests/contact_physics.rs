@@ -104,11 +104,13 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
     let p = flat_crazyflie();
     let e = p.contact.body.restitution * STEEL.restitution;
     let dt = 1e-4;
-    // Restitution is held to 5 % from 2 m/s. Slower, the rigid stop's aim (e times the point's
-    // approach speed at the step the layer bottoms out) leaves out the energy still in the
-    // layer and its damping as it extends: a drop touching at 1.1 m/s leaves at 1.09 e, one at
-    // 0.67 m/s does not leave the ground (a known defect of the contact model).
-    for v0 in [1.0, 2.0, 3.0] {
+    // The body's 5 mm layer bottoms out at each of these speeds: the first rigid stop aims the
+    // whole touch at e, the layer's extension counted; within 2 % from 1 m/s (aimed at e times
+    // the speed at the stop, with the layer's energy on top, a drop falling from 1 cm at 1 m/s
+    // left at 1.09 e, 1.5 m/s at 1.04 e, 2 m/s at 1.02 e). Slower, its 60 N/m hold 0.3 N at the
+    // bottom, about the weight, and the body cannot climb out against gravity in the time that
+    // bounce would take: the stop then aims as before, and the bounce is faster than e.
+    for v0 in [0.67, 0.8, 1.0, 1.5, 2.0, 3.0] {
         // Level, the body's underside 1 cm above the ground, falling at v0, motors off.
         let z0 = p.body.half_extents_m[2] + 0.01;
         let mut w = level_world(
@@ -170,9 +172,14 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
         let since = w.state().t - c.t_start;
         let v_out = w.state().vel_world.z + GRAVITY * since;
         let measured = v_out / v_in.unwrap();
-        if v0 >= 2.0 {
+        if v0 >= 1.0 {
             assert!(
-                (measured / e - 1.0).abs() < 0.05,
+                (measured / e - 1.0).abs() < 0.02,
+                "{v0} m/s: restitution {measured}, the pair's e = {e}"
+            );
+        } else {
+            assert!(
+                measured >= e && measured < 1.3 * e,
                 "{v0} m/s: restitution {measured}, the pair's e = {e}"
             );
         }

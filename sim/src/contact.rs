@@ -12,17 +12,22 @@
 //! regularized Coulomb, `|F_t| <= μ F_n`, bounded so that it never reverses the sliding velocity
 //! within a step. When δ exceeds `max_compression_m` (`body_max_compression_m` for the central
 //! body) or would within the step, the layer has bottomed out and a rigid stop
-//! removes the normal approach velocity (with restitution) in one step, so a fast vehicle cannot
-//! tunnel through a thin obstacle.
+//! removes the normal approach velocity in one step, so a fast vehicle cannot tunnel through a
+//! thin obstacle. The contact's first stop leaves the point moving off at the speed from which
+//! the layer's extension (its elastic energy, less its damping) ends at `e v_in`: the whole
+//! touch bounces at the pair's restitution whether or not its layer bottomed out; a later stop
+//! of the same contact (a layer pressed to its bottom again) leaves at `e` times the speed it
+//! catches.
 //!
 //! Simultaneous contacts are consistent. Each part is one compliant layer: the points of a
 //! manifold share their primitive's stiffness, and where two primitives of one part touch at the
 //! same place (two guard capsules at their shared end) they share it too; separate parts (two
 //! propellers on one pole) are layers in parallel, their stiffnesses adding. The rigid stops of
-//! a step are solved together: the normal impulses `λ >= 0` with `K λ = (1 + e) v_n + Δv_c`
-//! (`K` the points' coupled inverse effective mass, `Δv_c` what the step's compliant forces
-//! already do to each point's normal speed), so two points bottoming out at once share one stop,
-//! and a stop on top of the layer's force does not bounce the vehicle harder than `e`.
+//! a step are solved together: the normal impulses `λ >= 0` with `K λ = v_n + u_s + Δv_c`
+//! (`K` the points' coupled inverse effective mass, `u_s` the stop's leaving speed, `Δv_c` what
+//! the step's compliant forces already do to each point's normal speed), so two points
+//! bottoming out at once share one stop, and a stop on top of the layer's force does not bounce
+//! the vehicle harder than `e`.
 //!
 //! A spinning propeller that strikes an obstacle ([`Blade`]) meets it at the blade's speed
 //! (`ω r`, tens of m/s), not at the airframe's: its friction acts against the blade's motion
@@ -104,6 +109,11 @@ struct Touch {
     mu: f64,
     max_delta: f64,
     v_in: f64,
+    /// No rigid stop yet in this contact: its first one returns the whole touch's restitution
+    /// (see [`ContactModel::stop_exit_speed`]).
+    first_stop: bool,
+    /// How long the pair's contact has lasted before this step (s; 0 at its first touch).
+    since: f64,
 }
 
 /// One ground-truth contact of a vehicle part with an obstacle.
@@ -195,6 +205,8 @@ struct Active {
     record: usize,
     v_in: f64,
     last_touch: f64,
+    /// A rigid stop has caught the layer bottoming out in this contact.
+    stopped: bool,
 }
 
 /// Total wrench from the contacts of one step, and the pairs touching in it.
@@ -231,6 +243,8 @@ pub struct ContactModel {
     n_active: usize,
     records: Vec<ContactRecord>,
     blades: Vec<Option<Blade>>,
+    /// The rotors' total thrust of the step (N, along body z).
+    thrust_n: f64,
     /// Per-step scratch, kept to spare allocations.
     scratch: Scratch,
 }
@@ -244,6 +258,8 @@ struct Scratch {
     pair_force: Vec<f64>,
     shares: Vec<f64>,
     rigid: Vec<usize>,
+    /// (part, obstacle) pairs a rigid stop caught in this step.
+    stopped: Vec<(usize, usize)>,
 }
 
 impl ContactModel {
@@ -287,6 +303,7 @@ impl ContactModel {
             n_active: 0,
             records: Vec::new(),
             blades: Vec::new(),
+            thrust_n: 0.0,
             scratch: Scratch::default(),
         }
     }
@@ -304,6 +321,7 @@ impl ContactModel {
 
     /// Set each propeller's commanded speed from the thrust it delivers (N).
     pub fn set_thrusts(&mut self, thrusts: &[f64; 4]) {
+        self.thrust_n = thrusts.iter().sum();
         for (b, t) in self.blades.iter_mut().zip(thrusts) {
             if let Some(b) = b {
                 b.omega_cmd = (t.max(0.0) / b.kf).sqrt();
@@ -381,7 +399,7 @@ impl ContactModel {
         // 1. Every touching point of every (part, obstacle) pair, from the contact manifolds.
         let mut sc = std::mem::take(&mut self.scratch);
         let n_pairs = parts.len() * self.obstacles.len();
-        self.gather(body, parts, reach, &mut sc);
+        self.gather(t, body, parts, reach, &mut sc);
         // 2. One part is one compliant layer: where two primitives of a part touch the
         // obstacle at the same place (two guard capsules at their shared end) they share it.
         let points = &sc.points;
@@ -394,6 +412,7 @@ impl ContactModel {
         sc.pair_force.resize(n_pairs, 0.0);
         let pair_force = &mut sc.pair_force;
         sc.rigid.clear();
+        sc.stopped.clear();
         let rigid = &mut sc.rigid;
         for (ic, (c, share)) in points.iter().zip(shares.iter()).enumerate() {
             let pair = c.ip * self.obstacles.len() + c.io;
@@ -416,7 +435,7 @@ impl ContactModel {
         // of each stopping the whole vehicle), net of what the compliant forces of this step
         // already do.
         if !rigid.is_empty() {
-            let lambdas = self.rigid_impulses(points, rigid, &out, body, dt);
+            let lambdas = self.rigid_impulses(points, shares, rigid, &out, body, dt);
             for (&ic, &lambda) in rigid.iter().zip(&lambdas) {
                 if lambda <= 0.0 {
                     continue;
@@ -426,6 +445,7 @@ impl ContactModel {
                 out.force += f;
                 out.torque += c.r.cross(&f);
                 pair_force[c.ip * self.obstacles.len() + c.io] += lambda / dt;
+                sc.stopped.push((c.ip, c.io));
             }
         }
         for (ip, part) in parts.iter().enumerate() {
@@ -449,13 +469,18 @@ impl ContactModel {
                 }
             }
         }
+        for &(ip, io) in &sc.stopped {
+            if let Some(a) = self.active[ip][io].as_mut() {
+                a.stopped = true;
+            }
+        }
         self.wrench = out;
         self.scratch = sc;
     }
 
     /// The touching points of this step into `sc.points`, each pair's first touch and deepest
     /// penetration into `sc.first_touch` and `sc.deepest`.
-    fn gather(&mut self, body: &BodyState, parts: &[Part], reach: f64, sc: &mut Scratch) {
+    fn gather(&mut self, t: f64, body: &BodyState, parts: &[Part], reach: f64, sc: &mut Scratch) {
         let dispatcher = DefaultQueryDispatcher;
         let margin = self.prediction as f64;
         let n_pairs = parts.len() * self.obstacles.len();
@@ -477,6 +502,8 @@ impl ContactModel {
                 let e = part.material.restitution * obs.material.restitution;
                 let mu = (part.material.friction * obs.material.friction).sqrt();
                 let v_in = self.active[ip][io].map(|a| a.v_in);
+                let first_stop = self.active[ip][io].is_none_or(|a| !a.stopped);
+                let since = self.active[ip][io].map_or(0.0, |a| t - self.records[a.record].t_start);
                 let max_delta = match part.kind {
                     PartKind::Body => self
                         .params
@@ -540,6 +567,8 @@ impl ContactModel {
                                 mu,
                                 max_delta,
                                 v_in: v_in.unwrap_or(v_n).max(MIN_APPROACH_SPEED),
+                                first_stop,
+                                since,
                             });
                         }
                     }

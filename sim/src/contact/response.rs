@@ -77,13 +77,15 @@ impl ContactModel {
         -mag * dir
     }
 
-    /// Normal impulses (N s, >= 0) at the rigid-stop points `idx` of `points` that leave each
-    /// moving off the obstacle at `e` times its approach speed: `K λ = (1 + e) v_n + Δv_c`,
-    /// with `K` the points' coupled inverse effective mass and `Δv_c` the normal velocity
-    /// change the step's other contact forces (`wrench`) already give; projected Gauss-Seidel.
+    /// Normal impulses (N s, >= 0) at the rigid-stop points `idx` of `points` (`shares`: each
+    /// point's share of its layer) that leave each moving off the obstacle at the speed
+    /// [`ContactModel::stop_exit_speed`] gives: `K λ = v_n + u_s + Δv_c`, with `K` the points'
+    /// coupled inverse effective mass and `Δv_c` the normal velocity change the step's other
+    /// contact forces (`wrench`) already give; projected Gauss-Seidel.
     pub(super) fn rigid_impulses(
         &self,
         points: &[Touch],
+        shares: &[f64],
         idx: &[usize],
         wrench: &ContactWrench,
         body: &BodyState,
@@ -91,6 +93,9 @@ impl ContactModel {
     ) -> Vec<f64> {
         let n = idx.len();
         let dv_lin = wrench.force / body.mass * dt;
+        // What else accelerates the body: gravity and the rotors' thrust.
+        let a_other = Vector3::new(0.0, 0.0, -crate::GRAVITY)
+            + body.rotation * Vector3::new(0.0, 0.0, self.thrust_n / body.mass);
         let dw = body.inv_inertia_world * wrench.torque * dt;
         // Velocity change of point i's normal speed per unit impulse along -n_j at j.
         let k = |i: usize, j: usize| -> f64 {
@@ -99,11 +104,29 @@ impl ContactModel {
             a.n.dot(&dv)
         };
         let kk: Vec<Vec<f64>> = (0..n).map(|i| (0..n).map(|j| k(i, j)).collect()).collect();
+        let layer = |i: usize| points[idx[i]].w * shares[idx[i]];
         let rhs: Vec<f64> = (0..n)
             .map(|i| {
                 let c = &points[idx[i]];
                 let dv_c = c.n.dot(&(dv_lin + dw.cross(&c.r)));
-                (1.0 + c.e) * c.v_n + dv_c
+                // The point's effective mass under a push spread over the stopping points by
+                // their layers' shares: m / 4 for each corner of a level box, 1 / K_ii alone.
+                let spread: f64 = (0..n).map(|j| kk[i][j] * layer(j)).sum();
+                let m_eff = if spread > 0.0 { layer(i) / spread } else { 0.0 };
+                // The whole touch's contact impulse gives the point (1 + e) v_in of normal
+                // speed: it has taken v_in - v_n and what gravity and the rotors added since
+                // the first touch (a_in t, their pull as it is now), and the stop and the
+                // layer's extension give the rest, e v_in - a_in t. (Gravity and the rotors do
+                // not count in e.) Later stops of a contact (a layer pressed to its bottom
+                // again) leave at e times the speed they catch.
+                let u_s = if c.first_stop {
+                    let a_in = c.n.dot(&a_other);
+                    let exit = c.e * c.v_in - a_in * c.since;
+                    self.stop_exit_speed(c, layer(i), m_eff, exit, a_in)
+                } else {
+                    c.e * c.v_n
+                };
+                c.v_n + u_s + dv_c
             })
             .collect();
         let mut lambda = vec![0.0f64; n];
@@ -121,4 +144,82 @@ impl ContactModel {
         }
         lambda
     }
+
+    /// The normal speed (m/s, >= 0) a contact's first rigid stop leaves point `c` moving off
+    /// the obstacle at, so that the contact's normal impulse over the layer's extension that
+    /// follows, with that speed, makes `exit` (m/s per unit effective mass): the layer,
+    /// bottomed out, still holds its elastic energy and gives some of it back as it extends
+    /// (through its damping, `k δ^n (1 - α u)` at leaving speed `u`, none beyond `u = 1 / α`),
+    /// while `a_in` (m/s², gravity and the rotors' thrust along the normal into the obstacle)
+    /// pulls the other way. With `w` the point's share of its layer and `m_eff` its effective
+    /// mass, the extension is stepped in time from the layer's depth until it leaves; the
+    /// stop's speed is the one whose extension gives `exit` (bisection: a faster start takes
+    /// less of the layer's push), 0 where the layer alone gives more. Where that speed would
+    /// leave the layer at less than half `exit` (gravity's pull over the climb out of a layer
+    /// that barely holds the weight, as the Crazyflie's 5 mm body layer at 60 N/m does, takes
+    /// most of the bounce: a level drop touching at 0.9 m/s), the stop aims at `e` times the
+    /// speed it catches, as a later stop does, and the touch returns more than `e`. (Aiming there
+    /// always left out the layer's energy: a level drop touching at 1.09 m/s left at 1.09 e,
+    /// at 1.56 m/s at 1.04 e; now within 0.1 % from 1.09 to 3 m/s.)
+    pub(super) fn stop_exit_speed(
+        &self,
+        c: &Touch,
+        w: f64,
+        m_eff: f64,
+        exit: f64,
+        a_in: f64,
+    ) -> f64 {
+        let target = exit.max(0.0);
+        if !(m_eff > 0.0 && w > 0.0 && c.max_delta > 0.0 && target > 0.0) {
+            return target;
+        }
+        let alpha = 8.0 * (1.0 - c.e) / (5.0 * c.e * c.v_in);
+        let (k, n) = (w * self.params.stiffness, self.params.exponent);
+        // A quarter of the layer's period about its bottom, in EXTENSION_STEPS steps.
+        let k_bottom = k * n * c.max_delta.powf(n - 1.0);
+        let h = std::f64::consts::FRAC_PI_2 * (m_eff / k_bottom).sqrt() / EXTENSION_STEPS as f64;
+        // The normal speed the contact gives over the extension from `u_s`, per unit mass,
+        // plus `u_s`, and the speed the point leaves the layer at: `None` where it falls back
+        // onto the stop.
+        let given = |u_s: f64| {
+            let (mut depth, mut u, mut dv) = (c.max_delta, u_s, 0.0);
+            for _ in 0..20 * EXTENSION_STEPS {
+                let push = k * depth.powf(n) * (1.0 - alpha * u).max(0.0) / m_eff;
+                u += (push - a_in) * h;
+                depth -= u * h;
+                dv += push * h;
+                if depth <= 0.0 {
+                    return Some((u_s + dv, u));
+                }
+                if depth > c.max_delta {
+                    return None;
+                }
+            }
+            None
+        };
+        let enough = |u_s: f64| given(u_s).is_some_and(|(v, _)| v >= target);
+        if enough(0.0) {
+            return 0.0;
+        }
+        let (mut lo, mut hi) = (0.0, target);
+        for _ in 0..EXIT_BISECTIONS {
+            let mid = 0.5 * (lo + hi);
+            if enough(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        match given(hi) {
+            Some((_, leaving)) if leaving >= 0.5 * target => hi,
+            // Too slow a touch to climb out of a layer that barely holds the weight and still
+            // leave it: as a later stop.
+            _ => c.e * c.v_n,
+        }
+    }
 }
+
+/// Steps per quarter of the layer's period in [`ContactModel::stop_exit_speed`]'s extension.
+const EXTENSION_STEPS: usize = 200;
+/// Bisections of the stop's speed: 2^-30 of the target.
+const EXIT_BISECTIONS: usize = 30;
