@@ -87,13 +87,13 @@ fn z_residual_and_thrust_delay_match_the_real_flights() {
             z.std,
             rz.std
         );
+        // The real flights are held to the published range widened by a whole sample.
         assert!(
             (0.06..=0.1).contains(&rz.delay_s),
             "{}: real best delay {}",
             r.source,
             rz.delay_s
         );
-        // The real flights are held to the published range widened by a whole sample.
         assert!(
             (z.delay_s - rz.delay_s).abs() <= 0.005,
             "{}: sim best delay {} s vs real {} s, not the same 100 Hz sample",

@@ -13,11 +13,13 @@
 //! within a step. When δ exceeds `max_compression_m` (`body_max_compression_m` for the central
 //! body) or would within the step, the layer has bottomed out and a rigid stop
 //! removes the normal approach velocity in one step, so a fast vehicle cannot tunnel through a
-//! thin obstacle. The contact's first stop leaves the point moving off at the speed from which
-//! the layer's extension (its elastic energy, less its damping) ends at `e v_in`: the whole
-//! touch bounces at the pair's restitution whether or not its layer bottomed out; a later stop
-//! of the same contact (a layer pressed to its bottom again) leaves at `e` times the speed it
-//! catches.
+//! thin obstacle. A stop in the contact's first compression leaves the point moving off at the
+//! speed from which the layer's extension (its elastic energy, less its damping, against gravity
+//! and the rotors' thrust) completes a touch of restitution `e` on `v_in`, whether or not its
+//! layer bottomed out, but never faster than `e` times the speed it catches; a later stop (a
+//! layer pressed to its bottom again) leaves at `e` times that speed. A touch too slow to climb
+//! back out of a layer that barely holds the weight bounces faster than `e` (see
+//! `ContactModel::stop_exit_speed`).
 //!
 //! Simultaneous contacts are consistent. Each part is one compliant layer: the points of a
 //! manifold share their primitive's stiffness, and where two primitives of one part touch at the
@@ -26,8 +28,8 @@
 //! a step are solved together: the normal impulses `λ >= 0` with `K λ = v_n + u_s + Δv_c`
 //! (`K` the points' coupled inverse effective mass, `u_s` the stop's leaving speed, `Δv_c` what
 //! the step's compliant forces already do to each point's normal speed), so two points
-//! bottoming out at once share one stop, and a stop on top of the layer's force does not bounce
-//! the vehicle harder than `e`.
+//! bottoming out at once share one stop, and a stop adds to the layer's force of the step only
+//! what the aim needs.
 //!
 //! A spinning propeller that strikes an obstacle ([`Blade`]) meets it at the blade's speed
 //! (`ω r`, tens of m/s), not at the airframe's: its friction acts against the blade's motion
@@ -205,8 +207,9 @@ struct Active {
     record: usize,
     v_in: f64,
     last_touch: f64,
-    /// A rigid stop has caught the layer bottoming out in this contact.
-    stopped: bool,
+    /// Still in the contact's first compression: no rigid stop has caught its layer and no
+    /// point of it has yet moved off the obstacle.
+    compressing: bool,
 }
 
 /// Total wrench from the contacts of one step, and the pairs touching in it.
@@ -243,7 +246,7 @@ pub struct ContactModel {
     n_active: usize,
     records: Vec<ContactRecord>,
     blades: Vec<Option<Blade>>,
-    /// The rotors' total thrust of the step (N, along body z).
+    /// The rotors' total thrust on the airframe (N, along body z), [`ContactModel::set_push`].
     thrust_n: f64,
     /// Per-step scratch, kept to spare allocations.
     scratch: Scratch,
@@ -258,8 +261,9 @@ struct Scratch {
     pair_force: Vec<f64>,
     shares: Vec<f64>,
     rigid: Vec<usize>,
-    /// (part, obstacle) pairs a rigid stop caught in this step.
-    stopped: Vec<(usize, usize)>,
+    /// (part, obstacle) pairs whose first compression ended in this step (a rigid stop caught
+    /// a point, or a point moved off).
+    decompressed: Vec<(usize, usize)>,
 }
 
 impl ContactModel {
@@ -321,13 +325,18 @@ impl ContactModel {
 
     /// Set each propeller's commanded speed from the thrust it delivers (N).
     pub fn set_thrusts(&mut self, thrusts: &[f64; 4]) {
-        self.thrust_n = thrusts.iter().sum();
         for (b, t) in self.blades.iter_mut().zip(thrusts) {
             if let Some(b) = b {
                 b.omega_cmd = (t.max(0.0) / b.kf).sqrt();
                 b.deficit = b.deficit.min(b.omega_cmd);
             }
         }
+    }
+
+    /// The rotors' total thrust on the airframe (N, along body z), as the aim of a rigid stop
+    /// counts it (see [`ContactModel::stop_exit_speed`]).
+    pub fn set_push(&mut self, thrust_n: f64) {
+        self.thrust_n = thrust_n;
     }
 
     /// The motors' reaction to driving struck propellers back up to speed: torque on the
@@ -412,7 +421,7 @@ impl ContactModel {
         sc.pair_force.resize(n_pairs, 0.0);
         let pair_force = &mut sc.pair_force;
         sc.rigid.clear();
-        sc.stopped.clear();
+        sc.decompressed.clear();
         let rigid = &mut sc.rigid;
         for (ic, (c, share)) in points.iter().zip(shares.iter()).enumerate() {
             let pair = c.ip * self.obstacles.len() + c.io;
@@ -425,15 +434,18 @@ impl ContactModel {
             if c.v_n > 0.0 && c.delta + c.v_n * dt > c.max_delta {
                 rigid.push(ic);
             }
+            if c.v_n <= 0.0 {
+                sc.decompressed.push((c.ip, c.io));
+            }
             let f = -f_n * c.n + self.friction(c, f_n, w, body, parts, dt, &mut out);
             out.force += f;
             out.torque += c.r.cross(&f);
             pair_force[pair] += f_n;
         }
-        // 4. Rigid stops: the impulses that leave every bottomed-out point moving off at e
-        // times its approach speed, together (two propellers on one pole share the stop instead
-        // of each stopping the whole vehicle), net of what the compliant forces of this step
-        // already do.
+        // 4. Rigid stops: the impulses that leave every bottomed-out point moving off at the
+        // speed `rigid_impulses` aims at, together (two propellers on one pole share the stop
+        // instead of each stopping the whole vehicle), net of what the compliant forces of this
+        // step already do.
         if !rigid.is_empty() {
             let lambdas = self.rigid_impulses(points, shares, rigid, &out, body, dt);
             for (&ic, &lambda) in rigid.iter().zip(&lambdas) {
@@ -445,7 +457,7 @@ impl ContactModel {
                 out.force += f;
                 out.torque += c.r.cross(&f);
                 pair_force[c.ip * self.obstacles.len() + c.io] += lambda / dt;
-                sc.stopped.push((c.ip, c.io));
+                sc.decompressed.push((c.ip, c.io));
             }
         }
         for (ip, part) in parts.iter().enumerate() {
@@ -469,9 +481,9 @@ impl ContactModel {
                 }
             }
         }
-        for &(ip, io) in &sc.stopped {
+        for &(ip, io) in &sc.decompressed {
             if let Some(a) = self.active[ip][io].as_mut() {
-                a.stopped = true;
+                a.compressing = false;
             }
         }
         self.wrench = out;
@@ -502,7 +514,7 @@ impl ContactModel {
                 let e = part.material.restitution * obs.material.restitution;
                 let mu = (part.material.friction * obs.material.friction).sqrt();
                 let v_in = self.active[ip][io].map(|a| a.v_in);
-                let first_stop = self.active[ip][io].is_none_or(|a| !a.stopped);
+                let first_stop = self.active[ip][io].is_none_or(|a| a.compressing);
                 let since = self.active[ip][io].map_or(0.0, |a| t - self.records[a.record].t_start);
                 let max_delta = match part.kind {
                     PartKind::Body => self

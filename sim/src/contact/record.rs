@@ -59,7 +59,7 @@ impl ContactModel {
                     record: self.records.len() - 1,
                     v_in: v_n.max(MIN_APPROACH_SPEED),
                     last_touch: t,
-                    stopped: false,
+                    compressing: true,
                 });
                 self.n_active += 1;
             }

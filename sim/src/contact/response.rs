@@ -113,16 +113,19 @@ impl ContactModel {
                 // their layers' shares: m / 4 for each corner of a level box, 1 / K_ii alone.
                 let spread: f64 = (0..n).map(|j| kk[i][j] * layer(j)).sum();
                 let m_eff = if spread > 0.0 { layer(i) / spread } else { 0.0 };
-                // The whole touch's contact impulse gives the point (1 + e) v_in of normal
-                // speed: it has taken v_in - v_n and what gravity and the rotors added since
-                // the first touch (a_in t, their pull as it is now), and the stop and the
+                // In the contact's first compression (approaching since its first touch, no
+                // stop yet) the whole touch's contact impulse gives the point (1 + e) v_in of
+                // normal speed: it has taken v_in - v_n and what gravity and the rotors added
+                // since the first touch (a_in t, their pull as it is now), and the stop and the
                 // layer's extension give the rest, e v_in - a_in t. (Gravity and the rotors do
-                // not count in e.) Later stops of a contact (a layer pressed to its bottom
-                // again) leave at e times the speed they catch.
+                // not count in e; v_in is the pair's first touching point's.) Later stops (a
+                // layer pressed to its bottom again) leave at e times the speed they catch.
+                // Never faster than e times the speed the stop catches: no stop adds energy.
                 let u_s = if c.first_stop {
                     let a_in = c.n.dot(&a_other);
                     let exit = c.e * c.v_in - a_in * c.since;
                     self.stop_exit_speed(c, layer(i), m_eff, exit, a_in)
+                        .min(c.e * c.v_n)
                 } else {
                     c.e * c.v_n
                 };
@@ -146,8 +149,9 @@ impl ContactModel {
     }
 
     /// The normal speed (m/s, >= 0) a contact's first rigid stop leaves point `c` moving off
-    /// the obstacle at, so that the contact's normal impulse over the layer's extension that
-    /// follows, with that speed, makes `exit` (m/s per unit effective mass): the layer,
+    /// the obstacle at, so that the speed plus what the contact's normal impulse over the
+    /// layer's extension that follows gives the point (that impulse over `m_eff`) make `exit`
+    /// (m/s): the layer,
     /// bottomed out, still holds its elastic energy and gives some of it back as it extends
     /// (through its damping, `k δ^n (1 - α u)` at leaving speed `u`, none beyond `u = 1 / α`),
     /// while `a_in` (m/s², gravity and the rotors' thrust along the normal into the obstacle)
