@@ -157,6 +157,19 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
             "rotors.prop_inertia_kgm2",
             "at most the airframe's yaw inertia",
         ),
+        // The on-board filters: one pole or the firmware's two, under the IMU's Nyquist rate.
+        (
+            "lpf_order = 2",
+            "lpf_order = 3",
+            "imu.lpf_order",
+            "expected 1 (one-pole) or 2 (two-pole Butterworth), got 3",
+        ),
+        (
+            "gyro_lpf_hz = 80.0",
+            "gyro_lpf_hz = 500.0",
+            "imu.gyro_lpf_hz",
+            "below half imu.rate_hz (500 Hz), got 500",
+        ),
         // A tiny rate divides any physics rate by a whole number, and never samples.
         (
             "offboard_hz = 100.0",
