@@ -111,11 +111,6 @@ struct Touch {
     mu: f64,
     max_delta: f64,
     v_in: f64,
-    /// No rigid stop yet in this contact: its first one returns the whole touch's restitution
-    /// (see [`ContactModel::stop_exit_speed`]).
-    first_stop: bool,
-    /// How long the pair's contact has lasted before this step (s; 0 at its first touch).
-    since: f64,
 }
 
 /// One ground-truth contact of a vehicle part with an obstacle.
@@ -408,7 +403,7 @@ impl ContactModel {
         // 1. Every touching point of every (part, obstacle) pair, from the contact manifolds.
         let mut sc = std::mem::take(&mut self.scratch);
         let n_pairs = parts.len() * self.obstacles.len();
-        self.gather(t, body, parts, reach, &mut sc);
+        self.gather(body, parts, reach, &mut sc);
         // 2. One part is one compliant layer: where two primitives of a part touch the
         // obstacle at the same place (two guard capsules at their shared end) they share it.
         let points = &sc.points;
@@ -447,7 +442,7 @@ impl ContactModel {
         // instead of each stopping the whole vehicle), net of what the compliant forces of this
         // step already do.
         if !rigid.is_empty() {
-            let lambdas = self.rigid_impulses(points, shares, rigid, &out, body, dt);
+            let lambdas = self.rigid_impulses(t, points, shares, rigid, &out, body, dt);
             for (&ic, &lambda) in rigid.iter().zip(&lambdas) {
                 if lambda <= 0.0 {
                     continue;
@@ -492,7 +487,7 @@ impl ContactModel {
 
     /// The touching points of this step into `sc.points`, each pair's first touch and deepest
     /// penetration into `sc.first_touch` and `sc.deepest`.
-    fn gather(&mut self, t: f64, body: &BodyState, parts: &[Part], reach: f64, sc: &mut Scratch) {
+    fn gather(&mut self, body: &BodyState, parts: &[Part], reach: f64, sc: &mut Scratch) {
         let dispatcher = DefaultQueryDispatcher;
         let margin = self.prediction as f64;
         let n_pairs = parts.len() * self.obstacles.len();
@@ -514,8 +509,6 @@ impl ContactModel {
                 let e = part.material.restitution * obs.material.restitution;
                 let mu = (part.material.friction * obs.material.friction).sqrt();
                 let v_in = self.active[ip][io].map(|a| a.v_in);
-                let first_stop = self.active[ip][io].is_none_or(|a| a.compressing);
-                let since = self.active[ip][io].map_or(0.0, |a| t - self.records[a.record].t_start);
                 let max_delta = match part.kind {
                     PartKind::Body => self
                         .params
@@ -579,8 +572,6 @@ impl ContactModel {
                                 mu,
                                 max_delta,
                                 v_in: v_in.unwrap_or(v_n).max(MIN_APPROACH_SPEED),
-                                first_stop,
-                                since,
                             });
                         }
                     }

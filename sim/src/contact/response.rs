@@ -78,12 +78,14 @@ impl ContactModel {
     }
 
     /// Normal impulses (N s, >= 0) at the rigid-stop points `idx` of `points` (`shares`: each
-    /// point's share of its layer) that leave each moving off the obstacle at the speed
-    /// [`ContactModel::stop_exit_speed`] gives: `K λ = v_n + u_s + Δv_c`, with `K` the points'
-    /// coupled inverse effective mass and `Δv_c` the normal velocity change the step's other
-    /// contact forces (`wrench`) already give; projected Gauss-Seidel.
+    /// point's share of its layer) at time `t` that leave each moving off the obstacle at the
+    /// speed [`ContactModel::stop_exit_speed`] gives: `K λ = v_n + u_s + Δv_c`, with `K` the
+    /// points' coupled inverse effective mass and `Δv_c` the normal velocity change the step's
+    /// other contact forces (`wrench`) already give; projected Gauss-Seidel.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn rigid_impulses(
         &self,
+        t: f64,
         points: &[Touch],
         shares: &[f64],
         idx: &[usize],
@@ -121,9 +123,12 @@ impl ContactModel {
                 // not count in e; v_in is the pair's first touching point's.) Later stops (a
                 // layer pressed to its bottom again) leave at e times the speed they catch.
                 // Never faster than e times the speed the stop catches: no stop adds energy.
-                let u_s = if c.first_stop {
+                // A pair touching for the first time in this step has no live contact yet.
+                let live = self.active[c.ip][c.io];
+                let u_s = if live.is_none_or(|a| a.compressing) {
+                    let since = live.map_or(0.0, |a| t - self.records[a.record].t_start);
                     let a_in = c.n.dot(&a_other);
-                    let exit = c.e * c.v_in - a_in * c.since;
+                    let exit = c.e * c.v_in - a_in * since;
                     self.stop_exit_speed(c, layer(i), m_eff, exit, a_in)
                         .min(c.e * c.v_n)
                 } else {

@@ -13,18 +13,19 @@
 
 use nalgebra::Vector3;
 
-/// A low-pass filter per axis.
+/// A low-pass filter per axis, with its state: `None` until its first input.
 #[derive(Debug, Clone)]
-pub struct LowPass {
-    kind: Kind,
-    /// One pole: the last output; two poles: the two delay elements (newest first).
-    state: Option<[Vector3<f64>; 2]>,
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Kind {
-    OnePole { alpha: f64 },
-    TwoPole { b0: f64, a1: f64, a2: f64 },
+pub enum LowPass {
+    /// One pole: the last output.
+    OnePole { alpha: f64, y: Option<Vector3<f64>> },
+    /// Two poles: the two delay elements, newest first.
+    TwoPole {
+        b0: f64,
+        a1: f64,
+        a2: f64,
+        d: Option<[Vector3<f64>; 2]>,
+    },
+    /// No cut-off: the input passes.
     Through,
 }
 
@@ -38,10 +39,7 @@ impl LowPass {
         } else {
             1.0
         };
-        Self {
-            kind: Kind::OnePole { alpha },
-            state: None,
-        }
+        Self::OnePole { alpha, y: None }
     }
 
     /// A filter of `order` 1 ([`LowPass::new`]) or 2 (the two-pole Butterworth of the module
@@ -51,46 +49,46 @@ impl LowPass {
         if order != 2 {
             return Self::new(fc_hz, dt);
         }
-        let kind = if fc_hz > 0.0 {
-            let w = (std::f64::consts::PI * fc_hz * dt).tan();
-            let r2 = std::f64::consts::SQRT_2;
-            let c = 1.0 + r2 * w + w * w;
-            Kind::TwoPole {
-                b0: w * w / c,
-                a1: 2.0 * (w * w - 1.0) / c,
-                a2: (1.0 - r2 * w + w * w) / c,
-            }
-        } else {
-            Kind::Through
-        };
-        Self { kind, state: None }
+        if fc_hz <= 0.0 {
+            return Self::Through;
+        }
+        let w = (std::f64::consts::PI * fc_hz * dt).tan();
+        let r2 = std::f64::consts::SQRT_2;
+        let c = 1.0 + r2 * w + w * w;
+        Self::TwoPole {
+            b0: w * w / c,
+            a1: 2.0 * (w * w - 1.0) / c,
+            a2: (1.0 - r2 * w + w * w) / c,
+            d: None,
+        }
     }
 
     /// Filter one sample.
     pub fn apply(&mut self, x: Vector3<f64>) -> Vector3<f64> {
-        match self.kind {
-            Kind::OnePole { alpha } => {
-                let y = match self.state {
+        match self {
+            Self::OnePole { alpha, y } => {
+                let out = match *y {
                     None => x,
-                    Some([y, _]) => y + alpha * (x - y),
+                    Some(y) => y + *alpha * (x - y),
                 };
-                self.state = Some([y, y]);
-                y
+                *y = Some(out);
+                out
             }
-            Kind::TwoPole { b0, a1, a2 } => {
+            Self::TwoPole { b0, a1, a2, d } => {
+                let (b0, a1, a2) = (*b0, *a1, *a2);
                 // Held at the first input: the delay elements of a constant input's steady
                 // state (the firmware's `lpf2pReset`).
-                let [d1, d2] = *self.state.get_or_insert_with(|| {
-                    let d = x / (4.0 * b0);
-                    [d, d]
+                let [d1, d2] = *d.get_or_insert_with(|| {
+                    let h = x / (4.0 * b0);
+                    [h, h]
                 });
                 // As the firmware: a non-finite value does not stay in the filter.
                 let d0 =
                     (x - d1 * a1 - d2 * a2).zip_map(&x, |d, xi| if d.is_finite() { d } else { xi });
-                self.state = Some([d0, d1]);
+                *d = Some([d0, d1]);
                 (d0 + 2.0 * d1 + d2) * b0
             }
-            Kind::Through => x,
+            Self::Through => x,
         }
     }
 }
