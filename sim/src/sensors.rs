@@ -54,6 +54,61 @@ fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
     })
 }
 
+/// Draws made ahead, a block at a time, and handed out in the order they were made: the same
+/// values in the same order as drawing each when it is needed (nothing else draws from the
+/// stream), for less. A sensor draws a few numbers a step between the stack's and rapier's
+/// work, which leave the sampler's tables and code out of the cache; a block of them drawn
+/// together finds both there.
+struct Ahead<T> {
+    rng: ChaCha8Rng,
+    block: Vec<T>,
+    next: usize,
+}
+
+impl<T: Copy> Ahead<T> {
+    /// Draws made in blocks of this many.
+    const BLOCK: usize = 64;
+
+    fn new(rng: ChaCha8Rng) -> Self {
+        Self {
+            rng,
+            block: Vec::with_capacity(Self::BLOCK),
+            next: 0,
+        }
+    }
+
+    /// The next draw, `draw` making a block of them when the last one is used up.
+    #[inline]
+    fn take(&mut self, mut draw: impl FnMut(&mut ChaCha8Rng) -> T) -> T {
+        if self.next == self.block.len() {
+            self.block.clear();
+            for _ in 0..Self::BLOCK {
+                let v = draw(&mut self.rng);
+                self.block.push(v);
+            }
+            self.next = 0;
+        }
+        self.next += 1;
+        self.block[self.next - 1]
+    }
+}
+
+impl Ahead<f64> {
+    /// Three standard normal draws times `sigma` (none drawn when it is zero), as
+    /// [`gaussian3`] draws them.
+    #[inline]
+    fn gaussian3(&mut self, sigma: f64) -> Vector3<f64> {
+        if sigma == 0.0 {
+            return Vector3::zeros();
+        }
+        let mut normal = || self.take(|r| StandardNormal.sample(r));
+        let x = normal();
+        let y = normal();
+        let z = normal();
+        Vector3::new(sigma * x, sigma * y, sigma * z)
+    }
+}
+
 /// How a Student-t draw with `nu` degrees of freedom is made. For an even integer `nu` up to
 /// 10 the chi-square part is a sum of `nu / 2` standard exponentials (exact, and several times
 /// faster than the general gamma sampler of [`StudentT`], which serves every other `nu`).
@@ -110,8 +165,10 @@ pub const BIAS_WALK_PERIOD_S: f64 = 0.01;
 /// output rate, latency.
 pub struct Imu {
     params: ImuParams,
-    rng: ChaCha8Rng,
-    vibration_rng: ChaCha8Rng,
+    /// The bias walks' and white noise's standard normal draws.
+    rng: Ahead<f64>,
+    /// The vibration's standard draws of a sample, x and y (the truncated Student-t) and z.
+    vibration: Ahead<[f64; 3]>,
     vibration_t: StudentDraw,
     /// Physics steps between the bias random walks' steps ([`BIAS_WALK_PERIOD_S`]).
     walk_every: u64,
@@ -138,8 +195,8 @@ impl Imu {
         let walk_dt = walk_every as f64 * dt;
         Self {
             params,
-            rng,
-            vibration_rng,
+            rng: Ahead::new(rng),
+            vibration: Ahead::new(vibration_rng),
             vibration_t: StudentDraw::new(params.vibration_dof),
             walk_every,
             accel_bias: Vector3::zeros(),
@@ -172,16 +229,16 @@ impl Imu {
         let g_range = self.params.gyro_range_radps;
         if tick.is_multiple_of(self.walk_every) {
             if self.sigma_accel_walk > 0.0 {
-                self.accel_bias += gaussian3(&mut self.rng, self.sigma_accel_walk);
+                self.accel_bias += self.rng.gaussian3(self.sigma_accel_walk);
             }
             if self.sigma_gyro_walk > 0.0 {
-                self.gyro_bias += gaussian3(&mut self.rng, self.sigma_gyro_walk);
+                self.gyro_bias += self.rng.gaussian3(self.sigma_gyro_walk);
             }
         }
         let f = specific_force_at(s, &self.r_body)
             + self.accel_bias
-            + gaussian3(&mut self.rng, self.sigma_accel);
-        let w = s.omega_body + self.gyro_bias + gaussian3(&mut self.rng, self.sigma_gyro);
+            + self.rng.gaussian3(self.sigma_accel);
+        let w = s.omega_body + self.gyro_bias + self.rng.gaussian3(self.sigma_gyro);
         let f = f.map(|x| x.clamp(-a_range, a_range));
         let w = w.map(|x| x.clamp(-g_range, g_range));
         let f = self.accel_lpf.apply(f);
@@ -190,19 +247,21 @@ impl Imu {
             let k = thrust_ratio.max(0.0);
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
-                let r = &mut self.vibration_rng;
                 // Truncated by rejection (validated: the bound is at least one scale, so more
                 // than half of the draws are kept for any degrees of freedom above 2).
                 let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
-                let mut draw = || loop {
-                    let v = self.vibration_t.sample(r, p.vibration_dof);
-                    if v.abs() <= bound {
-                        break v;
-                    }
-                };
-                let vx = draw();
-                let vy = draw();
-                let vz: f64 = StandardNormal.sample(r);
+                let (t, dof) = (&self.vibration_t, p.vibration_dof);
+                let [vx, vy, vz] = self.vibration.take(|r| {
+                    let mut draw = || loop {
+                        let v = t.sample(r, dof);
+                        if v.abs() <= bound {
+                            break v;
+                        }
+                    };
+                    let vx = draw();
+                    let vy = draw();
+                    [vx, vy, StandardNormal.sample(r)]
+                });
                 Vector3::new(
                     p.vibration_xy_mps2 * vx,
                     p.vibration_xy_mps2 * vy,
