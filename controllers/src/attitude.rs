@@ -1,6 +1,6 @@
 //! On-board attitude and body-rate loops.
 
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 
 use crate::config::{AttitudeGains, RateGains};
 use crate::pid::Pid;
@@ -26,34 +26,17 @@ pub struct AttitudeController {
 
 impl AttitudeController {
     /// Body-rate target (rad/s) that turns `q_est` towards `q_des`.
-    ///
-    /// Worked in the body frame: `p = q_est⁻¹ q_des` is the desired attitude seen from the
-    /// body, `d = p ẑ` the desired thrust axis there. The tilt is the shortest arc from `ẑ` to
-    /// `d` (about `ẑ × d`, by the angle between them), the yaw what `p` turns about the thrust
-    /// axis once that arc is taken out. (The same as tilting in the world frame, by
-    /// `q_tilt = q_est q_tb q_est⁻¹`, without the trigonometry of building `q_tilt`.)
     pub fn update(&self, q_des: &UnitQuaternion<f64>, q_est: &UnitQuaternion<f64>) -> Vector3<f64> {
-        let p = q_est.inverse() * q_des;
-        let d = p * Vector3::z();
-        // ẑ × d, in the body's x-y plane.
-        let (cx, cy) = (-d.y, d.x);
-        let s = cx.hypot(cy);
-        let (tilt, q_tb) = if s > f64::EPSILON {
-            let angle = s.atan2(d.z);
-            // The rotation from ẑ to d: the quaternion half-way between them, normalized.
-            let half = Quaternion::new(1.0 + d.z, cx, cy, 0.0);
-            (
-                Vector3::new(cx, cy, 0.0) * (angle / s),
-                UnitQuaternion::new_normalize(half),
-            )
-        } else if d.z >= 0.0 {
-            (Vector3::zeros(), UnitQuaternion::identity())
-        } else {
+        let z = Vector3::z();
+        let (e_z, e_zd) = (q_est * z, q_des * z);
+        let q_tilt = UnitQuaternion::rotation_between(&e_z, &e_zd).unwrap_or_else(|| {
             // Upside down: any horizontal axis; the body x axis.
-            let flip = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-            (Vector3::new(std::f64::consts::PI, 0.0, 0.0), flip)
-        };
-        let yaw = (q_tb.inverse() * p).scaled_axis().z;
+            UnitQuaternion::from_axis_angle(&(q_est * Vector3::x_axis()), std::f64::consts::PI)
+        });
+        // The reduced attitude: tilted onto the desired thrust axis, heading kept.
+        let q_red = q_tilt * q_est;
+        let tilt = (q_est.inverse() * q_red).scaled_axis();
+        let yaw = (q_red.inverse() * q_des).scaled_axis().z;
         let g = &self.gains;
         Vector3::new(
             (g.kp_rp * tilt.x).clamp(-g.max_rate_rp, g.max_rate_rp),
@@ -178,52 +161,6 @@ mod tests {
             (rate.z + 2.0 * 170f64.to_radians()).abs() < 0.05,
             "{rate:?}"
         );
-    }
-
-    /// The attitude loop's errors as first written: tilted in the world frame.
-    fn world_frame_errors(
-        q_des: &UnitQuaternion<f64>,
-        q_est: &UnitQuaternion<f64>,
-    ) -> Vector3<f64> {
-        let z = Vector3::z();
-        let (e_z, e_zd) = (q_est * z, q_des * z);
-        let q_tilt = UnitQuaternion::rotation_between(&e_z, &e_zd).unwrap_or_else(|| {
-            UnitQuaternion::from_axis_angle(&(q_est * Vector3::x_axis()), std::f64::consts::PI)
-        });
-        let q_red = q_tilt * q_est;
-        let tilt = (q_est.inverse() * q_red).scaled_axis();
-        let yaw = (q_red.inverse() * q_des).scaled_axis().z;
-        Vector3::new(tilt.x, tilt.y, yaw)
-    }
-
-    #[test]
-    fn the_body_frame_errors_are_the_world_frame_tilt_and_yaw() {
-        let c = AttitudeController {
-            gains: AttitudeGains {
-                kp_rp: 1.0,
-                kp_yaw: 1.0,
-                max_rate_rp: 1e9,
-                max_rate_yaw: 1e9,
-            },
-        };
-        let mut worst = 0.0f64;
-        // Attitudes over the whole sphere of tilts and every heading, level and upside down.
-        for i in 0..40 {
-            for j in 0..40 {
-                let a = |k: usize, n: f64| (k as f64 * 0.7317 + n).sin() * 3.1;
-                let q_est =
-                    UnitQuaternion::from_euler_angles(a(i, 0.1), a(j, 0.9) * 0.5, a(i + j, 2.0));
-                let q_des =
-                    UnitQuaternion::from_euler_angles(a(j, 0.3), a(i, 1.3) * 0.5, a(i * j, 0.5));
-                let got = c.update(&q_des, &q_est);
-                let want = world_frame_errors(&q_des, &q_est);
-                worst = worst.max((got - want).norm());
-            }
-        }
-        let flipped = UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.4);
-        let got = c.update(&UnitQuaternion::identity(), &flipped);
-        worst = worst.max((got - world_frame_errors(&UnitQuaternion::identity(), &flipped)).norm());
-        assert!(worst < 1e-9, "largest difference {worst:e} rad");
     }
 
     #[test]

@@ -5,7 +5,7 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Exp1, StandardNormal, StudentT};
+use rand_distr::{Distribution, StandardNormal, StudentT};
 
 use crate::GRAVITY;
 use crate::delay::{DelayLine, ticks};
@@ -110,7 +110,7 @@ impl Ahead<f64> {
 }
 
 /// How a Student-t draw with `nu` degrees of freedom is made. For an even integer `nu` up to
-/// 10 the chi-square part is a sum of `nu / 2` standard exponentials (exact, and several times
+/// 10 the chi-square part is a sum of `nu / 2` exponentials, `-2 ln(1 - u)` each (exact, and several times
 /// faster than the general gamma sampler of [`StudentT`], which serves every other `nu`).
 #[derive(Debug, Clone, Copy)]
 enum StudentDraw {
@@ -136,8 +136,8 @@ impl StudentDraw {
                 let z: f64 = StandardNormal.sample(rng);
                 let mut chi2 = 0.0;
                 for _ in 0..*half {
-                    let e: f64 = Exp1.sample(rng);
-                    chi2 += 2.0 * e;
+                    let u: f64 = rand::RngExt::random(rng);
+                    chi2 -= 2.0 * (1.0 - u).ln();
                 }
                 z / (chi2 / nu).sqrt()
             }
@@ -155,12 +155,6 @@ pub fn specific_force_at(s: &TrueState, r_body: &Vector3<f64>) -> Vector3<f64> {
         + s.omega_body.cross(&s.omega_body.cross(r_body))
 }
 
-/// The bias random walks step every 10 ms (or every physics step, if that is longer), the
-/// bias held between: over 10 ms the Crazyflie's gyro bias walks 3e-6 rad/s (3e-5 rad/s/sqrt(s)
-/// times sqrt(0.01 s)), three orders of magnitude under its white noise (2.3e-3 rad/s rms a
-/// sample), so the hold is not seen, and a step costs six normal draws fewer.
-pub const BIAS_WALK_PERIOD_S: f64 = 0.01;
-
 /// The IMU: sensor noise at the physics rate, saturation, on-board low-pass, decimation to the
 /// output rate, latency.
 pub struct Imu {
@@ -170,8 +164,6 @@ pub struct Imu {
     /// The vibration's standard draws of a sample, x and y (the truncated Student-t) and z.
     vibration: Ahead<[f64; 3]>,
     vibration_t: StudentDraw,
-    /// Physics steps between the bias random walks' steps ([`BIAS_WALK_PERIOD_S`]).
-    walk_every: u64,
     accel_bias: Vector3<f64>,
     gyro_bias: Vector3<f64>,
     sigma_accel_walk: f64,
@@ -191,18 +183,15 @@ impl Imu {
     /// `vibration_rng`.
     pub fn new(params: ImuParams, dt: f64, rng: ChaCha8Rng, vibration_rng: ChaCha8Rng) -> Self {
         let fs = 1.0 / dt;
-        let walk_every = ((BIAS_WALK_PERIOD_S / dt).round() as u64).max(1);
-        let walk_dt = walk_every as f64 * dt;
         Self {
             params,
             rng: Ahead::new(rng),
             vibration: Ahead::new(vibration_rng),
             vibration_t: StudentDraw::new(params.vibration_dof),
-            walk_every,
             accel_bias: Vector3::zeros(),
             gyro_bias: Vector3::zeros(),
-            sigma_accel_walk: params.accel_bias_walk * walk_dt.sqrt(),
-            sigma_gyro_walk: params.gyro_bias_walk * walk_dt.sqrt(),
+            sigma_accel_walk: params.accel_bias_walk * dt.sqrt(),
+            sigma_gyro_walk: params.gyro_bias_walk * dt.sqrt(),
             r_body: Vector3::from(params.position_m),
             accel_lpf: LowPass::with_order(params.lpf_order, params.accel_lpf_hz, dt),
             gyro_lpf: LowPass::with_order(params.lpf_order, params.gyro_lpf_hz, dt),
@@ -227,13 +216,11 @@ impl Imu {
     pub fn sense(&mut self, tick: u64, s: &TrueState, thrust_ratio: f64) {
         let a_range = self.params.accel_range_mps2;
         let g_range = self.params.gyro_range_radps;
-        if tick.is_multiple_of(self.walk_every) {
-            if self.sigma_accel_walk > 0.0 {
-                self.accel_bias += self.rng.gaussian3(self.sigma_accel_walk);
-            }
-            if self.sigma_gyro_walk > 0.0 {
-                self.gyro_bias += self.rng.gaussian3(self.sigma_gyro_walk);
-            }
+        if self.sigma_accel_walk > 0.0 {
+            self.accel_bias += self.rng.gaussian3(self.sigma_accel_walk);
+        }
+        if self.sigma_gyro_walk > 0.0 {
+            self.gyro_bias += self.rng.gaussian3(self.sigma_gyro_walk);
         }
         let f = specific_force_at(s, &self.r_body)
             + self.accel_bias
@@ -483,25 +470,18 @@ mod imu_tests {
     }
 
     #[test]
-    fn bias_walks_spread_as_their_density_says_and_hold_between_steps() {
+    fn bias_walks_spread_as_their_density_says() {
         // Gyro bias walk alone: the reading is the true rate (zero) plus the bias.
         let density = 3e-5;
         let mut p = quiet(1000.0);
         p.gyro_bias_walk = density;
-        let mut finals = Vec::new();
-        for seed in 0..400 {
-            let out = collect(&mut imu(p, 100 + seed), 2000, |k| state(k as f64 * 1e-3));
-            for (k, w) in out.windows(2).enumerate() {
-                let (held, tick) = (w[1].1.gyro_body == w[0].1.gyro_body, w[1].0);
-                assert_eq!(
-                    held,
-                    !tick.is_multiple_of(10),
-                    "sample {k}: steps every 10 ms"
-                );
-            }
-            finals.push(out.last().unwrap().1.gyro_body.x);
-        }
-        // 200 steps of 10 ms by the end: variance density^2 * 2 s (std within 12 %, 3.4 times
+        let finals: Vec<f64> = (0..400)
+            .map(|seed| {
+                let out = collect(&mut imu(p, 100 + seed), 2000, |k| state(k as f64 * 1e-3));
+                out.last().unwrap().1.gyro_body.x
+            })
+            .collect();
+        // 2000 steps of 1 ms by the end: variance density^2 * 2 s (std within 12 %, 3.4 times
         // the 3.5 % standard error of a std of 400 draws).
         let expected = density * 2f64.sqrt();
         assert!(
