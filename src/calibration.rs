@@ -93,16 +93,21 @@ pub fn axy_stats(rows: &[LogRow], idx: &[usize]) -> Option<AxyStats> {
     })
 }
 
-/// The z residual at the delay (0 to `max_delay_s`, in whole samples) with the smallest
-/// standard deviation over the rows at `idx`.
+/// The z residual at the delay (0 to `max_delay_s`) with the smallest standard deviation over
+/// the rows at `idx` ([`best_z_residual_pooled`]).
 pub fn best_z_residual(rows: &[LogRow], idx: &[usize], max_delay_s: f64) -> Option<ZResidual> {
     best_z_residual_pooled(&[(rows, idx)], max_delay_s)
 }
 
 /// [`best_z_residual`] over several flights of one vehicle at one log rate: the residuals of
-/// every flight at a delay are pooled before their spread is taken. One 30 s flight fixes the
-/// delay only to about ±2 samples (the residual's spread changes by under 1 % from 50 to 80 ms,
-/// within the vibration noise); a few flights make the minimum reproducible.
+/// every flight at a delay are pooled before their spread is taken. The residual is taken at
+/// whole samples; the delay is the vertex of the parabola through the variances at the best
+/// sample and its two neighbours (near its minimum the variance of `a_z - T_c(t - d)` grows
+/// with the square of `d`'s error, as the commanded thrust changes smoothly), so that a delay
+/// between two samples is found between them rather than at whichever the noise favours.
+/// (The mean, spread and largest deviation are the best sample's.) One 30 s flight fixes the
+/// delay only to about ±2 samples (the residual's spread changes by under 1 % from 50 to
+/// 80 ms, within the vibration noise); pooling flights makes the minimum reproducible.
 pub fn best_z_residual_pooled(
     flights: &[(&[LogRow], &[usize])],
     max_delay_s: f64,
@@ -112,7 +117,8 @@ pub fn best_z_residual_pooled(
         return None;
     }
     let max_d = (max_delay_s / dt).round() as usize;
-    let mut best: Option<ZResidual> = None;
+    // (delay in samples, mean, variance, largest deviation) of each delay with enough rows.
+    let mut at: Vec<(usize, f64, f64, f64)> = Vec::new();
     for d in 0..=max_d {
         let res: Vec<f64> = flights
             .iter()
@@ -126,18 +132,30 @@ pub fn best_z_residual_pooled(
             continue;
         }
         let mean = res.iter().sum::<f64>() / res.len() as f64;
-        let std = (res.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / res.len() as f64).sqrt();
+        let var = res.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / res.len() as f64;
         let max = res.iter().map(|r| (r - mean).abs()).fold(0.0, f64::max);
-        if best.is_none_or(|b| std < b.std) {
-            best = Some(ZResidual {
-                delay_s: d as f64 * dt,
-                mean,
-                std,
-                max,
-            });
-        }
+        at.push((d, mean, var, max));
     }
-    best
+    let b = (0..at.len()).min_by(|&i, &j| at[i].2.total_cmp(&at[j].2))?;
+    let (d, mean, var, max) = at[b];
+    // The parabola's vertex, where both neighbours were taken and it opens upwards.
+    let shift = match (b.checked_sub(1).map(|i| at[i]), at.get(b + 1)) {
+        (Some(lo), Some(hi)) if lo.0 + 1 == d && hi.0 == d + 1 => {
+            let curvature = lo.2 - 2.0 * var + hi.2;
+            if curvature > 0.0 {
+                (0.5 * (lo.2 - hi.2) / curvature).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        }
+        _ => 0.0,
+    };
+    Some(ZResidual {
+        delay_s: (d as f64 + shift) * dt,
+        mean,
+        std: var.sqrt(),
+        max,
+    })
 }
 
 /// Peak |a_xy| in the 100 ms after `t_impact` (extended by `latency_s` for logs stamped at
@@ -190,8 +208,26 @@ mod tests {
             .collect();
         let idx: Vec<usize> = (100..2000).collect();
         let z = best_z_residual(&rows, &idx, 0.2).unwrap();
-        assert!((z.delay_s - 0.08).abs() < 1e-9, "{z:?}");
+        // At the delay the residual is the bias alone; the neighbours' variances are nearly
+        // the same, so the vertex stays within a tenth of a sample of it.
+        assert!((z.delay_s - 0.08).abs() < 1e-3, "{z:?}");
         assert!((z.mean - 0.5).abs() < 1e-9 && z.std < 1e-9);
+    }
+
+    #[test]
+    fn finds_a_delay_between_two_samples() {
+        // a_z follows the thrust command 74 ms later, between the 7th and 8th 10 ms sample.
+        let thrust = |t: f64| 9.81 + (t * 7.0).sin() + 0.3 * (t * 31.0).cos();
+        let rows: Vec<LogRow> = (0..3000)
+            .map(|i| {
+                let t = i as f64 * 0.01;
+                row(t, 0.0, thrust(t - 0.074), thrust(t))
+            })
+            .collect();
+        let idx: Vec<usize> = (100..3000).collect();
+        let z = best_z_residual(&rows, &idx, 0.2).unwrap();
+        // Whole samples alone would say 0.07.
+        assert!((z.delay_s - 0.074).abs() < 1e-3, "{z:?}");
     }
 
     #[test]

@@ -23,8 +23,10 @@ pub const REAL_FLIGHTS: [(&str, f64, f64); 2] = [
 pub const IMPACT_SPEEDS: [f64; 3] = [1.0, 1.2, 1.4];
 const IMPACT_SEEDS: [u64; 3] = [1, 2, 3];
 /// Flights of the steady calibration flight whose z residuals are pooled for the thrust delay
-/// (seeds from the scenario's own); the |a_xy| statistics come from the first.
-pub const STEADY_FLIGHTS: u64 = 5;
+/// (seeds from the scenario's own); the |a_xy| statistics come from the first. With 20 the
+/// delay of eight sets of them (first seeds 1, 11, ..., 71) spread over 0.058-0.069 s (standard
+/// deviation 3 ms); with 5, to whole samples, over 0.05-0.07 s.
+pub const STEADY_FLIGHTS: u64 = 20;
 
 /// One pole impact.
 #[derive(Debug, Clone, Copy, PartialEq)]
