@@ -83,8 +83,13 @@ pub struct TickView<'a> {
 pub trait Observer {
     /// Called once before the first tick.
     fn on_start(&mut self, _scenario: &Scenario, _world: &World, _seed: u64) {}
-    /// Called after every tick.
+    /// Called after every tick (where [`Observer::observes_ticks`]).
     fn on_tick(&mut self, _view: &TickView<'_>) {}
+    /// Whether [`Observer::on_tick`] looks at the ticks: one that does not spares the run
+    /// building a view of every tick.
+    fn observes_ticks(&self) -> bool {
+        true
+    }
     /// Called once at the end.
     fn on_end(&mut self, _outcome: &Outcome) {}
 }
@@ -95,7 +100,11 @@ pub static INTERRUPT: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicB
 
 /// An observer that does nothing.
 pub struct NoObserver;
-impl Observer for NoObserver {}
+impl Observer for NoObserver {
+    fn observes_ticks(&self) -> bool {
+        false
+    }
+}
 
 /// Several observers, called in order.
 pub struct Observers<'a>(pub Vec<&'a mut dyn Observer>);
@@ -112,19 +121,25 @@ impl Observer for Observers<'_> {
     fn on_end(&mut self, outcome: &Outcome) {
         self.0.iter_mut().for_each(|o| o.on_end(outcome));
     }
+    fn observes_ticks(&self) -> bool {
+        self.0.iter().any(|o| o.observes_ticks())
+    }
 }
 
 /// Fly the scenario once with `seed`, reporting every tick to `observer`.
 pub fn run(sc: &Scenario, seed: u64, observer: &mut dyn Observer) -> Outcome {
     let mut flight = Flight::new(sc, seed);
     observer.on_start(sc, flight.world(), seed);
+    let observes = observer.observes_ticks();
     while !flight.finished() {
         if INTERRUPT.load(std::sync::atomic::Ordering::Relaxed) {
             flight.interrupt();
             break;
         }
         flight.step();
-        observer.on_tick(&flight.view());
+        if observes {
+            observer.on_tick(&flight.view());
+        }
     }
     let outcome = flight.outcome();
     observer.on_end(&outcome);

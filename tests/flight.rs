@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use fcr::{ExternalCommand, Flight, NoObserver, load_scenario, run};
+use fcr::closed_loop::Observers;
+use fcr::{ExternalCommand, Flight, NoObserver, Observer, TickView, load_scenario, run};
 use fcr_controllers::detector::{Detection, Detector, Test};
 use fcr_controllers::messages::{AttitudeTarget, ImuSample};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -34,6 +35,37 @@ fn stepping_a_flight_to_its_end_is_the_run() {
         f.step();
         assert_eq!(serde_json::to_string(&f.outcome()).unwrap(), ran);
     }
+}
+
+/// Counts the ticks it is shown.
+struct Ticks(u64);
+
+impl Observer for Ticks {
+    fn on_tick(&mut self, view: &TickView<'_>) {
+        self.0 += 1;
+        assert_eq!(view.tick, self.0, "every tick, in order");
+    }
+}
+
+#[test]
+fn an_observer_sees_every_tick_alone_or_beside_one_that_does_not_look() {
+    let sc = scenario("cf_pole_headon");
+    let quiet = serde_json::to_string(&run(&sc, 4, &mut NoObserver)).unwrap();
+    let mut alone = Ticks(0);
+    let seen = serde_json::to_string(&run(&sc, 4, &mut alone)).unwrap();
+    let (mut none, mut counted) = (NoObserver, Ticks(0));
+    let mut both = Observers(vec![&mut none, &mut counted]);
+    assert!(both.observes_ticks() && !NoObserver.observes_ticks());
+    let beside = serde_json::to_string(&run(&sc, 4, &mut both)).unwrap();
+    assert_eq!(quiet, seen);
+    assert_eq!(quiet, beside);
+    let ticks = sc.duration_s / sc.dt();
+    assert!(
+        alone.0 > 0 && alone.0 as f64 <= ticks + 1.0,
+        "{} ticks",
+        alone.0
+    );
+    assert_eq!(alone.0, counted.0);
 }
 
 /// |a_xy| past a threshold on the telemetry: the paper's eq. (2) written outside the crate.
