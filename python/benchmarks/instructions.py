@@ -20,8 +20,13 @@ the vibration draws), libm (trigonometry and the rest of the C maths library), m
 (allocation and copies) and the rest: the flight stack, sensors, motors, contact model and
 monitors.
 
+With `--caches` valgrind also simulates this machine's caches (32 KB L1i, 48 KB L1d, 1 MB L2 a
+core) and the L1i, L1d and L2 misses per step are split the same way: not time either, but where
+the memory traffic is. (One world alone misses the L1i some 1,300 times a step, rapier's code
+and this project's evicting each other; in lockstep the flights' state comes from the L2.)
+
     python python/benchmarks/instructions.py [--fcr target/release/fcr] [--before OLD_FCR]
-        [--runs 64]
+        [--runs 64] [--caches]
 
 Needs valgrind (Debian `valgrind`) and the standard library; takes about a minute per binary.
 """
@@ -62,44 +67,69 @@ def part(function: str, file: str) -> str:
     return "rest"
 
 
-def counts(out_file: str) -> collections.Counter:
-    """Instructions per part from a cachegrind output file (its `fl=`/`fn=` blocks)."""
+def counts(out_file: str, events: tuple[str, ...] = ("Ir",)) -> collections.Counter:
+    """The sum of `events` per part from a cachegrind output file (its `fl=`/`fn=` blocks; the
+    columns named by its `events:` line, a count left off the end of a line being zero)."""
     total: collections.Counter = collections.Counter()
     file, function = "", ""
+    columns: list[int] = []
     with open(out_file) as f:
         for line in f:
-            if line.startswith(("fl=", "fi=", "fe=")):
+            if line.startswith("events:"):
+                names = line.split()[1:]
+                missing = [e for e in events if e not in names]
+                if missing:
+                    sys.exit(f"{out_file}: no {', '.join(missing)} column (events: {' '.join(names)})")
+                columns = [names.index(e) + 1 for e in events]
+            elif line.startswith(("fl=", "fi=", "fe=")):
                 file = line[3:].strip()
             elif line.startswith("fn="):
                 function = line[3:].strip()
             elif line[:1].isdigit():
                 fields = line.split()
-                if len(fields) >= 2:
-                    total[part(function, file)] += int(fields[1])
+                n = sum(int(fields[c]) for c in columns if c < len(fields))
+                if n:
+                    total[part(function, file)] += n
     return total
 
 
-def cachegrind(binary: str, args: list[str], cwd: str) -> collections.Counter:
+# With --caches: the reference machine's caches per core (AMD EPYC, 2 cores: 32 KB L1i 8-way,
+# 48 KB L1d 12-way, 1 MB L2 16-way; valgrind's last level stands for the L2), and the misses
+# counted.
+CACHES = ["--I1=32768,8,64", "--D1=49152,12,64", "--LL=1048576,16,64"]
+MISSES = {
+    "L1i misses": ("I1mr",),
+    "L1d misses": ("D1mr", "D1mw"),
+    "L2 misses": ("ILmr", "DLmr", "DLmw"),
+}
+
+
+def cachegrind(binary: str, args: list[str], cwd: str, caches: bool = False) -> dict[str, collections.Counter]:
+    """Instructions per part of `binary args` (key "instructions"), and with `caches` the
+    misses of each of `MISSES` per part."""
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "cg.out")
+        sim = ["--cache-sim=yes", *CACHES] if caches else ["--cache-sim=no"]
         p = subprocess.run(
-            ["valgrind", "--tool=cachegrind", "--cache-sim=no", f"--cachegrind-out-file={out}", binary]
-            + args,
+            ["valgrind", "--tool=cachegrind", *sim, f"--cachegrind-out-file={out}", binary] + args,
             capture_output=True,
             text=True,
             cwd=cwd,
         )
         if p.returncode != 0:
             sys.exit(f"{binary} {' '.join(args)} under valgrind failed ({p.returncode}): {p.stderr.strip()[-500:]}")
-        return counts(out)
+        got = {"instructions": counts(out)}
+        if caches:
+            got.update({k: counts(out, ev) for k, ev in MISSES.items()})
+        return got
 
 
-def sweep(binary: str, runs: int, cwd: str) -> tuple[collections.Counter, int]:
-    """Instructions per part of a one-job sweep, and the world-steps it flew."""
+def sweep(binary: str, runs: int, cwd: str, caches: bool) -> tuple[dict[str, collections.Counter], int]:
+    """Counts per part of a one-job sweep (`cachegrind`), and the world-steps it flew."""
     d = tempfile.mkdtemp()
     try:
         out = os.path.join(d, "sweep")
-        c = cachegrind(binary, ["sweep", SWEEP, "--runs", str(runs), "--jobs", "1", "--out", out], cwd)
+        c = cachegrind(binary, ["sweep", SWEEP, "--runs", str(runs), "--jobs", "1", "--out", out], cwd, caches)
         with open(os.path.join(out, "runs.csv"), newline="") as f:
             steps = sum(round(float(r["flight_time_s"]) * PHYSICS_HZ) for r in csv.DictReader(f))
     finally:
@@ -107,9 +137,9 @@ def sweep(binary: str, runs: int, cwd: str) -> tuple[collections.Counter, int]:
     return c, steps
 
 
-def solo(binary: str, cwd: str) -> tuple[collections.Counter, int]:
-    """Instructions per part of one run alone, and its steps."""
-    c = cachegrind(binary, ["run", SOLO], cwd)
+def solo(binary: str, cwd: str, caches: bool) -> tuple[dict[str, collections.Counter], int]:
+    """Counts per part of one run alone (`cachegrind`), and its steps."""
+    c = cachegrind(binary, ["run", SOLO], cwd, caches)
     p = subprocess.run([binary, "run", SOLO, "--json"], capture_output=True, text=True, cwd=cwd)
     if p.returncode != 0:
         sys.exit(f"{binary} run {SOLO} --json failed ({p.returncode}): {p.stderr.strip()[-500:]}")
@@ -119,8 +149,9 @@ def solo(binary: str, cwd: str) -> tuple[collections.Counter, int]:
 def row(label: str, c: collections.Counter, steps: int) -> str:
     per = {k: c[k] / max(steps, 1) for k in PARTS}
     total = sum(per.values())
-    cells = "  ".join(f"{k} {per[k]:6.0f}" for k in PARTS)
-    return f"{label:<34} {total:7.0f} per step  ({cells})"
+    digits = 0 if total >= 1000 else 1
+    cells = "  ".join(f"{k} {per[k]:6.{digits}f}" for k in PARTS)
+    return f"{label:<46} {total:7.{digits}f} per step  ({cells})"
 
 
 def main() -> None:
@@ -129,6 +160,11 @@ def main() -> None:
     ap.add_argument("--before", help="another fcr binary to count on the same inputs")
     ap.add_argument("--before-dir", help="the checkout the --before binary reads its files from (default: here)")
     ap.add_argument("--runs", type=int, default=64, help="runs of the sweep (default 64: one lockstep of flights)")
+    ap.add_argument(
+        "--caches",
+        action="store_true",
+        help="simulate this machine's caches too and count the L1i, L1d and L2 misses per step (slower)",
+    )
     a = ap.parse_args()
     if a.runs < 1:
         sys.exit(f"--runs: expected a whole number >= 1, got {a.runs}")
@@ -142,16 +178,19 @@ def main() -> None:
             sys.exit(f"{b}: no such binary (cargo build --release)")
     got = {}
     for name, b, cwd in binaries:
-        got[name] = (sweep(b, a.runs, cwd), solo(b, cwd))
+        got[name] = (sweep(b, a.runs, cwd, a.caches), solo(b, cwd, a.caches))
     print(f"instructions per world-step (valgrind cachegrind); sweep: {a.runs} runs of sweep_cf_pole, 1 job;"
           f" alone: one run of cf_pole_headon")
     for name, _, _ in binaries:
         (sc, ss), (oc, os_) = got[name]
-        print(row(f"{name}: sweep ({ss} world-steps)", sc, ss))
-        print(row(f"{name}: alone ({os_} steps)", oc, os_))
+        for what in sc:
+            unit = "" if what == "instructions" else f" {what}"
+            print(row(f"{name}: sweep ({ss} world-steps){unit}", sc[what], ss))
+            print(row(f"{name}: alone ({os_} steps){unit}", oc[what], os_))
     if a.before:
         (sn, ssn), (on, osn) = got["now"]
         (sb, ssb), (ob, osb) = got["before"]
+        sn, on, sb, ob = sn["instructions"], on["instructions"], sb["instructions"], ob["instructions"]
         per = lambda c, s: sum(c.values()) / max(s, 1)  # noqa: E731
         print(f"now/before: sweep {per(sn, ssn) / per(sb, ssb):.4f}, alone {per(on, osn) / per(ob, osb):.4f}"
               " (instructions per step)")

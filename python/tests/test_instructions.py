@@ -58,3 +58,25 @@ def test_a_function_of_the_project_named_like_memory_is_the_rest():
     assert instructions.part("fcr::reach::free_state", "/work/main/src/reach.rs") == "rest"
     assert instructions.part("fcr_sim::world::World::apply", "???") == "rest"
     assert instructions.part("memcpy", "./string/../sysdeps/x86_64/multiarch/memmove-vec-unaligned-erms.S") == "memory"
+
+
+CACHES = """\
+events: Ir I1mr ILmr Dr D1mr DLmr Dw D1mw DLmw
+fl=???
+fn=rapier3d::pipeline::physics_world::PhysicsWorld::step
+0 500 20 1 100 4 0 50 6 2
+fl=/work/main/sim/src/world.rs
+fn=fcr_sim::world::World::apply
+10 300 7
+11 40 1 0 12 3 1 9 2
+summary: 840 28 1
+"""
+
+
+def test_cache_misses_are_summed_by_their_columns_and_a_short_line_ends_in_zeros(tmp_path):
+    out = tmp_path / "cg.out"
+    out.write_text(CACHES)
+    assert dict(instructions.counts(str(out))) == {"rapier": 500, "rest": 340}
+    assert dict(instructions.counts(str(out), ("I1mr",))) == {"rapier": 20, "rest": 8}
+    assert dict(instructions.counts(str(out), ("D1mr", "D1mw"))) == {"rapier": 10, "rest": 5}
+    assert dict(instructions.counts(str(out), ("ILmr", "DLmr", "DLmw"))) == {"rapier": 3, "rest": 1}
