@@ -110,8 +110,9 @@ impl Ahead<f64> {
 }
 
 /// How a Student-t draw with `nu` degrees of freedom is made. For an even integer `nu` up to
-/// 10 the chi-square part is a sum of `nu / 2` exponentials, `-2 ln(1 - u)` each (exact, and several times
-/// faster than the general gamma sampler of [`StudentT`], which serves every other `nu`).
+/// 10 the chi-square part is a sum of `nu / 2` exponentials, `-2 ln(1 - u)` each (exact, and
+/// several times faster than the general gamma sampler of [`StudentT`], which serves every
+/// other `nu`).
 #[derive(Debug, Clone, Copy)]
 enum StudentDraw {
     /// `nu / 2` exponentials.
