@@ -190,8 +190,7 @@ def main() -> None:
     if a.before:
         (sn, ssn), (on, osn) = got["now"]
         (sb, ssb), (ob, osb) = got["before"]
-        sn, on, sb, ob = sn["instructions"], on["instructions"], sb["instructions"], ob["instructions"]
-        per = lambda c, s: sum(c.values()) / max(s, 1)  # noqa: E731
+        per = lambda c, s: sum(c["instructions"].values()) / max(s, 1)  # noqa: E731
         print(f"now/before: sweep {per(sn, ssn) / per(sb, ssb):.4f}, alone {per(on, osn) / per(ob, osb):.4f}"
               " (instructions per step)")
 

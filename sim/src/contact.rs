@@ -188,6 +188,9 @@ pub struct BodyState {
     pub mass: f64,
     /// Inverse inertia tensor in the world frame.
     pub inv_inertia_world: Matrix3<f64>,
+    /// The rotors' total thrust on the airframe (N, along body z), as the aim of a rigid stop
+    /// counts it (see [`ContactModel::stop_exit_speed`]).
+    pub thrust_n: f64,
 }
 
 #[derive(Default)]
@@ -241,8 +244,6 @@ pub struct ContactModel {
     n_active: usize,
     records: Vec<ContactRecord>,
     blades: Vec<Option<Blade>>,
-    /// The rotors' total thrust on the airframe (N, along body z), [`ContactModel::set_push`].
-    thrust_n: f64,
     /// Per-step scratch, kept to spare allocations.
     scratch: Scratch,
 }
@@ -302,7 +303,6 @@ impl ContactModel {
             n_active: 0,
             records: Vec::new(),
             blades: Vec::new(),
-            thrust_n: 0.0,
             scratch: Scratch::default(),
         }
     }
@@ -326,12 +326,6 @@ impl ContactModel {
                 b.deficit = b.deficit.min(b.omega_cmd);
             }
         }
-    }
-
-    /// The rotors' total thrust on the airframe (N, along body z), as the aim of a rigid stop
-    /// counts it (see [`ContactModel::stop_exit_speed`]).
-    pub fn set_push(&mut self, thrust_n: f64) {
-        self.thrust_n = thrust_n;
     }
 
     /// The motors' reaction to driving struck propellers back up to speed: torque on the

@@ -44,14 +44,19 @@ fn decimation(loop_hz: f64, rate_hz: f64) -> u64 {
     (loop_hz / rate_hz).round().max(1.0) as u64
 }
 
-fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
+/// Three draws of `normal` (x, then y, then z) times `sigma`; none drawn when it is zero.
+fn scaled3(sigma: f64, mut normal: impl FnMut() -> f64) -> Vector3<f64> {
     if sigma == 0.0 {
         return Vector3::zeros();
     }
-    Vector3::from_fn(|_, _| {
-        let n: f64 = StandardNormal.sample(rng);
-        sigma * n
-    })
+    let x = normal();
+    let y = normal();
+    let z = normal();
+    Vector3::new(sigma * x, sigma * y, sigma * z)
+}
+
+fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
+    scaled3(sigma, || StandardNormal.sample(rng))
 }
 
 /// Draws made ahead, a block at a time, and handed out in the order they were made: the same
@@ -94,18 +99,10 @@ impl<T: Copy> Ahead<T> {
 }
 
 impl Ahead<f64> {
-    /// Three standard normal draws times `sigma` (none drawn when it is zero), as
-    /// [`gaussian3`] draws them.
+    /// Three standard normal draws times `sigma`, as [`gaussian3`] draws them.
     #[inline]
     fn gaussian3(&mut self, sigma: f64) -> Vector3<f64> {
-        if sigma == 0.0 {
-            return Vector3::zeros();
-        }
-        let mut normal = || self.take(|r| StandardNormal.sample(r));
-        let x = normal();
-        let y = normal();
-        let z = normal();
-        Vector3::new(sigma * x, sigma * y, sigma * z)
+        scaled3(sigma, || self.take(|r| StandardNormal.sample(r)))
     }
 }
 
@@ -235,11 +232,11 @@ impl Imu {
             let k = thrust_ratio.max(0.0);
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
-                // Truncated by rejection (validated: the bound is at least one scale, so more
-                // than half of the draws are kept for any degrees of freedom above 2).
-                let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
                 let (t, dof) = (&self.vibration_t, p.vibration_dof);
                 let [vx, vy, vz] = self.vibration.take(|r| {
+                    // Truncated by rejection (validated: the bound is at least one scale, so
+                    // more than half of the draws are kept for any degrees of freedom above 2).
+                    let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
                     let mut draw = || loop {
                         let v = t.sample(r, dof);
                         if v.abs() <= bound {

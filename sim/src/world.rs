@@ -307,8 +307,6 @@ impl World {
             }
         }
         self.contacts.set_thrusts(&spun);
-        // What the rotors pushed with in the step before (a stop's aim counts it).
-        self.contacts.set_push(self.applied.iter().sum());
         // In free flight the contact model has nothing to do (most steps of most flights):
         // the body's state for it is built only where it may touch.
         if self.contacts.idle(&s.pos_world, self.bounding_radius) {
@@ -325,6 +323,8 @@ impl World {
                 rotation: s.q_world_body,
                 mass: self.params.body.mass_kg,
                 inv_inertia_world,
+                // What the rotors pushed with in the step before.
+                thrust_n: self.applied.iter().sum(),
             };
             self.contacts
                 .compute(s.t, self.dt, &body_state, &self.parts, self.bounding_radius);

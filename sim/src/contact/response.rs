@@ -97,7 +97,7 @@ impl ContactModel {
         let dv_lin = wrench.force / body.mass * dt;
         // What else accelerates the body: gravity and the rotors' thrust.
         let a_other = Vector3::new(0.0, 0.0, -crate::GRAVITY)
-            + body.rotation * Vector3::new(0.0, 0.0, self.thrust_n / body.mass);
+            + body.rotation * Vector3::new(0.0, 0.0, body.thrust_n / body.mass);
         let dw = body.inv_inertia_world * wrench.torque * dt;
         // Velocity change of point i's normal speed per unit impulse along -n_j at j.
         let k = |i: usize, j: usize| -> f64 {
