@@ -15,8 +15,9 @@ Two measurements, each under `valgrind --tool=cachegrind --cache-sim=no`:
   per step (rapier's pipeline alone then also allocates its buffers at every step: most of the
   memory part there).
 Each count is split by the function it was executed in: rapier (the integrator), parry (the
-contact model's geometry queries), noise (rand, rand_chacha, rand_distr and the logarithms of
-the vibration draws), libm (trigonometry and the rest of the C maths library), memory
+contact model's geometry queries), noise (rand, rand_chacha, rand_distr, the logarithms of
+the vibration draws and `fcr_sim::rng`'s functions; the standard normal draw's common case is
+inlined into the sensor that draws, and counts with the rest), libm (trigonometry and the rest of the C maths library), memory
 (allocation and copies) and the rest: the flight stack, sensors, motors, contact model and
 monitors.
 
@@ -56,7 +57,12 @@ def part(function: str, file: str) -> str:
         return "rapier"
     if "parry3d::" in function:
         return "parry"
-    if re.search(r"\brand(_chacha|_distr|_core)?::", function) or "e_log" in file or "log_template" in file:
+    if (
+        re.search(r"\brand(_chacha|_distr|_core)?::", function)
+        or "fcr_sim::rng::" in function
+        or "e_log" in file
+        or "log_template" in file
+    ):
         return "noise"
     if "sysdeps/ieee754" in file or "/math/" in file or "libm" in file:
         return "libm"

@@ -57,6 +57,7 @@ def test_counts_split_each_function_into_its_part(tmp_path):
 def test_a_function_of_the_project_named_like_memory_is_the_rest():
     assert instructions.part("fcr::reach::free_state", "/work/main/src/reach.rs") == "rest"
     assert instructions.part("fcr_sim::world::World::apply", "???") == "rest"
+    assert instructions.part("fcr_sim::rng::ziggurat::outside_the_layer", "???") == "noise"
     assert instructions.part("memcpy", "./string/../sysdeps/x86_64/multiarch/memmove-vec-unaligned-erms.S") == "memory"
 
 

@@ -3,6 +3,9 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
+mod ziggurat;
+pub use ziggurat::{standard_normal, uniform01};
+
 /// The consumers of randomness in a run. Each gets its own ChaCha stream of the run's seed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u64)]

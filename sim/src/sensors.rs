@@ -5,11 +5,12 @@
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal, StudentT};
+use rand_distr::{Distribution, StudentT};
 
 use crate::GRAVITY;
 use crate::delay::{DelayLine, ticks};
 use crate::params::{ImuParams, MocapParams};
+use crate::rng::{standard_normal, uniform01};
 use crate::world::TrueState;
 
 mod lowpass;
@@ -56,7 +57,7 @@ fn scaled3(sigma: f64, mut normal: impl FnMut() -> f64) -> Vector3<f64> {
 }
 
 fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
-    scaled3(sigma, || StandardNormal.sample(rng))
+    scaled3(sigma, || standard_normal(rng))
 }
 
 /// Draws made ahead, a block at a time, and handed out in the order they were made: the same
@@ -66,35 +67,34 @@ fn gaussian3(rng: &mut ChaCha8Rng, sigma: f64) -> Vector3<f64> {
 /// together finds both there.
 struct Ahead<T> {
     rng: ChaCha8Rng,
-    block: Vec<T>,
+    block: [T; AHEAD],
     next: usize,
 }
 
-impl<T: Copy> Ahead<T> {
-    /// Draws made in blocks of this many.
-    const BLOCK: usize = 64;
+/// Draws made in blocks of this many.
+const AHEAD: usize = 64;
 
+impl<T: Copy + Default> Ahead<T> {
     fn new(rng: ChaCha8Rng) -> Self {
         Self {
             rng,
-            block: Vec::with_capacity(Self::BLOCK),
-            next: 0,
+            block: [T::default(); AHEAD],
+            next: AHEAD,
         }
     }
 
     /// The next draw, `draw` making a block of them when the last one is used up.
     #[inline]
     fn take(&mut self, mut draw: impl FnMut(&mut ChaCha8Rng) -> T) -> T {
-        if self.next == self.block.len() {
-            self.block.clear();
-            for _ in 0..Self::BLOCK {
-                let v = draw(&mut self.rng);
-                self.block.push(v);
+        if self.next >= AHEAD {
+            for v in &mut self.block {
+                *v = draw(&mut self.rng);
             }
             self.next = 0;
         }
+        let v = self.block[self.next];
         self.next += 1;
-        self.block[self.next - 1]
+        v
     }
 }
 
@@ -102,7 +102,7 @@ impl Ahead<f64> {
     /// Three standard normal draws times `sigma`, as [`gaussian3`] draws them.
     #[inline]
     fn gaussian3(&mut self, sigma: f64) -> Vector3<f64> {
-        scaled3(sigma, || self.take(|r| StandardNormal.sample(r)))
+        scaled3(sigma, || self.take(standard_normal))
     }
 }
 
@@ -131,10 +131,10 @@ impl StudentDraw {
     fn sample(&self, rng: &mut ChaCha8Rng, nu: f64) -> f64 {
         match self {
             Self::Exponentials(half) => {
-                let z: f64 = StandardNormal.sample(rng);
+                let z = standard_normal(rng);
                 let mut chi2 = 0.0;
                 for _ in 0..*half {
-                    let u: f64 = rand::RngExt::random(rng);
+                    let u = uniform01(rng);
                     chi2 -= 2.0 * (1.0 - u).ln();
                 }
                 z / (chi2 / nu).sqrt()
@@ -245,7 +245,7 @@ impl Imu {
                     };
                     let vx = draw();
                     let vy = draw();
-                    [vx, vy, StandardNormal.sample(r)]
+                    [vx, vy, standard_normal(r)]
                 });
                 Vector3::new(
                     p.vibration_xy_mps2 * vx,
