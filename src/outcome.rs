@@ -6,6 +6,7 @@ use fcr_sim::world::TrueState;
 use nalgebra::Vector3;
 use serde::Serialize;
 
+mod angles;
 mod monitor;
 pub use monitor::{DIVERGED_SPEED, Monitor, RECOVERY_LIMIT_S, RecoveryTracker};
 
@@ -225,8 +226,11 @@ pub const RESPONSE_WINDOW_S: f64 = 3.0;
 /// Accumulates the Table I factors of the first obstacle collision.
 #[derive(Debug, Clone, Default)]
 pub struct TableITracker {
-    start: Option<(f64, f64)>,
+    /// The first touch's time and the yaw then: (cos, sin, angle).
+    start: Option<(f64, (f64, f64, f64))>,
     f: TableI,
+    crash_angles: angles::AngleMaxima,
+    response_angles: angles::AngleMaxima,
 }
 
 impl TableITracker {
@@ -242,27 +246,20 @@ impl TableITracker {
                 return;
             };
             let (_, _, yaw) = s.q_world_body.euler_angles();
-            self.start = Some((c.t_start, yaw));
+            self.start = Some((c.t_start, (yaw.cos(), yaw.sin(), yaw)));
         }
         let (t0, yaw0) = self.start.unwrap();
         let dt = s.t - t0;
         if dt > CRASH_WINDOW_S + RESPONSE_WINDOW_S {
             return;
         }
-        let (roll, pitch, yaw) = s.q_world_body.euler_angles();
-        let dyaw = {
-            let d = (yaw - yaw0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
-            d.abs()
-        };
-        let angles = [roll.abs(), pitch.abs(), dyaw];
         let max3 = |a: &mut [f64; 3], b: [f64; 3]| {
             for i in 0..3 {
                 a[i] = a[i].max(b[i]);
             }
         };
         if dt <= CRASH_WINDOW_S {
-            max3(&mut self.f.crash_max_angle, angles);
+            self.crash_angles.update(&s.q_world_body, yaw0);
             for r in telemetry {
                 let (acc, gyro) = (&r.accel_body, &r.gyro_body);
                 // Specific force minus the 1 g of level flight on z: the linear acceleration felt.
@@ -276,7 +273,7 @@ impl TableITracker {
                 );
             }
         } else {
-            max3(&mut self.f.response_max_angle, angles);
+            self.response_angles.update(&s.q_world_body, yaw0);
             for r in telemetry {
                 let g = &r.gyro_body;
                 max3(
@@ -291,6 +288,8 @@ impl TableITracker {
     pub fn factors(&self) -> Option<TableI> {
         self.start.map(|_| {
             let mut f = self.f;
+            f.crash_max_angle = self.crash_angles.get();
+            f.response_max_angle = self.response_angles.get();
             for v in [
                 &mut f.crash_linear_acc,
                 &mut f.crash_angular_rate,
