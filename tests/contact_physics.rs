@@ -1,5 +1,6 @@
 //! Contact physics against analytic cases: two propellers on a wall as one layer, a drop's
-//! bounce at the pair's restitution with no step adding energy, a guard's joint as one layer,
+//! bounce at the pair's restitution with no step adding energy, a stop held to e times the
+//! speed it catches, a guard's joint as one layer,
 //! how far below its center the Crazyflie reaches, and the stiffest layer a scenario accepts.
 
 mod common;
@@ -189,6 +190,48 @@ fn a_drop_bounces_at_the_pair_restitution_and_no_step_adds_energy() {
             "{v0} m/s: a contact step added {worst} J beyond rounding"
         );
     }
+}
+
+#[test]
+fn a_stop_never_leaves_faster_than_e_times_the_speed_it_catches() {
+    // Level, falling at 1 m/s onto the ground with the rotors pulling up at 1.5 times the
+    // weight: the thrust slows the body in its layer, and the first stop's aim at the whole
+    // touch's e (which counts what the thrust added since the first touch) would throw it off
+    // faster than e times the speed it catches there; the stop is held to that.
+    let p = flat_crazyflie();
+    let e = p.contact.body.restitution * STEEL.restitution;
+    let dt = 1e-4;
+    let z0 = p.body.half_extents_m[2] + 0.01;
+    let mut w = level_world(
+        &p,
+        &[],
+        Vector3::new(0.0, 0.0, z0),
+        Vector3::new(0.0, 0.0, -1.0),
+        dt,
+    );
+    let thrust = [1.5 * p.body.mass_kg * GRAVITY / 4.0; 4];
+    // What anything but a stop can change the vertical speed by in one step: the layer at its
+    // bottom, gravity and the thrust, and the same again for the rounding of rapier's f32.
+    let layer = p.contact.stiffness * p.contact.body_max_compression_m.unwrap();
+    let one_step = 2.0 * (layer / p.body.mass_kg + 2.5 * GRAVITY) * dt;
+    let mut stops = 0;
+    for _ in 0..20_000 {
+        let before = w.state().vel_world.z;
+        w.step(&thrust, &Vector3::zeros());
+        let after = w.state().vel_world.z;
+        if before < 0.0 && after - before > one_step {
+            stops += 1;
+            assert!(
+                after <= e * -before + one_step,
+                "a stop caught the body at {} m/s and left it at {after} (e = {e})",
+                -before
+            );
+        }
+        if w.contacts().first().is_some_and(|c| c.t_end.is_some()) {
+            break;
+        }
+    }
+    assert!(stops >= 1, "the body's layer never bottomed out");
 }
 
 #[test]
