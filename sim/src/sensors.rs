@@ -85,16 +85,22 @@ impl<T: Copy + Default> Ahead<T> {
 
     /// The next draw, `draw` making a block of them when the last one is used up.
     #[inline]
-    fn take(&mut self, mut draw: impl FnMut(&mut ChaCha8Rng) -> T) -> T {
+    fn take(&mut self, draw: impl FnMut(&mut ChaCha8Rng) -> T) -> T {
         if self.next >= AHEAD {
-            for v in &mut self.block {
-                *v = draw(&mut self.rng);
-            }
-            self.next = 0;
+            self.refill(draw);
         }
         let v = self.block[self.next];
         self.next += 1;
         v
+    }
+
+    /// A new block (one copy of the sampler's code for every place that draws, not one each).
+    #[inline(never)]
+    fn refill(&mut self, mut draw: impl FnMut(&mut ChaCha8Rng) -> T) {
+        for v in &mut self.block {
+            *v = draw(&mut self.rng);
+        }
+        self.next = 0;
     }
 }
 
