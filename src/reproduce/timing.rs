@@ -1,9 +1,11 @@
-//! The performance section's sweeps: one job, all jobs, and one-job sweeps side by side.
+//! The performance section's sweeps: one job, all jobs, and one-job sweeps side by side, in
+//! alternating rounds.
 
 use std::time::Instant;
 
 use super::{Options, load};
 use crate::config::Scenario;
+use crate::sweep::stats::median;
 use crate::sweep::{SweepOptions, sweep};
 
 /// One sweep of `runs` runs with `jobs` threads into a scratch directory; its wall time (s)
@@ -34,36 +36,52 @@ fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<(f64,
     }
 }
 
+/// Rounds the three measurements alternate in: the machine's speed drifts over seconds, and
+/// sweeps timed one after the other carry that drift into their ratios; the median of each
+/// over alternating rounds does not.
+pub(super) const ROUNDS: usize = 5;
+
 /// Sweep throughput: the same runs with one job and with every core, and the machine's own
 /// ceiling: as many independent one-job sweeps at once as there are workers, each of the same
-/// runs. Returns (runs, jobs, seconds, world-steps) for the first two, (runs in all, workers,
-/// seconds of the slowest, world-steps in all) for the last.
+/// runs; each the median wall time of [`ROUNDS`] alternating rounds. Returns (runs, jobs,
+/// seconds, world-steps) for the first two, (runs in all, workers, seconds of the slowest,
+/// world-steps in all) for the last.
 pub(super) fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64, u64)>, String> {
     let sc = load(o, "sweep_cf_pole.toml")?;
     let runs = if o.quick { 8 } else { 300 };
+    let rounds = if o.quick { 1 } else { ROUNDS };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = if o.jobs == 0 { cores } else { o.jobs };
-    let one = timed_sweep(&sc, runs, 1, "one")?;
-    let all = timed_sweep(&sc, runs, jobs, "all")?;
-    // `jobs` independent sweeps of `runs` each, concurrently: the throughput these cores give
-    // to workers that share nothing.
-    let apart = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..jobs)
-            .map(|k| {
-                let sc = &sc;
-                s.spawn(move || timed_sweep(sc, runs, 1, &format!("apart{k}")))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
-            .collect::<Result<Vec<(f64, u64)>, String>>()
-    })?;
-    let slowest = apart.iter().map(|a| a.0).fold(0.0, f64::max);
-    let apart_steps = apart.iter().map(|a| a.1).sum();
+    let mut times: [Vec<f64>; 3] = Default::default();
+    let mut steps = [0u64; 3];
+    for _ in 0..rounds {
+        let one = timed_sweep(&sc, runs, 1, "one")?;
+        let all = timed_sweep(&sc, runs, jobs, "all")?;
+        // `jobs` independent sweeps of `runs` each, concurrently: the throughput these cores
+        // give to workers that share nothing.
+        let apart = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..jobs)
+                .map(|k| {
+                    let sc = &sc;
+                    s.spawn(move || timed_sweep(sc, runs, 1, &format!("apart{k}")))
+                })
+                .collect();
+            handles
+                .into_iter()
+                .map(|h| h.join().unwrap_or_else(|_| Err("a worker panicked".into())))
+                .collect::<Result<Vec<(f64, u64)>, String>>()
+        })?;
+        let slowest = apart.iter().map(|a| a.0).fold(0.0, f64::max);
+        let apart_steps = apart.iter().map(|a| a.1).sum();
+        for (k, (t, n)) in [one, all, (slowest, apart_steps)].into_iter().enumerate() {
+            times[k].push(t);
+            steps[k] = n;
+        }
+    }
+    let [one, all, apart] = times.map(median);
     Ok(vec![
-        (runs as usize, 1, one.0, one.1),
-        (runs as usize, jobs, all.0, all.1),
-        (runs as usize * jobs, jobs, slowest, apart_steps),
+        (runs as usize, 1, one, steps[0]),
+        (runs as usize, jobs, all, steps[1]),
+        (runs as usize * jobs, jobs, apart, steps[2]),
     ])
 }
