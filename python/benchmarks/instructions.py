@@ -17,9 +17,9 @@ Two measurements, each under `valgrind --tool=cachegrind --cache-sim=no`:
 Each count is split by the function it was executed in: rapier (the integrator), parry (the
 contact model's geometry queries), noise (rand, rand_chacha, rand_distr, the logarithms of
 the vibration draws and `fcr_sim::rng`'s functions; the standard normal draw's common case is
-inlined into the sensor that draws, and counts with the rest), libm (trigonometry and the rest of the C maths library), memory
-(allocation and copies) and the rest: the flight stack, sensors, motors, contact model and
-monitors.
+inlined into the sensor that draws, and counts with the rest), libm (trigonometry and the rest
+of the C maths library), memory (allocation and copies) and the rest: the flight stack,
+sensors, motors, contact model and monitors.
 
 With `--caches` valgrind also simulates this machine's caches (32 KB L1i, 48 KB L1d, 1 MB L2 a
 core) and the L1i, L1d and L2 misses per step are split the same way: not time either, but where

@@ -118,8 +118,8 @@ impl Ahead<f64> {
 /// other `nu`).
 #[derive(Debug, Clone, Copy)]
 enum StudentDraw {
-    /// `nu / 2` exponentials.
-    Exponentials(u32),
+    /// `half = nu / 2` exponentials.
+    Exponentials { half: u32, nu: f64 },
     /// The general sampler.
     Gamma(StudentT<f64>),
 }
@@ -128,15 +128,18 @@ impl StudentDraw {
     fn new(nu: f64) -> Self {
         let k = nu.round();
         if (nu - k).abs() < 1e-12 && (2.0..=10.0).contains(&k) && (k as u32).is_multiple_of(2) {
-            Self::Exponentials(k as u32 / 2)
+            Self::Exponentials {
+                half: k as u32 / 2,
+                nu,
+            }
         } else {
             Self::Gamma(StudentT::new(nu).expect("validated degrees of freedom"))
         }
     }
 
-    fn sample(&self, rng: &mut ChaCha8Rng, nu: f64) -> f64 {
+    fn sample(&self, rng: &mut ChaCha8Rng) -> f64 {
         match self {
-            Self::Exponentials(half) => {
+            Self::Exponentials { half, nu } => {
                 let z = standard_normal(rng);
                 let mut chi2 = 0.0;
                 for _ in 0..*half {
@@ -238,13 +241,13 @@ impl Imu {
             let k = thrust_ratio.max(0.0);
             let p = &self.params;
             let vib = if p.vibration_xy_mps2 > 0.0 || p.vibration_z_mps2 > 0.0 {
-                let (t, dof) = (&self.vibration_t, p.vibration_dof);
+                let t = &self.vibration_t;
                 let [vx, vy, vz] = self.vibration.take(|r| {
                     // Truncated by rejection (validated: the bound is at least one scale, so
                     // more than half of the draws are kept for any degrees of freedom above 2).
                     let bound = p.vibration_max_mps2 / p.vibration_xy_mps2.max(1e-12);
                     let mut draw = || loop {
-                        let v = t.sample(r, dof);
+                        let v = t.sample(r);
                         if v.abs() <= bound {
                             break v;
                         }

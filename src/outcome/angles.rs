@@ -49,10 +49,8 @@ impl AngleMaxima {
     /// [`MARGIN`] at least: the exact angles then cannot round above them). `false` when in
     /// doubt: near the pitch's gimbal lock, for a state that is not finite, before any maximum.
     fn holds(&self, m: &Rotation3<f64>, (cy0, sy0, _): (f64, f64, f64)) -> bool {
+        // Before any maximum (the trigonometry all zero) the roll's test cannot hold.
         let [sr, cr, sp, cy] = self.trig;
-        if self.max == [0.0; 3] {
-            return false;
-        }
         let m = m.matrix();
         // |pitch| = asin |m20|, increasing in |m20|.
         let pitch = m[(2, 0)].abs() < sp;

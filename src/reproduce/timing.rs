@@ -39,7 +39,12 @@ fn timed_sweep(sc: &Scenario, runs: u64, jobs: usize, tag: &str) -> Result<(f64,
 /// Rounds the three measurements alternate in: the machine's speed drifts over seconds, and
 /// sweeps timed one after the other carry that drift into their ratios; the median of each
 /// over alternating rounds does not.
-pub(super) const ROUNDS: usize = 5;
+const ROUNDS: usize = 5;
+
+/// The rounds of a run: [`ROUNDS`], one for `--quick`.
+pub(super) fn rounds(quick: bool) -> usize {
+    if quick { 1 } else { ROUNDS }
+}
 
 /// Sweep throughput: the same runs with one job and with every core, and the machine's own
 /// ceiling: as many independent one-job sweeps at once as there are workers, each of the same
@@ -49,12 +54,11 @@ pub(super) const ROUNDS: usize = 5;
 pub(super) fn throughput(o: &Options) -> Result<Vec<(usize, usize, f64, u64)>, String> {
     let sc = load(o, "sweep_cf_pole.toml")?;
     let runs = if o.quick { 8 } else { 300 };
-    let rounds = if o.quick { 1 } else { ROUNDS };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let jobs = if o.jobs == 0 { cores } else { o.jobs };
     let mut times: [Vec<f64>; 3] = Default::default();
     let mut steps = [0u64; 3];
-    for _ in 0..rounds {
+    for _ in 0..rounds(o.quick) {
         let one = timed_sweep(&sc, runs, 1, "one")?;
         let all = timed_sweep(&sc, runs, jobs, "all")?;
         // `jobs` independent sweeps of `runs` each, concurrently: the throughput these cores

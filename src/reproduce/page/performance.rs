@@ -46,11 +46,7 @@ pub(super) fn performance_section(r: &Results) -> String {
             "| sweep, {} runs of sweep_cf_pole, {} job (each sweep figure the median of {} alternating rounds) | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s) | | |\n| the same, {} jobs | {:.1} s ({:.1} runs/s, {:.2} M world-steps/s), {speedup:.2}x | >= 1.8x on 2 cores | {} |\n| {} independent one-job sweeps of {} runs side by side | {:.1} s, {ceiling:.2}x the one-job throughput | | |",
             one.0,
             one.1,
-            if r.quick {
-                1
-            } else {
-                crate::reproduce::timing::ROUNDS
-            },
+            crate::reproduce::timing::rounds(r.quick),
             one.2,
             one.0 as f64 / one.2,
             one.3 as f64 / one.2 / 1e6,
