@@ -10,9 +10,6 @@ use rand_distr::{Distribution, StandardNormal};
 
 use super::{Flight, OnVehicle, Pending, ResponseState, Uplink, imu_msg};
 
-/// Spacing of the points at which a step's path is tested against the obstacles (m).
-const TUNNEL_STEP_M: f64 = 0.002;
-
 impl Flight {
     /// Stage 1: Sensor samples that are due: the IMU to the flight computer (and every n-th down
     /// the telemetry link), the telemetry that reaches the ground now.
@@ -173,7 +170,7 @@ impl Flight {
             // should never let it; when it does, the run is not physical any more).
             if let Some(o) = (1..self.world.obstacle_count())
                 .map(|i| self.world.obstacle(i))
-                .find(|o| o.crossed_by(before, &state.pos_world, TUNNEL_STEP_M))
+                .find(|o| o.crossed_by(before, &state.pos_world))
             {
                 self.monitor.crash =
                     Some((format!("diverged: tunnelled into `{}`", o.name), state.t));
