@@ -19,8 +19,10 @@ pub const REAL_FLIGHTS: [(&str, f64, f64); 2] = [
     ("cf_real_09.csv", 16.459, 1.01),
 ];
 
-/// Impact speeds of the simulated pole impacts (m/s) and seeds per speed.
-pub const IMPACT_SPEEDS: [f64; 3] = [1.0, 1.2, 1.4];
+/// Cruise speeds of the simulated pole approaches (m/s) and seeds per speed: they hit at 0.97,
+/// 1.23-1.24 and 1.37-1.38 m/s (the approach overshoots the cruise speed a little), spanning the
+/// real impacts' 1.01 and 1.40 m/s.
+pub const IMPACT_SPEEDS: [f64; 3] = [1.0, 1.2, 1.3];
 const IMPACT_SEEDS: [u64; 3] = [1, 2, 3];
 /// Flights of the steady calibration flight whose z residuals are pooled for the thrust delay
 /// (seeds from the scenario's own); the |a_xy| statistics come from the first. With 20 the
@@ -53,7 +55,7 @@ pub struct Facts {
 }
 
 /// Fly the calibration flights of the bundled scenarios in `scenarios` (steady flight, and pole
-/// impacts at 1.0-1.4 m/s), recorded on the vehicle's telemetry path.
+/// impacts at about 1.0-1.4 m/s), recorded on the vehicle's telemetry path.
 pub fn simulate(scenarios: &Path) -> Result<Facts, InputError> {
     let steady_sc = load_scenario(&scenarios.join("cf_calibration_flight.toml"))?;
     let logs: Vec<LogCollector> = (0..STEADY_FLIGHTS)

@@ -130,10 +130,10 @@ fn pole_impacts_peak_like_real_impacts_at_100_hz() {
     }
     // Each real impact against the simulated ones within 0.1 m/s of its speed: the nearest
     // simulated peak within a factor 2 of it. (Measured: cf_real_02 at 1.40 m/s peaks at 65
-    // m/s², the simulated impacts at 1.45 m/s at 60-63; cf_real_09 at 1.01 m/s at 21, the
-    // simulated ones at 0.97 m/s at 38-43: that real contact was softer than any simulated one,
-    // the nearest 1.8 times it. This bound is at its margin there: the same impacts with other,
-    // equally distributed vibration draws peak at 44-46, 2.1-2.2 times it.)
+    // m/s², the simulated impacts at 1.37-1.38 m/s at 58-62; cf_real_09 at 1.01 m/s at 21, the
+    // simulated ones at 0.97 m/s at 41-52: that real contact was softer than any simulated one,
+    // the nearest 1.95 times it. This bound is at its margin there: with the drag model before
+    // Förster's, other, equally distributed vibration draws gave 2.1-2.2 times it.)
     for r in &real {
         assert_eq!(r.impacts.len(), 1, "{}: its impact's peak", r.source);
         for ri in &r.impacts {

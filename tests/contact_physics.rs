@@ -244,6 +244,7 @@ fn a_guard_touched_where_two_of_its_segments_meet_is_one_layer() {
         .params;
     p.drag.linear_n_per_mps = [0.0; 3];
     p.drag.quadratic_n_per_mps2 = [0.0; 3];
+    p.drag.rotor_kg_per_rad = [0.0; 3];
     let r = &p.rotors;
     let hub = Vector3::from(r.positions_m[0]);
     let (r_pole, depth) = (0.03, 0.002);

@@ -99,16 +99,33 @@ fn extreme_but_valid_flights_complete() {
 
 /// Straight at a 1 mm wall at x = 3 from x = 2.5 with `speed` m/s.
 fn foil_body(speed: f64) -> String {
+    foil_body_from(2.5, speed)
+}
+
+/// Straight at a 1 mm wall at x = 3 from `x0` with `speed` m/s.
+fn foil_body_from(x0: f64, speed: f64) -> String {
     format!(
-        "duration_s = 2.0\n[start]\nposition_m = [2.5, 0.0, 1.0]\nvelocity_mps = [{speed}, 0.0, 0.0]\n[mission]\ngoal_m = [6.0, 0.0, 1.0]\ncruise_speed_mps = 2.0\n[[obstacles]]\ntype = \"wall\"\nname = \"foil\"\ncenter_m = [3.0, 0.0, 1.0]\nsize_m = [0.001, 2.0, 2.0]\n"
+        "duration_s = 2.0\n[start]\nposition_m = [{x0}, 0.0, 1.0]\nvelocity_mps = [{speed}, 0.0, 0.0]\n[mission]\ngoal_m = [6.0, 0.0, 1.0]\ncruise_speed_mps = 2.0\n[[obstacles]]\ntype = \"wall\"\nname = \"foil\"\ncenter_m = [3.0, 0.0, 1.0]\nsize_m = [0.001, 2.0, 2.0]\n"
     )
 }
 
 #[test]
 fn tunnelling_through_an_obstacle_stops_the_run_with_its_reason_and_time() {
     let tmp = tempfile::tempdir().unwrap();
-    // At 70 m/s a step moves 70 mm: the foil falls between two poses of every part.
-    let o = fly(&scenario(tmp.path(), "bullet", &foil_body(70.0)));
+    // At 70 m/s a 1 kHz step moves 70 mm, less than the airframe's 111 mm from the rear
+    // propeller's edge to the front one's: some pose of the vehicle overlaps the foil unless
+    // the poses fall just so. From x = 2.517 they fall at 2.517 + 0.07 k (drag and the
+    // controller take less than 1 mm off in the 7 steps): after 6 steps the centre is at
+    // 2.937, the front propellers' edges 55.5 mm ahead still 6.5 mm short of the foil's face
+    // at 2.9995, and after the 7th it is 6.5 mm past the foil. The centre of mass goes
+    // through the foil with no part ever touching it, which is what the check must catch. (A
+    // pose that overlaps the foil is met by the contact model with a depth no compliant layer
+    // has: the run then ends as diverged, on its speed or rate, one of the tests below.)
+    let o = fly(&scenario(
+        tmp.path(),
+        "bullet",
+        &foil_body_from(2.517, 70.0),
+    ));
     assert!(!o.survived);
     let reason = o.crash_reason.as_deref().unwrap();
     assert!(reason.contains("tunnelled into `foil`"), "{reason}");

@@ -1,4 +1,4 @@
-//! Physics against analytic cases: hover balance, free fall, contact normal on a yawed wall,
+//! Physics against analytic cases: hover balance, free fall, rotor drag, contact normal on a yawed wall,
 //! the time and point of a head-on pole contact, and a propeller on a pole (its push through
 //! the hub, a broken one's strike, the impulse it takes to stop its spin). Contact-layer checks
 //! are in `contact_physics.rs`.
@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use fcr::closed_loop::{Observer, TickView};
+use fcr::config::load_vehicle;
 use fcr_sim::params::VehicleParams;
 use fcr_sim::{GRAVITY, ObstacleKind, ObstacleSpec, World};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -93,6 +94,54 @@ fn hover_and_slide(
         }
     }
     w
+}
+
+#[test]
+fn rotor_drag_slows_a_hovering_crazyflie_at_forsters_rate() {
+    // Förster 2015: F = -K (Σ ω_i) v_body. Level at hover thrust (weight balanced, no torque),
+    // each rotor turns at sqrt(T / k_f), so the velocity decays as exp(-K_i Σω t / m) per axis.
+    let p = load_vehicle(Path::new("vehicles/crazyflie2.toml"))
+        .unwrap()
+        .params;
+    let hover = p.hover_thrust_per_rotor();
+    let omega_sum = 4.0 * (hover / p.rotors.thrust_coefficient_n_per_radps2).sqrt();
+    let k = Vector3::from(p.drag.rotor_kg_per_rad);
+    // The vehicle file's figure at hover: 6.37e-3 N per m/s horizontally, 7.16e-3 vertically.
+    assert!(
+        (k.x * omega_sum / 6.37e-3 - 1.0).abs() < 2e-3,
+        "{}",
+        k.x * omega_sum
+    );
+    assert!(
+        (k.z * omega_sum / 7.16e-3 - 1.0).abs() < 2e-3,
+        "{}",
+        k.z * omega_sum
+    );
+    let v0 = Vector3::new(1.5, -0.8, 0.0);
+    let dt = 1e-3;
+    let mut w = level_world(&p, &[], Vector3::new(0.0, 0.0, 5.0), v0, dt);
+    for _ in 0..500 {
+        w.step(&[hover; 4], &Vector3::zeros());
+    }
+    let t = w.state().t;
+    let v = w.state().vel_world;
+    for i in 0..2 {
+        let expected = v0[i] * (-k[i] * omega_sum * t / p.body.mass_kg).exp();
+        // The drop (about 11 % over 0.5 s) within 1 % of it.
+        let (lost, lost_expected) = (v0[i] - v[i], v0[i] - expected);
+        assert!(
+            (lost / lost_expected - 1.0).abs() < 0.01,
+            "axis {i}: {} m/s after {t} s, expected {expected}",
+            v[i]
+        );
+    }
+    assert!(
+        v.z.abs() < 1e-3,
+        "hover thrust holds the height: v_z {}",
+        v.z
+    );
+    // Rotors delivering nothing drag nothing.
+    assert_eq!(fcr_sim::vehicle::rotor_speed_sum(&p, &[0.0; 4]), 0.0);
 }
 
 #[test]

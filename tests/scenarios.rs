@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use fcr::{NoObserver, Outcome, load_scenario, run};
+use fcr::{NoObserver, Observer, Outcome, TickView, load_scenario, run};
 
 fn fly(name: &str) -> (fcr::Scenario, Outcome) {
     let sc = load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap();
@@ -10,10 +10,31 @@ fn fly(name: &str) -> (fcr::Scenario, Outcome) {
     (sc, out)
 }
 
+/// When the vehicle first came within `radius` of `goal` (true state).
+struct FirstNear {
+    goal: nalgebra::Vector3<f64>,
+    radius: f64,
+    t: Option<f64>,
+}
+
+impl Observer for FirstNear {
+    fn on_tick(&mut self, v: &TickView<'_>) {
+        if self.t.is_none() && (v.state.pos_world - self.goal).norm() < self.radius {
+            self.t = Some(v.state.t);
+        }
+    }
+}
+
 #[test]
 fn obstacle_free_missions_reach_their_goal_with_both_vehicles() {
     for name in ["cf_waypoints", "tello_waypoints"] {
-        let (sc, out) = fly(name);
+        let sc = load_scenario(Path::new(&format!("scenarios/{name}.toml"))).unwrap();
+        let mut near = FirstNear {
+            goal: sc.mission.goal,
+            radius: 0.2,
+            t: None,
+        };
+        let out = run(&sc, sc.seed, &mut near);
         assert!(out.survived, "{name}: {:?}", out.crash_reason);
         assert!(
             out.reached_goal,
@@ -21,13 +42,20 @@ fn obstacle_free_missions_reach_their_goal_with_both_vehicles() {
             out.final_position_m
         );
         assert!(out.collisions.is_empty(), "{name}: {:?}", out.collisions);
-        // Through both waypoints at cruise speed: the path is 4.6 m long.
-        let t = out.time_to_goal_s.unwrap();
-        let min_time = 4.6 / sc.mission.cruise_speed;
+        // Through both waypoints at cruise speed: the path is 4.6 m long, and the vehicle is
+        // within 20 cm of the goal after the path's time at cruise speed and well before 1.5
+        // times it. (Settling within the goal's 10 cm takes a few seconds more on the
+        // Crazyflie: its position integrator, which held the drag at cruise speed, unwinds at
+        // ki = 0.2 per second.)
+        let t = near
+            .t
+            .unwrap_or_else(|| panic!("{name}: never within 20 cm of the goal"));
+        let min_time = (4.6 - 0.2) / sc.mission.cruise_speed;
         assert!(
-            t > min_time && t < 2.0 * min_time,
-            "{name}: goal after {t} s"
+            t > min_time && t < 1.5 * min_time,
+            "{name}: within 20 cm of the goal after {t} s"
         );
+        assert!(out.time_to_goal_s.unwrap() >= t, "{name}");
     }
 }
 

@@ -151,16 +151,25 @@ pub struct LinkParams {
     pub command_delay_s: f64,
 }
 
-/// Aerodynamic drag on the body, in the body frame: `F = -(c1 * v + c2 * |v| * v)` per axis.
+/// Aerodynamic drag on the body, in the body frame, per axis:
+/// `F = -(c1 * v + c2 * |v| * v + k_r * (Σ ω_i) * v)`, with `ω_i = sqrt(T_i / k_f)` the speed
+/// of the propeller delivering thrust `T_i` (`rotors.thrust_coefficient_n_per_radps2`).
+///
+/// The last term is the rotors' drag (blade flapping and induced drag), the form Förster's
+/// system identification of the Crazyflie 2.0 (2015) fits: it grows with the rotors' speed, so
+/// it falls where the thrust does (a stopped or broken rotor drags nothing).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DragParams {
     /// Linear coefficients per body axis (N per m/s).
-    #[serde(deserialize_with = "crate::strict::array")]
+    #[serde(default, deserialize_with = "crate::strict::array")]
     pub linear_n_per_mps: [f64; 3],
     /// Quadratic coefficients per body axis (N per (m/s)²).
     #[serde(default, deserialize_with = "crate::strict::array")]
     pub quadratic_n_per_mps2: [f64; 3],
+    /// Rotor drag per body axis, per m/s and per rad/s of the rotors' summed speed (kg/rad).
+    #[serde(default, deserialize_with = "crate::strict::array")]
+    pub rotor_kg_per_rad: [f64; 3],
 }
 
 /// Surface properties of one vehicle part.

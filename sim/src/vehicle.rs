@@ -215,11 +215,26 @@ pub fn rotor_wrench(p: &VehicleParams, thrusts: &[f64; 4]) -> (Vector3<f64>, Vec
     (force, torque)
 }
 
-/// Drag force in the body frame for the body-frame air-relative velocity (m/s).
-pub fn drag_body(p: &VehicleParams, v_body: &Vector3<f64>) -> Vector3<f64> {
+/// Drag force in the body frame for the body-frame air-relative velocity (m/s), with the rotors
+/// turning at `rotor_speed_sum` rad/s together ([`rotor_speed_sum`]).
+pub fn drag_body(p: &VehicleParams, v_body: &Vector3<f64>, rotor_speed_sum: f64) -> Vector3<f64> {
     let c1 = Vector3::from(p.drag.linear_n_per_mps);
     let c2 = Vector3::from(p.drag.quadratic_n_per_mps2);
-    Vector3::from_fn(|i, _| -(c1[i] * v_body[i] + c2[i] * v_body[i].abs() * v_body[i]))
+    let kr = Vector3::from(p.drag.rotor_kg_per_rad);
+    Vector3::from_fn(|i, _| {
+        -((c1[i] + kr[i] * rotor_speed_sum) * v_body[i] + c2[i] * v_body[i].abs() * v_body[i])
+    })
+}
+
+/// The propellers' summed speed (rad/s) while they deliver `thrusts` (N), from `T = k_f ω²`: a
+/// struck propeller turns as slowly as the thrust it is short of says, a broken or stopped one
+/// not at all. Zero where the vehicle has no rotor drag (nothing needs the speeds then).
+pub fn rotor_speed_sum(p: &VehicleParams, thrusts: &[f64; 4]) -> f64 {
+    let kf = p.rotors.thrust_coefficient_n_per_radps2;
+    if p.drag.rotor_kg_per_rad == [0.0; 3] || kf <= 0.0 {
+        return 0.0;
+    }
+    thrusts.iter().map(|t| (t.max(0.0) / kf).sqrt()).sum()
 }
 
 /// The full inertia tensor about the center of mass, body frame (kg m²).

@@ -359,7 +359,8 @@ impl World {
         self.applied = thrusts;
         let (f_rotor, tau_rotor) = vehicle::rotor_wrench(&self.params, &thrusts);
         let v_air_body = s.q_world_body.inverse() * (s.vel_world - wind_world);
-        let f_drag = vehicle::drag_body(&self.params, &v_air_body);
+        let omega_sum = vehicle::rotor_speed_sum(&self.params, &thrusts);
+        let f_drag = vehicle::drag_body(&self.params, &v_air_body, omega_sum);
         let force = s.q_world_body * (f_rotor + f_drag) + contact.force;
         let torque =
             s.q_world_body * (tau_rotor + gyro + Vector3::new(0.0, 0.0, blade_tz)) + contact.torque;

@@ -312,7 +312,7 @@ fn bench_reports_every_figure_as_a_positive_number() {
 fn an_overflowing_drag_ends_the_run_as_diverged_instead_of_freezing_the_vehicle() {
     let s = Scratch::new();
     s.edit_vehicle(
-        "quadratic_n_per_mps2 = [5.0e-3, 5.0e-3, 1.0e-2]",
+        "quadratic_n_per_mps2 = [0.0, 0.0, 0.0]",
         "quadratic_n_per_mps2 = [1e300, 1e300, 1e300]",
     );
     let p = s.write(

@@ -14,6 +14,7 @@ pub fn crazyflie() -> VehicleParams {
     // Kinematics checks: no air drag.
     p.drag.linear_n_per_mps = [0.0; 3];
     p.drag.quadratic_n_per_mps2 = [0.0; 3];
+    p.drag.rotor_kg_per_rad = [0.0; 3];
     p
 }
 

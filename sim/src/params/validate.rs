@@ -291,6 +291,21 @@ impl VehicleParams {
                 &format!("drag.quadratic_n_per_mps2[{i}]"),
                 self.drag.quadratic_n_per_mps2[i],
             )?;
+            non_negative(
+                &format!("drag.rotor_kg_per_rad[{i}]"),
+                self.drag.rotor_kg_per_rad[i],
+            )?;
+        }
+        if self.drag.rotor_kg_per_rad != [0.0; 3]
+            && self.rotors.thrust_coefficient_n_per_radps2 <= 0.0
+        {
+            return Err(ParamError::new(
+                "drag.rotor_kg_per_rad",
+                format!(
+                    "rotor drag needs the rotors' speed: expected rotors.thrust_coefficient_n_per_radps2 > 0 (T = k_f w^2), got {}",
+                    self.rotors.thrust_coefficient_n_per_radps2
+                ),
+            ));
         }
         let c = &self.contact;
         positive("contact.stiffness", c.stiffness)?;
