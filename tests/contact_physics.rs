@@ -321,6 +321,27 @@ fn wall_energy(p: &VehicleParams, yaw: f64, v0: f64, dt: f64, t: f64) -> (f64, f
     (most, start)
 }
 
+/// The layer's damping grows as 1/e (Flores et al.): at a small restitution it would take more
+/// than the approach's momentum within a step and throw the airframe back. Bounded by what
+/// stops the point, no restitution in the accepted range gives an impact energy.
+#[test]
+fn a_small_restitution_never_gives_the_airframe_energy() {
+    for e in [0.001, 0.01, 0.1] {
+        let mut p = flat_crazyflie();
+        p.contact.body.restitution = e;
+        p.contact.rotor.restitution = e;
+        for yaw in [0.0, 0.8] {
+            for v0 in [0.5, 2.0] {
+                let (most, start) = wall_energy(&p, yaw, v0, 1e-3, 1.0);
+                assert!(
+                    most <= start * (1.0 + 1e-9),
+                    "e = {e}, {v0} m/s at yaw {yaw}: the airframe reached {most} J from {start} J"
+                );
+            }
+        }
+    }
+}
+
 /// A scenario refuses a contact layer whose fastest period at the lightest contact spans
 /// fewer than 2π physics steps (`ω dt > 1`; `contact_layer_omega`). At that bound an impact
 /// never gives the airframe energy, head on (two propellers) or at a slant (one); ten times

@@ -8,9 +8,11 @@
 //! `F_n = k δ^n (1 + α δ̇)`, `α = 8 (1 - e) / (5 e v_in)` (Flores et al. 2011),
 //!
 //! where δ is the penetration of the true part geometry into the obstacle, δ̇ its rate, `v_in`
-//! the normal approach speed at first touch and `e` the restitution of the pair. Friction is
-//! regularized Coulomb, `|F_t| <= μ F_n`, bounded so that it never reverses the sliding velocity
-//! within a step. When δ exceeds `max_compression_m` (`body_max_compression_m` for the central
+//! the normal approach speed at first touch and `e` the restitution of the pair; within a step
+//! the damping takes at most the point's normal momentum (a dashpot stops, never throws back:
+//! a small `e`'s damping, growing as 1/e, would otherwise return the point faster than it came).
+//! Friction is regularized Coulomb, `|F_t| <= μ F_n`, bounded so that it never reverses the
+//! sliding velocity within a step. When δ exceeds `max_compression_m` (`body_max_compression_m` for the central
 //! body) or would within the step, the layer has bottomed out and a rigid stop
 //! removes the normal approach velocity in one step, so a fast vehicle cannot tunnel through a
 //! thin obstacle. A stop in the contact's first compression leaves the point moving off at the
@@ -417,7 +419,21 @@ impl ContactModel {
             let w = c.w * share;
             let alpha = 8.0 * (1.0 - c.e) / (5.0 * c.e * c.v_in);
             let k = self.params.stiffness;
-            let f_n = w * (k * c.delta.powf(self.params.exponent) * (1.0 + alpha * c.v_n)).max(0.0);
+            let mut f_n =
+                w * (k * c.delta.powf(self.params.exponent) * (1.0 + alpha * c.v_n)).max(0.0);
+            // A dashpot brings the point to rest at most, never throws it back: over the step
+            // the layer's damping takes no more than the point's share of its normal momentum.
+            // (The damping grows as 1/e: at a pair restitution of 0.001 it is 1600 times the
+            // elastic force per m/s of approach, and stepped explicitly it would return the
+            // point faster than it came.)
+            if c.v_n > 0.0 {
+                let rn = c.r.cross(&c.n);
+                let m_eff = 1.0 / (1.0 / body.mass + rn.dot(&(body.inv_inertia_world * rn)));
+                let most = w * (k * c.delta.powf(self.params.exponent) + m_eff * c.v_n / dt);
+                if f_n > most {
+                    f_n = most;
+                }
+            }
             // The layer bottoms out within this step at this approach speed (a 10 m/s impact
             // moves 10 mm per 1 ms step): a rigid stop, solved jointly below.
             if c.v_n > 0.0 && c.delta + c.v_n * dt > c.max_delta {
