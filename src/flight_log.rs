@@ -188,6 +188,21 @@ fn columns(
 /// real logs carry) leave it within 2e-4; 1 % is a rotation, more is not one.
 const MAX_QUATERNION_NORM_ERROR: f64 = 0.01;
 
+/// The largest magnitude a column may hold, its unit and why: far beyond any real log (an IMU
+/// on a flying vehicle reads at most tens of g and a few thousand degrees per second), and far
+/// enough inside f64's range that no sum of squares over a log overflows.
+fn magnitude_bound(name: &str) -> Option<(f64, &'static str)> {
+    match name {
+        "ax" | "ay" | "az" | "thrust_acc" => {
+            Some((1e4, "m/s^2 (1000 g: beyond any IMU of a flying vehicle)"))
+        }
+        "gx" | "gy" | "gz" => Some((1e3, "rad/s (57,000 deg/s: beyond any gyro)")),
+        "x" | "y" | "z" => Some((1e5, "m (100 km)")),
+        "vx" | "vy" | "vz" => Some((1e3, "m/s")),
+        _ => None,
+    }
+}
+
 /// The number in a row's cell (`None`: the row ended before it), or what is wrong with it. NaN
 /// (any case) is a number where `allow_nan`; an infinity never is.
 fn cell(text: Option<&str>, allow_nan: bool) -> Result<f64, String> {
@@ -259,7 +274,16 @@ fn read_columns(path: &Path, input: impl std::io::Read) -> Result<(Vec<LogRow>, 
         })?;
         let line = rec.position().map_or(0, |p| p.line());
         let value = |col: usize, name: &str, allow_nan: bool| {
-            cell(rec.get(col), allow_nan).map_err(|m| err(line, col + 1, name, m))
+            let v = cell(rec.get(col), allow_nan).map_err(|m| err(line, col + 1, name, m))?;
+            match magnitude_bound(name) {
+                Some((most, unit)) if v.abs() > most => Err(err(
+                    line,
+                    col + 1,
+                    name,
+                    format!("expected |{name}| <= {most:e} {unit}, got {v:e}"),
+                )),
+                _ => Ok(v),
+            }
         };
         let mut v = [0.0; 8];
         for (i, name) in REQUIRED.iter().enumerate() {
@@ -470,6 +494,15 @@ mod tests {
         let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
         assert!(e.to_string().contains("time must not go back"), "{e}");
         assert_eq!((e.location, e.field.as_deref()), (Some((4, 1)), Some("t")));
+        // A finite number beyond what any sensor reads (it would overflow the detector's and
+        // the comparison's sums of squares): its cell and the bound.
+        let text =
+            "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,9.8\n0.01,0,0,9.8,0,0,-1e308,9.8\n";
+        let e = read_from(Path::new("log.csv"), text.as_bytes()).unwrap_err();
+        assert_eq!((e.location, e.field.as_deref()), (Some((3, 7)), Some("gz")));
+        assert!(e.to_string().contains("|gz| <= 1e3 rad/s"), "{e}");
+        let ok = "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,-9999,0,9.8,0,0,999,9.8\n";
+        assert!(read_from(Path::new("log.csv"), ok.as_bytes()).is_ok());
     }
 
     #[test]

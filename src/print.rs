@@ -286,13 +286,16 @@ pub fn print_reconstruction(r: &crate::reconstruct::Report) {
     }
     let Some(c) = &r.comparison else { return };
     let row = |name: &str, real: f64, sim: f64, tol: Option<f64>| {
-        let ratio = sim / real;
-        let verdict = match tol {
-            Some(t) if (ratio - 1.0).abs() <= t => format!("within ±{:.0} %", t * 100.0),
-            Some(t) => format!("OUTSIDE ±{:.0} %", t * 100.0),
-            None => String::new(),
+        // No ratio to a logged peak of 0 (a log whose IMU reads nothing there).
+        let ratio = (real > 0.0).then(|| sim / real).filter(|r| r.is_finite());
+        let verdict = match (tol, ratio) {
+            (Some(t), Some(r)) if (r - 1.0).abs() <= t => format!("within ±{:.0} %", t * 100.0),
+            (Some(t), Some(_)) => format!("OUTSIDE ±{:.0} %", t * 100.0),
+            (Some(_), None) => "no ratio: the logged peak is 0".into(),
+            (None, _) => String::new(),
         };
-        println!("  {name:<28} {real:>9.2} {sim:>10.2} {ratio:>7.2}  {verdict}");
+        let shown = ratio.map_or_else(|| "n/a".into(), |r| format!("{r:.2}"));
+        println!("  {name:<28} {real:>9.2} {sim:>10.2} {shown:>7}  {verdict}");
     };
     println!(
         "  {:<28} {:>9} {:>10} {:>7}",

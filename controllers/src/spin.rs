@@ -120,7 +120,7 @@ pub fn gain(
     let q = M5::from_diagonal(&V5::new(w.0, w.0, w.1, w.1, 0.0));
     let p = riccati(a0, b * b.transpose() / w.2, q)?;
     let pb = p * b;
-    Some(a0.transpose() * pb / (w.2 + b.dot(&pb)))
+    Some(a0.transpose() * pb / (w.2 + b.dot(&pb))).filter(|k| k.iter().all(|x| x.is_finite()))
 }
 
 /// What the response's linear model is made of.
@@ -181,7 +181,7 @@ fn gain2(p: &Plant, w: (f64, f64, f64), wf: f64) -> Option<K6> {
     let p = riccati(a0, b * r_inv * b.transpose(), q)?;
     let pb = p * b;
     let m = nalgebra::Matrix2::from_diagonal(&weights) + b.transpose() * pb;
-    Some(m.try_inverse()? * pb.transpose() * a0)
+    Some(m.try_inverse()? * pb.transpose() * a0).filter(|k| k.iter().all(|x| x.is_finite()))
 }
 
 /// The rotor opposite the lost one as the response's second input.

@@ -166,7 +166,9 @@ fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
     let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
     let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
     let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    (va > 0.0 && vb > 0.0).then(|| cov / (va * vb).sqrt())
+    (va > 0.0 && vb > 0.0)
+        .then(|| cov / (va * vb).sqrt())
+        .filter(|r| r.is_finite())
 }
 
 fn correlate(

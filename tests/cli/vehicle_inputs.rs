@@ -77,7 +77,7 @@ fn bad_fault_detector_fields_name_their_line() {
             "max_opposite_thrust_n = 0.05 }",
             "max_opposite_thrust_n = -0.05 }",
             "spin.max_opposite_thrust_n",
-            "a finite thrust > 0 (N)",
+            "a finite thrust from 1e-6 to 1e6 N",
         ),
     ] {
         let s = Scratch::new();
@@ -170,6 +170,32 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
             "imu.gyro_lpf_hz",
             "below half imu.rate_hz (500 Hz), got 500",
         ),
+        // A cut-off so low that the two-pole design's coefficients underflow into NaN.
+        (
+            "accel_lpf_hz = 30.0",
+            "accel_lpf_hz = 1e-300",
+            "imu.accel_lpf_hz",
+            "expected 0 (no filter) or a cut-off >= 0.1 Hz, got 1e-300",
+        ),
+        // Motors that never spin up, and limits whose Bryson weights overflow the LQR.
+        (
+            "tau_s = 0.072",
+            "tau_s = 1e200",
+            "motor.tau_s",
+            "expected 0 <= tau <= 10 s",
+        ),
+        (
+            "max_thrust_difference_n = 0.1",
+            "max_thrust_difference_n = 1e-200",
+            "controller.fault.spin.max_thrust_difference_n",
+            "from 1e-6 to 1e6",
+        ),
+        (
+            "rotor_kg_per_rad = [9.1785e-7, 9.1785e-7, 10.311e-7]",
+            "rotor_kg_per_rad = [9.1785e-7, -9.1785e-7, 10.311e-7]",
+            "drag.rotor_kg_per_rad[1]",
+            ">= 0",
+        ),
         // A tiny rate divides any physics rate by a whole number, and never samples.
         (
             "offboard_hz = 100.0",
@@ -183,6 +209,22 @@ fn vehicles_that_cannot_fly_or_never_sample_are_input_errors() {
         let p = s.write("ok.toml", SCENARIO);
         assert_input_error(&p, &["cf.toml:", &format!("field `{field}`"), expect]);
     }
+    // Rotor drag needs the rotors' speed (a vehicle without propeller spin may leave k_f out).
+    let s = Scratch::new();
+    s.edit_vehicle("prop_inertia_kgm2 = 1.1e-7", "prop_inertia_kgm2 = 0.0");
+    s.edit_vehicle(
+        "thrust_coefficient_n_per_radps2 = 2.2e-8",
+        "thrust_coefficient_n_per_radps2 = 0.0",
+    );
+    let p = s.write("ok.toml", SCENARIO);
+    assert_input_error(
+        &p,
+        &[
+            "cf.toml:",
+            "field `drag.rotor_kg_per_rad`",
+            "expected rotors.thrust_coefficient_n_per_radps2 > 0",
+        ],
+    );
 }
 
 #[test]

@@ -218,14 +218,16 @@ impl FaultConfig {
                     ("spin.max_tilt_deg", sp.max_tilt_deg),
                     ("spin.max_thrust_difference_n", sp.max_thrust_difference_n),
                 ],
-                |v| v.is_finite() && v > 0.0,
-                "a finite number > 0",
+                // Bryson's rule squares their inverses: far outside this the weights overflow
+                // and the gain is NaN.
+                |v| v.is_finite() && (1e-6..=1e6).contains(&v),
+                "a finite number from 1e-6 to 1e6",
             )?;
             if let Some(f) = sp.max_opposite_thrust_n {
                 check(
                     "spin.max_opposite_thrust_n",
-                    f.is_finite() && f > 0.0,
-                    "a finite thrust > 0 (N)".into(),
+                    f.is_finite() && (1e-6..=1e6).contains(&f),
+                    "a finite thrust from 1e-6 to 1e6 N".into(),
                     f,
                 )?;
             }

@@ -19,6 +19,11 @@ fn positive(field: &str, v: f64) -> Result<(), ParamError> {
     }
 }
 
+/// The lowest IMU low-pass cut-off accepted (Hz), other than 0 (no filter).
+const MIN_LPF_HZ: f64 = 0.1;
+/// The longest motor time constant accepted (s).
+const MAX_MOTOR_TAU_S: f64 = 10.0;
+
 fn non_negative(field: &str, v: f64) -> Result<(), ParamError> {
     if v.is_finite() && v >= 0.0 {
         Ok(())
@@ -241,7 +246,14 @@ impl VehicleParams {
                 ),
             ));
         }
-        non_negative("motor.tau_s", m.tau_s)?;
+        // A motor's time constant is tens of milliseconds; one beyond 10 s never spins up
+        // within a flight, and one near f64's range turns the lag's arithmetic into NaN.
+        if !(m.tau_s.is_finite() && (0.0..=MAX_MOTOR_TAU_S).contains(&m.tau_s)) {
+            return Err(ParamError::new(
+                "motor.tau_s",
+                format!("expected 0 <= tau <= {MAX_MOTOR_TAU_S} s, got {}", m.tau_s),
+            ));
+        }
         if !(m.thrust_scale.is_finite() && (0.5..=1.5).contains(&m.thrust_scale)) {
             return Err(ParamError::new(
                 "motor.thrust_scale",
@@ -394,8 +406,20 @@ impl VehicleParams {
         non_negative("imu.gyro_noise_density", imu.gyro_noise_density)?;
         positive("imu.accel_range_mps2", imu.accel_range_mps2)?;
         positive("imu.gyro_range_radps", imu.gyro_range_radps)?;
-        non_negative("imu.accel_lpf_hz", imu.accel_lpf_hz)?;
-        non_negative("imu.gyro_lpf_hz", imu.gyro_lpf_hz)?;
+        // 0 passes the samples through; a cut-off below 0.1 Hz would hold a reading for
+        // seconds (no flight controller filters its IMU so), and one far below that underflows
+        // the two-pole design's coefficients into NaN.
+        for (field, fc) in [
+            ("imu.accel_lpf_hz", imu.accel_lpf_hz),
+            ("imu.gyro_lpf_hz", imu.gyro_lpf_hz),
+        ] {
+            if !(fc.is_finite() && (fc == 0.0 || fc >= MIN_LPF_HZ)) {
+                return Err(ParamError::new(
+                    field,
+                    format!("expected 0 (no filter) or a cut-off >= {MIN_LPF_HZ} Hz, got {fc}"),
+                ));
+            }
+        }
         if !matches!(imu.lpf_order, 1 | 2) {
             return Err(ParamError::new(
                 "imu.lpf_order",
