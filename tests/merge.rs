@@ -267,6 +267,71 @@ fn a_hand_edited_flag_in_runs_csv_is_refused_on_merge() {
 }
 
 #[test]
+fn a_row_its_sweep_did_not_write_and_a_garbled_shard_are_refused_on_merge() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (s1, s2) = (tmp.path().join("s1"), tmp.path().join("s2"));
+    sweep(&s1, &["--shard", "1/2"]);
+    sweep(&s2, &["--shard", "2/2"]);
+    let merge = || {
+        let o = fcr(&[
+            "merge",
+            s1.to_str().unwrap(),
+            s2.to_str().unwrap(),
+            "--out",
+            tmp.path().join("m").to_str().unwrap(),
+        ]);
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    // A seed that is not its index's.
+    let original = std::fs::read_to_string(s2.join("runs.csv")).unwrap();
+    let run = edit_first_row(&s2, "seed", |v| {
+        format!("{}", v.parse::<u64>().unwrap() ^ 1)
+    });
+    let (code, err) = merge();
+    assert!(
+        code == Some(2) && err.contains(&format!("run {run} holds seed")) && err.contains("s2"),
+        "{err}"
+    );
+    // An index of the other shard (shard 2/2 flies the odd ones), with that index's own seed.
+    std::fs::write(s2.join("runs.csv"), &original).unwrap();
+    let first: Vec<String> = original
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .map(String::from)
+        .collect();
+    let seed_of = |i: &str| {
+        let rows = std::fs::read_to_string(s1.join("runs.csv")).unwrap();
+        rows.lines()
+            .find(|l| l.split(',').next() == Some(i))
+            .map(|l| l.split(',').nth(1).unwrap().to_string())
+            .unwrap()
+    };
+    edit_first_row(&s2, "seed", |_| seed_of("0"));
+    edit_first_row(&s2, "index", |_| "0".into());
+    assert_ne!(first[0], "0");
+    let (code, err) = merge();
+    assert!(
+        code == Some(2) && err.contains("run 0 is not one of shard 2/2's"),
+        "{err}"
+    );
+    // A fingerprint whose shard is no K/N.
+    std::fs::write(s2.join("runs.csv"), &original).unwrap();
+    let fp = s1.join("fingerprint.json");
+    let text = std::fs::read_to_string(&fp).unwrap();
+    std::fs::write(&fp, text.replace("\"1/2\"", "\"0/2\"")).unwrap();
+    let (code, err) = merge();
+    assert!(
+        code == Some(2) && err.contains("fingerprint.json: shard") && err.contains("0/2"),
+        "{err}"
+    );
+}
+
+#[test]
 fn a_merge_never_replaces_a_sweep_and_takes_only_rows_a_fingerprint_names() {
     let tmp = tempfile::tempdir().unwrap();
     let p = |n: &str| tmp.path().join(n);

@@ -53,6 +53,12 @@ pub fn main(args: Args) -> ExitCode {
         seed,
         rerun,
     } = args;
+    if let Some(RerunSink::File(p)) = &rerun
+        && let Some(why) = fcr::files::unwritable(p, &[&log, &vehicle])
+    {
+        eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
+        return ExitCode::from(EXIT_INPUT);
+    }
     {
         let req = fcr::reconstruct::Request {
             log,

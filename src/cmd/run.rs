@@ -88,6 +88,12 @@ pub fn main(args: Args) -> ExitCode {
             eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
             return ExitCode::from(EXIT_INPUT);
         }
+        if let Some(RerunSink::File(p)) = &rerun
+            && let Some(why) = fcr::files::unwritable(p, &[&scenario, &sc.vehicle.path])
+        {
+            eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
+            return ExitCode::from(EXIT_INPUT);
+        }
         let mut recorder = match &rerun {
             None => None,
             Some(sink) => {

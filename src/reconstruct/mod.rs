@@ -364,6 +364,12 @@ const OUTPUTS: [&str; 5] = [
 
 /// Writing an output over an input would lose the input (`--out` the log's own directory).
 fn refuse_outputs_over_inputs(req: &Request) -> Result<(), Failure> {
+    if req.out.exists() && !req.out.is_dir() {
+        return Err(Failure::Input(format!(
+            "--out {}: is a file; expected a directory for the reconstruction",
+            req.out.display()
+        )));
+    }
     for name in OUTPUTS {
         let written = req.out.join(name);
         if let Some(input) = crate::files::same_file(&written, &[&req.log, &req.vehicle]) {

@@ -82,7 +82,7 @@ pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String>
     f
 }
 
-fn read_fingerprint(dir: &Path) -> Result<Option<BTreeMap<String, String>>, String> {
+pub(super) fn read_fingerprint(dir: &Path) -> Result<Option<BTreeMap<String, String>>, String> {
     let path = dir.join(FINGERPRINT);
     if !path.exists() {
         return Ok(None);
@@ -209,7 +209,16 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
         };
         // A merged directory's fingerprint says `merged`: no shard of a split.
         merged |= f.get("shard").is_some_and(|s| s == "merged");
-        if let Some((k, n)) = f.get("shard").and_then(|s| super::parse_shard(s).ok()) {
+        let shard = match f.get("shard").map(String::as_str) {
+            None | Some("merged") => None,
+            Some(s) => Some(super::parse_shard(s).map_err(|e| {
+                format!(
+                    "{}: shard: {e} (or `merged`): the file is not as a sweep wrote it",
+                    d.join(FINGERPRINT).display()
+                )
+            })?),
+        };
+        if let Some((k, n)) = shard {
             match &split {
                 Some((d0, n0)) if *n0 != n => {
                     return Err(format!(

@@ -397,8 +397,32 @@ fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             }
             _ => {}
         }
+        // Each row as its sweep wrote it: its index's seed, and an index of its shard.
+        let fp = super::dir::read_fingerprint(d)?.unwrap_or_default();
+        let base: Option<u64> = fp.get("base_seed").and_then(|s| s.parse().ok());
+        let shard = fp.get("shard").and_then(|s| super::parse_shard(s).ok());
+        let mend = "the rows to merge must be as their sweep wrote them: mend or remove that row";
         for r in rows {
             let i: u64 = r["index"].parse().expect("checked by read_runs");
+            if let Some(b) = base
+                && r["seed"] != super::run_seed(b, i).to_string()
+            {
+                return Err(format!(
+                    "{}: run {i} holds seed `{}`, not its sweep's {} (base seed {b}); {mend}",
+                    path.display(),
+                    &r["seed"],
+                    super::run_seed(b, i)
+                ));
+            }
+            if let Some((k, n)) = shard
+                && i % n != k - 1
+            {
+                return Err(format!(
+                    "{}: run {i} is not one of shard {k}/{n}'s (the indices i with i mod {n} = {}); {mend}",
+                    path.display(),
+                    k - 1
+                ));
+            }
             if let Some(old) = all.get(&i)
                 && old != &r
             {

@@ -259,10 +259,64 @@ fn output_paths_that_cannot_be_written_are_input_errors() {
             vec!["--rerun", "rerun+http://127.0.0.1:0/proxy"],
             "expected a port 1-65535",
         ),
+        (
+            vec!["--rerun", "no/such/dir/r.rrd"],
+            "--rerun: no/such/dir/r.rrd: its directory no/such/dir does not exist",
+        ),
     ] {
         let mut all = vec!["run", "scenarios/cf_hover.toml"];
         all.extend(&args);
         let o = fcr(&all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+    // The same before a sweep or a reconstruction flies anything; a file where a
+    // reconstruction's directory should be.
+    let s = Scratch::new();
+    let log = s.write(
+        "log.csv",
+        "t,ax,ay,az,gx,gy,gz,thrust_acc\n0.0,0,0,9.8,0,0,0,9.8\n",
+    );
+    let dir_rrd = log.with_file_name("d.rrd");
+    std::fs::create_dir(&dir_rrd).unwrap();
+    let out = log.with_file_name("out");
+    let (log, dir_rrd, out) = (
+        log.to_str().unwrap(),
+        dir_rrd.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    for (args, expect) in [
+        (
+            vec![
+                "sweep",
+                "scenarios/sweep_cf_pole.toml",
+                "--runs",
+                "1",
+                "--out",
+                out,
+                "--rerun",
+                dir_rrd,
+            ],
+            "d.rrd: is a directory",
+        ),
+        (
+            vec![
+                "reconstruct",
+                log,
+                "--vehicle",
+                "vehicles/crazyflie2.toml",
+                "--impact",
+                "0.0",
+                "--radius",
+                "0.03",
+                "--out",
+                log,
+            ],
+            "is a file; expected a directory for the reconstruction",
+        ),
+    ] {
+        let o = fcr(&args);
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(expect), "{args:?}: {err}");
