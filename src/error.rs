@@ -38,7 +38,7 @@ impl fmt::Display for InputError {
 /// `message` with every number written out in more than 20 digits (a float such as 1e300 that
 /// `{}` prints in full, 301 digits) in scientific notation. Whole numbers up to 20 digits (a
 /// seed, a `u64`) stay as they are.
-fn compact_numbers(message: &str) -> std::borrow::Cow<'_, str> {
+pub fn compact_numbers(message: &str) -> std::borrow::Cow<'_, str> {
     let is_num = |c: char| c.is_ascii_digit() || c == '.';
     let long = |t: &str| t.chars().filter(char::is_ascii_digit).count() > 20;
     if !message.split(|c: char| !is_num(c)).any(long) {
@@ -88,7 +88,7 @@ impl InputError {
     /// An error from the TOML parser or deserializer.
     pub fn from_toml(file: &Path, text: &str, e: &toml::de::Error) -> Self {
         let span = e.span();
-        let field = span.as_ref().and_then(|s| path_at(text, s.start));
+        let mut field = span.as_ref().and_then(|s| path_at(text, s.start));
         let mut message = e.message().trim().to_string();
         // The parser says "duplicate key" at the key's second place: name the key.
         if message == "duplicate key"
@@ -96,6 +96,26 @@ impl InputError {
             && let Some(key) = text.get(s.clone()).map(str::trim).filter(|k| !k.is_empty())
         {
             message = format!("the key `{key}` is given twice: expected each key once in a table");
+        }
+        if message.contains("value was too large") {
+            message = format!(
+                "{message}: expected an integer of at most {} (TOML's integers are 64-bit)",
+                i64::MAX
+            );
+        }
+        // A required key left out: the deserializer points at the table that lacks it (the
+        // whole file for a top-level one); name the key itself.
+        if let Some(key) = message
+            .strip_prefix("missing field `")
+            .and_then(|m| m.strip_suffix('`'))
+            .map(str::to_string)
+        {
+            let table = span
+                .as_ref()
+                .filter(|s| s.start > 0)
+                .and_then(|_| field.clone());
+            field = Some(table.map_or_else(|| key.clone(), |t| format!("{t}.{key}")));
+            message = "is required and missing".into();
         }
         Self {
             file: file.to_path_buf(),
@@ -362,6 +382,32 @@ mod tests {
         let e = InputError::from_toml(Path::new("a.toml"), text, &e);
         assert_eq!(e.location, Some((3, 1)), "{e}");
         assert!(e.message.contains("the key `seed` is given twice"), "{e}");
+    }
+
+    #[test]
+    fn a_missing_key_is_named_with_its_table() {
+        #[derive(serde::Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct Imu {
+            rate_hz: f64,
+            latency_s: f64,
+        }
+        #[derive(serde::Deserialize, Debug)]
+        #[allow(dead_code)]
+        struct File {
+            name: String,
+            imu: Imu,
+        }
+        for (text, line, field) in [
+            ("name = \"x\"\n", 1, "imu"),
+            ("name = \"x\"\n[imu]\nlatency_s = 0.0\n", 2, "imu.rate_hz"),
+        ] {
+            let e = toml::from_str::<File>(text).unwrap_err();
+            let e = InputError::from_toml(Path::new("v.toml"), text, &e);
+            assert_eq!(e.field.as_deref(), Some(field), "{e}");
+            assert_eq!(e.location.map(|l| l.0), Some(line), "{e}");
+            assert_eq!(e.message, "is required and missing", "{e}");
+        }
     }
 
     #[test]

@@ -83,10 +83,11 @@ pub fn main(args: Args) -> ExitCode {
         if let Some(truth) = &truth {
             let (first, last) = (rows[0].t, rows[rows.len() - 1].t);
             if let Some(t) = truth.iter().find(|t| **t < first || **t > last) {
-                eprintln!(
-                    "error: --truth: impact time {t} s lies outside the log {} ({first} to {last} s)",
+                let msg = format!(
+                    "--truth: impact time {t} s lies outside the log {} ({first} to {last} s)",
                     log.display()
                 );
+                eprintln!("error: {}", fcr::error::compact_numbers(&msg));
                 return ExitCode::from(EXIT_INPUT);
             }
             // A detection scores the impacts it follows within the window: two impacts closer
@@ -95,10 +96,11 @@ pub fn main(args: Args) -> ExitCode {
             let mut sorted = truth.clone();
             sorted.sort_by(f64::total_cmp);
             if let Some(w) = sorted.windows(2).find(|w| w[1] - w[0] < window) {
-                eprintln!(
-                    "error: --truth: impact times {} and {} s are less than the {window} s apart that a detection is matched to an impact in (one detection would score both): expected each impact once, {window} s or more apart",
+                let msg = format!(
+                    "--truth: impact times {} and {} s are less than the {window} s apart that a detection is matched to an impact in (one detection would score both): expected each impact once, {window} s or more apart",
                     w[0], w[1]
                 );
+                eprintln!("error: {}", fcr::error::compact_numbers(&msg));
                 return ExitCode::from(EXIT_INPUT);
             }
         }

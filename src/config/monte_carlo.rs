@@ -215,10 +215,14 @@ pub(super) fn monte_carlo(
             format!("expected 1 to {MAX_RUNS} runs, got {}", mc.runs),
         ));
     }
-    let scenario_table: toml::Table =
-        toml::from_str(text).map_err(|e| err("monte_carlo", e.to_string()))?;
-    let vehicle_table: toml::Table =
-        toml::from_str(&vehicle.text).map_err(|e| err("monte_carlo", e.to_string()))?;
+    // The files as TOML tables, to read and set the varied values: where one does not hold
+    // (an integer beyond TOML's 64 bits, which the typed reading took as a u64), at its value.
+    let scenario_table: toml::Table = toml::from_str(text).map_err(|e| {
+        let file = err("monte_carlo", String::new()).file;
+        InputError::from_toml(&file, text, &e)
+    })?;
+    let vehicle_table: toml::Table = toml::from_str(&vehicle.text)
+        .map_err(|e| InputError::from_toml(&vehicle.path, &vehicle.text, &e))?;
     let mut vary = Vec::new();
     for (path, d) in &mc.vary {
         let field = "monte_carlo.vary";

@@ -81,6 +81,18 @@ fn wind(
             format!("expected a wind speed below {max_air} m/s, got {}", wind[i]),
         ));
     }
+    if wind.norm() >= max_air {
+        return Err(err(
+            "wind.velocity_mps",
+            format!(
+                "expected a wind speed below {max_air} m/s, got {:.1} m/s ({}, {}, {})",
+                wind.norm(),
+                wind.x,
+                wind.y,
+                wind.z
+            ),
+        ));
+    }
     Ok((wind, gust_std, gust_tau))
 }
 

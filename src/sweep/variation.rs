@@ -145,10 +145,10 @@ fn parsed_tables(
             .as_ref()
             .is_some_and(|(s, v, ..)| *s == sc.text && *v == sc.vehicle.text);
         if !fresh {
-            let st: toml::Table =
-                toml::from_str(&sc.text).map_err(|e| InputError::file(&sc.path, e.to_string()))?;
+            let st: toml::Table = toml::from_str(&sc.text)
+                .map_err(|e| InputError::from_toml(&sc.path, &sc.text, &e))?;
             let vt: toml::Table = toml::from_str(&sc.vehicle.text)
-                .map_err(|e| InputError::file(&sc.vehicle.path, e.to_string()))?;
+                .map_err(|e| InputError::from_toml(&sc.vehicle.path, &sc.vehicle.text, &e))?;
             *cache = Some((sc.text.clone(), sc.vehicle.text.clone(), st, vt));
         }
         let (_, _, st, vt) = cache.as_ref().expect("filled above");

@@ -345,6 +345,19 @@ fn hostile_numbers_in_sweep_tables_and_missions_are_input_errors() {
         &format!("{SCENARIO}\n[wind]\nvelocity_mps = [0.0, 0.0, 0.0]\ngust_std_mps = 1e100\n"),
     );
     assert_input_error(&p, &["gust.toml:", "wind.gust_std_mps", "100 m/s"]);
+    // Each component below the bound, the wind itself not.
+    let p = s.write(
+        "gale.toml",
+        &format!("{SCENARIO}\n[wind]\nvelocity_mps = [99.0, 99.0, 0.0]\n"),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "gale.toml:",
+            "field `wind.velocity_mps`",
+            "below 100 m/s, got 140.0 m/s",
+        ],
+    );
 }
 
 #[test]
@@ -414,4 +427,36 @@ fn a_fault_oracle_delay_needs_the_oracle_and_a_delay_within_the_run() {
     }
     let sc = parse_with(path, "fault_oracle = true\nfault_oracle_delay_s = 0.05").unwrap();
     assert_eq!(sc.fault_oracle_delay_s, 0.05);
+}
+
+#[test]
+fn a_missing_table_and_a_seed_beyond_64_bits_are_named() {
+    let s = Scratch::new();
+    // The scenario without its [start] table: named, not the file's first key.
+    let start = SCENARIO.find("[start]").unwrap();
+    let end = start + SCENARIO[start..].find("\n\n").unwrap();
+    let p = s.write(
+        "nostart.toml",
+        &format!("{}{}", &SCENARIO[..start], &SCENARIO[end..]),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "nostart.toml:1:1",
+            "field `start`",
+            "is required and missing",
+        ],
+    );
+    // A base seed TOML cannot hold: at its value, with the range.
+    let p = s.write(
+        "seed.toml",
+        &format!("{SCENARIO}\n[monte_carlo]\nruns = 4\nbase_seed = 9223372036854775808\n"),
+    );
+    assert_input_error(
+        &p,
+        &[
+            "field `monte_carlo.base_seed`",
+            "expected an integer of at most 9223372036854775807",
+        ],
+    );
 }
