@@ -44,6 +44,26 @@ pub struct Args {
     pub sweep_run: Option<u64>,
 }
 
+/// An input error (exit 2) where the flight log or the Rerun file cannot be written: a
+/// directory, in a directory that does not exist, or one of the run's `inputs`.
+fn unwritable_outputs(
+    flight_log: Option<&std::path::Path>,
+    rerun: Option<&RerunSink>,
+    inputs: &[&std::path::Path],
+) -> Option<ExitCode> {
+    if let Some(why) = flight_log.and_then(|p| fcr::files::unwritable(p, inputs)) {
+        eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
+        return Some(ExitCode::from(EXIT_INPUT));
+    }
+    if let Some(RerunSink::File(p)) = rerun
+        && let Some(why) = fcr::files::unwritable(p, inputs)
+    {
+        eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
+        return Some(ExitCode::from(EXIT_INPUT));
+    }
+    None
+}
+
 /// Run the command.
 pub fn main(args: Args) -> ExitCode {
     let Args {
@@ -81,18 +101,12 @@ pub fn main(args: Args) -> ExitCode {
             return code;
         }
         let seed = seed.unwrap_or(sc.seed);
-        if let Some(why) = flight_log
-            .as_deref()
-            .and_then(|p| fcr::files::unwritable(p, &[&scenario, &sc.vehicle.path]))
-        {
-            eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
-            return ExitCode::from(EXIT_INPUT);
-        }
-        if let Some(RerunSink::File(p)) = &rerun
-            && let Some(why) = fcr::files::unwritable(p, &[&scenario, &sc.vehicle.path])
-        {
-            eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
-            return ExitCode::from(EXIT_INPUT);
+        if let Some(refused) = unwritable_outputs(
+            flight_log.as_deref(),
+            rerun.as_ref(),
+            &[&scenario, &sc.vehicle.path],
+        ) {
+            return refused;
         }
         let mut recorder = match &rerun {
             None => None,
