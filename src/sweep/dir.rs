@@ -355,6 +355,21 @@ fn alive(pid: i32) -> bool {
             || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
 }
 
+/// Bytes of a lock file shown in a message: as text (bytes that are not UTF-8 as U+FFFD), and
+/// no more than the first [`HELD_SHOWN`] of them (a lock is three short lines; anything much
+/// longer is not one).
+fn held_text(bytes: &[u8]) -> String {
+    let shown = &bytes[..bytes.len().min(HELD_SHOWN)];
+    let mut text = String::from_utf8_lossy(shown).into_owned();
+    if bytes.len() > HELD_SHOWN {
+        text.push_str(&format!("... ({} bytes in all)", bytes.len()));
+    }
+    text
+}
+
+/// Bytes of a lock file a message quotes at most.
+const HELD_SHOWN: usize = 200;
+
 impl DirLock {
     /// Take the lock of `dir` for this process.
     pub fn take(dir: &Path) -> Result<Self, String> {
@@ -383,7 +398,16 @@ impl DirLock {
                     return Ok(Self { path });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    let held = std::fs::read_to_string(&path).unwrap_or_default();
+                    let held = match std::fs::read(&path) {
+                        Ok(bytes) => held_text(&bytes),
+                        Err(e) => {
+                            return Err(format!(
+                                "{}: its lock {} cannot be read ({e}); if none is writing the directory, delete the lock",
+                                dir.display(),
+                                path.display()
+                            ));
+                        }
+                    };
                     let field = |k: &str| {
                         held.lines()
                             .find_map(|l| l.strip_prefix(k).map(|v| v.trim().to_string()))
@@ -455,6 +479,17 @@ mod tests {
                 "{e}"
             );
         }
+        // Bytes that are not text are quoted as far as they go, not as an empty lock; a long
+        // file is cut short with its length.
+        std::fs::write(dir.path().join(LOCK), b"x\xff\xfe\x00y").unwrap();
+        let e = DirLock::take(dir.path()).err().unwrap();
+        assert!(
+            e.contains("names no sweep or merge") && e.contains("x\u{fffd}\u{fffd}"),
+            "{e}"
+        );
+        std::fs::write(dir.path().join(LOCK), vec![b'z'; 5000]).unwrap();
+        let e = DirLock::take(dir.path()).err().unwrap();
+        assert!(e.contains("(5000 bytes in all)") && e.len() < 600, "{e}");
     }
 
     #[test]
