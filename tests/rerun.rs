@@ -245,14 +245,14 @@ fn bad_sinks_fail_cleanly() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("pip install rerun-sdk"), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    // A file in a directory that does not exist.
+    // A file in a directory that does not exist: an input error, before anything flies.
     let o = fcr(&[
         "run",
         "scenarios/cf_hover.toml",
         "--rerun",
         "/nonexistent/dir/x.rrd",
     ]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("/nonexistent/dir/x.rrd"));
 }
 
