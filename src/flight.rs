@@ -65,6 +65,9 @@ pub enum ExternalCommand {
     },
     /// Send this attitude and collective thrust target as it is (low-level vehicles only).
     Attitude(AttitudeTarget),
+    /// Stop the motors ([`LinkCommand::Stop`], low-level vehicles only), until an attitude
+    /// command.
+    Stop,
 }
 
 /// What the ground computer has received by the end of a tick: no true state.

@@ -151,3 +151,54 @@ fn an_outside_command_flies_the_vehicle() {
     let o = f.observation();
     assert!(o.mocap.unwrap().t <= o.t && o.imu.unwrap().t <= o.t);
 }
+
+#[test]
+fn a_stop_stops_the_motors_whatever_the_attitude_error() {
+    // Hovering, told to fly a target 0.5 rad in roll and 1 rad in yaw away with no thrust, then
+    // to stop: from when the stop has crossed the link, every rotor command is the motors'
+    // minimum and the vehicle falls. A zero thrust in an attitude command is not a stop: the
+    // mixer serves roll and pitch first and runs two rotors to turn the vehicle (the
+    // supervisor's motors-off command on the ground was such a command until the stop, and
+    // flew spinning vehicles off the ground).
+    let sc = scenario("cf_hover");
+    let tilted = AttitudeTarget {
+        thrust_acc: 0.0,
+        q_world_body: UnitQuaternion::from_euler_angles(0.5, 0.0, 1.0),
+    };
+    let fly = |stop: bool| {
+        let mut f = Flight::new(&sc, 1);
+        for _ in 0..1000 {
+            f.step();
+        }
+        f.command(Some(ExternalCommand::Attitude(tilted)));
+        for _ in 0..10 {
+            f.step();
+        }
+        if stop {
+            f.command(Some(ExternalCommand::Stop));
+        }
+        let mut most = 0.0f64;
+        for k in 0..300 {
+            f.step();
+            // Once the command has crossed the link (its latency is some 10 ms).
+            if k >= 50 {
+                most = most.max(f.view().rotor_commands.iter().copied().fold(0.0, f64::max));
+            }
+        }
+        assert!(!f.crashed());
+        (most, f.observation().imu.unwrap().accel_body.norm())
+    };
+    let (flown, _) = fly(false);
+    assert!(
+        flown > 1e-3,
+        "a zero thrust command ran no rotor ({flown} N)"
+    );
+    let min = sc.vehicle.params.motor.thrust_min_n;
+    let (stopped, force) = fly(true);
+    assert_eq!(stopped, min.max(0.0), "a rotor ran after the stop");
+    // The thrust decays with the motors' lag (some 70 ms): after 0.3 s it is nearly gone.
+    assert!(
+        force < 0.6,
+        "specific force {force} m/s^2: not falling freely"
+    );
+}

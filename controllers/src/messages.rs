@@ -67,6 +67,11 @@ pub enum LinkCommand {
     Attitude(AttitudeTarget),
     /// Velocity, for a vehicle with a closed internal controller (Tello).
     Velocity(VelocityTarget),
+    /// Motors off, for a low-level vehicle: the Crazyflie's stop setpoint (cflib's
+    /// `Commander.send_stop_setpoint`). The flight computer stops the motors and resets its
+    /// loops until the next attitude command, whatever the attitude error (a zero thrust in an
+    /// attitude command is not a stop: the mixer still serves roll and pitch with it).
+    Stop,
 }
 
 /// Thrust command per rotor (N), from the on-board mixer to the motors.

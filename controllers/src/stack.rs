@@ -165,10 +165,7 @@ impl OffboardStack {
             // Landed: motors off.
             self.setpoint = None;
             return Some(match self.mode {
-                OffboardMode::Attitude(_) => LinkCommand::Attitude(AttitudeTarget {
-                    thrust_acc: 0.0,
-                    q_world_body: m.q_world_body,
-                }),
+                OffboardMode::Attitude(_) => LinkCommand::Stop,
                 OffboardMode::Velocity(_) => LinkCommand::Velocity(VelocityTarget {
                     vel_world: Vector3::new(0.0, 0.0, -0.5),
                     yaw_rate: 0.0,
@@ -282,6 +279,10 @@ pub struct OnboardStack {
     /// Whether the fault detector's confirmation starts the response (false: only being told,
     /// [`OnboardStack::respond_to_lost_rotor`], does).
     detector_responds: bool,
+    /// Told to stop the motors ([`LinkCommand::Stop`]), and no attitude command since.
+    ///
+    /// [`LinkCommand::Stop`]: crate::messages::LinkCommand::Stop
+    stopped: bool,
 }
 
 impl OnboardStack {
@@ -308,6 +309,7 @@ impl OnboardStack {
             ground_reach: ground_reach(&airframe),
             responded_at: None,
             detector_responds: true,
+            stopped: false,
             airframe,
             target: None,
             rate_target: Vector3::zeros(),
@@ -335,6 +337,13 @@ impl OnboardStack {
     /// A command arrives over the link.
     pub fn on_command(&mut self, c: &AttitudeTarget) {
         self.target = Some(*c);
+        self.stopped = false;
+    }
+
+    /// The stop command arrives over the link: the motors stop from the next rate-loop step,
+    /// and the rate loop is reset, until the next attitude command.
+    pub fn on_stop(&mut self) {
+        self.stopped = true;
     }
 
     /// Attitude loop step.
@@ -359,6 +368,17 @@ impl OnboardStack {
             self.telemetry.rotors = RotorCommand([self.airframe.thrust_min; 4]);
             return self.telemetry.rotors;
         };
+        if self.stopped {
+            // Motors off whatever the attitude error: the mixer, which serves roll and pitch
+            // before collective thrust, would otherwise run the rotors to turn a tilted or
+            // spinning vehicle, and fly it off the ground it was stopped on.
+            self.rate.reset();
+            self.telemetry = OnboardTelemetry {
+                rotors: RotorCommand([self.airframe.thrust_min; 4]),
+                ..OnboardTelemetry::default()
+            };
+            return self.telemetry.rotors;
+        }
         let omega = self.estimator.body_rate();
         // Yaw authority below 1 shrinks the yaw-rate error the loop sees, so its integrator
         // winds no more than the output it is allowed.

@@ -34,6 +34,13 @@ impl Flight {
                     }
                 }
                 LinkCommand::Velocity(v) => self.last_velocity_command = Some(*v),
+                LinkCommand::Stop => {
+                    self.thrust_acc_command = Some(0.0);
+                    if let Some(det) = self.detector.as_mut().filter(|_| !self.sc.detector_onboard)
+                    {
+                        det.on_thrust_command(t, 0.0);
+                    }
+                }
             }
             self.uplink.push(k, Uplink::Command(cmd));
         }
@@ -123,6 +130,10 @@ impl Flight {
             Some(ExternalCommand::Attitude(a)) => match self.on_vehicle {
                 OnVehicle::LowLevel(_) => Some(LinkCommand::Attitude(a)),
                 // A velocity-command vehicle takes no attitude: it keeps its last command.
+                OnVehicle::Velocity { .. } => None,
+            },
+            Some(ExternalCommand::Stop) => match self.on_vehicle {
+                OnVehicle::LowLevel(_) => Some(LinkCommand::Stop),
                 OnVehicle::Velocity { .. } => None,
             },
         }

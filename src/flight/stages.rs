@@ -44,6 +44,18 @@ impl Flight {
                     }
                     self.last_attitude_target = Some(a);
                 }
+                (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Stop)) => {
+                    onboard.on_stop();
+                    if let Some(det) = self.detector.as_mut().filter(|_| self.sc.detector_onboard) {
+                        det.on_thrust_command(t, 0.0);
+                    }
+                    self.last_attitude_target = self.last_attitude_target.map(|a| {
+                        fcr_controllers::messages::AttitudeTarget {
+                            thrust_acc: 0.0,
+                            ..a
+                        }
+                    });
+                }
                 (
                     OnVehicle::Velocity { target, .. },
                     Uplink::Command(LinkCommand::Velocity(vt)),
