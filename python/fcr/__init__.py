@@ -164,8 +164,8 @@ class Flight:
     computer commands at ``control_hz``) without holding the GIL. ``observation()`` is what the
     ground computer has received: mocap, IMU telemetry, the commands sent, the detections and
     the recovery phase, as numpy arrays; ``true_state()`` is the simulated truth, named
-    ``true_*``. ``command_velocity`` / ``command_attitude`` take command from the built-in
-    stack (mission and recovery) until ``release()``.
+    ``true_*``. ``command_velocity`` / ``command_attitude`` / ``command_stop`` take command from
+    the built-in stack (mission and recovery) until ``release()``.
 
     ``copy.deepcopy`` and ``pickle`` copy a flight by flying it again: every flight is
     deterministic in its seed and its commands, so the copy is the same flight, bit for bit,
@@ -249,6 +249,13 @@ class Flight:
         self._core.command_attitude(*args)
         self._log.append(("attitude", *args))
 
+    def command_stop(self) -> None:
+        """Motors off (the Crazyflie's stop setpoint): every rotor stops, whatever the attitude,
+        until an attitude command or ``release()``. A zero thrust in ``command_attitude`` is
+        not a stop: the vehicle's mixer still turns it towards the attitude asked."""
+        self._core.command_stop()
+        self._log.append(("stop",))
+
     def release(self) -> None:
         self._core.release()
         self._log.append(("release",))
@@ -279,6 +286,8 @@ def _flown_again(made: tuple, log: list) -> Flight:
             f._core.command_velocity(*args)
         elif call == "attitude":
             f._core.command_attitude(*args)
+        elif call == "stop":
+            f._core.command_stop()
         else:
             f._core.release()
     f._made, f._log = made, list(log)

@@ -281,6 +281,20 @@ impl FlightCore {
         Ok(())
     }
 
+    /// Stop the motors (the Crazyflie's stop setpoint; low-level vehicles) until an attitude
+    /// command or `release`.
+    fn command_stop(&mut self) -> PyResult<()> {
+        let f = self.flight.as_mut().expect("flight present");
+        if f.scenario().vehicle.params.interface == fcr_sim::params::Interface::Velocity {
+            return Err(PyValueError::new_err(format!(
+                "command_stop: {} takes velocity commands only; use command_velocity",
+                f.scenario().vehicle.params.name
+            )));
+        }
+        f.command(Some(ExternalCommand::Stop));
+        Ok(())
+    }
+
     /// Hand command back to the built-in stack.
     fn release(&mut self) {
         if let Some(f) = self.flight.as_mut() {

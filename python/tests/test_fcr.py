@@ -1,6 +1,7 @@
 """The Python package against the `fcr` binary and the Rust detectors. Run from the workspace
 root (`pytest python/tests`), after `cargo build --release` and `pip install ./python`."""
 
+import copy
 import json
 import math
 import os
@@ -226,6 +227,22 @@ def test_the_gym_env_passes_the_checker_and_resets_reproducibly():
         total += r
         done = term or trunc
     assert "outcome" in info and math.isfinite(total)
+
+
+def test_a_stop_falls_and_a_copy_of_a_stopped_flight_is_the_same():
+    f = fcr.Flight("scenarios/cf_hover.toml", seed=3)
+    f.step(1000)
+    f.command_stop()
+    f.step(300)
+    # Falling with the motors off: the true vertical speed grows towards -g t.
+    vz = f.true_state()["true_velocity"][2]
+    assert vz < -1.5, vz
+    g = copy.deepcopy(f)
+    f.step(50)
+    g.step(50)
+    assert np.array_equal(f.true_state()["true_velocity"], g.true_state()["true_velocity"])
+    with pytest.raises(ValueError, match="velocity commands only"):
+        fcr.Flight("scenarios/tello_wall_0.toml").command_stop()
 
 
 def test_the_attitude_action_reaches_the_vehicle():
