@@ -74,6 +74,18 @@ pub enum LinkCommand {
     Stop,
 }
 
+impl LinkCommand {
+    /// The collective thrust per unit mass it commands (m/s²): an attitude command's, none for
+    /// a stop (0), nothing for a velocity command.
+    pub fn thrust_acc(&self) -> Option<f64> {
+        match self {
+            Self::Attitude(a) => Some(a.thrust_acc),
+            Self::Stop => Some(0.0),
+            Self::Velocity(_) => None,
+        }
+    }
+}
+
 /// Thrust command per rotor (N), from the on-board mixer to the motors.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RotorCommand(pub [f64; 4]);

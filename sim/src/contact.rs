@@ -195,6 +195,15 @@ pub struct BodyState {
     pub thrust_n: f64,
 }
 
+impl BodyState {
+    /// The body's effective mass at the lever arm `r` (m, from the center of mass, world) for
+    /// a push along the unit direction `dir`: `1 / (1/m + (r × d) · I⁻¹ (r × d))` (kg).
+    pub fn effective_mass(&self, r: &Vector3<f64>, dir: &Vector3<f64>) -> f64 {
+        let rd = r.cross(dir);
+        1.0 / (1.0 / self.mass + rd.dot(&(self.inv_inertia_world * rd)))
+    }
+}
+
 #[derive(Default)]
 struct PrimPair {
     manifolds: Vec<ContactManifold<(), ()>>,
@@ -419,17 +428,15 @@ impl ContactModel {
             let w = c.w * share;
             let alpha = 8.0 * (1.0 - c.e) / (5.0 * c.e * c.v_in);
             let k = self.params.stiffness;
-            let mut f_n =
-                w * (k * c.delta.powf(self.params.exponent) * (1.0 + alpha * c.v_n)).max(0.0);
+            let elastic = k * c.delta.powf(self.params.exponent);
+            let mut f_n = w * (elastic * (1.0 + alpha * c.v_n)).max(0.0);
             // A dashpot brings the point to rest at most, never throws it back: over the step
             // the layer's damping takes no more than the point's share of its normal momentum.
             // (The damping grows as 1/e: at a pair restitution of 0.001 it is 1600 times the
             // elastic force per m/s of approach, and stepped explicitly it would return the
             // point faster than it came.)
             if c.v_n > 0.0 {
-                let rn = c.r.cross(&c.n);
-                let m_eff = 1.0 / (1.0 / body.mass + rn.dot(&(body.inv_inertia_world * rn)));
-                let most = w * (k * c.delta.powf(self.params.exponent) + m_eff * c.v_n / dt);
+                let most = w * (elastic + body.effective_mass(&c.r, &c.n) * c.v_n / dt);
                 if f_n > most {
                     f_n = most;
                 }

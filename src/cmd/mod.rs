@@ -54,6 +54,20 @@ fn logs_dir(logs: Option<std::path::PathBuf>) -> Result<std::path::PathBuf, Exit
     }
 }
 
+/// An input error (exit 2) where `--rerun` names an `.rrd` file that cannot be written: a
+/// directory, in a directory that does not exist, or one of the command's `inputs`.
+fn unwritable_rerun(
+    rerun: Option<&fcr::viz::RerunSink>,
+    inputs: &[&std::path::Path],
+) -> Option<ExitCode> {
+    let Some(fcr::viz::RerunSink::File(p)) = rerun else {
+        return None;
+    };
+    let why = fcr::files::unwritable(p, inputs)?;
+    eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
+    Some(ExitCode::from(EXIT_INPUT))
+}
+
 fn input_error(e: fcr::InputError) -> ExitCode {
     eprintln!("error: {e}");
     ExitCode::from(EXIT_INPUT)

@@ -53,11 +53,8 @@ pub fn main(args: Args) -> ExitCode {
         seed,
         rerun,
     } = args;
-    if let Some(RerunSink::File(p)) = &rerun
-        && let Some(why) = fcr::files::unwritable(p, &[&log, &vehicle])
-    {
-        eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
-        return ExitCode::from(EXIT_INPUT);
+    if let Some(refused) = super::unwritable_rerun(rerun.as_ref(), &[&log, &vehicle]) {
+        return refused;
     }
     {
         let req = fcr::reconstruct::Request {

@@ -55,13 +55,7 @@ fn unwritable_outputs(
         eprintln!("error: --flight-log: {why}; expected the path of a CSV file to write");
         return Some(ExitCode::from(EXIT_INPUT));
     }
-    if let Some(RerunSink::File(p)) = rerun
-        && let Some(why) = fcr::files::unwritable(p, inputs)
-    {
-        eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
-        return Some(ExitCode::from(EXIT_INPUT));
-    }
-    None
+    super::unwritable_rerun(rerun, inputs)
 }
 
 /// Run the command.

@@ -89,11 +89,8 @@ pub fn main(args: Args) -> ExitCode {
             );
             return ExitCode::from(EXIT_INPUT);
         }
-        if let Some(RerunSink::File(p)) = &rerun
-            && let Some(why) = fcr::files::unwritable(p, &[&scenario])
-        {
-            eprintln!("error: --rerun: {why}; expected the path of an .rrd file to write");
-            return ExitCode::from(EXIT_INPUT);
+        if let Some(refused) = super::unwritable_rerun(rerun.as_ref(), &[&scenario]) {
+            return refused;
         }
         let rerun_file = match &rerun {
             Some(RerunSink::File(path)) => path.display().to_string(),

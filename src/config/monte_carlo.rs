@@ -1,6 +1,8 @@
 //! The `[monte_carlo]` table of a scenario: run count, base seed, and parameters to vary by
 //! dotted path with their distributions.
 
+use std::path::Path;
+
 use serde::Deserialize;
 
 use super::vehicle_file::Vehicle;
@@ -206,6 +208,7 @@ pub const MAX_RUNS: u64 = 100_000_000;
 pub(super) fn monte_carlo(
     err: &impl Fn(&str, String) -> InputError,
     mc: &MonteCarloToml,
+    path: &Path,
     text: &str,
     vehicle: &Vehicle,
 ) -> Result<MonteCarlo, InputError> {
@@ -217,10 +220,8 @@ pub(super) fn monte_carlo(
     }
     // The files as TOML tables, to read and set the varied values: where one does not hold
     // (an integer beyond TOML's 64 bits, which the typed reading took as a u64), at its value.
-    let scenario_table: toml::Table = toml::from_str(text).map_err(|e| {
-        let file = err("monte_carlo", String::new()).file;
-        InputError::from_toml(&file, text, &e)
-    })?;
+    let scenario_table: toml::Table =
+        toml::from_str(text).map_err(|e| InputError::from_toml(path, text, &e))?;
     let vehicle_table: toml::Table = toml::from_str(&vehicle.text)
         .map_err(|e| InputError::from_toml(&vehicle.path, &vehicle.text, &e))?;
     let mut vary = Vec::new();

@@ -298,7 +298,7 @@ fn parse(path: &Path, text: &str, given_vehicle: Option<Vehicle>) -> Result<Scen
     }
     let monte_carlo = match &t.monte_carlo {
         None => None,
-        Some(mc) => Some(monte_carlo(&err, mc, text, &vehicle)?),
+        Some(mc) => Some(monte_carlo(&err, mc, path, text, &vehicle)?),
     };
     let (wind, gust_std, gust_tau) = wind(&err, t.wind.as_ref())?;
     let motor_failure = t

@@ -25,22 +25,14 @@ impl Flight {
         if self.every.offboard.due(k)
             && let Some(cmd) = self.offboard_command()
         {
-            match &cmd {
-                LinkCommand::Attitude(a) => {
-                    self.thrust_acc_command = Some(a.thrust_acc);
-                    if let Some(det) = self.detector.as_mut().filter(|_| !self.sc.detector_onboard)
-                    {
-                        det.on_thrust_command(t, a.thrust_acc);
-                    }
+            if let Some(thrust) = cmd.thrust_acc() {
+                self.thrust_acc_command = Some(thrust);
+                if let Some(det) = self.detector.as_mut().filter(|_| !self.sc.detector_onboard) {
+                    det.on_thrust_command(t, thrust);
                 }
-                LinkCommand::Velocity(v) => self.last_velocity_command = Some(*v),
-                LinkCommand::Stop => {
-                    self.thrust_acc_command = Some(0.0);
-                    if let Some(det) = self.detector.as_mut().filter(|_| !self.sc.detector_onboard)
-                    {
-                        det.on_thrust_command(t, 0.0);
-                    }
-                }
+            }
+            if let LinkCommand::Velocity(v) = &cmd {
+                self.last_velocity_command = Some(*v);
             }
             self.uplink.push(k, Uplink::Command(cmd));
         }

@@ -37,24 +37,27 @@ impl Flight {
         while let Some(msg) = self.uplink.pop_due(self.k) {
             match (&mut self.on_vehicle, msg) {
                 (OnVehicle::LowLevel(onboard), Uplink::Pose(m)) => onboard.on_mocap(&m),
-                (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Attitude(a))) => {
-                    onboard.on_command(&a);
-                    if let Some(det) = self.detector.as_mut().filter(|_| self.sc.detector_onboard) {
-                        det.on_thrust_command(t, a.thrust_acc);
-                    }
-                    self.last_attitude_target = Some(a);
-                }
-                (OnVehicle::LowLevel(onboard), Uplink::Command(LinkCommand::Stop)) => {
-                    onboard.on_stop();
-                    if let Some(det) = self.detector.as_mut().filter(|_| self.sc.detector_onboard) {
-                        det.on_thrust_command(t, 0.0);
-                    }
-                    self.last_attitude_target = self.last_attitude_target.map(|a| {
-                        fcr_controllers::messages::AttitudeTarget {
-                            thrust_acc: 0.0,
-                            ..a
+                (OnVehicle::LowLevel(onboard), Uplink::Command(cmd)) => {
+                    match cmd {
+                        LinkCommand::Attitude(a) => {
+                            onboard.on_command(&a);
+                            self.last_attitude_target = Some(a);
                         }
-                    });
+                        LinkCommand::Stop => {
+                            onboard.on_stop();
+                            if let Some(a) = &mut self.last_attitude_target {
+                                a.thrust_acc = 0.0;
+                            }
+                        }
+                        // A low-level vehicle takes no velocity command.
+                        LinkCommand::Velocity(_) => {}
+                    }
+                    if let Some(thrust) = cmd.thrust_acc()
+                        && let Some(det) =
+                            self.detector.as_mut().filter(|_| self.sc.detector_onboard)
+                    {
+                        det.on_thrust_command(t, thrust);
+                    }
                 }
                 (
                     OnVehicle::Velocity { target, .. },

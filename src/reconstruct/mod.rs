@@ -364,12 +364,7 @@ const OUTPUTS: [&str; 5] = [
 
 /// Writing an output over an input would lose the input (`--out` the log's own directory).
 fn refuse_outputs_over_inputs(req: &Request) -> Result<(), Failure> {
-    if req.out.exists() && !req.out.is_dir() {
-        return Err(Failure::Input(format!(
-            "--out {}: is a file; expected a directory for the reconstruction",
-            req.out.display()
-        )));
-    }
+    crate::sweep::dir::not_a_file(&req.out, "the reconstruction").map_err(Failure::Input)?;
     for name in OUTPUTS {
         let written = req.out.join(name);
         if let Some(input) = crate::files::same_file(&written, &[&req.log, &req.vehicle]) {

@@ -82,7 +82,7 @@ pub fn fingerprint(sc: &Scenario, shard: (u64, u64)) -> BTreeMap<String, String>
     f
 }
 
-pub(super) fn read_fingerprint(dir: &Path) -> Result<Option<BTreeMap<String, String>>, String> {
+fn read_fingerprint(dir: &Path) -> Result<Option<BTreeMap<String, String>>, String> {
     let path = dir.join(FINGERPRINT);
     if !path.exists() {
         return Ok(None);
@@ -188,13 +188,25 @@ pub fn check_merge_paths(dirs: &[&Path], out: &Path) -> Result<(), String> {
     Ok(())
 }
 
+/// What a directory's fingerprint says of the rows it holds: its sweep's base seed, and the
+/// shard `(k, n)` (none for a whole sweep or a merge).
+#[derive(Debug, Clone, Copy)]
+pub struct RowOrigin {
+    /// The sweep's base seed (`None`: not a number).
+    pub base_seed: Option<u64>,
+    /// The shard, k of n.
+    pub shard: Option<(u64, u64)>,
+}
+
 /// Check that the directories to merge hold shards of one sweep (their fingerprints agree but
-/// for the shard) and write the common fingerprint to `out`. A directory with no fingerprint is
+/// for the shard) and write the common fingerprint to `out`; what each directory's says of its
+/// rows, in the order of `dirs`. A directory with no fingerprint is
 /// refused (nothing says which sweep wrote its rows, as on `--resume`). `out` may hold the
 /// output of an earlier merge of the same sweep (merging again as shards finish replaces it);
 /// a sweep's own rows, or another sweep's merge, it must not.
-pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
+pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<Vec<RowOrigin>, String> {
     let mut first: Option<(PathBuf, BTreeMap<String, String>)> = None;
+    let mut origins = Vec::with_capacity(dirs.len());
     // Shards seen, and the split they come from (k of n).
     let mut split: Option<(PathBuf, u64)> = None;
     let mut shards = std::collections::BTreeSet::new();
@@ -218,6 +230,10 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
                 )
             })?),
         };
+        origins.push(RowOrigin {
+            base_seed: f.get("base_seed").and_then(|s| s.parse().ok()),
+            shard,
+        });
         if let Some((k, n)) = shard {
             match &split {
                 Some((d0, n0)) if *n0 != n => {
@@ -291,7 +307,8 @@ pub fn check_merge(dirs: &[&Path], out: &Path) -> Result<(), String> {
             ));
         }
     }
-    write_fingerprint(out, &f)
+    write_fingerprint(out, &f)?;
+    Ok(origins)
 }
 
 /// An error where `out` is a file: it must be a directory (for `what`) or not exist yet.

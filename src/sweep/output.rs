@@ -332,7 +332,8 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
     let mut held = false;
     let merged = super::dir::take_out_dir(out, "the merged sweep").and_then(|lock| {
         held = true;
-        let merged = super::dir::check_merge(dirs, out).and_then(|()| merge_rows(dirs, out));
+        let merged =
+            super::dir::check_merge(dirs, out).and_then(|origins| merge_rows(dirs, &origins, out));
         drop(lock);
         merged
     });
@@ -346,7 +347,12 @@ pub fn merge(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
 }
 
 /// [`merge`]'s work once `out` is held: read every directory's rows and write them, merged.
-fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
+/// `origins`: what each directory's fingerprint says of its rows ([`super::dir::check_merge`]).
+fn merge_rows(
+    dirs: &[&Path],
+    origins: &[super::dir::RowOrigin],
+    out: &Path,
+) -> Result<Summary, String> {
     let mut names: Option<Vec<String>> = None;
     let mut damage: Option<bool> = None;
     let mut all: BTreeMap<u64, Row> = BTreeMap::new();
@@ -398,9 +404,10 @@ fn merge_rows(dirs: &[&Path], out: &Path) -> Result<Summary, String> {
             _ => {}
         }
         // Each row as its sweep wrote it: its index's seed, and an index of its shard.
-        let fp = super::dir::read_fingerprint(d)?.unwrap_or_default();
-        let base: Option<u64> = fp.get("base_seed").and_then(|s| s.parse().ok());
-        let shard = fp.get("shard").and_then(|s| super::parse_shard(s).ok());
+        let super::dir::RowOrigin {
+            base_seed: base,
+            shard,
+        } = origins[k];
         let mend = "the rows to merge must be as their sweep wrote them: mend or remove that row";
         for r in rows {
             let i: u64 = r["index"].parse().expect("checked by read_runs");

@@ -70,8 +70,7 @@ impl ContactModel {
             return Vector3::zeros();
         }
         let dir = v_t / s;
-        let rt = c.r.cross(&dir);
-        let m_eff_t = 1.0 / (1.0 / body.mass + rt.dot(&(body.inv_inertia_world * rt)));
+        let m_eff_t = body.effective_mass(&c.r, &dir);
         let mag = (c.mu * f_n * s / (s * s + FRICTION_V_EPS * FRICTION_V_EPS).sqrt())
             .min(w * m_eff_t * s / dt);
         -mag * dir

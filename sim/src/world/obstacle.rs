@@ -55,9 +55,7 @@ impl ObstacleSpec {
                 height,
             } => (0.0..=*height).contains(&p.z) && (p.x - base[0]).hypot(p.y - base[1]) < *radius,
             ObstacleKind::Wall { center, size, yaw } => {
-                let (dx, dy) = (p.x - center[0], p.y - center[1]);
-                let (c, s) = (yaw.cos(), yaw.sin());
-                let (lx, ly) = (c * dx + s * dy, -s * dx + c * dy);
+                let (lx, ly) = in_wall_frame(*yaw, p.x - center[0], p.y - center[1]);
                 lx.abs() < size[0] / 2.0
                     && ly.abs() < size[1] / 2.0
                     && (p.z - center[2]).abs() < size[2] / 2.0
@@ -112,11 +110,8 @@ impl ObstacleSpec {
             }
             ObstacleKind::Wall { center, size, yaw } => {
                 // The slabs of the box, in its own frame.
-                let (c, s) = (yaw.cos(), yaw.sin());
-                let (ex, ey) = (a.x - center[0], a.y - center[1]);
-                let local = |x: f64, y: f64| (c * x + s * y, -s * x + c * y);
-                let (lx, ly) = local(ex, ey);
-                let (dx, dy) = local(d.x, d.y);
+                let (lx, ly) = in_wall_frame(*yaw, a.x - center[0], a.y - center[1]);
+                let (dx, dy) = in_wall_frame(*yaw, d.x, d.y);
                 let h = [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0];
                 clip(within(lx, dx, -h[0], h[0])?);
                 clip(within(ly, dy, -h[1], h[1])?);
@@ -182,6 +177,12 @@ impl ObstacleSpec {
         let d = (from_vec3(proj.point) - p).norm();
         if proj.is_inside { -d } else { d }
     }
+}
+
+/// A horizontal vector `(x, y)` (world axes) in the frame of a wall yawed by `yaw` (rad).
+fn in_wall_frame(yaw: f64, x: f64, y: f64) -> (f64, f64) {
+    let (c, s) = (yaw.cos(), yaw.sin());
+    (c * x + s * y, -s * x + c * y)
 }
 
 /// The `t` where `x0 + t dx` lies strictly between `lo` and `hi`: an open interval, all of
