@@ -191,7 +191,8 @@ impl Flight {
                     Some((format!("diverged: tunnelled into `{}`", o.name), state.t));
             }
         }
-        self.recovery.update(state, self.world.contacts());
+        self.recovery
+            .update(state, self.world.contacts(), on_ground);
         self.table_i
             .update(state, self.world.contacts(), &self.ground_batch);
     }

@@ -145,7 +145,10 @@ impl Monitor {
 }
 
 /// Stability gates after a collision (DESIGN: |roll|, |pitch| < 0.2 rad, |ω| < 1 rad/s,
-/// |v_z| < 0.3 m/s), held this long.
+/// |v_z| < 0.3 m/s), held this long, in the air: a vehicle at rest on the ground meets every
+/// gate without having recovered anything, so a step with a part on the ground is not stable
+/// (a touch of the ground on the way, a bounce, is no failure: stability held in the air later
+/// counts).
 const STABLE_HOLD_S: f64 = 0.2;
 /// A collision counts as recovered when stable within this time (s).
 pub const RECOVERY_LIMIT_S: f64 = 3.0;
@@ -163,8 +166,8 @@ pub struct RecoveryTracker {
 }
 
 impl RecoveryTracker {
-    /// Update after a step.
-    pub fn update(&mut self, s: &TrueState, contacts: &[ContactRecord]) {
+    /// Update after a step; `on_ground` says whether a part touches the ground.
+    pub fn update(&mut self, s: &TrueState, contacts: &[ContactRecord], on_ground: bool) {
         if self.first.is_none() {
             if let Some(c) = contacts.iter().find(|c| c.obstacle != 0) {
                 self.first = Some((c.t_start, s.pos_world.z));
@@ -180,7 +183,7 @@ impl RecoveryTracker {
         self.min_z = self.min_z.min(s.pos_world.z);
         self.altitude_lost = (z0 - self.min_z).max(0.0);
         // The rates and the climb first: the angles take three inverse trigonometric calls.
-        let stable = s.omega_body.norm() < 1.0 && s.vel_world.z.abs() < 0.3 && {
+        let stable = !on_ground && s.omega_body.norm() < 1.0 && s.vel_world.z.abs() < 0.3 && {
             let (roll, pitch, _) = s.q_world_body.euler_angles();
             roll.abs() < 0.2 && pitch.abs() < 0.2
         };
@@ -197,5 +200,78 @@ impl RecoveryTracker {
     /// Whether there was a collision.
     pub fn collided(&self) -> bool {
         self.first.is_some()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use fcr_sim::vehicle::PartKind;
+    use nalgebra::UnitQuaternion;
+
+    /// A level, still vehicle at height `z` at time `t`.
+    fn still(t: f64, z: f64) -> TrueState {
+        TrueState {
+            t,
+            pos_world: Vector3::new(0.0, 0.0, z),
+            vel_world: Vector3::zeros(),
+            q_world_body: UnitQuaternion::identity(),
+            omega_body: Vector3::zeros(),
+            accel_world: Vector3::zeros(),
+            alpha_body: Vector3::zeros(),
+        }
+    }
+
+    /// A pole touch at 1 s.
+    fn touch() -> ContactRecord {
+        ContactRecord {
+            obstacle: 1,
+            part: PartKind::Rotor(0),
+            t_start: 1.0,
+            t_end: Some(1.02),
+            point: [0.1, 0.0, 1.0],
+            normal: [-1.0, 0.0, 0.0],
+            speed: 1.0,
+            normal_speed: 1.0,
+            peak_force: 1.0,
+            impulse: 0.01,
+            max_penetration: 0.001,
+        }
+    }
+
+    /// Steps of 1 ms from 1 s to 3 s, the vehicle level and still at `z`, on the ground from
+    /// `ground_from` on.
+    fn track(z: f64, ground_from: f64) -> RecoveryTracker {
+        let contacts = [touch()];
+        let mut r = RecoveryTracker::default();
+        for k in 1000..3000 {
+            let t = k as f64 * 1e-3;
+            r.update(&still(t, z), &contacts, t >= ground_from);
+        }
+        r
+    }
+
+    #[test]
+    fn lying_still_on_the_ground_is_not_a_recovery() {
+        // Level, at rest and on the ground from the touch on: every gate but the air holds.
+        let ground = track(0.01, 0.0);
+        assert_eq!(ground.time_to_stable, None);
+        assert!((ground.altitude_lost - 0.0).abs() < 1e-12);
+        // The same state in the air is stable once the 0.05 s after the touch and the hold
+        // are over.
+        let air = track(1.0, f64::INFINITY);
+        let t = air.time_to_stable.expect("stable in the air");
+        assert!((t - 0.05).abs() < 2e-3, "time to stable {t}");
+        // A ground touch that ends restarts the hold; stability in the air after it counts.
+        let contacts = [touch()];
+        let mut bounce = RecoveryTracker::default();
+        for k in 1000..3000 {
+            let t = k as f64 * 1e-3;
+            bounce.update(&still(t, 1.0), &contacts, (1.1..1.3).contains(&t));
+        }
+        let t = bounce
+            .time_to_stable
+            .expect("stable in the air after the bounce");
+        assert!((t - 0.3).abs() < 2e-3, "time to stable {t}");
     }
 }
