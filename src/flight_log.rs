@@ -125,6 +125,30 @@ pub fn repeated_times(rows: &[LogRow]) -> usize {
     rows.windows(2).filter(|w| w[1].t == w[0].t).count()
 }
 
+/// Median spacing of samples (s) beyond which a log is too sparse to show an impact: a touch
+/// lasts tens of milliseconds (the Crazyflie's rotor contacts 74 ms at their 99th percentile)
+/// and a detection is matched to an impact within the 0.3 s after it
+/// ([`crate::outcome::DETECTION_WINDOW_S`]), which holds three samples at this spacing.
+pub const SPARSE_INTERVAL_S: f64 = 0.1;
+
+/// What to say of a log whose median sample spacing exceeds [`SPARSE_INTERVAL_S`] (`None`
+/// otherwise): too sparse for a detector, or stamped in milliseconds, as the Crazyflie's own
+/// log timestamps are, where the format's `t` is in seconds.
+pub fn sparse_warning(rows: &[LogRow]) -> Option<String> {
+    if rows.len() < 2 {
+        return None;
+    }
+    let spacing = crate::sweep::stats::median(rows.windows(2).map(|w| w[1].t - w[0].t).collect());
+    // Four decimals, trailing zeros dropped: the spacing as a log's times give it.
+    let shown = format!("{spacing:.4}");
+    let shown = shown.trim_end_matches('0').trim_end_matches('.');
+    (spacing > SPARSE_INTERVAL_S).then(|| {
+        format!(
+            "field `t`: the median time between samples is {shown} s, more than the {SPARSE_INTERVAL_S} s a detector needs to see an impact; `t` is in seconds (a log stamped in milliseconds, as the Crazyflie's own logs are, reads 1000 times too slow: divide its times by 1000)"
+        )
+    })
+}
+
 /// Read a flight log. Errors name the line, the column and what was expected.
 pub fn read(path: &Path) -> Result<Vec<LogRow>, InputError> {
     read_with_pose_columns(path).map(|(rows, _)| rows)

@@ -266,6 +266,26 @@ fn cli_replays_a_log_as_json_and_refuses_bad_input() {
     );
     let o = detect(&log, &["--json"]);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("no mocap pose"));
+    // A log stamped in milliseconds (the Crazyflie's own log timestamps are) still reads, with
+    // a warning naming the field; the log in seconds gets none.
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("median time between samples"));
+    let in_ms: String = std::iter::once(header.to_string())
+        .chain(text.lines().skip(1).map(|l| {
+            let (t, rest) = l.split_once(',').unwrap();
+            format!("{},{rest}", t.parse::<f64>().unwrap() * 1000.0)
+        }))
+        .map(|l| l + "\n")
+        .collect();
+    let ms = dir.path().join("ms.csv");
+    std::fs::write(&ms, in_ms).unwrap();
+    let o = detect(&ms, &["--json"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        o.status.success()
+            && err.contains("ms.csv: field `t`: the median time between samples is 10")
+            && err.contains("divide its times by 1000"),
+        "{err}"
+    );
     // A quaternion that is no rotation is refused at its line; a header with no samples, an
     // impact time outside the log and one named twice are input errors too.
     // The first sample with a pose, its qw made 5.

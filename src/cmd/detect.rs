@@ -54,6 +54,9 @@ pub fn main(args: Args) -> ExitCode {
                 vehicle.display()
             );
         }
+        if let Some(w) = fcr::flight_log::sparse_warning(&rows) {
+            eprintln!("warning: {}: {w}", log.display());
+        }
         // Without poses nothing tells flight from the ground: the whole log is armed, take-off
         // and landing included, and a detection there counts as a false positive.
         if !rows.is_empty() && rows.iter().all(|r| r.pose.is_none()) {

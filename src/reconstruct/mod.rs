@@ -137,6 +137,9 @@ pub fn read_inputs(req: &Request) -> Result<(Vec<LogRow>, crate::config::Vehicle
     }
     let vehicle = crate::config::load_vehicle(&req.vehicle)?;
     let (rows, has_pose) = crate::flight_log::read_with_pose_columns(&req.log)?;
+    if let Some(w) = crate::flight_log::sparse_warning(&rows) {
+        eprintln!("warning: {}: {w}", req.log.display());
+    }
     if !has_pose {
         return Err(InputError {
             file: req.log.clone(),
