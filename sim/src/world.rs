@@ -571,12 +571,17 @@ const LOCKSTEP_MISUSE: &str =
 /// continuous collision detection (there are no colliders; contacts are the compliant model's,
 /// whose rigid stop catches a layer bottoming out within a step). Without CCD rapier skips its
 /// per-body fast-motion test after every solve, which it makes even for a body with nothing to
-/// collide with; the motion is the same.
+/// collide with; the motion is the same. Nor are there stabilization passes: after each substep
+/// rapier solves its constraints once more without bias, and with no constraint that pass
+/// changes nothing (the substeps' integration is the same, bit for bit) but costs a twentieth
+/// of a lone body's step.
 fn pipeline(dt: f64) -> PhysicsWorld {
     let mut phys = PhysicsWorld::new();
     phys.gravity = Vector::new(0.0, 0.0, -crate::GRAVITY as f32);
     phys.integration_parameters.dt = dt as f32;
     phys.integration_parameters.contact_recycling = false;
     phys.integration_parameters.max_ccd_substeps = 0;
+    phys.integration_parameters
+        .num_internal_stabilization_iterations = 0;
     phys
 }
