@@ -202,3 +202,66 @@ fn a_stop_stops_the_motors_whatever_the_attitude_error() {
         "specific force {force} m/s^2: not falling freely"
     );
 }
+
+/// The position integrators learn the tumble and the fall of a collision while the vehicle
+/// stabilizes; once it is stable they start again from zero, so that none of that transient
+/// holds the vehicle off its setpoint on the way to the goal.
+#[test]
+fn the_position_integrators_start_again_once_the_vehicle_is_stable() {
+    use fcr_controllers::messages::MocapSample;
+    use fcr_controllers::recovery::Phase;
+    use fcr_controllers::stack::OffboardStack;
+    let sc = scenario("cf_pole_headon");
+    let v = fcr::config::load_vehicle(Path::new("vehicles/crazyflie2.toml")).unwrap();
+    let mut stack = OffboardStack::attitude(&v.stack, sc.mission.clone())
+        .unwrap()
+        .with_recovery(v.recovery, v.params.epsilon());
+    let dt = 1.0 / v.stack.rates.offboard_hz;
+    let mut t = 0.0;
+    let mut tick = |stack: &mut OffboardStack, z: f64, rate: f64| {
+        t += dt;
+        stack.on_telemetry(&ImuSample {
+            t,
+            accel_body: Vector3::new(0.0, 0.0, 9.81),
+            gyro_body: Vector3::new(rate, 0.0, 0.0),
+        });
+        stack.on_mocap(&MocapSample {
+            t,
+            pos_world: Vector3::new(0.0, 0.0, z),
+            vel_world: Vector3::zeros(),
+            q_world_body: UnitQuaternion::identity(),
+        });
+        stack.step();
+        (stack.phase(), stack.position_integrals().unwrap())
+    };
+    // Hovering at the start, then the collision: 0.5 m below where it was, still turning.
+    for _ in 0..50 {
+        tick(&mut stack, 1.0, 0.0);
+    }
+    // The point of collision a metre away: clear of it, as the supervisor asks.
+    stack.on_detection(Some(Vector3::new(1.0, 0.0, 1.0)));
+    assert_eq!(stack.phase(), Phase::Stabilize);
+    let mut wound = Vector3::zeros();
+    for _ in 0..50 {
+        let (phase, i) = tick(&mut stack, 0.5, 5.0);
+        assert_eq!(phase, Phase::Stabilize, "stable while turning at 5 rad/s");
+        wound = i;
+    }
+    // The fall wound the z integrator up (half a metre below the setpoint for 0.5 s).
+    assert!(wound.z > 0.1, "z integrator after the fall {wound}");
+    // Still now: stable after the hold, and the integrators start from zero.
+    let mut left = None;
+    for k in 0..100 {
+        let (phase, i) = tick(&mut stack, 0.5, 0.0);
+        if phase != Phase::Stabilize {
+            left = Some((k, i));
+            break;
+        }
+    }
+    let (k, i) = left.expect("the vehicle stabilizes once still");
+    // (That step's own update has integrated once: z error 0.5 m times ki = 1 over 10 ms.)
+    assert!(
+        i.norm() < 0.01,
+        "integrators {i} on leaving Stabilize (step {k}), {wound} before"
+    );
+}

@@ -39,6 +39,11 @@ impl PositionController {
         self.axes.iter_mut().for_each(Pid::reset);
     }
 
+    /// The integrators' outputs per world axis (m/s²).
+    pub fn integrals(&self) -> Vector3<f64> {
+        Vector3::from_fn(|i, _| self.axes[i].integral())
+    }
+
     /// One update over `dt` from the estimated position, velocity and attitude.
     pub fn update(
         &mut self,

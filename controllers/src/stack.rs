@@ -150,7 +150,19 @@ impl OffboardStack {
         let sp = match self.supervisor.as_mut() {
             None => Some(nominal),
             Some(sup) => {
+                let before = sup.phase();
                 let sp = sup.setpoint(&o, &nominal);
+                // Stable again: what the integrators learned while the vehicle tumbled, fell and
+                // climbed back is that transient, not a bias of the airframe or the air (the
+                // one they held before the collision went at the detection). Carried on, it
+                // holds the vehicle off its setpoint for seconds (ki against kp: a 4 s mode on
+                // z), into the approach to the goal.
+                if before == Phase::Stabilize
+                    && sup.phase() != Phase::Stabilize
+                    && let OffboardMode::Attitude(pc) = &mut self.mode
+                {
+                    pc.reset();
+                }
                 if sup.take_resumed() {
                     // Back to the mission on a straight line from here, not the old path.
                     let mut spec = self.mission.spec().clone();
@@ -173,6 +185,15 @@ impl OffboardStack {
             });
         };
         Some(self.fly(sp, &m))
+    }
+
+    /// The position controller's integrators (m/s² per axis, world frame); `None` for a
+    /// velocity-command vehicle, which has none.
+    pub fn position_integrals(&self) -> Option<Vector3<f64>> {
+        match &self.mode {
+            OffboardMode::Attitude(pc) => Some(pc.integrals()),
+            OffboardMode::Velocity(_) => None,
+        }
     }
 
     /// One off-board step flying `sp` instead of the mission's (or the supervisor's) setpoint:
