@@ -139,10 +139,10 @@ pub fn sparse_warning(rows: &[LogRow]) -> Option<String> {
         return None;
     }
     let spacing = crate::sweep::stats::median(rows.windows(2).map(|w| w[1].t - w[0].t).collect());
-    // Four decimals, trailing zeros dropped: the spacing as a log's times give it.
-    let shown = format!("{spacing:.4}");
-    let shown = shown.trim_end_matches('0').trim_end_matches('.');
     (spacing > SPARSE_INTERVAL_S).then(|| {
+        // Four decimals, trailing zeros dropped: the spacing as a log's times give it.
+        let shown = format!("{spacing:.4}");
+        let shown = shown.trim_end_matches('0').trim_end_matches('.');
         format!(
             "field `t`: the median time between samples is {shown} s, more than the {SPARSE_INTERVAL_S} s a detector needs to see an impact; `t` is in seconds (a log stamped in milliseconds, as the Crazyflie's own logs are, reads 1000 times too slow: divide its times by 1000)"
         )

@@ -212,7 +212,7 @@ fn the_position_integrators_start_again_once_the_vehicle_is_stable() {
     use fcr_controllers::recovery::Phase;
     use fcr_controllers::stack::OffboardStack;
     let sc = scenario("cf_pole_headon");
-    let v = fcr::config::load_vehicle(Path::new("vehicles/crazyflie2.toml")).unwrap();
+    let v = &sc.vehicle;
     let mut stack = OffboardStack::attitude(&v.stack, sc.mission.clone())
         .unwrap()
         .with_recovery(v.recovery, v.params.epsilon());

@@ -239,14 +239,14 @@ mod tests {
         }
     }
 
-    /// Steps of 1 ms from 1 s to 3 s, the vehicle level and still at `z`, on the ground from
-    /// `ground_from` on.
-    fn track(z: f64, ground_from: f64) -> RecoveryTracker {
+    /// Steps of 1 ms from 1 s to 3 s, the vehicle level and still at `z`, on the ground at the
+    /// times `on_ground` says.
+    fn track(z: f64, on_ground: impl Fn(f64) -> bool) -> RecoveryTracker {
         let contacts = [touch()];
         let mut r = RecoveryTracker::default();
         for k in 1000..3000 {
             let t = k as f64 * 1e-3;
-            r.update(&still(t, z), &contacts, t >= ground_from);
+            r.update(&still(t, z), &contacts, on_ground(t));
         }
         r
     }
@@ -254,21 +254,16 @@ mod tests {
     #[test]
     fn lying_still_on_the_ground_is_not_a_recovery() {
         // Level, at rest and on the ground from the touch on: every gate but the air holds.
-        let ground = track(0.01, 0.0);
+        let ground = track(0.01, |_| true);
         assert_eq!(ground.time_to_stable, None);
         assert!((ground.altitude_lost - 0.0).abs() < 1e-12);
         // The same state in the air is stable once the 0.05 s after the touch and the hold
         // are over.
-        let air = track(1.0, f64::INFINITY);
+        let air = track(1.0, |_| false);
         let t = air.time_to_stable.expect("stable in the air");
         assert!((t - 0.05).abs() < 2e-3, "time to stable {t}");
         // A ground touch that ends restarts the hold; stability in the air after it counts.
-        let contacts = [touch()];
-        let mut bounce = RecoveryTracker::default();
-        for k in 1000..3000 {
-            let t = k as f64 * 1e-3;
-            bounce.update(&still(t, 1.0), &contacts, (1.1..1.3).contains(&t));
-        }
+        let bounce = track(1.0, |t| (1.1..1.3).contains(&t));
         let t = bounce
             .time_to_stable
             .expect("stable in the air after the bounce");
